@@ -1,0 +1,26 @@
+"""The exception tree of ``shared``: one base, one class per contract.
+
+Every message names the file, field or joint at fault and the limit it broke.
+"""
+
+from __future__ import annotations
+
+
+class SnakegaitError(Exception):
+    """Base of every error the snakegait contracts raise."""
+
+
+class RobotDescriptionError(SnakegaitError, ValueError):
+    """A robot description is missing, unreadable or violates the description schema."""
+
+
+class GaitFileError(SnakegaitError, ValueError):
+    """A gait file is unreadable, violates the schema, or does not fit the robot it names."""
+
+
+class SignatureError(SnakegaitError):
+    """A minisign key or signature is malformed, untrusted or does not verify."""
+
+
+class MitCodecError(SnakegaitError, ValueError):
+    """A value cannot be encoded in, or bytes cannot be decoded from, an MIT actuator frame."""

@@ -1,0 +1,147 @@
+"""Gait evaluation: one vectorized φ(t), φ̇(t), φ̈(t) for all joints, and their analytic bounds.
+
+Certification, simulation replay and the robot's executor all call these functions, so what was
+proved is what runs.  Both gait forms reduce to the same arrays (offset β, and per joint K sines of
+amplitude A, frequency f, phase δ); a serpentoid is K = 1 with f = ω_t / 2π and δ = ω_s n + δ_n.
+
+Shapes: ``t`` a scalar gives ``(joint,)``; ``t`` of shape ``(time,)`` gives ``(time, joint)``.
+Units: seconds in; rad, rad/s, rad/s² out.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from shared.gaitfile import FourierForm, GaitFile, SerpentoidForm
+
+FloatArray = npt.NDArray[np.float64]
+TWO_PI = 2.0 * math.pi
+
+
+@dataclass(frozen=True)
+class GaitCoefficients:
+    """A gait as arrays: ``offset`` (joint,), ``amplitude``/``frequency_hz``/``phase`` (joint, K).
+
+    Joints with fewer than K sines are padded with zero amplitude, which evaluates to nothing.
+    """
+
+    offset: FloatArray
+    amplitude: FloatArray
+    frequency_hz: FloatArray
+    phase: FloatArray
+
+    def __post_init__(self) -> None:
+        n_joints = self.offset.shape[0]
+        if self.offset.ndim != 1:
+            raise ValueError(f"offset must be (joint,), got shape {self.offset.shape}")
+        for name in ("amplitude", "frequency_hz", "phase"):
+            array: FloatArray = getattr(self, name)
+            if array.ndim != 2 or array.shape[0] != n_joints:
+                raise ValueError(f"{name} must be ({n_joints}, K), got shape {array.shape}")
+            if array.shape != self.amplitude.shape:
+                raise ValueError(f"{name} shape {array.shape} != amplitude {self.amplitude.shape}")
+            if not np.all(np.isfinite(array)):
+                raise ValueError(f"{name} holds NaN or inf")
+        if not np.all(np.isfinite(self.offset)):
+            raise ValueError("offset holds NaN or inf")
+
+    @property
+    def n_joints(self) -> int:
+        return int(self.offset.shape[0])
+
+    @property
+    def angular_frequency(self) -> FloatArray:
+        """2π f, rad/s, (joint, K)."""
+        return TWO_PI * self.frequency_hz
+
+
+def coefficients(gait: GaitFile | FourierForm | SerpentoidForm) -> GaitCoefficients:
+    """The array form of a gait (or of its ``form``), joints in the gait's order."""
+    form = gait.form if isinstance(gait, GaitFile) else gait
+    n_joints = len(form.joints)
+    if isinstance(form, SerpentoidForm):
+        index = np.arange(n_joints, dtype=np.float64)
+        return GaitCoefficients(
+            offset=np.array([j.offset for j in form.joints], dtype=np.float64),
+            amplitude=np.array([[j.amplitude] for j in form.joints], dtype=np.float64),
+            frequency_hz=np.full((n_joints, 1), form.omega_t / TWO_PI),
+            phase=(form.omega_s * index + np.array([j.phase for j in form.joints]))[:, None],
+        )
+    k = max(1, max(len(j.components) for j in form.joints))
+    amplitude = np.zeros((n_joints, k))
+    frequency = np.zeros((n_joints, k))
+    phase = np.zeros((n_joints, k))
+    for row, joint in enumerate(form.joints):
+        for col, component in enumerate(joint.components):
+            amplitude[row, col] = component.amplitude
+            frequency[row, col] = component.frequency_hz
+            phase[row, col] = component.phase
+    offset = np.array([j.offset for j in form.joints], dtype=np.float64)
+    return GaitCoefficients(offset, amplitude, frequency, phase)
+
+
+def _angles(c: GaitCoefficients, t: float | FloatArray) -> tuple[FloatArray, bool]:
+    times = np.asarray(t, dtype=np.float64)
+    scalar = times.ndim == 0
+    if times.ndim > 1:
+        raise ValueError(f"t must be a scalar or (time,), got shape {times.shape}")
+    if not np.all(np.isfinite(times)):
+        raise ValueError("t holds NaN or inf")
+    # (time, joint, K): the argument of every sine at every instant.
+    theta = c.angular_frequency[None, :, :] * np.atleast_1d(times)[:, None, None] + c.phase
+    return theta, scalar
+
+
+def evaluate(c: GaitCoefficients, t: float | FloatArray) -> tuple[FloatArray, FloatArray]:
+    """φ(t) (rad) and φ̇(t) (rad/s) of every joint at once."""
+    theta, scalar = _angles(c, t)
+    position = c.offset + np.einsum("tjk,jk->tj", np.sin(theta), c.amplitude)
+    velocity = np.einsum("tjk,jk->tj", np.cos(theta), c.amplitude * c.angular_frequency)
+    if scalar:
+        return position[0], velocity[0]
+    return position, velocity
+
+
+def positions(c: GaitCoefficients, t: float | FloatArray) -> FloatArray:
+    """φ(t), rad."""
+    return evaluate(c, t)[0]
+
+
+def velocities(c: GaitCoefficients, t: float | FloatArray) -> FloatArray:
+    """φ̇(t), rad/s."""
+    return evaluate(c, t)[1]
+
+
+def accelerations(c: GaitCoefficients, t: float | FloatArray) -> FloatArray:
+    """φ̈(t), rad/s²."""
+    theta, scalar = _angles(c, t)
+    acceleration = -np.einsum("tjk,jk->tj", np.sin(theta), c.amplitude * c.angular_frequency**2)
+    return acceleration[0] if scalar else acceleration
+
+
+@dataclass(frozen=True)
+class AnalyticBounds:
+    """Bounds on |φ|, |φ̇|, |φ̈| over all t, per joint (rad, rad/s, rad/s²), shape (joint,).
+
+    From the triangle inequality: |φ| ≤ |β| + Σ|A|, |φ̇| ≤ Σ|A|·2πf, |φ̈| ≤ Σ|A|(2πf)².  They hold
+    for every t, so a gait inside the limits by these bounds cannot leave them at any time.
+    """
+
+    max_abs_position: FloatArray
+    max_abs_velocity: FloatArray
+    max_abs_acceleration: FloatArray
+
+
+def analytic_bounds(c: GaitCoefficients) -> AnalyticBounds:
+    """The proved per-joint bounds of a gait (see :class:`AnalyticBounds`)."""
+    amplitude = np.abs(c.amplitude)
+    omega = c.angular_frequency
+    return AnalyticBounds(
+        max_abs_position=np.abs(c.offset) + amplitude.sum(axis=1),
+        max_abs_velocity=(amplitude * omega).sum(axis=1),
+        max_abs_acceleration=(amplitude * omega**2).sum(axis=1),
+    )

@@ -1,0 +1,302 @@
+"""The gait file: a small, human-readable, versioned JSON formula that a robot can run open-loop.
+
+Two forms, both paper notation (joint index n in robot-description order, t in seconds):
+
+* ``fourier`` (paper eq. 8 plus an offset): φ_n(t) = β_n + Σ_k A_nk sin(2π f_nk t + δ_nk)
+* ``serpentoid`` (paper eq. 9): φ_n(t) = A_n sin(ω_s n + ω_t t + δ_n) + β_n
+
+A file names the robot description it was made for (name and content hash), carries a certificate
+once certified (bounds proved per joint, the checks run with their margins, replay metrics) and
+its provenance (policy / rollout hashes, code version, fit residuals).  Models are frozen and
+strict; unknown fields, NaN/inf, negative amplitudes or frequencies and more than
+:data:`MAX_COMPONENTS` sines per joint are refused with one message that names the field.
+
+``python -m shared.gaitfile --write`` regenerates ``shared/gait.schema.json`` from these models.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Annotated, Literal, Self
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from shared.errors import GaitFileError
+from shared.robot import RobotDescription, description_hash
+
+GAIT_SCHEMA_VERSION = 1
+MAX_COMPONENTS = 256  # sines per joint: K beyond this is not a "small formula" any more
+SCHEMA_PATH = Path(__file__).resolve().parent / "gait.schema.json"
+
+_CONFIG = ConfigDict(frozen=True, extra="forbid", strict=True, allow_inf_nan=False)
+
+NonNegative = Annotated[float, Field(ge=0.0)]
+Positive = Annotated[float, Field(gt=0.0)]
+JointName = Annotated[str, Field(pattern=r"^[a-z][a-z0-9_]{0,31}$")]
+Sha256 = Annotated[str, Field(pattern=r"^sha256:[0-9a-f]{64}$")]
+GaitId = Annotated[str, Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")]
+
+
+class FourierComponent(BaseModel):
+    """One sine of a joint: A sin(2π f t + δ)."""
+
+    model_config = _CONFIG
+
+    amplitude: NonNegative  # rad
+    frequency_hz: NonNegative  # Hz (0 is allowed: a constant A sin δ)
+    phase: float  # rad
+
+
+class FourierJoint(BaseModel):
+    model_config = _CONFIG
+
+    joint: JointName
+    offset: float  # rad, β: the DC term
+    components: Annotated[tuple[FourierComponent, ...], Field(max_length=MAX_COMPONENTS)]
+
+
+class FourierForm(BaseModel):
+    """Paper eq. 8 plus a DC term, one entry per joint in robot order."""
+
+    model_config = _CONFIG
+
+    kind: Literal["fourier"]
+    joints: Annotated[tuple[FourierJoint, ...], Field(min_length=1)]
+
+
+class SerpentoidJoint(BaseModel):
+    model_config = _CONFIG
+
+    joint: JointName
+    amplitude: NonNegative  # rad, A_n
+    offset: float  # rad, β_n
+    phase: float  # rad, δ_n
+
+
+class SerpentoidForm(BaseModel):
+    """Paper eq. 9: a travelling wave with shared temporal and spatial frequencies."""
+
+    model_config = _CONFIG
+
+    kind: Literal["serpentoid"]
+    omega_t: NonNegative  # rad/s, temporal frequency ω_t
+    omega_s: float  # rad per joint index, spatial frequency ω_s
+    joints: Annotated[tuple[SerpentoidJoint, ...], Field(min_length=1)]
+
+
+GaitForm = Annotated[FourierForm | SerpentoidForm, Field(discriminator="kind")]
+
+
+class RobotRef(BaseModel):
+    """The exact robot description a gait was made and certified for."""
+
+    model_config = _CONFIG
+
+    name: JointName
+    description_hash: Sha256
+
+
+class JointBounds(BaseModel):
+    """Proved bounds of one joint's trajectory over all time (from the coefficients)."""
+
+    model_config = _CONFIG
+
+    joint: JointName
+    max_abs_position: NonNegative  # rad
+    max_abs_velocity: NonNegative  # rad/s
+    max_abs_acceleration: NonNegative  # rad/s²
+
+
+class CheckResult(BaseModel):
+    """One certification check: what was measured against which limit, with which margin."""
+
+    model_config = _CONFIG
+
+    name: Annotated[str, Field(min_length=1)]
+    passed: bool
+    value: float
+    limit: float
+    margin: NonNegative
+    unit: str
+    detail: str = ""
+
+
+class ReplayMetrics(BaseModel):
+    """Closed-loop replay of the gait in simulation, through the robot's own guards."""
+
+    model_config = _CONFIG
+
+    duration: Positive  # s simulated
+    distance: float  # m covered along the heading line
+    speed: float  # m/s, distance / duration
+    lateral_divergence: NonNegative  # m, largest distance from the line
+    peak_torque: NonNegative  # N·m
+    max_tracking_error: NonNegative  # rad
+    guard_clamps: Annotated[int, Field(ge=0)]
+
+
+class Certificate(BaseModel):
+    model_config = _CONFIG
+
+    certified_at: Annotated[str, Field(min_length=1)]  # ISO 8601, UTC
+    code_version: Annotated[str, Field(min_length=1)]
+    bounds: Annotated[tuple[JointBounds, ...], Field(min_length=1)]
+    checks: Annotated[tuple[CheckResult, ...], Field(min_length=1)]
+    replay: ReplayMetrics
+
+
+class JointResidual(BaseModel):
+    model_config = _CONFIG
+
+    joint: JointName
+    rms: NonNegative  # rad, root-mean-square fit residual against the rollout
+
+
+class Provenance(BaseModel):
+    """Where the formula came from, so that any gait can be traced back to its policy."""
+
+    model_config = _CONFIG
+
+    created_at: Annotated[str, Field(min_length=1)]  # ISO 8601, UTC
+    code_version: Annotated[str, Field(min_length=1)]
+    policy_hash: Sha256 | None = None
+    rollout_hash: Sha256 | None = None
+    fit_residuals: tuple[JointResidual, ...] = ()
+    note: str = ""
+
+
+class GaitFile(BaseModel):
+    """A whole gait file (schema version 1)."""
+
+    model_config = _CONFIG
+
+    schema_version: Literal[1]
+    gait_id: GaitId
+    robot: RobotRef
+    form: GaitForm
+    duration: Positive | Literal["periodic"]  # s, or run until stopped
+    ramp_in: NonNegative  # s from the measured pose onto the gait
+    ramp_out: NonNegative  # s from the gait to the zero pose
+    certificate: Certificate | None = None
+    provenance: Provenance
+
+    @model_validator(mode="after")
+    def _joint_lists_agree(self) -> Self:
+        names = self.joint_names
+        if len(set(names)) != len(names):
+            raise ValueError(f"form.joints: joint names repeat: {names}")
+        if self.certificate is not None:
+            bounded = tuple(b.joint for b in self.certificate.bounds)
+            if bounded != names:
+                raise ValueError("certificate.bounds: joints differ from form.joints")
+        residuals = tuple(r.joint for r in self.provenance.fit_residuals)
+        if residuals and residuals != names:
+            raise ValueError("provenance.fit_residuals: joints differ from form.joints")
+        return self
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return tuple(j.joint for j in self.form.joints)
+
+    @property
+    def n_components(self) -> int:
+        """K: the most sines any joint uses (1 for a serpentoid)."""
+        if isinstance(self.form, SerpentoidForm):
+            return 1
+        return max(len(j.components) for j in self.form.joints)
+
+
+def _format_validation_error(source: str, error: ValidationError) -> str:
+    first = error.errors()[0]
+    location = ".".join(str(part) for part in first["loc"]) or "(top level)"
+    more = f" (and {error.error_count() - 1} more)" if error.error_count() > 1 else ""
+    return f"{source}: {location}: {first['msg']}{more}"
+
+
+def parse_gait(text: str | bytes, source: str = "<gait>") -> GaitFile:
+    """Parse gait JSON; raises GaitFileError with ``source: field.path: reason``."""
+    try:
+        return GaitFile.model_validate_json(text)
+    except ValidationError as exc:
+        raise GaitFileError(_format_validation_error(source, exc)) from exc
+
+
+def load_gait(path: str | Path) -> GaitFile:
+    """Read and validate a gait file; raises GaitFileError (unreadable or invalid)."""
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise GaitFileError(f"{path}: cannot read gait file: {exc}") from exc
+    return parse_gait(data, source=str(path))
+
+
+def dump_gait(gait: GaitFile) -> str:
+    """The canonical text of a gait file: indented JSON with a trailing newline."""
+    return json.dumps(gait.model_dump(mode="json"), indent=2, allow_nan=False) + "\n"
+
+
+def save_gait(gait: GaitFile, path: str | Path) -> None:
+    """Write atomically (temp file + rename) so a reader never sees half a gait."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as handle:
+            handle.write(dump_gait(gait))
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def check_gait_for_robot(gait: GaitFile, robot: RobotDescription) -> None:
+    """Refuse a gait made for another robot, or another version of this robot's description.
+
+    Raises GaitFileError naming the mismatch: robot name, description hash, joint count or order.
+    """
+    if gait.robot.name != robot.name:
+        raise GaitFileError(f"robot.name: gait is for {gait.robot.name!r}, not {robot.name!r}")
+    if len(gait.joint_names) != robot.n_joints:
+        raise GaitFileError(
+            f"form.joints: gait has {len(gait.joint_names)} joints, "
+            f"robot {robot.name} has {robot.n_joints}"
+        )
+    if gait.joint_names != robot.joint_names:
+        for index, (got, want) in enumerate(zip(gait.joint_names, robot.joint_names, strict=True)):
+            if got != want:
+                raise GaitFileError(
+                    f"form.joints.{index}.joint: {got!r}, robot {robot.name} has {want!r} there"
+                )
+    expected = description_hash(robot)
+    if gait.robot.description_hash != expected:
+        raise GaitFileError(
+            f"robot.description_hash: gait was made for {gait.robot.description_hash}, "
+            f"this {robot.name} description is {expected}"
+        )
+
+
+def gait_json_schema() -> str:
+    """The JSON Schema of :class:`GaitFile`, as committed in ``shared/gait.schema.json``."""
+    schema = GaitFile.model_json_schema()
+    schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
+    schema["$id"] = f"snakegait/gait/v{GAIT_SCHEMA_VERSION}"
+    return json.dumps(schema, indent=2, sort_keys=True) + "\n"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description="Print or write the gait-file JSON Schema.")
+    parser.add_argument("--write", action="store_true", help=f"write {SCHEMA_PATH.name}")
+    args = parser.parse_args()
+    if args.write:
+        SCHEMA_PATH.write_text(gait_json_schema(), encoding="utf-8")
+        print(f"wrote {SCHEMA_PATH}")
+    else:
+        print(gait_json_schema(), end="")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,243 @@
+"""The MIT mini-cheetah actuator CAN protocol: pure, vectorized encode/decode, no I/O.
+
+Command (host → actuator, standard ID = actuator ID, 8 bytes, big-endian bit fields)::
+
+    p_des 16 | v_des 12 | kp 12 | kd 12 | t_ff 12
+
+Reply (actuator → host ID, 6 bytes)::
+
+    id 8 | p 16 | v 12 | i 12
+
+Each field maps its range linearly onto an unsigned integer:
+``u = floor((x - min) * (2^bits - 1) / (max - min) + 1/2)``.  Values are saturated to the range
+before quantising (never wrapped: a wrapped torque reverses the joint), and NaN/inf is refused with
+:class:`~shared.errors.MitCodecError` naming the field and the joint index.  Rounding to nearest
+keeps ``decode(encode(x))`` within half an LSB; the mini-cheetah firmware truncates, which is
+within one LSB of ours.
+
+Special frames: ``FF×7`` then ``FC`` (enter motor mode), ``FD`` (exit), ``FE`` (set zero).  A
+command whose fields saturate to exactly those bytes (every field at its maximum, t_ff in its top
+3 LSB) would be taken by the firmware as a mode change, so the encoder lowers t_ff to the next code
+below (``0xFFB``, at most 3 LSB less torque) instead.
+
+Arrays are ``(joint,)`` per field and ``(joint, 8)`` / ``(joint, 6)`` ``uint8`` per frame; ranges
+broadcast against the joints.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+import numpy.typing as npt
+
+from shared.errors import MitCodecError
+from shared.robot import ActuatorModel, RobotDescription
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+Bytes2D = npt.NDArray[np.uint8]
+ArrayLike = float | npt.ArrayLike
+
+COMMAND_BITS = {"p": 16, "v": 12, "kp": 12, "kd": 12, "t": 12}
+REPLY_BITS = {"p": 16, "v": 12, "i": 12}
+COMMAND_BYTES = 8
+REPLY_BYTES = 6
+
+ENTER_MOTOR_MODE = bytes([0xFF] * 7 + [0xFC])
+EXIT_MOTOR_MODE = bytes([0xFF] * 7 + [0xFD])
+SET_ZERO = bytes([0xFF] * 7 + [0xFE])
+SPECIAL_FRAMES: dict[bytes, Literal["enter", "exit", "zero"]] = {
+    ENTER_MOTOR_MODE: "enter",
+    EXIT_MOTOR_MODE: "exit",
+    SET_ZERO: "zero",
+}
+_SAFE_T_CODE = 0xFFB  # the highest t_ff code that cannot complete a special frame
+
+
+@dataclass(frozen=True)
+class MitRanges:
+    """Field ranges of one actuator model or, as (joint,) arrays, of every joint of a robot."""
+
+    p: tuple[FloatArray, FloatArray]  # rad
+    v: tuple[FloatArray, FloatArray]  # rad/s
+    kp: tuple[FloatArray, FloatArray]  # N·m/rad
+    kd: tuple[FloatArray, FloatArray]  # N·m·s/rad
+    t: tuple[FloatArray, FloatArray]  # N·m
+    i: tuple[FloatArray, FloatArray]  # A
+
+    @classmethod
+    def from_model(cls, model: ActuatorModel) -> MitRanges:
+        def pair(name: str) -> tuple[FloatArray, FloatArray]:
+            return (
+                np.asarray(getattr(model, f"{name}_min"), dtype=np.float64),
+                np.asarray(getattr(model, f"{name}_max"), dtype=np.float64),
+            )
+
+        return cls(
+            p=pair("p"), v=pair("v"), kp=pair("kp"), kd=pair("kd"), t=pair("t"), i=pair("i")
+        )
+
+    @classmethod
+    def for_robot(cls, robot: RobotDescription) -> MitRanges:
+        """Per-joint ranges in the robot's joint order."""
+        models = [robot.actuator_of(index) for index in range(robot.n_joints)]
+
+        def pair(name: str) -> tuple[FloatArray, FloatArray]:
+            return (
+                np.array([getattr(m, f"{name}_min") for m in models], dtype=np.float64),
+                np.array([getattr(m, f"{name}_max") for m in models], dtype=np.float64),
+            )
+
+        return cls(
+            p=pair("p"), v=pair("v"), kp=pair("kp"), kd=pair("kd"), t=pair("t"), i=pair("i")
+        )
+
+    def lsb(self, field: str) -> FloatArray:
+        """One quantisation step of a field, in its unit."""
+        low, high = getattr(self, field)
+        bits = COMMAND_BITS.get(field) or REPLY_BITS[field]
+        return np.asarray((high - low) / (2**bits - 1), dtype=np.float64)
+
+
+def float_to_uint(x: ArrayLike, low: ArrayLike, high: ArrayLike, bits: int, field: str) -> IntArray:
+    """Saturate to [low, high] and quantise to ``bits``; raises MitCodecError on NaN/inf."""
+    values = np.asarray(x, dtype=np.float64)
+    bad = ~np.isfinite(values)
+    if np.any(bad):
+        index = int(np.flatnonzero(bad.ravel())[0])
+        raise MitCodecError(f"{field}: joint {index} is {values.ravel()[index]}, not a number")
+    lo, hi = np.asarray(low, dtype=np.float64), np.asarray(high, dtype=np.float64)
+    clipped = np.clip(values, lo, hi)
+    codes = np.floor((clipped - lo) * (2**bits - 1) / (hi - lo) + 0.5)
+    return np.clip(codes, 0, 2**bits - 1).astype(np.int64)
+
+
+def uint_to_float(u: npt.ArrayLike, low: ArrayLike, high: ArrayLike, bits: int) -> FloatArray:
+    """The value a code stands for."""
+    lo, hi = np.asarray(low, dtype=np.float64), np.asarray(high, dtype=np.float64)
+    return np.asarray(np.asarray(u, dtype=np.float64) * (hi - lo) / (2**bits - 1) + lo)
+
+
+@dataclass(frozen=True)
+class Command:
+    """Decoded command fields, (joint,) each: set-point, gains and feed-forward torque."""
+
+    p: FloatArray
+    v: FloatArray
+    kp: FloatArray
+    kd: FloatArray
+    t: FloatArray
+
+
+@dataclass(frozen=True)
+class Reply:
+    """Decoded reply fields, (frame,) each: actuator id, position, velocity, current."""
+
+    actuator_id: IntArray
+    p: FloatArray
+    v: FloatArray
+    i: FloatArray
+
+
+def encode_commands(
+    p: ArrayLike, v: ArrayLike, kp: ArrayLike, kd: ArrayLike, t: ArrayLike, ranges: MitRanges
+) -> Bytes2D:
+    """Command frames for every joint, ``(joint, 8)`` uint8 (fields broadcast together)."""
+    fields = np.broadcast_arrays(
+        *(np.atleast_1d(np.asarray(f, dtype=np.float64)) for f in (p, v, kp, kd, t))
+    )
+    codes = {
+        name: float_to_uint(value, *getattr(ranges, name), COMMAND_BITS[name], name)
+        for name, value in zip(COMMAND_BITS, fields, strict=True)
+    }
+    cp, cv, ckp, ckd, ct = np.broadcast_arrays(*(codes[name] for name in COMMAND_BITS))
+    collides = (cp == 0xFFFF) & (cv == 0xFFF) & (ckp == 0xFFF) & (ckd == 0xFFF)
+    ct = np.where(collides & (ct >= 0xFFC) & (ct <= 0xFFE), _SAFE_T_CODE, ct)
+    frames = np.empty((cp.shape[0], COMMAND_BYTES), dtype=np.uint8)
+    frames[:, 0] = cp >> 8
+    frames[:, 1] = cp & 0xFF
+    frames[:, 2] = cv >> 4
+    frames[:, 3] = ((cv & 0xF) << 4) | (ckp >> 8)
+    frames[:, 4] = ckp & 0xFF
+    frames[:, 5] = ckd >> 4
+    frames[:, 6] = ((ckd & 0xF) << 4) | (ct >> 8)
+    frames[:, 7] = ct & 0xFF
+    return frames
+
+
+def _as_frames(frames: npt.ArrayLike | bytes, width: int, what: str) -> IntArray:
+    if isinstance(frames, bytes | bytearray):
+        frames = np.frombuffer(bytes(frames), dtype=np.uint8)
+    array = np.atleast_2d(np.asarray(frames))
+    if array.ndim != 2 or array.shape[1] != width:
+        raise MitCodecError(f"{what} frames must be {width} bytes, got shape {array.shape}")
+    return array.astype(np.int64)
+
+
+def decode_commands(frames: npt.ArrayLike | bytes, ranges: MitRanges) -> Command:
+    """Fields of ``(joint, 8)`` command frames (special frames are not commands: check first)."""
+    b = _as_frames(frames, COMMAND_BYTES, "command")
+    codes = {
+        "p": (b[:, 0] << 8) | b[:, 1],
+        "v": (b[:, 2] << 4) | (b[:, 3] >> 4),
+        "kp": ((b[:, 3] & 0xF) << 8) | b[:, 4],
+        "kd": (b[:, 5] << 4) | (b[:, 6] >> 4),
+        "t": ((b[:, 6] & 0xF) << 8) | b[:, 7],
+    }
+    values = {
+        name: uint_to_float(code, *getattr(ranges, name), COMMAND_BITS[name])
+        for name, code in codes.items()
+    }
+    return Command(**values)
+
+
+def encode_replies(
+    actuator_id: npt.ArrayLike, p: ArrayLike, v: ArrayLike, i: ArrayLike, ranges: MitRanges
+) -> Bytes2D:
+    """Reply frames, ``(joint, 6)`` uint8: what the actuator firmware sends."""
+    ids = np.atleast_1d(np.asarray(actuator_id, dtype=np.int64))
+    if np.any((ids < 0) | (ids > 0xFF)):
+        raise MitCodecError(f"actuator_id: {ids.tolist()} must fit one byte (0..255)")
+    ids, *fields = np.broadcast_arrays(
+        ids, *(np.atleast_1d(np.asarray(f, dtype=np.float64)) for f in (p, v, i))
+    )
+    ids, cp, cv, ci = np.broadcast_arrays(
+        ids,
+        *(
+            float_to_uint(value, *getattr(ranges, name), REPLY_BITS[name], name)
+            for name, value in zip(REPLY_BITS, fields, strict=True)
+        ),
+    )
+    frames = np.empty((ids.shape[0], REPLY_BYTES), dtype=np.uint8)
+    frames[:, 0] = ids
+    frames[:, 1] = cp >> 8
+    frames[:, 2] = cp & 0xFF
+    frames[:, 3] = cv >> 4
+    frames[:, 4] = ((cv & 0xF) << 4) | (ci >> 8)
+    frames[:, 5] = ci & 0xFF
+    return frames
+
+
+def decode_replies(frames: npt.ArrayLike | bytes, ranges: MitRanges) -> Reply:
+    """Fields of ``(frame, 6)`` reply frames; byte 0 names the actuator (demultiplex on it)."""
+    b = _as_frames(frames, REPLY_BYTES, "reply")
+    return Reply(
+        actuator_id=b[:, 0],
+        p=uint_to_float((b[:, 1] << 8) | b[:, 2], *ranges.p, REPLY_BITS["p"]),
+        v=uint_to_float((b[:, 3] << 4) | (b[:, 4] >> 4), *ranges.v, REPLY_BITS["v"]),
+        i=uint_to_float(((b[:, 4] & 0xF) << 8) | b[:, 5], *ranges.i, REPLY_BITS["i"]),
+    )
+
+
+def reply_actuator_id(data: bytes) -> int:
+    """The actuator a reply comes from (byte 0); raises MitCodecError on a wrong length."""
+    if len(data) != REPLY_BYTES:
+        raise MitCodecError(f"reply must be {REPLY_BYTES} bytes, got {len(data)}")
+    return data[0]
+
+
+def special_kind(data: bytes) -> Literal["enter", "exit", "zero"] | None:
+    """Which special frame ``data`` is, or None for an ordinary command."""
+    return SPECIAL_FRAMES.get(bytes(data))

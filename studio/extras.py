@@ -1,0 +1,21 @@
+"""Clear errors when the optional ``studio`` dependencies are missing."""
+
+from __future__ import annotations
+
+import importlib
+from types import ModuleType
+
+
+class StudioDependencyMissing(ImportError):
+    """A studio feature needs a package from the ``studio`` extra."""
+
+
+def require(module: str) -> ModuleType:
+    """Import ``module`` or raise StudioDependencyMissing with the install command."""
+    try:
+        return importlib.import_module(module)
+    except ImportError as exc:
+        raise StudioDependencyMissing(
+            f"{module} is needed here but not installed; install the studio extra: "
+            "pip install 'snakegait[studio]' (torch first: pip install torch==2.13.0)"
+        ) from exc
