@@ -107,7 +107,7 @@ def float_to_uint(x: ArrayLike, low: ArrayLike, high: ArrayLike, bits: int, fiel
     bad = ~np.isfinite(values)
     if np.any(bad):
         index = int(np.flatnonzero(bad.ravel())[0])
-        raise MitCodecError(f"{field}: joint {index} is {values.ravel()[index]}, not a number")
+        raise MitCodecError(f"{field}: joint {index} is {values.ravel()[index]}, not a finite number")
     lo, hi = np.asarray(low, dtype=np.float64), np.asarray(high, dtype=np.float64)
     clipped = np.clip(values, lo, hi)
     codes = np.floor((clipped - lo) * (2**bits - 1) / (hi - lo) + 0.5)

@@ -1,0 +1,88 @@
+"""Fixtures shared by the whole suite: the repository root and real vcan channels."""
+
+from __future__ import annotations
+
+import os
+import socket
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+VCAN_HOWTO = (
+    "run them with `make test-vcan` (real SocketCAN inside User-Mode Linux when the kernel lacks "
+    "CAN), or on a Linux host with CAN: sudo modprobe vcan; sudo ip link add dev vcan0 type vcan; "
+    "sudo ip link set vcan0 mtu 72; sudo ip link set up vcan0"
+)
+
+
+def vcan_usable(channel: str) -> bool:
+    """True when this kernel has AF_CAN and ``channel`` can be bound."""
+    try:
+        sock = socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW)
+    except (OSError, AttributeError):
+        return False
+    with sock:
+        try:
+            sock.bind((channel,))
+        except OSError:
+            return False
+    return True
+
+
+def _vcan(channel: str) -> str:
+    if vcan_usable(channel):
+        return channel
+    if os.environ.get("SNAKEGAIT_VCAN") == "required":
+        pytest.fail(f"the vcan harness promised {channel}, but it cannot be bound here")
+    pytest.skip(f"no usable {channel} on this host: {VCAN_HOWTO}")
+
+
+@pytest.fixture
+def vcan0() -> str:
+    """Name of a real, up vcan interface; fails inside the harness if it is missing."""
+    return _vcan("vcan0")
+
+
+@pytest.fixture
+def vcan1() -> str:
+    return _vcan("vcan1")
+
+
+@pytest.fixture(scope="session")
+def repo() -> Path:
+    return REPO
+
+
+def _example_gait_dict(robot_name: str = "eels", k: int = 2) -> dict[str, object]:
+    """A valid, uncertified Fourier gait for a bundled robot, as plain JSON data."""
+    from shared.robot import description_hash, load_robot
+
+    robot = load_robot(robot_name)
+    joints = []
+    for n, joint in enumerate(robot.joints):
+        components = [
+            {"amplitude": 0.3 / (c + 1), "frequency_hz": 0.5 * (c + 1), "phase": 0.7 * n + c}
+            for c in range(k)
+        ]
+        joints.append({"joint": joint.name, "offset": 0.01 * n, "components": components})
+    return {
+        "schema_version": 1,
+        "gait_id": f"{robot_name}-example-1",
+        "robot": {"name": robot.name, "description_hash": description_hash(robot)},
+        "form": {"kind": "fourier", "joints": joints},
+        "duration": "periodic",
+        "ramp_in": 2.0,
+        "ramp_out": 2.0,
+        "provenance": {"created_at": "2026-12-13T00:00:00Z", "code_version": "test"},
+    }
+
+
+@pytest.fixture
+def example_gait_dict() -> dict[str, object]:
+    return _example_gait_dict()
+
+
+@pytest.fixture
+def gait_dict_for():  # type: ignore[no-untyped-def]
+    return _example_gait_dict

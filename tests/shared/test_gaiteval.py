@@ -1,0 +1,103 @@
+from __future__ import annotations
+
+import json
+import math
+from typing import Any
+
+import numpy as np
+import pytest
+
+from shared.gaiteval import (
+    GaitCoefficients,
+    accelerations,
+    analytic_bounds,
+    coefficients,
+    evaluate,
+    positions,
+    velocities,
+)
+from shared.gaitfile import parse_gait
+
+
+def test_fourier_matches_the_formula_written_out(example_gait_dict: dict[str, Any]) -> None:
+    gait = parse_gait(json.dumps(example_gait_dict))
+    c = coefficients(gait)
+    t = 1.234
+    got = positions(c, t)
+    for n, joint in enumerate(gait.form.joints):
+        want = joint.offset + sum(
+            k.amplitude * math.sin(2 * math.pi * k.frequency_hz * t + k.phase)
+            for k in joint.components
+        )
+        assert got[n] == pytest.approx(want, abs=1e-12)
+
+
+def test_serpentoid_is_eq9_with_joint_index(example_gait_dict: dict[str, Any]) -> None:
+    names = [j["joint"] for j in example_gait_dict["form"]["joints"]]
+    amplitudes = [0.1 + 0.02 * n for n in range(len(names))]
+    data = dict(
+        example_gait_dict,
+        form={
+            "kind": "serpentoid",
+            "omega_t": 2.0,
+            "omega_s": 0.6,
+            "joints": [
+                {"joint": name, "amplitude": a, "offset": -0.05, "phase": 0.3 * n}
+                for n, (name, a) in enumerate(zip(names, amplitudes, strict=True))
+            ],
+        },
+    )
+    c = coefficients(parse_gait(json.dumps(data)))
+    t = np.linspace(0.0, 5.0, 11)
+    n = np.arange(len(names))
+    want = np.array(amplitudes) * np.sin(0.6 * n + 2.0 * t[:, None] + 0.3 * n) - 0.05
+    np.testing.assert_allclose(positions(c, t), want, atol=1e-12)
+
+
+def test_shapes_time_by_joint(example_gait_dict: dict[str, Any]) -> None:
+    c = coefficients(parse_gait(json.dumps(example_gait_dict)))
+    assert positions(c, 0.5).shape == (20,)
+    assert velocities(c, np.zeros(7)).shape == (7, 20)
+    assert accelerations(c, np.arange(3.0)).shape == (3, 20)
+    with pytest.raises(ValueError, match="scalar or"):
+        positions(c, np.zeros((2, 2)))
+    with pytest.raises(ValueError, match="NaN"):
+        positions(c, float("nan"))
+
+
+def test_derivatives_agree_with_finite_differences(example_gait_dict: dict[str, Any]) -> None:
+    c = coefficients(parse_gait(json.dumps(example_gait_dict)))
+    t = np.linspace(0.0, 4.0, 401)
+    h = 1e-5
+    phi, phi_dot = evaluate(c, t)
+    np.testing.assert_allclose(phi_dot, (positions(c, t + h) - positions(c, t - h)) / (2 * h),
+                               atol=1e-6)
+    np.testing.assert_allclose(
+        accelerations(c, t), (velocities(c, t + h) - velocities(c, t - h)) / (2 * h), atol=1e-5
+    )
+    np.testing.assert_array_equal(phi, positions(c, t))
+
+
+def test_bounds_are_the_triangle_inequality_and_tight_for_one_sine() -> None:
+    c = GaitCoefficients(
+        offset=np.array([0.2, -0.1]),
+        amplitude=np.array([[0.5, 0.0], [0.3, 0.2]]),
+        frequency_hz=np.array([[1.0, 0.0], [0.5, 2.0]]),
+        phase=np.zeros((2, 2)),
+    )
+    bounds = analytic_bounds(c)
+    np.testing.assert_allclose(bounds.max_abs_position, [0.7, 0.6])
+    np.testing.assert_allclose(bounds.max_abs_velocity, [0.5 * 2 * math.pi,
+                                                         0.3 * math.pi + 0.2 * 4 * math.pi])
+    np.testing.assert_allclose(bounds.max_abs_acceleration,
+                               [0.5 * (2 * math.pi) ** 2, 0.3 * math.pi**2 + 0.2 * (4 * math.pi) ** 2])
+    # A single sine reaches its bound: the dense maximum equals it.
+    t = np.linspace(0.0, 1.0, 100_001)
+    assert np.max(np.abs(positions(c, t)[:, 0])) == pytest.approx(0.7, abs=1e-8)
+
+
+def test_coefficients_refuse_bad_arrays() -> None:
+    with pytest.raises(ValueError, match="amplitude must be"):
+        GaitCoefficients(np.zeros(2), np.zeros((3, 1)), np.zeros((3, 1)), np.zeros((3, 1)))
+    with pytest.raises(ValueError, match="NaN"):
+        GaitCoefficients(np.zeros(1), np.full((1, 1), np.nan), np.zeros((1, 1)), np.zeros((1, 1)))

@@ -1,0 +1,151 @@
+"""MIT codec against the committed golden vectors and hand-checked bytes."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from shared.errors import MitCodecError
+from shared.mit import (
+    ENTER_MOTOR_MODE,
+    EXIT_MOTOR_MODE,
+    SET_ZERO,
+    MitRanges,
+    decode_commands,
+    decode_replies,
+    encode_commands,
+    encode_replies,
+    reply_actuator_id,
+    special_kind,
+)
+from shared.robot import load_robot
+
+VECTORS = json.loads((Path(__file__).resolve().parents[2] / "shared/vectors/mit.json").read_text())
+COMMAND_FIELDS = ("p", "v", "kp", "kd", "t")
+
+
+def ranges_named(name: str) -> MitRanges:
+    r = VECTORS["ranges"][name]
+    return MitRanges(**{k: (np.asarray(lo), np.asarray(hi)) for k, (lo, hi) in r.items()})
+
+
+def test_vector_file_is_big_enough() -> None:
+    assert len(VECTORS["commands"]) + len(VECTORS["replies"]) >= 40
+    names = " ".join(c["name"] for c in VECTORS["commands"])
+    for word in ("zero", "minimum", "maximum", "LSB", "saturates", "collide"):
+        assert word in names
+
+
+@pytest.mark.parametrize("case", VECTORS["commands"], ids=lambda c: f"{c['ranges']}:{c['name']}")
+def test_command_golden(case: dict[str, Any]) -> None:
+    ranges = ranges_named(case["ranges"])
+    fields = case["fields"]
+    frame = encode_commands(*(fields[f] for f in COMMAND_FIELDS), ranges)
+    assert frame.shape == (1, 8)
+    assert frame.dtype == np.uint8
+    assert frame[0].tobytes().hex() == case["hex"]
+    decoded = decode_commands(bytes.fromhex(case["hex"]), ranges)
+    for name in COMMAND_FIELDS:
+        low, high = (float(x) for x in getattr(ranges, name))
+        want = min(max(fields[name], low), high)
+        tolerance = 0.5 * float(ranges.lsb(name)) + 1e-9
+        if "collide" in case["name"] and name == "t":
+            tolerance = 3.5 * float(ranges.lsb(name))
+        assert float(getattr(decoded, name)[0]) == pytest.approx(want, abs=tolerance), name
+
+
+@pytest.mark.parametrize("case", VECTORS["replies"], ids=lambda c: f"{c['ranges']}:{c['name']}")
+def test_reply_golden(case: dict[str, Any]) -> None:
+    ranges = ranges_named(case["ranges"])
+    fields = case["fields"]
+    frame = encode_replies(case["actuator_id"], fields["p"], fields["v"], fields["i"], ranges)
+    assert frame[0].tobytes().hex() == case["hex"]
+    data = bytes.fromhex(case["hex"])
+    assert reply_actuator_id(data) == case["actuator_id"]
+    decoded = decode_replies(data, ranges)
+    assert int(decoded.actuator_id[0]) == case["actuator_id"]
+    for name in ("p", "v", "i"):
+        low, high = (float(x) for x in getattr(ranges, name))
+        want = min(max(fields[name], low), high)
+        assert float(getattr(decoded, name)[0]) == pytest.approx(
+            want, abs=0.5 * float(ranges.lsb(name)) + 1e-9
+        )
+
+
+def test_hand_checked_bytes() -> None:
+    ranges = MitRanges.for_robot(load_robot("eels"))
+    # p = 0 sits at code 32767.5, which rounds up to 0x8000; v, t similarly to 0x800; gains 0.
+    frame = encode_commands(0.0, 0.0, 0.0, 0.0, 0.0, ranges)[0]
+    assert frame.tobytes() == bytes([0x80, 0x00, 0x80, 0x00, 0x00, 0x00, 0x08, 0x00])
+    top = encode_commands(12.5, 65.0, 2000.0, 100.0, 200.0, ranges)[0]
+    assert top.tobytes() == b"\xff" * 8  # every field at its maximum: not a special frame
+
+
+def test_vectorized_over_joints_with_per_joint_ranges() -> None:
+    robot = load_robot("eels")
+    ranges = MitRanges.for_robot(robot)
+    rng = np.random.default_rng(1)
+    p = rng.uniform(-6, 6, robot.n_joints)
+    frames = encode_commands(p, 0.0, robot.control.kp, robot.control.kd, 0.0, ranges)
+    assert frames.shape == (robot.n_joints, 8)
+    decoded = decode_commands(frames, ranges)
+    np.testing.assert_allclose(decoded.p, p, atol=0.5 * float(ranges.lsb("p")[0]) + 1e-12)
+    np.testing.assert_allclose(decoded.kp, robot.control.kp, atol=0.5 * 2000 / 4095)
+    replies = encode_replies(np.array(robot.can_ids()), p, 0.0, 1.0, ranges)
+    assert replies[:, 0].tolist() == list(robot.can_ids())
+
+
+def test_saturates_never_wraps() -> None:
+    ranges = MitRanges.for_robot(load_robot("eels"))
+    above = decode_commands(encode_commands(0.0, 0.0, 0.0, 0.0, 1e9, ranges), ranges)
+    below = decode_commands(encode_commands(0.0, 0.0, 0.0, 0.0, -1e9, ranges), ranges)
+    assert float(above.t[0]) == 200.0
+    assert float(below.t[0]) == -200.0
+
+
+@pytest.mark.parametrize("bad", [float("nan"), float("inf"), -float("inf")])
+@pytest.mark.parametrize("field", COMMAND_FIELDS)
+def test_non_finite_values_are_refused_naming_the_field(bad: float, field: str) -> None:
+    ranges = MitRanges.for_robot(load_robot("eels"))
+    values = {f: np.zeros(20) for f in COMMAND_FIELDS}
+    values[field][7] = bad
+    with pytest.raises(MitCodecError, match=rf"^{field}: joint 7 is"):
+        encode_commands(*(values[f] for f in COMMAND_FIELDS), ranges)
+
+
+def test_reply_non_finite_and_bad_id_refused() -> None:
+    ranges = MitRanges.for_robot(load_robot("eels"))
+    with pytest.raises(MitCodecError, match="i: joint 0"):
+        encode_replies(1, 0.0, 0.0, float("nan"), ranges)
+    with pytest.raises(MitCodecError, match="one byte"):
+        encode_replies(256, 0.0, 0.0, 0.0, ranges)
+
+
+def test_special_frames() -> None:
+    assert ENTER_MOTOR_MODE.hex() == VECTORS["special"]["enter"]
+    assert EXIT_MOTOR_MODE.hex() == VECTORS["special"]["exit"]
+    assert SET_ZERO.hex() == VECTORS["special"]["zero"]
+    assert special_kind(ENTER_MOTOR_MODE) == "enter"
+    assert special_kind(EXIT_MOTOR_MODE) == "exit"
+    assert special_kind(SET_ZERO) == "zero"
+    assert special_kind(b"\xff" * 8) is None
+
+
+def test_encoder_never_emits_a_special_frame() -> None:
+    ranges = MitRanges.for_robot(load_robot("eels"))
+    lsb = float(ranges.lsb("t")[0])
+    for steps in range(6):
+        frame = encode_commands(12.5, 65.0, 2000.0, 100.0, 200.0 - steps * lsb, ranges)[0]
+        assert special_kind(frame.tobytes()) is None
+
+
+def test_wrong_frame_lengths() -> None:
+    ranges = MitRanges.for_robot(load_robot("eels"))
+    with pytest.raises(MitCodecError, match="8 bytes"):
+        decode_commands(b"\x00" * 7, ranges)
+    with pytest.raises(MitCodecError, match="6 bytes"):
+        reply_actuator_id(b"\x01\x02")
