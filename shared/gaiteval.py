@@ -71,7 +71,7 @@ def coefficients(gait: GaitFile | FourierForm | SerpentoidForm) -> GaitCoefficie
             frequency_hz=np.full((n_joints, 1), form.omega_t / TWO_PI),
             phase=(form.omega_s * index + np.array([j.phase for j in form.joints]))[:, None],
         )
-    k = max(1, max(len(j.components) for j in form.joints))
+    k = max(1, *(len(j.components) for j in form.joints))
     amplitude = np.zeros((n_joints, k))
     frequency = np.zeros((n_joints, k))
     phase = np.zeros((n_joints, k))
@@ -119,7 +119,9 @@ def velocities(c: GaitCoefficients, t: float | FloatArray) -> FloatArray:
 def accelerations(c: GaitCoefficients, t: float | FloatArray) -> FloatArray:
     """φ̈(t), rad/s²."""
     theta, scalar = _angles(c, t)
-    acceleration = -np.einsum("tjk,jk->tj", np.sin(theta), c.amplitude * c.angular_frequency**2)
+    acceleration: FloatArray = -np.einsum(
+        "tjk,jk->tj", np.sin(theta), c.amplitude * c.angular_frequency**2
+    )
     return acceleration[0] if scalar else acceleration
 
 

@@ -1,6 +1,7 @@
 """Minisign-compatible Ed25519 keys and detached signatures, with no binary needed.
 
-The format (https://jedisct1.github.io/minisign/), byte for byte, as Debian's minisign 0.11 writes it:
+The format (https://jedisct1.github.io/minisign/), byte for byte, as Debian's minisign 0.11
+writes it:
 
 * public key: ``"Ed" || key_id[8] || ed25519_pk[32]``, base64, under an untrusted comment line;
 * secret key (unencrypted, ``minisign -G -W``): ``"Ed" || kdf "\\0\\0" || "B2" || salt[32] ||

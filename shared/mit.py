@@ -75,9 +75,7 @@ class MitRanges:
                 np.asarray(getattr(model, f"{name}_max"), dtype=np.float64),
             )
 
-        return cls(
-            p=pair("p"), v=pair("v"), kp=pair("kp"), kd=pair("kd"), t=pair("t"), i=pair("i")
-        )
+        return cls(p=pair("p"), v=pair("v"), kp=pair("kp"), kd=pair("kd"), t=pair("t"), i=pair("i"))
 
     @classmethod
     def for_robot(cls, robot: RobotDescription) -> MitRanges:
@@ -90,13 +88,16 @@ class MitRanges:
                 np.array([getattr(m, f"{name}_max") for m in models], dtype=np.float64),
             )
 
-        return cls(
-            p=pair("p"), v=pair("v"), kp=pair("kp"), kd=pair("kd"), t=pair("t"), i=pair("i")
-        )
+        return cls(p=pair("p"), v=pair("v"), kp=pair("kp"), kd=pair("kd"), t=pair("t"), i=pair("i"))
+
+    def field(self, name: str) -> tuple[FloatArray, FloatArray]:
+        """(min, max) of a field by name: ``p``, ``v``, ``kp``, ``kd``, ``t`` or ``i``."""
+        pair: tuple[FloatArray, FloatArray] = getattr(self, name)
+        return pair
 
     def lsb(self, field: str) -> FloatArray:
         """One quantisation step of a field, in its unit."""
-        low, high = getattr(self, field)
+        low, high = self.field(field)
         bits = COMMAND_BITS.get(field) or REPLY_BITS[field]
         return np.asarray((high - low) / (2**bits - 1), dtype=np.float64)
 
@@ -107,11 +108,14 @@ def float_to_uint(x: ArrayLike, low: ArrayLike, high: ArrayLike, bits: int, fiel
     bad = ~np.isfinite(values)
     if np.any(bad):
         index = int(np.flatnonzero(bad.ravel())[0])
-        raise MitCodecError(f"{field}: joint {index} is {values.ravel()[index]}, not a finite number")
+        raise MitCodecError(
+            f"{field}: joint {index} is {values.ravel()[index]}, not a finite number"
+        )
     lo, hi = np.asarray(low, dtype=np.float64), np.asarray(high, dtype=np.float64)
     clipped = np.clip(values, lo, hi)
     codes = np.floor((clipped - lo) * (2**bits - 1) / (hi - lo) + 0.5)
-    return np.clip(codes, 0, 2**bits - 1).astype(np.int64)
+    result: IntArray = np.clip(codes, 0, 2**bits - 1).astype(np.int64)
+    return result
 
 
 def uint_to_float(u: npt.ArrayLike, low: ArrayLike, high: ArrayLike, bits: int) -> FloatArray:
@@ -149,7 +153,7 @@ def encode_commands(
         *(np.atleast_1d(np.asarray(f, dtype=np.float64)) for f in (p, v, kp, kd, t))
     )
     codes = {
-        name: float_to_uint(value, *getattr(ranges, name), COMMAND_BITS[name], name)
+        name: float_to_uint(value, *ranges.field(name), COMMAND_BITS[name], name)
         for name, value in zip(COMMAND_BITS, fields, strict=True)
     }
     cp, cv, ckp, ckd, ct = np.broadcast_arrays(*(codes[name] for name in COMMAND_BITS))
@@ -187,7 +191,7 @@ def decode_commands(frames: npt.ArrayLike | bytes, ranges: MitRanges) -> Command
         "t": ((b[:, 6] & 0xF) << 8) | b[:, 7],
     }
     values = {
-        name: uint_to_float(code, *getattr(ranges, name), COMMAND_BITS[name])
+        name: uint_to_float(code, *ranges.field(name), COMMAND_BITS[name])
         for name, code in codes.items()
     }
     return Command(**values)
@@ -206,7 +210,7 @@ def encode_replies(
     ids, cp, cv, ci = np.broadcast_arrays(
         ids,
         *(
-            float_to_uint(value, *getattr(ranges, name), REPLY_BITS[name], name)
+            float_to_uint(value, *ranges.field(name), REPLY_BITS[name], name)
             for name, value in zip(REPLY_BITS, fields, strict=True)
         ),
     )

@@ -165,7 +165,9 @@ class RobotDescription(BaseModel):
             raise ValueError("a robot needs at least one joint")
         names = [j.name for j in self.joints]
         if len(set(names)) != len(names):
-            raise ValueError(f"joint names repeat: {sorted(n for n in names if names.count(n) > 1)}")
+            raise ValueError(
+                f"joint names repeat: {sorted(n for n in names if names.count(n) > 1)}"
+            )
         ids = [j.can_id for j in self.joints]
         if len(set(ids)) != len(ids):
             raise ValueError(f"CAN IDs repeat: {sorted({i for i in ids if ids.count(i) > 1})}")

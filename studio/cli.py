@@ -10,7 +10,7 @@ from shared import __version__
 from shared.errors import SnakegaitError
 from shared.mjcf import build_mjcf
 from shared.robot import bundled_robots, describe, load_robot
-from studio.extras import StudioDependencyMissing, require
+from studio.extras import StudioDependencyError, require
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -74,7 +74,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(describe(load_robot(args.robot)))
         elif args.command == "mjcf":
             _mjcf(args)
-    except (SnakegaitError, StudioDependencyMissing) as exc:
+    except (SnakegaitError, StudioDependencyError) as exc:
         print(f"snakegait-studio: {exc}", file=sys.stderr)
         return 2
     return 0

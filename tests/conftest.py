@@ -8,6 +8,8 @@ from pathlib import Path
 
 import pytest
 
+from shared.robot import description_hash, load_robot
+
 REPO = Path(__file__).resolve().parent.parent
 VCAN_HOWTO = (
     "run them with `make test-vcan` (real SocketCAN inside User-Mode Linux when the kernel lacks "
@@ -56,8 +58,6 @@ def repo() -> Path:
 
 def _example_gait_dict(robot_name: str = "eels", k: int = 2) -> dict[str, object]:
     """A valid, uncertified Fourier gait for a bundled robot, as plain JSON data."""
-    from shared.robot import description_hash, load_robot
-
     robot = load_robot(robot_name)
     joints = []
     for n, joint in enumerate(robot.joints):

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from shared.dbc import build_dbc
-from shared.mit import MitRanges
+from shared.mit import MitRanges, decode_commands
 from shared.robot import load_robot
 
 cantools = pytest.importorskip("cantools")
@@ -42,8 +42,7 @@ def test_messages_cover_every_actuator(db) -> None:  # type: ignore[no-untyped-d
 
 
 def _dbc_cases(kind: str) -> list[dict[str, object]]:
-    cases = [c for c in VECTORS[kind] if c["ranges"] == "qdd200"]
-    return cases
+    return [c for c in VECTORS[kind] if c["ranges"] == "qdd200"]
 
 
 def test_enough_vectors_in_the_dbc_ranges() -> None:
@@ -76,11 +75,10 @@ def test_cantools_decodes_every_reply_vector(db, case) -> None:  # type: ignore[
 
 def test_cantools_encodes_what_the_codec_decodes(db) -> None:  # type: ignore[no-untyped-def]
     # The other direction: a DBC-driven tool's frame decodes in our codec to the same values.
-    from shared.mit import decode_commands
-
     ranges = MitRanges.for_robot(load_robot("eels"))
-    data = db.encode_message(1, {"P_des": 1.0, "V_des": -2.0, "Kp": 1000.0, "Kd": 50.0,
-                                 "T_ff": 3.0})
+    data = db.encode_message(
+        1, {"P_des": 1.0, "V_des": -2.0, "Kp": 1000.0, "Kd": 50.0, "T_ff": 3.0}
+    )
     decoded = decode_commands(bytes(data), ranges)
     for field, value in {"p": 1.0, "v": -2.0, "kp": 1000.0, "kd": 50.0, "t": 3.0}.items():
         assert float(getattr(decoded, field)[0]) == pytest.approx(

@@ -70,8 +70,9 @@ def test_derivatives_agree_with_finite_differences(example_gait_dict: dict[str, 
     t = np.linspace(0.0, 4.0, 401)
     h = 1e-5
     phi, phi_dot = evaluate(c, t)
-    np.testing.assert_allclose(phi_dot, (positions(c, t + h) - positions(c, t - h)) / (2 * h),
-                               atol=1e-6)
+    np.testing.assert_allclose(
+        phi_dot, (positions(c, t + h) - positions(c, t - h)) / (2 * h), atol=1e-6
+    )
     np.testing.assert_allclose(
         accelerations(c, t), (velocities(c, t + h) - velocities(c, t - h)) / (2 * h), atol=1e-5
     )
@@ -87,10 +88,13 @@ def test_bounds_are_the_triangle_inequality_and_tight_for_one_sine() -> None:
     )
     bounds = analytic_bounds(c)
     np.testing.assert_allclose(bounds.max_abs_position, [0.7, 0.6])
-    np.testing.assert_allclose(bounds.max_abs_velocity, [0.5 * 2 * math.pi,
-                                                         0.3 * math.pi + 0.2 * 4 * math.pi])
-    np.testing.assert_allclose(bounds.max_abs_acceleration,
-                               [0.5 * (2 * math.pi) ** 2, 0.3 * math.pi**2 + 0.2 * (4 * math.pi) ** 2])
+    np.testing.assert_allclose(
+        bounds.max_abs_velocity, [0.5 * 2 * math.pi, 0.3 * math.pi + 0.2 * 4 * math.pi]
+    )
+    np.testing.assert_allclose(
+        bounds.max_abs_acceleration,
+        [0.5 * (2 * math.pi) ** 2, 0.3 * math.pi**2 + 0.2 * (4 * math.pi) ** 2],
+    )
     # A single sine reaches its bound: the dense maximum equals it.
     t = np.linspace(0.0, 1.0, 100_001)
     assert np.max(np.abs(positions(c, t)[:, 0])) == pytest.approx(0.7, abs=1e-8)

@@ -153,10 +153,10 @@ def test_other_robot_or_changed_description_is_refused(
     example_gait_dict: dict[str, Any], gait_dict_for: Any
 ) -> None:
     gait = parse_gait(_text(example_gait_dict))
-    with pytest.raises(GaitFileError, match="robot.name: gait is for 'eels', not 'seels'"):
+    with pytest.raises(GaitFileError, match=r"robot\.name: gait is for 'eels', not 'seels'"):
         check_gait_for_robot(gait, load_robot("seels"))
     stale = _set(example_gait_dict, "robot.description_hash", "sha256:" + "0" * 64)
-    with pytest.raises(GaitFileError, match="robot.description_hash"):
+    with pytest.raises(GaitFileError, match=r"robot\.description_hash"):
         check_gait_for_robot(parse_gait(_text(stale)), load_robot("eels"))
     check_gait_for_robot(parse_gait(_text(gait_dict_for("seels"))), load_robot("seels"))
 
@@ -172,18 +172,31 @@ def test_certificate_must_cover_the_same_joints(example_gait_dict: dict[str, Any
         "code_version": "test",
         "bounds": bounds,
         "checks": [
-            {"name": "position", "passed": True, "value": 1.0, "limit": 1.4, "margin": 0.1,
-             "unit": "rad"}
+            {
+                "name": "position",
+                "passed": True,
+                "value": 1.0,
+                "limit": 1.4,
+                "margin": 0.1,
+                "unit": "rad",
+            }
         ],
-        "replay": {"duration": 30.0, "distance": 12.0, "speed": 0.4, "lateral_divergence": 0.5,
-                   "peak_torque": 120.0, "max_tracking_error": 0.05, "guard_clamps": 0},
+        "replay": {
+            "duration": 30.0,
+            "distance": 12.0,
+            "speed": 0.4,
+            "lateral_divergence": 0.5,
+            "peak_torque": 120.0,
+            "max_tracking_error": 0.05,
+            "guard_clamps": 0,
+        },
     }
     certified = parse_gait(_text(dict(example_gait_dict, certificate=certificate)))
     assert certified.certificate is not None
     assert certified.certificate.replay.guard_clamps == 0
     wrong = copy.deepcopy(certificate)
     wrong["bounds"] = bounds[:-1]
-    with pytest.raises(GaitFileError, match="certificate.bounds"):
+    with pytest.raises(GaitFileError, match=r"certificate\.bounds"):
         parse_gait(_text(dict(example_gait_dict, certificate=wrong)))
 
 
@@ -198,5 +211,5 @@ def test_unreadable_file(tmp_path: Path) -> None:
         load_gait(tmp_path / "none.json")
     broken = tmp_path / "broken.json"
     broken.write_text("{")
-    with pytest.raises(GaitFileError, match="broken.json"):
+    with pytest.raises(GaitFileError, match=r"broken\.json"):
         load_gait(broken)

@@ -100,7 +100,16 @@ def test_we_accept_what_minisign_signs(minisign_bin: str, tmp_path: Path) -> Non
     data_path = tmp_path / "gait.json"
     data_path.write_bytes(DATA)
     subprocess.run(
-        [minisign_bin, "-S", "-s", str(secret_path), "-m", str(data_path), "-t", "made by minisign"],
+        [
+            minisign_bin,
+            "-S",
+            "-s",
+            str(secret_path),
+            "-m",
+            str(data_path),
+            "-t",
+            "made by minisign",
+        ],
         check=True,
         capture_output=True,
         stdin=subprocess.DEVNULL,
@@ -235,7 +244,7 @@ def test_key_directory_errors(tmp_path: Path) -> None:
         load_trusted_keys(tmp_path / "dup")
     (tmp_path / "bad").mkdir()
     (tmp_path / "bad" / "x.pub").write_text("untrusted comment: x\nnot base64!\n")
-    with pytest.raises(SignatureError, match="x.pub: public key is not valid base64"):
+    with pytest.raises(SignatureError, match=r"x\.pub: public key is not valid base64"):
         load_trusted_keys(tmp_path / "bad")
 
 

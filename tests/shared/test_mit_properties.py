@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 pytest.importorskip("hypothesis")
-from hypothesis import given, settings  # noqa: E402
-from hypothesis import strategies as st  # noqa: E402
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from shared.mit import (  # noqa: E402
+from shared.mit import (
     MitRanges,
     decode_commands,
     decode_replies,
@@ -17,7 +17,7 @@ from shared.mit import (  # noqa: E402
     encode_replies,
     special_kind,
 )
-from shared.robot import load_robot  # noqa: E402
+from shared.robot import load_robot
 
 RANGES = MitRanges.from_model(load_robot("eels").actuator_of(0))
 

@@ -3,10 +3,11 @@
 
 On a host whose kernel has AF_CAN and a ``vcan0`` that is up, the command runs here.  Otherwise
 (this project's CI machines: ``# CONFIG_CAN is not set``) it boots Debian's User-Mode Linux with the
-host's filesystem as its root, loads the CAN modules, creates ``vcan0``/``vcan1`` (CAN FD capable)
-and runs the command inside, in one boot.  Either way the command sees ``SNAKEGAIT_VCAN=required``,
-which turns a missing vcan from a skip into a failure.  Only where neither AF_CAN nor UML exists does
-it run the command without that flag, so the vcan tests skip and say how to get vcan.
+host's filesystem as its root, loads the CAN modules, creates ``vcan0``/``vcan1`` (CAN FD
+capable) and runs the command inside, in one boot.  Either way the command sees
+``SNAKEGAIT_VCAN=required``, which turns a missing vcan from a skip into a failure.  Only where
+neither AF_CAN nor UML exists does it run the command without that flag, so the vcan tests skip
+and say how to get vcan.
 
 Standard library only: this runs before any virtual environment exists.
 

@@ -16,7 +16,14 @@ poweroff_now() {
 mount -t proc proc /proc
 mount -t sysfs sysfs /sys
 mount -t devtmpfs devtmpfs /dev 2>/dev/null || mount -t tmpfs tmpfs /dev
-mkdir -p /dev/shm && mount -t tmpfs tmpfs /dev/shm
+# Without devtmpfs the basic nodes must be made by hand.
+[ -c /dev/null ] || mknod -m 666 /dev/null c 1 3
+[ -c /dev/zero ] || mknod -m 666 /dev/zero c 1 5
+[ -c /dev/random ] || mknod -m 666 /dev/random c 1 8
+[ -c /dev/urandom ] || mknod -m 666 /dev/urandom c 1 9
+[ -c /dev/tty ] || mknod -m 666 /dev/tty c 5 0
+[ -e /dev/fd ] || ln -s /proc/self/fd /dev/fd
+mkdir -p /dev/shm /dev/pts && mount -t tmpfs tmpfs /dev/shm
 mount -t tmpfs tmpfs /tmp
 mount -t tmpfs tmpfs /run
 mount -t hostfs -o "$SG_WORKDIR" hostfs "$SG_WORKDIR" || fail "cannot mount $SG_WORKDIR writable"

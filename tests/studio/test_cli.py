@@ -1,0 +1,41 @@
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from studio.cli import main
+
+BIN = Path(sys.executable).parent
+
+
+@pytest.mark.parametrize(
+    ("script", "module"),
+    [("snakegait-studio", "studio"), ("snakegait-fwsim", "firmware_sim")],
+)
+def test_help_works_from_console_script_and_module(script: str, module: str) -> None:
+    for argv in ([str(BIN / script), "--help"], [sys.executable, "-m", module, "--help"]):
+        result = subprocess.run(argv, capture_output=True, text=True, check=False)
+        assert result.returncode == 0, result.stderr
+        assert f"usage: {script}" in result.stdout
+
+
+def test_mjcf_check_loads_with_mujoco(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["mjcf", "--robot", "seels", "--check"]) == 0
+    out = capsys.readouterr().out
+    assert "20 position actuators" in out
+
+
+def test_mjcf_prints_xml(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["mjcf", "--robot", "eels", "--actuator", "motor"]) == 0
+    assert capsys.readouterr().out.startswith('<mujoco model="eels">')
+
+
+def test_version() -> None:
+    result = subprocess.run(
+        [str(BIN / "snakegait-studio"), "--version"], capture_output=True, text=True, check=False
+    )
+    assert result.returncode == 0
+    assert result.stdout.startswith("snakegait-studio ")

@@ -1,0 +1,60 @@
+#!/usr/bin/env bash
+# Set up everything snakegait needs on a fresh Debian 12 machine, idempotently:
+#   1. Debian packages: minisign (signature interop tests), gcc, and where the kernel has no
+#      AF_CAN, user-mode-linux + kmod (real vcan inside UML for the CAN tests);
+#   2. the virtual environment .venv with torch (CPU build, installed first) and
+#      `pip install -e '.[studio,dev]'`.  It is rebuilt only when pyproject.toml changes.
+# Environment: PYTHON (default python3.11, else python3), VENV (default .venv).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+say() { printf '\n==> %s\n' "$*"; }
+
+if [ -z "${PYTHON:-}" ]; then
+    if command -v python3.11 >/dev/null; then PYTHON=python3.11; else PYTHON=python3; fi
+fi
+if ! "$PYTHON" -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))'; then
+    echo "setup: snakegait needs Python 3.11; $PYTHON is $("$PYTHON" --version 2>&1)." >&2
+    echo "       Set PYTHON=/path/to/python3.11." >&2
+    exit 2
+fi
+VENV=${VENV:-.venv}
+
+# --- 1. Debian packages ------------------------------------------------------------------------
+missing=()
+command -v minisign >/dev/null || missing+=(minisign)
+command -v gcc >/dev/null || missing+=(gcc)
+command -v ip >/dev/null || missing+=(iproute2)
+if ! "$PYTHON" -c 'import socket; socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW)' \
+        2>/dev/null; then
+    # No CAN in this kernel: the vcan tests run inside User-Mode Linux.
+    [ -x /usr/bin/linux.uml ] || missing+=(user-mode-linux)
+    command -v insmod >/dev/null || [ -x /usr/sbin/insmod ] || missing+=(kmod)
+fi
+if [ ${#missing[@]} -gt 0 ]; then
+    say "installing Debian packages: ${missing[*]}"
+    if [ "$(id -u)" -eq 0 ]; then SUDO=(); elif command -v sudo >/dev/null; then SUDO=(sudo);
+    else
+        echo "setup: need root to install ${missing[*]} (apt-get install ${missing[*]})" >&2
+        exit 2
+    fi
+    "${SUDO[@]}" apt-get update -q
+    DEBIAN_FRONTEND=noninteractive "${SUDO[@]}" apt-get install -y -q --no-install-recommends \
+        "${missing[@]}"
+fi
+
+# --- 2. virtual environment ----------------------------------------------------------------------
+want="$(sha256sum pyproject.toml | cut -d' ' -f1)"
+stamp="$VENV/.snakegait-installed"
+if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ] && [ -x "$VENV/bin/snakegait-studio" ]; then
+    echo "setup: $VENV is up to date"
+    exit 0
+fi
+say "creating $VENV and installing snakegait[studio,dev] (a few minutes on a fresh machine)"
+[ -x "$VENV/bin/python" ] || "$PYTHON" -m venv "$VENV"
+"$VENV/bin/python" -m pip install -q --upgrade pip
+# torch first and pinned: the exact pin is a CPU build; anything looser pulls a multi-GB CUDA build.
+"$VENV/bin/pip" install -q "torch==2.13.0"
+"$VENV/bin/pip" install -q -e ".[studio,dev]"
+echo "$want" > "$stamp"
+echo "setup: $VENV ready ($("$VENV/bin/snakegait-studio" --version))"
