@@ -118,6 +118,8 @@ def run_guarded(argv: list[str], env: dict[str, str], timeout_s: float) -> int:
 
 
 def run_in_uml(command: list[str], uml: Path, mem: str, timeout_s: float) -> int:
+    if not Path.cwd().is_relative_to(REPO):
+        sys.exit(f"vcan: run from inside the work tree {REPO}; only it is writable in the guest")
     for path in (REPO, Path.cwd(), Path(sys.executable)):
         if any(c.isspace() for c in str(path)):
             sys.exit(f"vcan: UML's command line cannot carry a path with spaces: {path}")
@@ -139,7 +141,8 @@ def run_in_uml(command: list[str], uml: Path, mem: str, timeout_s: float) -> int
             "quiet",
             f"SG_WORKDIR={REPO}",
             f"SG_JOB={job}",
-            f"SG_PYTHON={sys.executable}",
+            # The base interpreter, not a venv's: it must work before the work tree is mounted.
+            f"SG_PYTHON={os.path.realpath(sys.executable)}",
         ]
         env = dict(os.environ, LD_PRELOAD=str(shim), TMPDIR=uml_dir)
         return run_guarded(argv, env, timeout_s)

@@ -9,7 +9,9 @@ export HOME=/tmp LANG=C.UTF-8
 fail() { echo "uml-init: $*" >&2; echo 125 > /proc/exitcode; poweroff_now; }
 poweroff_now() {
     sync
-    "$SG_PYTHON" -c 'import ctypes; ctypes.CDLL(None).reboot(0x4321FEDC)'
+    for python in "$SG_PYTHON" /usr/bin/python3; do
+        [ -x "$python" ] && "$python" -c 'import ctypes; ctypes.CDLL(None).reboot(0x4321FEDC)'
+    done
     exit 1
 }
 
@@ -26,6 +28,9 @@ mount -t devtmpfs devtmpfs /dev 2>/dev/null || mount -t tmpfs tmpfs /dev
 mkdir -p /dev/shm /dev/pts && mount -t tmpfs tmpfs /dev/shm
 mount -t tmpfs tmpfs /tmp
 mount -t tmpfs tmpfs /run
+# The work tree may itself live under /tmp or /run (CI clones anywhere): its mount point is made
+# after those tmpfs mounts, inside them if need be.
+mkdir -p "$SG_WORKDIR" 2>/dev/null
 mount -t hostfs -o "$SG_WORKDIR" hostfs "$SG_WORKDIR" || fail "cannot mount $SG_WORKDIR writable"
 
 ip link set lo up
