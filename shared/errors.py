@@ -5,6 +5,8 @@ Every message names the file, field or joint at fault and the limit it broke.
 
 from __future__ import annotations
 
+from pydantic import ValidationError
+
 
 class SnakegaitError(Exception):
     """Base of every error the snakegait contracts raise."""
@@ -24,3 +26,11 @@ class SignatureError(SnakegaitError):
 
 class MitCodecError(SnakegaitError, ValueError):
     """A value cannot be encoded in, or bytes cannot be decoded from, an MIT actuator frame."""
+
+
+def one_line(source: str, error: ValidationError) -> str:
+    """``source: field.path: reason`` for the first error of a pydantic validation (one line)."""
+    first = error.errors()[0]
+    location = ".".join(str(part) for part in first["loc"]) or "(top level)"
+    more = f" (and {error.error_count() - 1} more)" if error.error_count() > 1 else ""
+    return f"{source}: {location}: {first['msg']}{more}"

@@ -25,7 +25,7 @@ from typing import Annotated, Literal, Self
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from shared.errors import GaitFileError
+from shared.errors import GaitFileError, one_line
 from shared.robot import RobotDescription, description_hash
 
 GAIT_SCHEMA_VERSION = 1
@@ -210,19 +210,12 @@ class GaitFile(BaseModel):
         return max(len(j.components) for j in self.form.joints)
 
 
-def _format_validation_error(source: str, error: ValidationError) -> str:
-    first = error.errors()[0]
-    location = ".".join(str(part) for part in first["loc"]) or "(top level)"
-    more = f" (and {error.error_count() - 1} more)" if error.error_count() > 1 else ""
-    return f"{source}: {location}: {first['msg']}{more}"
-
-
 def parse_gait(text: str | bytes, source: str = "<gait>") -> GaitFile:
     """Parse gait JSON; raises GaitFileError with ``source: field.path: reason``."""
     try:
         return GaitFile.model_validate_json(text)
     except ValidationError as exc:
-        raise GaitFileError(_format_validation_error(source, exc)) from exc
+        raise GaitFileError(one_line(source, exc)) from exc
 
 
 def load_gait(path: str | Path) -> GaitFile:

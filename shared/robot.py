@@ -24,7 +24,7 @@ import numpy as np
 import numpy.typing as npt
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from shared.errors import RobotDescriptionError
+from shared.errors import RobotDescriptionError, one_line
 
 ROBOTS_DIR = Path(__file__).resolve().parent / "robots"
 DESCRIPTION_SCHEMA_VERSION = 1
@@ -284,13 +284,6 @@ def bundled_robots() -> tuple[str, ...]:
     return tuple(sorted(p.stem for p in ROBOTS_DIR.glob("*.toml")))
 
 
-def _format_validation_error(source: str, error: ValidationError) -> str:
-    first = error.errors()[0]
-    location = ".".join(str(part) for part in first["loc"]) or "(top level)"
-    more = f" (and {error.error_count() - 1} more)" if error.error_count() > 1 else ""
-    return f"{source}: {location}: {first['msg']}{more}"
-
-
 def parse_robot(text: str, source: str = "<text>") -> RobotDescription:
     """Parse and validate description TOML text; raises RobotDescriptionError naming ``source``."""
     try:
@@ -301,7 +294,7 @@ def parse_robot(text: str, source: str = "<text>") -> RobotDescription:
         # Through JSON so that strict mode reads TOML arrays as tuples and integers as floats.
         return RobotDescription.model_validate_json(json.dumps(data, allow_nan=True))
     except ValidationError as exc:
-        raise RobotDescriptionError(_format_validation_error(source, exc)) from exc
+        raise RobotDescriptionError(one_line(source, exc)) from exc
 
 
 def load_robot(robot: str | Path) -> RobotDescription:
