@@ -1,0 +1,138 @@
+"""Guards: pure functions between a desired set-point and the one that is sent.
+
+Each guard takes the state it needs, the desired set-points of every joint (``(joint,)`` arrays,
+robot order) and returns a :class:`GuardResult`: the command it lets through and a mask of the
+joints it clamped, so the caller can log each clamp as an event (clamps are events, not faults).
+The robot's executor and the studio's simulator call the same functions, so the simulator clamps
+exactly as the robot does.  Units: rad, rad/s, s.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from shared.robot import RobotDescription
+
+FloatArray = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
+
+
+@dataclass(frozen=True)
+class GuardResult:
+    """What a guard let through, and which joints it had to clamp."""
+
+    guard: str
+    command: FloatArray
+    clamped: BoolArray
+
+    @property
+    def any_clamped(self) -> bool:
+        return bool(self.clamped.any())
+
+    def events(self, joint_names: tuple[str, ...], desired: FloatArray) -> list[str]:
+        """One line per clamped joint: guard, joint, requested and applied value."""
+        return [
+            f"{self.guard}: {joint_names[i]} {desired[i]:+.4f} -> {self.command[i]:+.4f}"
+            for i in np.flatnonzero(self.clamped)
+        ]
+
+
+@dataclass(frozen=True)
+class Envelope:
+    """The position envelope: the robot's hard stops less its safety margins, rad, (joint,)."""
+
+    lower: FloatArray
+    upper: FloatArray
+
+    def __post_init__(self) -> None:
+        if self.lower.shape != self.upper.shape or self.lower.ndim != 1:
+            raise ValueError("envelope lower and upper must be (joint,) arrays of one shape")
+        if not np.all(self.lower < self.upper):
+            raise ValueError("envelope lower must be below upper for every joint")
+
+    @classmethod
+    def for_robot(cls, robot: RobotDescription) -> Envelope:
+        lower, upper = robot.safe_position_limits()
+        return cls(lower=lower, upper=upper)
+
+
+def _check_finite(name: str, values: FloatArray) -> None:
+    # A finite sum proves every element finite (NaN and inf propagate); only an overflowing sum
+    # of huge finite values needs the element-wise look.  This runs every cycle.
+    if not np.isfinite(values.sum()) and not np.isfinite(values).all():
+        raise ValueError(
+            f"{name} holds NaN or inf at joints {np.flatnonzero(~np.isfinite(values))}"
+        )
+
+
+def envelope_guard(desired: FloatArray, envelope: Envelope) -> GuardResult:
+    """Clamp set-points into the envelope; never lets a position outside it through.
+
+    Raises ValueError on NaN/inf set-points (a fault, not something to clamp).
+    """
+    _check_finite("desired", desired)
+    command = np.minimum(np.maximum(desired, envelope.lower), envelope.upper)
+    return GuardResult("envelope", command, command != desired)
+
+
+def rate_limit_guard(
+    previous: FloatArray, desired: FloatArray, max_rate: FloatArray, dt: float
+) -> GuardResult:
+    """Limit the change from the previous set-point to ``max_rate · dt`` per joint.
+
+    ``max_rate`` in rad/s (the description's velocity limits), ``dt`` in s (> 0).  Raises
+    ValueError on NaN/inf or a non-positive ``dt``.
+    """
+    if not dt > 0.0:
+        raise ValueError(f"dt must be positive, got {dt}")
+    _check_finite("desired", desired)
+    _check_finite("previous", previous)
+    step = max_rate * dt
+    command = np.minimum(np.maximum(desired, previous - step), previous + step)
+    return GuardResult("rate_limit", command, command != desired)
+
+
+def rate_limit_ramp(
+    previous: FloatArray, desired: FloatArray, max_rate: FloatArray, dt: float, cycles: int
+) -> tuple[FloatArray, int]:
+    """:func:`rate_limit_guard` applied ``cycles`` times towards a target held constant.
+
+    Returns the set-point of every cycle, ``(cycles, joint)``, and the number of joint-cycles
+    clamped.  Moving towards a fixed target at the rate limit has a closed form, so this equals
+    the iterated guard (to rounding) in one vectorised call: the simulator's hot path.
+    """
+    if cycles < 1:
+        raise ValueError(f"cycles must be at least 1, got {cycles}")
+    if not dt > 0.0:
+        raise ValueError(f"dt must be positive, got {dt}")
+    _check_finite("desired", desired)
+    _check_finite("previous", previous)
+    reach = np.arange(1, cycles + 1)[:, None] * (max_rate * dt)
+    gap = desired - previous
+    moved = np.minimum(np.maximum(gap, -reach), reach)
+    setpoints = previous + moved
+    clamped = int(np.count_nonzero(moved != gap))
+    # A cycle that arrives exactly lands on the target, not a rounding error away from it.
+    setpoints = np.where(moved == gap, desired, setpoints)
+    return setpoints, clamped
+
+
+def setpoint_guards(
+    previous: FloatArray,
+    desired: FloatArray,
+    envelope: Envelope,
+    max_rate: FloatArray,
+    dt: float,
+) -> tuple[FloatArray, BoolArray, BoolArray]:
+    """Envelope, then rate limit: the set-point chain every command cycle runs.
+
+    Returns the command and the envelope and rate-limit clamp masks.  The result is inside the
+    envelope whenever ``previous`` was (a clip of an in-envelope value towards an in-envelope
+    target stays inside).
+    """
+    inside = envelope_guard(desired, envelope)
+    limited = rate_limit_guard(previous, inside.command, max_rate, dt)
+    return limited.command, inside.clamped, limited.clamped

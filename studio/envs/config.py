@@ -1,0 +1,84 @@
+"""Settings of the line-following task: rates, scales, reward weights C1..C5, termination.
+
+Defaults are the values committed for both robots; a TOML file's ``[env]`` table overrides any of
+them (``LineFollowConfig.from_toml``).  Units are in the names or comments.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, fields, replace
+from pathlib import Path
+from typing import Any
+
+
+@dataclass(frozen=True)
+class LineFollowConfig:
+    # --- rates -----------------------------------------------------------------------------
+    policy_rate_hz: float = 20.0  # one env step = 50 ms, so 600 steps = 30 s
+    command_rate_hz: float = 100.0  # guards + set-points, as the onboard executor runs
+    max_steps: int = 600  # truncation: 30 s at 20 Hz
+
+    # --- task ------------------------------------------------------------------------------
+    goal_distance: float = 20.0  # m from G_start to G_end along the line
+    heading_axis: int = 1  # chassis axis that should lie along the line (1: sidewinding)
+    line_yaw_offset: float = math.pi / 2  # rad: line direction relative to the initial body axis
+    corridor: float = 2.0  # m: d_t beyond this terminates the episode
+
+    # --- actions ---------------------------------------------------------------------------
+    bend_action_range: float = 1.4  # rad reached by action ±1 on a bend joint
+    twist_action_range: float = math.pi  # rad reached by action ±1 on a twist joint (not ±2π)
+
+    # --- reward (paper eq. 5-6) ------------------------------------------------------------
+    progress_weight: float = 1.0  # per (m/s) of progress towards G_end
+    c1_safety: float = 0.1  # C1: weight of exp(-d²/C2)
+    c2_safety_width: float = 1.0  # C2, m²
+    c3_action: float = 0.05  # C3: weight of the mean squared action
+    c4_heading: float = 0.1  # C4: weight of exp(-ψ²/C5)
+    c5_heading_width: float = 0.25  # C5, rad²
+
+    # --- observation scales ----------------------------------------------------------------
+    psi_rate_scale: float = 2.0  # rad/s that maps to 1
+    observation_clip: float = 10.0
+
+    # --- domain randomisation (off by default) ---------------------------------------------
+    randomize_start_yaw: bool = False  # uniform in [-π, π); the line turns with the robot
+    friction_range: tuple[float, float] | None = None  # µ drawn uniformly per episode
+
+    def __post_init__(self) -> None:
+        if self.policy_rate_hz <= 0 or self.command_rate_hz < self.policy_rate_hz:
+            raise ValueError("need 0 < policy_rate_hz <= command_rate_hz")
+        ratio = self.command_rate_hz / self.policy_rate_hz
+        if abs(ratio - round(ratio)) > 1e-9:
+            raise ValueError("command_rate_hz must be a whole multiple of policy_rate_hz")
+        if self.heading_axis not in (0, 1, 2):
+            raise ValueError("heading_axis is 0, 1 or 2")
+        if self.corridor <= 0 or self.goal_distance <= 0 or self.max_steps < 1:
+            raise ValueError("corridor, goal_distance and max_steps must be positive")
+
+    @property
+    def policy_dt(self) -> float:
+        """Seconds per env step."""
+        return 1.0 / self.policy_rate_hz
+
+    @property
+    def commands_per_step(self) -> int:
+        return round(self.command_rate_hz / self.policy_rate_hz)
+
+    @classmethod
+    def from_mapping(cls, values: dict[str, Any]) -> LineFollowConfig:
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(f"unknown env settings: {', '.join(unknown)}")
+        if values.get("friction_range") is not None:
+            values = dict(values, friction_range=tuple(values["friction_range"]))
+        return replace(cls(), **values)
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> LineFollowConfig:
+        """The ``[env]`` table of a TOML file (other tables are ignored)."""
+        with Path(path).open("rb") as handle:
+            data = tomllib.load(handle)
+        return cls.from_mapping(data.get("env", {}))

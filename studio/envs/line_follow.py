@@ -1,0 +1,204 @@
+"""The paper's line-following task (section 3.1) as a gymnasium environment.
+
+A heading line runs from G_start (the virtual chassis origin at reset) for ``goal_distance``
+metres in the direction ``line_yaw_offset`` from the robot's initial body axis (default 90°: a
+sidewinder moves broadside).  Each step the policy gives a desired angle for every joint; they go
+through the onboard guards at the command rate into the PD actuators (``studio.sim``).
+
+Observation (eq. 7 plus the joint rates the text mentions), float32, each entry clipped to
+±``observation_clip``; J joints in robot order:
+
+====================  ==========  ===========================================================
+entries               count       meaning (normalisation)
+====================  ==========  ===========================================================
+p_t                   1           remaining distance to G_end along the line (/ goal_distance)
+d_t                   1           distance of the chassis origin from the line (/ corridor)
+φ_t                   J           measured joint angles (/ the joint's action range)
+ψ_t                   1           angle between the line and chassis axis ``heading_axis``,
+                                  taken as an undirected line, in [-π/2, π/2) (/ (π/2))
+ψ̇_t                   1           its rate (/ psi_rate_scale rad/s)
+a_{t-1}               J           the previous action, already in [-1, 1]
+φ̇_t                   J           measured joint rates (/ the joint's set-point rate limit)
+====================  ==========  ===========================================================
+
+Action: (J,) in [-1, 1]; joint set-point = action × range (bend ``bend_action_range``, twist
+``twist_action_range``).
+
+Reward (eq. 5-6), each term also in ``info["reward_terms"]``:
+progress ``w (p_{t-1} - p_t) / Δt`` (the decrease of the remaining distance to G_end: the paper
+typesets G_start there; this is the intent), safety ``C1 exp(-d²/C2)``, action ``-C3 mean(a²)``,
+heading ``C4 exp(-ψ²/C5)``.
+
+Termination: G_end reached (p_t ≤ 0), d_t > corridor, or the physics diverged
+(``info["diverged"]`` says why).  Truncation after ``max_steps`` steps.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from shared.robot import RobotDescription, load_robot
+from studio.chassis import ChassisFrame, virtual_chassis
+from studio.envs.config import LineFollowConfig
+from studio.extras import require
+from studio.sim import DivergenceError, SnakePhysics
+
+gym = require("gymnasium")
+spaces = gym.spaces
+
+FloatArray = npt.NDArray[np.float64]
+
+
+def _wrap_half_turn(angle: float) -> float:
+    """An angle between undirected lines, in [-π/2, π/2)."""
+    return (angle + math.pi / 2) % math.pi - math.pi / 2
+
+
+class LineFollowEnv(gym.Env):  # type: ignore[misc]
+    """Follow a heading line with any robot description (EELS, SEELS or a TOML path)."""
+
+    metadata = {"render_modes": []}  # noqa: RUF012 (gymnasium's convention)
+
+    def __init__(
+        self,
+        robot: str | RobotDescription = "eels",
+        config: LineFollowConfig | None = None,
+    ) -> None:
+        super().__init__()
+        self.robot = robot if isinstance(robot, RobotDescription) else load_robot(robot)
+        self.config = config or LineFollowConfig()
+        self.physics = SnakePhysics(self.robot, command_rate_hz=self.config.command_rate_hz)
+        joints = self.robot.joints
+        self.action_range = np.array(
+            [
+                self.config.twist_action_range
+                if j.kind == "twist"
+                else self.config.bend_action_range
+                for j in joints
+            ]
+        )
+        self.rate_limits = self.robot.velocity_limits()
+        n = self.robot.n_joints
+        limit = self.config.observation_clip
+        self.observation_space = spaces.Box(-limit, limit, shape=(4 + 3 * n,), dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float32)
+        self._frame: ChassisFrame | None = None
+        self._previous_action = np.zeros(n)
+        self._steps = 0
+
+    # --- task geometry ---------------------------------------------------------------------
+
+    def _measure(self) -> tuple[float, float, float]:
+        """(p, d, ψ) of the current state; updates the continuous chassis frame."""
+        self._frame = virtual_chassis(
+            self.physics.link_positions(), self.physics.link_masses(), self._frame
+        )
+        # Plain floats: a handful of 2-D operations cost less than numpy's per-call overhead.
+        origin, axes = self._frame.origin, self._frame.axes
+        ox, oy = float(origin[0]) - self._start_x, float(origin[1]) - self._start_y
+        ux, uy = self._dir_x, self._dir_y
+        along = ox * ux + oy * uy
+        across = abs(oy * ux - ox * uy)
+        ax, ay = float(axes[self.config.heading_axis][0]), float(axes[self.config.heading_axis][1])
+        psi = _wrap_half_turn(math.atan2(ux * ay - uy * ax, ux * ax + uy * ay))
+        return self.config.goal_distance - along, across, psi
+
+    def _observation(self) -> npt.NDArray[np.float32]:
+        c = self.config
+        obs = np.concatenate(
+            [
+                [self._p / c.goal_distance, self._d / c.corridor],
+                self.physics.joint_positions() / self.action_range,
+                [self._psi / (math.pi / 2), self._psi_rate / c.psi_rate_scale],
+                self._previous_action,
+                self.physics.joint_velocities() / self.rate_limits,
+            ]
+        )
+        return np.clip(obs, -c.observation_clip, c.observation_clip).astype(np.float32)
+
+    def _info(self) -> dict[str, Any]:
+        return {
+            "p": self._p,
+            "d": self._d,
+            "psi": self._psi,
+            "distance": self.config.goal_distance - self._p,
+            "time": self.physics.time,
+            "guard_clamps": self.physics.guard_counts.envelope
+            + self.physics.guard_counts.rate_limit,
+        }
+
+    # --- gymnasium API ---------------------------------------------------------------------
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[npt.NDArray[np.float32], dict[str, Any]]:
+        super().reset(seed=seed)
+        c = self.config
+        yaw = float(self.np_random.uniform(-math.pi, math.pi)) if c.randomize_start_yaw else 0.0
+        if c.friction_range is not None:
+            self.physics.model.geom_friction[:, 0] = self.np_random.uniform(*c.friction_range)
+        self.physics.reset(yaw=yaw)
+        self._frame = None
+        self._frame = virtual_chassis(
+            self.physics.link_positions(), self.physics.link_masses(), None
+        )
+        self.line_start = self._frame.origin[:2].copy()
+        heading = yaw + c.line_yaw_offset
+        self.line_direction = np.array([math.cos(heading), math.sin(heading)])
+        self.line_end = self.line_start + c.goal_distance * self.line_direction
+        self._start_x, self._start_y = (float(v) for v in self.line_start)
+        self._dir_x, self._dir_y = (float(v) for v in self.line_direction)
+        self._p, self._d, self._psi = self._measure()
+        self._psi_rate = 0.0
+        self._previous_action = np.zeros(self.robot.n_joints)
+        self._steps = 0
+        self._last_observation = self._observation()
+        return self._last_observation, self._info()
+
+    def step(
+        self, action: npt.ArrayLike
+    ) -> tuple[npt.NDArray[np.float32], float, bool, bool, dict[str, Any]]:
+        c = self.config
+        a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        desired = a * self.action_range
+        diverged: str | None = None
+        try:
+            self.physics.hold(desired, c.commands_per_step)
+        except DivergenceError as exc:
+            diverged = str(exc)
+        self._steps += 1
+        previous_p, previous_psi = self._p, self._psi
+        if diverged is None:
+            self._p, self._d, self._psi = self._measure()
+            self._psi_rate = _wrap_half_turn(self._psi - previous_psi) / c.policy_dt
+        terms = {
+            "progress": c.progress_weight * (previous_p - self._p) / c.policy_dt,
+            "safety": c.c1_safety * math.exp(-(self._d**2) / c.c2_safety_width),
+            "action": -c.c3_action * float(a @ a) / a.size,
+            "heading": c.c4_heading * math.exp(-(self._psi**2) / c.c5_heading_width),
+        }
+        reward = float(sum(terms.values()))
+        self._previous_action = a
+        reached = self._p <= 0.0
+        left_corridor = self._d > c.corridor
+        terminated = bool(reached or left_corridor or diverged is not None)
+        truncated = bool(not terminated and self._steps >= c.max_steps)
+        info = self._info()
+        info.update(
+            reward_terms=terms,
+            reached_goal=reached,
+            left_corridor=left_corridor,
+            diverged=diverged,
+            step=self._steps,
+        )
+        if diverged is not None:
+            # The state is meaningless now: report the last good observation and no reward.
+            reward = 0.0
+            info["reward_terms"] = dict.fromkeys(terms, 0.0)
+        else:
+            self._last_observation = self._observation()
+        return self._last_observation, reward, terminated, truncated, info

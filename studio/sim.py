@@ -1,0 +1,231 @@
+"""MuJoCo physics of a snake robot, knowing nothing of tasks or rewards (dm_control's Physics).
+
+The model is the shared MJCF text built from the robot description.  Set-points reach the
+position actuators only through the robot's own guards (``onboard.guards``: position envelope,
+then the set-point rate limit) at the robot's command rate (default 100 Hz, as the onboard
+executor runs), so what the simulator does is what the robot would be allowed to do.
+
+Divergence (non-finite state, MuJoCo's bad-acceleration / instability warnings, or joint speeds
+beyond :data:`DIVERGED_JOINT_SPEED`) raises :class:`DivergenceError`; callers end the
+episode, they never reset silently.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from onboard.guards import Envelope, envelope_guard, rate_limit_ramp, setpoint_guards
+from shared.mjcf import build_mjcf
+from shared.robot import RobotDescription
+from studio.extras import require
+
+mujoco = require("mujoco")
+
+FloatArray = npt.NDArray[np.float64]
+DIVERGED_JOINT_SPEED = 100.0  # rad/s: far beyond anything the 5 rad/s set-point limit allows
+_WARNINGS = ("mjWARN_BADQACC", "mjWARN_BADQPOS", "mjWARN_BADQVEL", "mjWARN_BADCTRL")
+
+
+def _as_slice(index: npt.NDArray[np.int64]) -> slice | npt.NDArray[np.int64]:
+    """A contiguous index array as a slice: numpy reads a slice several times faster."""
+    if index.size and np.array_equal(index, np.arange(index[0], index[0] + index.size)):
+        return slice(int(index[0]), int(index[0]) + index.size)
+    return index
+
+
+class DivergenceError(RuntimeError):
+    """The physics blew up; the state is meaningless from here on."""
+
+
+@dataclass
+class GuardCounts:
+    """How often the guards clamped a joint's set-point (joint-cycles)."""
+
+    envelope: int = 0
+    rate_limit: int = 0
+
+
+@dataclass
+class SnakePhysics:
+    """One robot in MuJoCo, stepped in command cycles through the onboard guards."""
+
+    robot: RobotDescription
+    command_rate_hz: float = 100.0
+    friction: float | None = None  # overrides the description's µ (domain randomisation)
+    model: object = field(init=False)
+    data: object = field(init=False)
+    guard_counts: GuardCounts = field(init=False, default_factory=GuardCounts)
+    # When a list, every command cycle's applied set-point (joint,) is appended to it.
+    setpoint_trace: list[FloatArray] | None = field(init=False, default=None)
+
+    def __post_init__(self) -> None:
+        self.model = mujoco.MjModel.from_xml_string(build_mjcf(self.robot, "position"))
+        self.data = mujoco.MjData(self.model)
+        timestep = self.robot.physics.timestep
+        substeps = round(1.0 / (self.command_rate_hz * timestep))
+        if substeps < 1 or abs(substeps * timestep * self.command_rate_hz - 1.0) > 1e-9:
+            raise ValueError(
+                f"command rate {self.command_rate_hz} Hz is not a whole number of "
+                f"{timestep} s physics steps"
+            )
+        self.substeps_per_command = substeps
+        self.command_dt = substeps * timestep
+        self.envelope = Envelope.for_robot(self.robot)
+        self.max_rate = self.robot.velocity_limits()
+        m = self.model
+        names = self.robot.joint_names
+        joint_ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) for n in names]
+        self._qpos_index = np.array([m.jnt_qposadr[j] for j in joint_ids])
+        self._qvel_index = np.array([m.jnt_dofadr[j] for j in joint_ids])
+        self._actuator_index = np.array(
+            [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in names]
+        )
+        self._link_sites = np.array(
+            [
+                mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"link_{k:02d}_centre")
+                for k in range(self.robot.links.count)
+            ]
+        )
+        self._link_bodies = np.array(
+            [
+                mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"link_{k:02d}")
+                for k in range(self.robot.links.count)
+            ]
+        )
+        self._link_geoms = np.array(
+            [
+                mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"link_{k:02d}_geom")
+                for k in range(self.robot.links.count)
+            ]
+        )
+        self._link_masses = np.array(m.body_mass[self._link_bodies])
+        self._qpos_index = _as_slice(self._qpos_index)
+        self._qvel_index = _as_slice(self._qvel_index)
+        self._actuator_index = _as_slice(self._actuator_index)
+        self._link_sites = _as_slice(self._link_sites)
+        self._ground = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "ground")
+        self._warning_ids = [int(getattr(mujoco.mjtWarning, w)) for w in _WARNINGS]
+        if self.friction is not None:
+            m.geom_friction[:, 0] = self.friction
+        self.reset()
+
+    # --- state -------------------------------------------------------------------------------
+
+    def reset(self, yaw: float = 0.0) -> None:
+        """Straight chain at rest on the ground along its heading ``yaw`` (rad about z)."""
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        d.qpos[3:7] = [np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]
+        mujoco.mj_forward(m, d)
+        self.setpoint = np.zeros(self.robot.n_joints)
+        self.guard_counts = GuardCounts()
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    def joint_positions(self) -> FloatArray:
+        """Measured joint angles, rad, robot order."""
+        return np.array(self.data.qpos[self._qpos_index])
+
+    def joint_velocities(self) -> FloatArray:
+        """Measured joint rates, rad/s, robot order."""
+        return np.array(self.data.qvel[self._qvel_index])
+
+    def joint_torques(self) -> FloatArray:
+        """Actuator torques applied in the last step, N·m, robot order."""
+        return np.array(self.data.actuator_force[self._actuator_index])
+
+    def link_positions(self) -> FloatArray:
+        """Centre of every link in the world, m, (link, 3): the virtual chassis's modules."""
+        return np.array(self.data.site_xpos[self._link_sites])
+
+    def link_masses(self) -> FloatArray:
+        return self._link_masses
+
+    def centre_of_mass(self) -> FloatArray:
+        """Whole-robot centre of mass, m, (3,)."""
+        return np.array(self.data.subtree_com[self._link_bodies[0]])
+
+    def base_pose(self) -> FloatArray:
+        """Head link pose: position (3) and quaternion w, x, y, z (4)."""
+        return np.array(self.data.qpos[:7])
+
+    def links_in_contact(self) -> npt.NDArray[np.bool_]:
+        """Which links touch the ground now, (link,)."""
+        d = self.data
+        touching = np.zeros(self.robot.links.count, dtype=bool)
+        geoms = self._link_geoms
+        for i in range(d.ncon):
+            contact = d.contact[i]
+            g1, g2 = contact.geom1, contact.geom2
+            if self._ground in (g1, g2):
+                other = g2 if g1 == self._ground else g1
+                touching |= geoms == other
+        return touching
+
+    # --- stepping ----------------------------------------------------------------------------
+
+    def command(self, desired: FloatArray) -> FloatArray:
+        """Run one command cycle: guards on ``desired`` (rad), then the physics for one cycle.
+
+        Returns the set-point that was applied.  Raises DivergenceError.
+        """
+        setpoint, envelope_clamped, rate_clamped = setpoint_guards(
+            self.setpoint, desired, self.envelope, self.max_rate, self.command_dt
+        )
+        self.guard_counts.envelope += int(envelope_clamped.sum())
+        self.guard_counts.rate_limit += int(rate_clamped.sum())
+        self.setpoint = setpoint
+        self.data.ctrl[self._actuator_index] = setpoint
+        mujoco.mj_step(self.model, self.data, nstep=self.substeps_per_command)
+        if self.setpoint_trace is not None:
+            self.setpoint_trace.append(setpoint)
+        self._check_divergence()
+        return setpoint
+
+    def hold(self, desired: FloatArray, cycles: int) -> FloatArray:
+        """Run ``cycles`` command cycles towards one held target (a policy step).
+
+        The same guards as :meth:`command` (envelope, then the rate limit every cycle), computed
+        for all cycles at once.  Divergence is checked once at the end (MuJoCo keeps its warning
+        counters, and a blown-up state stays non-finite).  Returns the last set-point.
+        """
+        inside = envelope_guard(desired, self.envelope)
+        setpoints, rate_clamped = rate_limit_ramp(
+            self.setpoint, inside.command, self.max_rate, self.command_dt, cycles
+        )
+        self.guard_counts.envelope += int(np.count_nonzero(inside.clamped)) * cycles
+        self.guard_counts.rate_limit += rate_clamped
+        m, d, n = self.model, self.data, self.substeps_per_command
+        ctrl, index = d.ctrl, self._actuator_index
+        trace = self.setpoint_trace
+        for setpoint in setpoints:
+            ctrl[index] = setpoint
+            mujoco.mj_step(m, d, nstep=n)
+            if trace is not None:
+                trace.append(setpoint)
+        self.setpoint = setpoints[-1]
+        self._check_divergence()
+        return self.setpoint
+
+    def _check_divergence(self) -> None:
+        d = self.data
+        warnings = d.warning
+        for warning in self._warning_ids:
+            if warnings[warning].number:
+                raise DivergenceError(
+                    f"MuJoCo warning {mujoco.mjtWarning(warning).name} at t={d.time:.3f} s"
+                )
+        if not (np.isfinite(d.qpos.sum()) and np.isfinite(d.qvel.sum())):
+            raise DivergenceError(f"non-finite state at t={d.time:.3f} s")
+        qvel = d.qvel[self._qvel_index]
+        fastest = float(max(qvel.max(), -qvel.min()))
+        if fastest > DIVERGED_JOINT_SPEED:
+            raise DivergenceError(
+                f"a joint reached {fastest:.0f} rad/s at t={d.time:.3f} s "
+                f"(limit {DIVERGED_JOINT_SPEED:.0f})"
+            )
