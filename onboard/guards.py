@@ -60,9 +60,7 @@ class Envelope:
 
 
 def _check_finite(name: str, values: FloatArray) -> None:
-    # A finite sum proves every element finite (NaN and inf propagate); only an overflowing sum
-    # of huge finite values needs the element-wise look.  This runs every cycle.
-    if not np.isfinite(values.sum()) and not np.isfinite(values).all():
+    if not np.isfinite(values).all():
         raise ValueError(
             f"{name} holds NaN or inf at joints {np.flatnonzero(~np.isfinite(values))}"
         )
@@ -113,11 +111,7 @@ def rate_limit_ramp(
     reach = np.arange(1, cycles + 1)[:, None] * (max_rate * dt)
     gap = desired - previous
     moved = np.minimum(np.maximum(gap, -reach), reach)
-    setpoints = previous + moved
-    clamped = int(np.count_nonzero(moved != gap))
-    # A cycle that arrives exactly lands on the target, not a rounding error away from it.
-    setpoints = np.where(moved == gap, desired, setpoints)
-    return setpoints, clamped
+    return previous + moved, int(np.count_nonzero(moved != gap))
 
 
 def setpoint_guards(

@@ -141,12 +141,11 @@ def _continued_axes(
     if float(axis0 @ prev0) < 0:
         axis0 = -axis0
     if first_split and second_split:
-        axis1 = axes[1]
+        axis1 = axes[1]  # eigenvectors of a symmetric matrix: already orthonormal to axis 0
     elif second_split:  # axes 0 and 1 share a plane: axis 1 is the in-plane normal to 0
-        axis1 = _cross(axes[2], axis0)
+        axis1 = _unit(_cross(axes[2], axis0))
     else:  # axes 1 and 2 (or all) share a subspace: keep the previous axis 1 in it
         axis1 = _orthogonal_to(axis0, prev1, prev2)
-    axis1 = _unit(axis1 - float(axis1 @ axis0) * axis0)
     if float(axis1 @ prev1) < 0:
         axis1 = -axis1
     return axis0, axis1

@@ -191,8 +191,9 @@ class SnakePhysics:
         """Run ``cycles`` command cycles towards one held target (a policy step).
 
         The same guards as :meth:`command` (envelope, then the rate limit every cycle), computed
-        for all cycles at once.  Divergence is checked once at the end (MuJoCo keeps its warning
-        counters, and a blown-up state stays non-finite).  Returns the last set-point.
+        for all cycles at once.  Divergence is checked once, at the end: MuJoCo's warning
+        counters keep, a blown-up state stays non-finite, and joint speeds are sampled at the
+        policy rate.  Returns the last set-point.
         """
         inside = envelope_guard(desired, self.envelope)
         setpoints, rate_clamped = rate_limit_ramp(

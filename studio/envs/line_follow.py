@@ -163,7 +163,7 @@ class LineFollowEnv(gym.Env):  # type: ignore[misc]
         self, action: npt.ArrayLike
     ) -> tuple[npt.NDArray[np.float32], float, bool, bool, dict[str, Any]]:
         c = self.config
-        a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        a = np.minimum(np.maximum(np.asarray(action, dtype=np.float64), -1.0), 1.0)
         desired = a * self.action_range
         diverged: str | None = None
         try:

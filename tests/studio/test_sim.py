@@ -1,0 +1,71 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from shared.robot import load_robot
+from studio.sim import DivergenceError, SnakePhysics
+
+
+@pytest.fixture
+def physics() -> SnakePhysics:
+    return SnakePhysics(load_robot("eels"))
+
+
+def test_rests_straight_on_the_ground(physics: SnakePhysics) -> None:
+    links = physics.link_positions()
+    assert links.shape == (11, 3)
+    np.testing.assert_allclose(links[:, 2], 0.08)
+    np.testing.assert_allclose(np.diff(links[:, 0]), 0.4)
+    assert physics.links_in_contact().all()
+    np.testing.assert_allclose(physics.centre_of_mass(), links.mean(axis=0))
+
+
+def test_set_points_pass_the_guards(physics: SnakePhysics) -> None:
+    far = np.full(20, 10.0)
+    applied = physics.command(far)
+    np.testing.assert_allclose(applied, 5.0 * physics.command_dt)  # rate limit, 5 rad/s
+    for _ in range(200):
+        applied = physics.command(far)
+    np.testing.assert_allclose(applied, physics.envelope.upper)  # then the envelope
+    assert physics.guard_counts.envelope > 0
+    assert physics.guard_counts.rate_limit > 0
+
+
+def test_hold_equals_commanding_every_cycle() -> None:
+    robot = load_robot("seels")
+    a, b = SnakePhysics(robot), SnakePhysics(robot)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        target = rng.uniform(-1.4, 1.4, 20)
+        a.hold(target, 5)
+        for _ in range(5):
+            b.command(target)
+    np.testing.assert_allclose(a.joint_positions(), b.joint_positions(), atol=1e-9)
+    assert a.guard_counts == b.guard_counts
+
+
+def test_divergence_is_raised_not_hidden(physics: SnakePhysics) -> None:
+    physics.data.qvel[7] = 400.0  # a joint spinning absurdly fast
+    with pytest.raises(DivergenceError, match="rad/s"):
+        physics.command(np.zeros(20))
+    physics.reset()
+    physics.data.qpos[8] = np.nan
+    with pytest.raises(DivergenceError):
+        physics.command(np.zeros(20))
+
+
+def test_random_full_range_targets_do_not_diverge() -> None:
+    # The measured reason the rate limit exists: without it this model blew up within seconds.
+    physics = SnakePhysics(load_robot("eels"))
+    rng = np.random.default_rng(5)
+    upper = physics.envelope.upper
+    for _ in range(500):  # 10 s at 50 Hz targets, 100 Hz commands
+        target = rng.uniform(-upper, upper)
+        physics.hold(target, 2)
+    assert np.all(np.isfinite(physics.joint_positions()))
+
+
+def test_command_rate_must_divide_the_timestep() -> None:
+    with pytest.raises(ValueError, match="whole number"):
+        SnakePhysics(load_robot("eels"), command_rate_hz=300.0)
