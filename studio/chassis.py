@@ -171,3 +171,9 @@ def chassis_track(
         frame = virtual_chassis(modules, masses, frame)
         origins[step], axes[step] = frame.origin, frame.axes
     return origins, axes
+
+
+def roll_increment(previous_axes: FloatArray, axes: FloatArray) -> float:
+    """Rotation about the long axis from one frame to the next, rad (right-handed about axis 0)."""
+    before, after, long_axis = previous_axes[2], axes[2], axes[0]
+    return math.atan2(float(_cross(before, after) @ long_axis), float(before @ after))

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from shared import __version__
 from shared.errors import SnakegaitError
@@ -45,6 +46,35 @@ def build_parser() -> argparse.ArgumentParser:
     mjcf.add_argument(
         "--check", action="store_true", help="load it with MuJoCo and print a summary instead"
     )
+
+    train = commands.add_parser(
+        "train",
+        help="search for a sidewinding gait with PPO",
+        description=(
+            "Train a PPO policy on the line-following task. Settings come from the robot's "
+            "committed config (studio/configs/ROBOT.toml) or --config; DIR gets the config, "
+            "checkpoints, the learning curve (CSV + PNG) and the best sidewinding policy."
+        ),
+    )
+    train.add_argument("--robot", required=True, help=f"bundled name ({robots})")
+    train.add_argument("--config", type=Path, help="TOML with [env], [ppo], [train] tables")
+    train.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    group = train.add_mutually_exclusive_group(required=True)
+    group.add_argument("--out", type=Path, help="new, empty output directory")
+    group.add_argument("--resume", type=Path, metavar="DIR", help="continue the run in DIR")
+    train.add_argument("--total-timesteps", type=int, help="override the config's budget")
+
+    rollout = commands.add_parser(
+        "rollout",
+        help="record a deterministic rollout of a policy",
+        description="Run a trained policy deterministically and write the rollout (.npz).",
+    )
+    rollout.add_argument("policy", type=Path, help="a policy .zip from `train`")
+    rollout.add_argument("--robot", required=True, help=f"bundled name ({robots})")
+    rollout.add_argument("--config", type=Path, help="env settings (default: the run's config)")
+    rollout.add_argument("--steps", type=int, default=600, help="env steps (default 600 = 30 s)")
+    rollout.add_argument("--seed", type=int, default=0)
+    rollout.add_argument("--out", type=Path, required=True, help="rollout file to write (.npz)")
     return parser
 
 
@@ -74,7 +104,29 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(describe(load_robot(args.robot)))
         elif args.command == "mjcf":
             _mjcf(args)
-    except (SnakegaitError, StudioDependencyError) as exc:
+        elif args.command == "train":
+            from studio.train import main_train
+
+            out = args.resume or args.out
+            return main_train(
+                args.robot,
+                out,
+                args.config,
+                args.seed,
+                args.resume is not None,
+                args.total_timesteps,
+            )
+        elif args.command == "rollout":
+            from studio.rollout_cli import main_rollout
+
+            return main_rollout(args)
+    except (
+        SnakegaitError,
+        StudioDependencyError,
+        FileExistsError,
+        FileNotFoundError,
+        ValueError,
+    ) as exc:
         print(f"snakegait-studio: {exc}", file=sys.stderr)
         return 2
     return 0

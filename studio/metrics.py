@@ -7,9 +7,13 @@ issue needs grows here; these are the ones the model's regression tests use.
 from __future__ import annotations
 
 import math
+from dataclasses import asdict, dataclass
+from itertools import pairwise
 
 import numpy as np
 import numpy.typing as npt
+
+from studio.chassis import roll_increment
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -40,3 +44,118 @@ def travel_angle_deg(centre_of_mass: FloatArray, chassis_axes: FloatArray, start
         return float("nan")
     cosine = abs(float(travel @ axis)) / norms
     return math.degrees(math.acos(min(1.0, cosine)))
+
+
+def full_rolls(chassis_axes: FloatArray) -> int:
+    """Whole turns of the virtual chassis about its long axis over a trajectory (time, 3, 3)."""
+    total = sum(roll_increment(before, after) for before, after in pairwise(chassis_axes))
+    return int(abs(total) // (2 * math.pi))
+
+
+def spectral_concentration(trajectories: FloatArray, top: int = 3) -> float:
+    """Share of the joints' oscillation energy in their ``top`` strongest frequencies.
+
+    ``trajectories`` (time, joint) uniformly sampled.  Each joint is detrended (mean removed) and
+    Hann-windowed; a peak counts with its two neighbouring FFT bins (window leakage).  Joints are
+    weighted by their energy.  1.0 is a gait locked to ``top`` frequencies; broadband motion
+    gives a small share.
+    """
+    x = trajectories - trajectories.mean(axis=0)
+    window = np.hanning(x.shape[0])[:, None]
+    power = np.abs(np.fft.rfft(x * window, axis=0)) ** 2
+    power[0] = 0.0
+    total = power.sum(axis=0)
+    kept = np.zeros(power.shape[1])
+    for joint in range(power.shape[1]):
+        spectrum = power[:, joint].copy()
+        for _ in range(top):
+            peak = int(np.argmax(spectrum))
+            low, high = max(peak - 1, 0), min(peak + 2, spectrum.size)
+            kept[joint] += spectrum[low:high].sum()
+            spectrum[low:high] = 0.0
+    if total.sum() == 0:
+        return 1.0
+    return float(kept.sum() / total.sum())
+
+
+# Thresholds of a real sidewinder (the RL issue's definitions).
+SIDEWINDING_ANGLE_DEG = (60.0, 90.0)
+MIN_MEAN_CONTACTS = 2.0
+MAX_LINK_HEIGHT = 0.3  # m, link centre above the ground
+MAX_FULL_ROLLS = 0
+MIN_TRAVEL = 0.5  # m of net ground displacement below which a direction of travel means nothing
+
+
+@dataclass(frozen=True)
+class SidewindingReport:
+    """The sidewinding metrics of one rollout (SI units); ``passes`` gates on the first four."""
+
+    travel_angle_deg: float
+    travel: float  # m, net ground displacement of the centre of mass after the warm-up
+    mean_contacts: float
+    max_link_height: float  # m
+    full_rolls: int
+    spectral_concentration: float  # share of energy in the top 3 frequencies (reported only)
+    counting_speed: float  # m/s: distance along the line before termination / episode length
+    distance: float  # m along the line
+    lateral_divergence: float  # m, largest |d_t|
+    max_abs_twist: float  # rad (0 for a robot without twist joints)
+    steps: int
+
+    @property
+    def failures(self) -> list[str]:
+        out = []
+        low, high = SIDEWINDING_ANGLE_DEG
+        if self.travel < MIN_TRAVEL:
+            out.append(f"moved {self.travel:.2f} m: too little for a direction of travel")
+        elif not low <= self.travel_angle_deg <= high:
+            out.append(f"travels at {self.travel_angle_deg:.0f}° to its body (need {low:.0f}-90°)")
+        if self.mean_contacts < MIN_MEAN_CONTACTS:
+            out.append(f"{self.mean_contacts:.1f} links on the ground on average (need ≥ 2)")
+        if self.max_link_height > MAX_LINK_HEIGHT:
+            out.append(f"a link rose to {self.max_link_height:.2f} m (limit {MAX_LINK_HEIGHT} m)")
+        if self.full_rolls > MAX_FULL_ROLLS:
+            out.append(f"the body rolled over {self.full_rolls} times")
+        return out
+
+    @property
+    def passes(self) -> bool:
+        return not self.failures
+
+    def as_dict(self) -> dict[str, float | int | bool]:
+        values: dict[str, float | int | bool] = dict(asdict(self))
+        values["passes"] = self.passes
+        return values
+
+
+def sidewinding_report(
+    *,
+    centre_of_mass: FloatArray,
+    chassis_axes: FloatArray,
+    link_heights: FloatArray,
+    link_contacts: FloatArray,
+    joint_positions: FloatArray,
+    twist_joints: list[int],
+    distance_along_line: FloatArray,
+    lateral_distance: FloatArray,
+    episode_duration: float,
+    warm_up: int = 20,
+) -> SidewindingReport:
+    """Metrics of a rollout sampled at the policy rate; ``warm_up`` samples skipped for direction
+    and spectrum (the start-up from the straight pose)."""
+    start = min(warm_up, max(len(centre_of_mass) - 2, 0))
+    twist = np.abs(joint_positions[:, twist_joints]).max() if twist_joints else 0.0
+    distance = float(distance_along_line[-1])
+    return SidewindingReport(
+        travel_angle_deg=travel_angle_deg(centre_of_mass, chassis_axes, start),
+        travel=float(np.linalg.norm(horizontal_displacement(centre_of_mass, start))),
+        mean_contacts=float(link_contacts.sum(axis=1).mean()),
+        max_link_height=float(link_heights.max()),
+        full_rolls=full_rolls(chassis_axes),
+        spectral_concentration=spectral_concentration(joint_positions[start:]),
+        counting_speed=distance / episode_duration,
+        distance=distance,
+        lateral_divergence=float(np.abs(lateral_distance).max()),
+        max_abs_twist=float(twist),
+        steps=len(centre_of_mass),
+    )

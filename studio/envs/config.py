@@ -38,6 +38,14 @@ class LineFollowConfig:
     c4_heading: float = 0.1  # C4: weight of exp(-ψ²/C5)
     c5_heading_width: float = 0.25  # C5, rad²
 
+    # --- shaping beyond the paper (0 = off: the paper's reward) -------------------------------
+    c6_contact: float = 0.0  # per missing link below min_contacts links touching the ground
+    min_contacts: int = 2
+    c7_height: float = 0.0  # per metre the highest link centre rises above height_limit
+    height_limit: float = 0.25  # m
+    c8_roll: float = 0.0  # per rad/s of virtual-chassis roll about its long axis
+    c9_torque: float = 0.0  # weight of the mean squared torque / torque limit
+
     # --- observation scales ----------------------------------------------------------------
     psi_rate_scale: float = 2.0  # rad/s that maps to 1
     observation_clip: float = 10.0

@@ -42,7 +42,7 @@ import numpy as np
 import numpy.typing as npt
 
 from shared.robot import RobotDescription, load_robot
-from studio.chassis import ChassisFrame, virtual_chassis
+from studio.chassis import ChassisFrame, roll_increment, virtual_chassis
 from studio.envs.config import LineFollowConfig
 from studio.extras import require
 from studio.sim import DivergenceError, SnakePhysics
@@ -82,6 +82,9 @@ class LineFollowEnv(gym.Env):  # type: ignore[misc]
             ]
         )
         self.rate_limits = self.robot.velocity_limits()
+        self.torque_limits = self.robot.torque_limits()
+        c = self.config
+        self._shaping = bool(c.c6_contact or c.c7_height or c.c8_roll or c.c9_torque)
         n = self.robot.n_joints
         limit = self.config.observation_clip
         self.observation_space = spaces.Box(-limit, limit, shape=(4 + 3 * n,), dtype=np.float32)
@@ -131,6 +134,25 @@ class LineFollowEnv(gym.Env):  # type: ignore[misc]
             + self.physics.guard_counts.rate_limit,
         }
 
+    def _shaping_terms(self, previous_axes: FloatArray | None) -> dict[str, float]:
+        """The optional terms that keep a learned gait a real sidewinder (all ≤ 0)."""
+        c, physics = self.config, self.physics
+        terms: dict[str, float] = {}
+        if c.c6_contact:
+            touching = int(physics.links_in_contact().sum())
+            terms["contact"] = -c.c6_contact * max(0, c.min_contacts - touching)
+        if c.c7_height:
+            highest = float(physics.link_positions()[:, 2].max())
+            terms["height"] = -c.c7_height * max(0.0, highest - c.height_limit)
+        if c.c8_roll and previous_axes is not None and self._frame is not None:
+            terms["roll"] = (
+                -c.c8_roll * abs(roll_increment(previous_axes, self._frame.axes)) / (c.policy_dt)
+            )
+        if c.c9_torque:
+            load = physics.joint_torques() / self.torque_limits
+            terms["torque"] = -c.c9_torque * float(load @ load) / load.size
+        return terms
+
     # --- gymnasium API ---------------------------------------------------------------------
 
     def reset(
@@ -172,6 +194,7 @@ class LineFollowEnv(gym.Env):  # type: ignore[misc]
             diverged = str(exc)
         self._steps += 1
         previous_p, previous_psi = self._p, self._psi
+        previous_axes = self._frame.axes if self._frame is not None else None
         if diverged is None:
             self._p, self._d, self._psi = self._measure()
             self._psi_rate = _wrap_half_turn(self._psi - previous_psi) / c.policy_dt
@@ -181,6 +204,8 @@ class LineFollowEnv(gym.Env):  # type: ignore[misc]
             "action": -c.c3_action * float(a @ a) / a.size,
             "heading": c.c4_heading * math.exp(-(self._psi**2) / c.c5_heading_width),
         }
+        if self._shaping:
+            terms.update(self._shaping_terms(previous_axes))
         reward = float(sum(terms.values()))
         self._previous_action = a
         reached = self._p <= 0.0

@@ -1,0 +1,224 @@
+"""Deterministic rollouts: what a policy did, recorded for the sidewinding metrics and the fitter.
+
+A rollout file is a NumPy ``.npz`` (no pickles).  Arrays are ``(time, ...)`` at the policy rate
+(one row per env step, sampled after the step) unless named otherwise; SI units, radians:
+
+==================  ===================  ==================================================
+field               shape                meaning
+==================  ===================  ==================================================
+time                (T,)                 s since reset
+action              (T, J)               policy output in [-1, 1]
+commanded           (T, J)               desired set-points: action × joint action range
+setpoint            (T·C, J)             set-points after the onboard guards, every command
+setpoint_time       (T·C,)               cycle (C per step, at ``command_rate_hz``)
+position            (T, J)               measured joint angles
+velocity            (T, J)               measured joint rates, rad/s
+torque              (T, J)               actuator torques, N·m
+chassis_origin      (T, 3)               virtual chassis origin (centre of mass of the links), m
+chassis_axes        (T, 3, 3)            chassis axes as rows (0 long, 1 width, 2 normal)
+centre_of_mass      (T, 3)               whole-robot centre of mass, m
+link_heights        (T, L)               link centre heights above the ground, m
+link_contacts       (T, L)               link touches the ground (bool)
+p, d, psi           (T,)                 line task: remaining distance (m), distance from the
+                                         line (m), heading error (rad)
+distance            (T,)                 distance covered along the line, m
+reward              (T,)                 total reward
+reward_terms        (T, R)               each term, named by ``reward_term_names`` (R,)
+joint_names         (J,)                 robot order
+meta                ()                   JSON text: robot, description_hash, policy_hash,
+                                         seed, rates, episode_duration, end reason, version
+==================  ===================  ==================================================
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Callable
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from shared import __version__
+from shared.robot import description_hash
+from studio.envs.line_follow import LineFollowEnv
+from studio.metrics import SidewindingReport, sidewinding_report
+
+FloatArray = npt.NDArray[np.float64]
+Policy = Callable[[npt.NDArray[np.float32]], npt.ArrayLike]
+
+
+@dataclass(frozen=True)
+class Rollout:
+    time: FloatArray
+    action: FloatArray
+    commanded: FloatArray
+    setpoint: FloatArray
+    setpoint_time: FloatArray
+    position: FloatArray
+    velocity: FloatArray
+    torque: FloatArray
+    chassis_origin: FloatArray
+    chassis_axes: FloatArray
+    centre_of_mass: FloatArray
+    link_heights: FloatArray
+    link_contacts: npt.NDArray[np.bool_]
+    p: FloatArray
+    d: FloatArray
+    psi: FloatArray
+    distance: FloatArray
+    reward: FloatArray
+    reward_terms: FloatArray
+    reward_term_names: npt.NDArray[np.str_]
+    joint_names: npt.NDArray[np.str_]
+    meta: dict[str, Any]
+
+    @property
+    def steps(self) -> int:
+        return int(self.time.shape[0])
+
+
+def record_rollout(
+    env: LineFollowEnv,
+    policy: Policy,
+    *,
+    seed: int = 0,
+    steps: int | None = None,
+    policy_hash: str | None = None,
+) -> Rollout:
+    """Run ``policy`` from ``env.reset(seed=seed)`` until the episode ends (or ``steps``)."""
+    steps = steps or env.config.max_steps
+    obs, _ = env.reset(seed=seed)
+    physics = env.physics
+    trace: list[FloatArray] = []
+    physics.setpoint_trace = trace
+    rows: dict[str, list[Any]] = {name: [] for name in _STEP_FIELDS}
+    end = "steps"
+    term_names: list[str] | None = None
+    try:
+        for _ in range(steps):
+            action = np.asarray(policy(obs), dtype=np.float64)
+            obs, reward, terminated, truncated, info = env.step(action)
+            frame = env._frame
+            terms = info["reward_terms"]
+            term_names = term_names or list(terms)
+            links = physics.link_positions()
+            values = {
+                "time": physics.time,
+                "action": np.clip(action, -1.0, 1.0),
+                "commanded": np.clip(action, -1.0, 1.0) * env.action_range,
+                "position": physics.joint_positions(),
+                "velocity": physics.joint_velocities(),
+                "torque": physics.joint_torques(),
+                "chassis_origin": frame.origin if frame is not None else np.full(3, np.nan),
+                "chassis_axes": frame.axes if frame is not None else np.full((3, 3), np.nan),
+                "centre_of_mass": physics.centre_of_mass(),
+                "link_heights": links[:, 2],
+                "link_contacts": physics.links_in_contact(),
+                "p": info["p"],
+                "d": info["d"],
+                "psi": info["psi"],
+                "distance": info["distance"],
+                "reward": reward,
+                "reward_terms": [terms[name] for name in term_names],
+            }
+            for name, value in values.items():
+                rows[name].append(value)
+            if terminated or truncated:
+                end = (
+                    "diverged: " + info["diverged"]
+                    if info["diverged"]
+                    else "reached goal"
+                    if info["reached_goal"]
+                    else "left corridor"
+                    if info["left_corridor"]
+                    else "truncated"
+                )
+                break
+    finally:
+        physics.setpoint_trace = None
+    c = env.config
+    meta = {
+        "robot": env.robot.name,
+        "description_hash": description_hash(env.robot),
+        "policy_hash": policy_hash,
+        "seed": seed,
+        "policy_rate_hz": c.policy_rate_hz,
+        "command_rate_hz": c.command_rate_hz,
+        "episode_duration": c.max_steps * c.policy_dt,
+        "end": end,
+        "code_version": __version__,
+    }
+    command_dt = physics.command_dt
+    return Rollout(
+        **{name: np.array(rows[name]) for name in _STEP_FIELDS},
+        setpoint=np.array(trace),
+        setpoint_time=command_dt * np.arange(1, len(trace) + 1),
+        reward_term_names=np.array(term_names or []),
+        joint_names=np.array(env.robot.joint_names),
+        meta=meta,
+    )
+
+
+_STEP_FIELDS = (
+    "time",
+    "action",
+    "commanded",
+    "position",
+    "velocity",
+    "torque",
+    "chassis_origin",
+    "chassis_axes",
+    "centre_of_mass",
+    "link_heights",
+    "link_contacts",
+    "p",
+    "d",
+    "psi",
+    "distance",
+    "reward",
+    "reward_terms",
+)
+
+
+def save_rollout(rollout: Rollout, path: str | Path) -> str:
+    """Write ``path`` (.npz, no pickles); returns its ``sha256:`` content hash."""
+    path = Path(path)
+    arrays = {f.name: getattr(rollout, f.name) for f in fields(rollout) if f.name != "meta"}
+    with path.open("wb") as handle:
+        np.savez_compressed(handle, meta=np.array(json.dumps(rollout.meta)), **arrays)
+    return file_hash(path)
+
+
+def load_rollout(path: str | Path) -> Rollout:
+    """Read a rollout file; raises ValueError naming a missing field."""
+    with np.load(Path(path), allow_pickle=False) as data:
+        names = [f.name for f in fields(Rollout)]
+        missing = [n for n in names if n not in data.files]
+        if missing:
+            raise ValueError(f"{path}: not a rollout file, missing {', '.join(missing)}")
+        values = {n: data[n] for n in names if n != "meta"}
+        meta = json.loads(str(data["meta"]))
+    return Rollout(**values, meta=meta)
+
+
+def file_hash(path: str | Path) -> str:
+    return "sha256:" + hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def rollout_report(rollout: Rollout, twist_joints: list[int]) -> SidewindingReport:
+    """The sidewinding metrics of a recorded rollout."""
+    return sidewinding_report(
+        centre_of_mass=rollout.centre_of_mass,
+        chassis_axes=rollout.chassis_axes,
+        link_heights=rollout.link_heights,
+        link_contacts=rollout.link_contacts,
+        joint_positions=rollout.position,
+        twist_joints=twist_joints,
+        distance_along_line=rollout.distance,
+        lateral_distance=rollout.d,
+        episode_duration=float(rollout.meta["episode_duration"]),
+    )

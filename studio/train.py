@@ -1,0 +1,354 @@
+"""PPO gait search (stable-baselines3) on the line-following task.
+
+``snakegait-studio train --robot eels --out DIR`` trains with the committed config of the robot
+(``studio/configs/<robot>.toml``: ``[env]`` task and reward settings, ``[ppo]`` hyper-parameters,
+``[train]`` budget and cadence).  DIR receives:
+
+* ``config.toml`` (the settings used), ``command.txt``
+* ``checkpoint.zip`` every ``checkpoint_minutes`` (``--resume DIR`` continues from it)
+* ``learning_curve.csv`` and ``learning_curve.png``: timesteps, wall time, training reward,
+  and the deterministic evaluation rollout's sidewinding metrics
+* ``best_policy.zip`` + ``best_metrics.json``: the best evaluation by counting speed *among
+  rollouts that pass the sidewinding metrics* (none is written until one passes)
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import shlex
+import sys
+import time
+import tomllib
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from shared.robot import load_robot
+from studio.envs import LineFollowConfig, LineFollowEnv
+from studio.extras import require
+from studio.metrics import SidewindingReport
+from studio.rollout import record_rollout, rollout_report
+
+CONFIG_DIR = Path(__file__).resolve().parent / "configs"
+
+
+@dataclass(frozen=True)
+class PPOSettings:
+    n_envs: int = 8
+    n_steps: int = 256  # per env, per update
+    batch_size: int = 512
+    n_epochs: int = 5
+    learning_rate: float = 3e-4
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.0
+    max_grad_norm: float = 0.5
+    log_std_init: float = -1.0
+    net_arch: tuple[int, ...] = (128, 128)
+
+
+@dataclass(frozen=True)
+class TrainSettings:
+    total_timesteps: int = 2_000_000
+    vec_env: str = "subproc"  # "subproc" (one process per env) or "dummy" (one process)
+    torch_threads: int = 1
+    eval_every: int = 50_000  # timesteps
+    checkpoint_minutes: float = 5.0
+    eval_seed: int = 0
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    env: LineFollowConfig
+    ppo: PPOSettings
+    train: TrainSettings
+
+    @classmethod
+    def load(cls, path: str | Path) -> TrainConfig:
+        with Path(path).open("rb") as handle:
+            data = tomllib.load(handle)
+        unknown = sorted(set(data) - {"env", "ppo", "train"})
+        if unknown:
+            raise ValueError(f"{path}: unknown tables {', '.join(unknown)}")
+        ppo = data.get("ppo", {})
+        if "net_arch" in ppo:
+            ppo = dict(ppo, net_arch=tuple(ppo["net_arch"]))
+        return cls(
+            env=LineFollowConfig.from_mapping(data.get("env", {})),
+            ppo=replace(PPOSettings(), **ppo),
+            train=replace(TrainSettings(), **data.get("train", {})),
+        )
+
+    def to_toml(self) -> str:
+        lines = []
+        for table in ("env", "ppo", "train"):
+            lines.append(f"[{table}]")
+            for key, value in asdict(getattr(self, table)).items():
+                if value is None:
+                    continue
+                lines.append(f"{key} = {_toml_value(value)}")
+            lines.append("")
+        return "\n".join(lines)
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, tuple | list):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    return repr(value)
+
+
+def default_config_path(robot: str) -> Path:
+    return CONFIG_DIR / f"{robot}.toml"
+
+
+def _make_env(robot: str, config: LineFollowConfig, seed: int):  # type: ignore[no-untyped-def]
+    def build():  # type: ignore[no-untyped-def]
+        import torch
+        from stable_baselines3.common.monitor import Monitor
+
+        torch.set_num_threads(1)
+        env = Monitor(LineFollowEnv(robot, config))  # episode returns for the learning curve
+        env.reset(seed=seed)
+        return env
+
+    return build
+
+
+def evaluate(model: Any, robot: str, config: LineFollowConfig, seed: int) -> SidewindingReport:
+    """Sidewinding metrics of the deterministic rollout of ``model``."""
+    env = LineFollowEnv(robot, config)
+    rollout = record_rollout(env, lambda obs: model.predict(obs, deterministic=True)[0], seed=seed)
+    twist = [i for i, j in enumerate(env.robot.joints) if j.kind == "twist"]
+    return rollout_report(rollout, twist)
+
+
+CSV_FIELDS = (
+    "timesteps",
+    "wall_s",
+    "train_reward",
+    "counting_speed",
+    "distance",
+    "passes",
+    "travel_angle_deg",
+    "mean_contacts",
+    "max_link_height",
+    "full_rolls",
+    "spectral_concentration",
+    "lateral_divergence",
+    "max_abs_twist",
+    "steps",
+)
+
+
+def train(
+    robot: str,
+    out: Path,
+    config: TrainConfig,
+    seed: int = 0,
+    resume: bool = False,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Train (or resume) a policy; returns a summary.  Raises FileExistsError on a non-empty
+    ``out`` unless resuming."""
+    sb3 = require("stable_baselines3")
+    torch = require("torch")
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    load_robot(robot)  # fail early on a bad robot name
+    out.mkdir(parents=True, exist_ok=True)
+    checkpoint = out / "checkpoint.zip"
+    if resume and not checkpoint.exists():
+        raise FileNotFoundError(f"{out}: nothing to resume (no checkpoint.zip)")
+    if not resume and any(out.iterdir()):
+        raise FileExistsError(f"{out} is not empty; use --resume {out} or another --out")
+    if not resume:
+        (out / "config.toml").write_text(config.to_toml())
+        (out / "command.txt").write_text(shlex.join(sys.argv) + f"\nseed {seed}\n")
+    torch.set_num_threads(config.train.torch_threads)
+    factories = [_make_env(robot, config.env, seed * 1000 + i) for i in range(config.ppo.n_envs)]
+    vec = (
+        SubprocVecEnv(factories, start_method="forkserver")
+        if config.train.vec_env == "subproc"
+        else DummyVecEnv(factories)
+    )
+    p = config.ppo
+    if resume:
+        model = sb3.PPO.load(checkpoint, env=vec, device="cpu")
+    else:
+        model = sb3.PPO(
+            "MlpPolicy",
+            vec,
+            n_steps=p.n_steps,
+            batch_size=p.batch_size,
+            n_epochs=p.n_epochs,
+            learning_rate=p.learning_rate,
+            gamma=p.gamma,
+            gae_lambda=p.gae_lambda,
+            clip_range=p.clip_range,
+            ent_coef=p.ent_coef,
+            max_grad_norm=p.max_grad_norm,
+            policy_kwargs={"net_arch": list(p.net_arch), "log_std_init": p.log_std_init},
+            seed=seed,
+            device="cpu",
+            verbose=0,
+        )
+    callback = _Progress(out, robot, config, progress)
+    remaining = max(config.train.total_timesteps - model.num_timesteps, 0)
+    try:
+        model.learn(remaining, callback=callback, reset_num_timesteps=not resume)
+    finally:
+        model.save(checkpoint)
+        vec.close()
+        callback.close()
+    return callback.summary()
+
+
+def _callback_base():  # type: ignore[no-untyped-def]
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    return BaseCallback
+
+
+class _Progress(_callback_base()):  # type: ignore[misc]
+    """Evaluation, best-policy keeping, checkpoints, CSV + PNG and the progress bar."""
+
+    def __init__(self, out: Path, robot: str, config: TrainConfig, progress: bool) -> None:
+        super().__init__()
+        self.out, self.robot, self.config = out, robot, config
+        self.csv_path = out / "learning_curve.csv"
+        self.best_speed = -math.inf
+        best = out / "best_metrics.json"
+        if best.exists():
+            self.best_speed = json.loads(best.read_text())["counting_speed"]
+        self.started = time.monotonic()
+        self.wall_offset = self._previous_wall()
+        self.last_checkpoint = self.started
+        self.next_eval = 0
+        self.bar = None
+        if progress:
+            tqdm = require("tqdm").tqdm
+            self.bar = tqdm(total=config.train.total_timesteps, unit="step", smoothing=0.05)
+
+    def _previous_wall(self) -> float:
+        if not self.csv_path.exists():
+            return 0.0
+        rows = list(csv.DictReader(self.csv_path.open()))
+        return float(rows[-1]["wall_s"]) if rows else 0.0
+
+    def _on_training_start(self) -> None:
+        self.next_eval = self.num_timesteps
+        if self.bar is not None:
+            self.bar.update(self.num_timesteps - self.bar.n)
+
+    def _on_step(self) -> bool:
+        if self.bar is not None:
+            self.bar.update(self.num_timesteps - self.bar.n)
+        now = time.monotonic()
+        if now - self.last_checkpoint > 60 * self.config.train.checkpoint_minutes:
+            self.model.save(self.out / "checkpoint.zip")
+            self.last_checkpoint = now
+        if self.num_timesteps >= self.next_eval:
+            self.next_eval = self.num_timesteps + self.config.train.eval_every
+            self._evaluate()
+        return True
+
+    def _train_reward(self) -> float:
+        infos = self.model.ep_info_buffer
+        return float(np.mean([i["r"] for i in infos])) if infos else float("nan")
+
+    def _evaluate(self) -> None:
+        report = evaluate(self.model, self.robot, self.config.env, self.config.train.eval_seed)
+        wall = self.wall_offset + time.monotonic() - self.started
+        row = {
+            "timesteps": self.num_timesteps,
+            "wall_s": round(wall, 1),
+            "train_reward": round(self._train_reward(), 3),
+        }
+        row.update(
+            {
+                k: (round(v, 4) if isinstance(v, float) else v)
+                for k, v in report.as_dict().items()
+                if k in CSV_FIELDS
+            }
+        )
+        new = not self.csv_path.exists()
+        with self.csv_path.open("a", newline="") as handle:
+            writer = csv.DictWriter(handle, fieldnames=CSV_FIELDS)
+            if new:
+                writer.writeheader()
+            writer.writerow(row)
+        if report.passes and report.counting_speed > self.best_speed:
+            self.best_speed = report.counting_speed
+            self.model.save(self.out / "best_policy.zip")
+            best = dict(report.as_dict(), timesteps=self.num_timesteps, wall_s=wall)
+            (self.out / "best_metrics.json").write_text(json.dumps(best, indent=2) + "\n")
+        if self.bar is not None:
+            self.bar.set_postfix(
+                eval_speed=f"{report.counting_speed:.2f}m/s",
+                sidewinding="yes" if report.passes else "no",
+                best=f"{self.best_speed:.2f}" if self.best_speed > -math.inf else "-",
+            )
+        plot_learning_curve(self.csv_path, self.out / "learning_curve.png")
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+    def summary(self) -> dict[str, Any]:
+        return {"best_counting_speed": self.best_speed, "out": str(self.out)}
+
+
+def plot_learning_curve(csv_path: Path, png_path: Path) -> None:
+    """Evaluation counting speed (passing rollouts marked) and training reward vs timesteps."""
+    matplotlib = require("matplotlib")
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = list(csv.DictReader(csv_path.open()))
+    if not rows:
+        return
+    steps = np.array([float(r["timesteps"]) for r in rows])
+    speed = np.array([float(r["counting_speed"]) for r in rows])
+    passes = np.array([r["passes"] == "True" for r in rows])
+    reward = np.array([float(r["train_reward"]) for r in rows])
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    top.plot(steps, speed, color="0.6", label="evaluation")
+    top.scatter(steps[passes], speed[passes], color="tab:green", s=12, label="sidewinding")
+    top.set_ylabel("counting speed (m/s)")
+    top.legend(loc="best")
+    bottom.plot(steps, reward, color="tab:blue")
+    bottom.set_ylabel("mean episode reward")
+    bottom.set_xlabel("timesteps")
+    fig.tight_layout()
+    fig.savefig(png_path, dpi=100)
+    plt.close(fig)
+
+
+def main_train(
+    robot: str,
+    out: Path,
+    config_path: Path | None,
+    seed: int,
+    resume: bool,
+    total_timesteps: int | None,
+) -> int:
+    if resume:
+        config = TrainConfig.load(out / "config.toml")
+    else:
+        config = TrainConfig.load(config_path or default_config_path(robot))
+    if total_timesteps is not None:
+        config = replace(config, train=replace(config.train, total_timesteps=total_timesteps))
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    summary = train(robot, out, config, seed=seed, resume=resume)
+    print(json.dumps(summary))
+    return 0

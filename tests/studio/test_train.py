@@ -1,0 +1,127 @@
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from stable_baselines3 import PPO
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+from studio.cli import main
+from studio.envs import LineFollowConfig, LineFollowEnv
+from studio.train import TrainConfig, default_config_path, train
+
+
+@pytest.mark.parametrize("robot", ["eels", "seels"])
+def test_committed_configs_load(robot: str) -> None:
+    config = TrainConfig.load(default_config_path(robot))
+    assert config.env.c8_roll > 0  # the anti-rolling shaping is on
+    assert config.ppo.n_envs >= 1
+    text = config.to_toml()
+    assert "[env]" in text and "[ppo]" in text and "[train]" in text
+
+
+def test_config_round_trips_through_the_run_directory(tmp_path: Path) -> None:
+    config = TrainConfig.load(default_config_path("eels"))
+    path = tmp_path / "config.toml"
+    path.write_text(config.to_toml())
+    assert TrainConfig.load(path) == config
+
+
+def _distance(model: PPO, config: LineFollowConfig) -> float:
+    env = LineFollowEnv("seels", config)
+    obs, _ = env.reset(seed=0)
+    info = {"distance": 0.0}
+    for _ in range(config.max_steps):
+        obs, _, terminated, truncated, info = env.step(model.predict(obs, deterministic=True)[0])
+        if terminated or truncated:
+            break
+    return float(info["distance"])
+
+
+@pytest.mark.slow
+def test_ppo_learns_to_move_on_a_reduced_task() -> None:
+    # Reduced task: 2 s episodes, progress reward only.  Measured: 0.00 m before, ~0.7 m after
+    # 16k steps (17 s on this machine).
+    config = LineFollowConfig(max_steps=40, c1_safety=0.0, c3_action=0.0, c4_heading=0.0)
+    vec = DummyVecEnv([lambda: Monitor(LineFollowEnv("seels", config)) for _ in range(4)])
+    model = PPO(
+        "MlpPolicy",
+        vec,
+        n_steps=128,
+        batch_size=256,
+        n_epochs=10,
+        learning_rate=1e-3,
+        seed=0,
+        device="cpu",
+        policy_kwargs={"net_arch": [64, 64], "log_std_init": -0.5},
+    )
+    before = _distance(model, config)
+    model.learn(16_384)
+    after = _distance(model, config)
+    assert after > 0.3, f"moved {after:.2f} m after training (before: {before:.2f} m)"
+    assert after > before + 0.25
+
+
+def test_train_writes_its_artefacts_and_resumes(tmp_path: Path) -> None:
+    config = TrainConfig.load(default_config_path("seels"))
+    config = replace(
+        config,
+        env=replace(config.env, max_steps=20),
+        ppo=replace(config.ppo, n_envs=2, n_steps=32, batch_size=64, n_epochs=1, net_arch=(16,)),
+        train=replace(config.train, total_timesteps=128, vec_env="dummy", eval_every=64),
+    )
+    out = tmp_path / "run"
+    train("seels", out, config, seed=1, progress=False)
+    names = {p.name for p in out.iterdir()}
+    assert {
+        "config.toml",
+        "command.txt",
+        "checkpoint.zip",
+        "learning_curve.csv",
+        "learning_curve.png",
+    } <= names
+    rows = list(csv.DictReader((out / "learning_curve.csv").open()))
+    steps = [int(r["timesteps"]) for r in rows]
+    assert steps[0] <= 2  # the untrained policy is evaluated first
+    assert any(s >= 64 for s in steps)
+    with pytest.raises(FileExistsError, match="not empty"):
+        train("seels", out, config, progress=False)
+    longer = replace(config, train=replace(config.train, total_timesteps=256))
+    train("seels", out, longer, seed=1, resume=True, progress=False)
+    rows = list(csv.DictReader((out / "learning_curve.csv").open()))
+    assert int(rows[-1]["timesteps"]) > 128
+    if (out / "best_metrics.json").exists():
+        assert json.loads((out / "best_metrics.json").read_text())["passes"] is True
+
+
+def test_cli_rollout_of_a_trained_policy(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    config = LineFollowConfig(max_steps=10)
+    vec = DummyVecEnv([lambda: LineFollowEnv("eels", config)])
+    model = PPO(
+        "MlpPolicy",
+        vec,
+        n_steps=16,
+        batch_size=16,
+        seed=0,
+        device="cpu",
+        policy_kwargs={"net_arch": [8]},
+    )
+    policy = tmp_path / "p.zip"
+    model.save(policy)
+    out = tmp_path / "r.npz"
+    assert (
+        main(["rollout", str(policy), "--robot", "eels", "--steps", "10", "--out", str(out)]) == 0
+    )
+    report = json.loads(capsys.readouterr().out)
+    assert report["steps"] == 10
+    assert report["rollout_hash"].startswith("sha256:")
+    assert out.exists()
+    assert main(["rollout", str(tmp_path / "none.zip"), "--robot", "eels", "--out", str(out)]) == 2
+    np.testing.assert_array_equal(np.load(out)["joint_names"][:2], ["twist_00", "bend_00"])
