@@ -1,0 +1,58 @@
+"""The ``ideal`` plant: every joint an independent inertia with viscous friction (numpy only).
+
+Integrated with semi-implicit Euler at the caller's step (≥ 1 kHz by default).  The description's
+hard stops stall a joint: it stops at the limit and loses the velocity that drove it there (the
+EELS twist stops at ±2π behave so).  Units: rad, rad/s, N·m, kg·m², s.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from shared.robot import RobotDescription
+
+FloatArray = npt.NDArray[np.float64]
+DEFAULT_INERTIA = 0.5  # kg·m² per joint: reflected rotor plus the link it swings (modelled)
+
+
+@dataclass
+class IdealPlant:
+    robot: RobotDescription
+    inertia: FloatArray | None = None  # (joint,) kg·m²; default DEFAULT_INERTIA + armature
+    friction: FloatArray | None = None  # (joint,) N·m·s/rad; default the description's damping
+    position: FloatArray = field(init=False)
+    velocity: FloatArray = field(init=False)
+
+    def __post_init__(self) -> None:
+        n = self.robot.n_joints
+        physics = self.robot.physics
+        self._inertia = (
+            np.full(n, DEFAULT_INERTIA + physics.joint_armature)
+            if self.inertia is None
+            else np.asarray(self.inertia, dtype=np.float64)
+        )
+        self._friction = (
+            np.full(n, physics.joint_damping)
+            if self.friction is None
+            else np.asarray(self.friction, dtype=np.float64)
+        )
+        if self._inertia.shape != (n,) or np.any(self._inertia <= 0):
+            raise ValueError(f"inertia must be {n} positive values (kg·m²)")
+        self.lower, self.upper = self.robot.position_limits()
+        self.position = np.zeros(n)
+        self.velocity = np.zeros(n)
+        self.time = 0.0
+
+    def step(self, torque: FloatArray, dt: float) -> None:
+        """Advance by ``dt`` seconds under ``torque`` (joint,)."""
+        acceleration = (torque - self._friction * self.velocity) / self._inertia
+        self.velocity = self.velocity + acceleration * dt
+        self.position = self.position + self.velocity * dt
+        stalled = (self.position <= self.lower) | (self.position >= self.upper)
+        if stalled.any():
+            self.position = np.clip(self.position, self.lower, self.upper)
+            self.velocity = np.where(stalled, 0.0, self.velocity)
+        self.time += dt
