@@ -1,13 +1,18 @@
 """All the actuator nodes of a robot on one python-can bus, moving a plant.
 
-:class:`FirmwareSim` is the lock-step core: :meth:`FirmwareSim.advance` alternates draining the
-bus (each frame to the node with its ID, each reply back on the bus to the host ID) and physics
-steps, so a test in one process is deterministic.  Frames for IDs it does not own, extended or
-remote frames are not its business and are only counted.
+:class:`FirmwareSim` alternates draining the bus (each frame to the node with its ID, each reply
+back on the bus to the host ID) and physics steps.  :meth:`FirmwareSim.advance` does so in
+lock-step (deterministic tests in one process); :meth:`FirmwareSim.run_realtime` paces the
+physics to the wall clock and reports how far behind it ever fell.  Frames for IDs it does not
+own, extended or remote frames are not its business and are only counted.  An optional
+:class:`~firmware_sim.faults.FaultInjector` alters what the nodes say and do.
 """
 
 from __future__ import annotations
 
+import heapq
+import threading
+import time
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -15,6 +20,7 @@ import can
 import numpy as np
 import numpy.typing as npt
 
+from firmware_sim.faults import FaultInjector
 from firmware_sim.node import ActuatorNode
 from shared.robot import RobotDescription
 
@@ -22,10 +28,14 @@ FloatArray = npt.NDArray[np.float64]
 
 
 class Plant(Protocol):
+    """What the nodes move: joint state arrays in robot order, stepped under joint torques."""
+
     position: FloatArray
     velocity: FloatArray
 
     def step(self, torque: FloatArray, dt: float) -> None: ...
+
+    def hold(self, joint: int, position: float) -> None: ...
 
 
 @dataclass
@@ -33,6 +43,8 @@ class BusCounters:
     frames: int = 0
     not_for_us: int = 0
     replies_sent: int = 0
+    lost_to_bus_off: int = 0
+    send_errors: int = 0
 
 
 @dataclass
@@ -41,8 +53,10 @@ class FirmwareSim:
     bus: can.BusABC
     plant: Plant
     physics_dt: float = 0.001  # s
+    faults: FaultInjector | None = None
     time: float = 0.0
     counters: BusCounters = field(default_factory=BusCounters)
+    behind_s: float = 0.0  # real-time mode: the worst lag behind the wall clock, s
 
     def __post_init__(self) -> None:
         if not self.physics_dt > 0:
@@ -57,40 +71,94 @@ class FirmwareSim:
         ]
         self._by_id = {node.can_id: index for index, node in enumerate(self.nodes)}
         self.torque = np.zeros(self.robot.n_joints)
+        self._pending: list[tuple[float, int, bytes]] = []  # delayed replies (due, seq, data)
+        self._sequence = 0
+        self._frozen: dict[int, float] = {}  # encoder faults: joint -> reported position
+        self._locked: dict[int, float] = {}  # locked joints: joint -> held position
+
+    # --- frames ------------------------------------------------------------------------------
+
+    def _sensed(self, index: int) -> tuple[float, float]:
+        if index in self._frozen:
+            return self._frozen[index], 0.0
+        return float(self.plant.position[index]), float(self.plant.velocity[index])
+
+    def _send(self, data: bytes) -> None:
+        if self.faults is not None and self.faults.bus_off(self.time):
+            self.counters.lost_to_bus_off += 1
+            return
+        try:
+            self.bus.send(
+                can.Message(arbitration_id=self.robot.host_can_id, data=data, is_extended_id=False)
+            )
+            self.counters.replies_sent += 1
+        except can.CanError:
+            self.counters.send_errors += 1
+
+    def _flush_due(self) -> None:
+        while self._pending and self._pending[0][0] <= self.time:
+            _, _, data = heapq.heappop(self._pending)
+            self._send(data)
 
     def poll(self) -> int:
         """Handle every frame waiting on the bus now; returns how many were read."""
+        self._flush_due()
         read = 0
         while (message := self.bus.recv(timeout=0.0)) is not None:
             read += 1
             self.counters.frames += 1
+            if self.faults is not None and self.faults.bus_off(self.time):
+                self.counters.lost_to_bus_off += 1
+                continue
             index = self._by_id.get(message.arbitration_id)
             if index is None or message.is_extended_id or message.is_remote_frame:
                 self.counters.not_for_us += 1
                 continue
-            reply = self.nodes[index].handle(
-                bytes(message.data),
-                self.time,
-                float(self.plant.position[index]),
-                float(self.plant.velocity[index]),
-            )
-            if reply is not None:
-                self.bus.send(
-                    can.Message(
-                        arbitration_id=self.robot.host_can_id, data=reply, is_extended_id=False
-                    )
-                )
-                self.counters.replies_sent += 1
+            node = self.nodes[index]
+            if self.faults is not None and self.faults.dead(node.can_id, self.time):
+                self.faults.counts["dead"] += 1
+                continue
+            position, velocity = self._sensed(index)
+            reply = node.handle(bytes(message.data), self.time, position, velocity)
+            if reply is None:
+                continue
+            delay = 0.0
+            if self.faults is not None:
+                altered = self.faults.reply(node.can_id, reply, self.time)
+                if altered is None:
+                    continue
+                reply, delay = altered
+            if delay > 0.0:
+                self._sequence += 1
+                heapq.heappush(self._pending, (self.time + delay, self._sequence, reply))
+            else:
+                self._send(reply)
         return read
+
+    # --- physics -----------------------------------------------------------------------------
+
+    def _apply_stuck_faults(self) -> None:
+        if self.faults is None:
+            return
+        for index, node in enumerate(self.nodes):
+            mode = self.faults.stuck(node.can_id, self.time)
+            if mode == "encoder" and index not in self._frozen:
+                self._frozen[index] = float(self.plant.position[index])
+            elif mode == "locked" and index not in self._locked:
+                self._locked[index] = float(self.plant.position[index])
 
     def step(self) -> None:
         """One physics step: every node's torque law, then the plant."""
-        position, velocity = self.plant.position, self.plant.velocity
+        self._apply_stuck_faults()
         for index, node in enumerate(self.nodes):
-            self.torque[index] = node.compute_torque(
-                self.time, float(position[index]), float(velocity[index])
-            )
+            if self.faults is not None and self.faults.dead(node.can_id, self.time):
+                self.torque[index] = 0.0  # a dead node drives nothing
+                continue
+            position, velocity = self._sensed(index)
+            self.torque[index] = node.compute_torque(self.time, position, velocity)
         self.plant.step(self.torque, self.physics_dt)
+        for index, held in self._locked.items():
+            self.plant.hold(index, held)
         self.time += self.physics_dt
 
     def advance(self, duration: float) -> None:
@@ -98,3 +166,25 @@ class FirmwareSim:
         for _ in range(max(1, round(duration / self.physics_dt))):
             self.poll()
             self.step()
+
+    def run_realtime(self, stop: threading.Event, on_step: object = None) -> None:
+        """Pace the physics to the wall clock until ``stop`` is set.
+
+        Never bursts to catch up silently: a step that starts late is recorded in ``behind_s``
+        (the worst lag seen) and the schedule continues from where it is.
+        """
+        start = time.monotonic() - self.time
+        while not stop.is_set():
+            deadline = start + self.time + self.physics_dt
+            self.poll()
+            self.step()
+            if callable(on_step):
+                on_step(self)
+            lag = time.monotonic() - deadline
+            if lag > 0:
+                self.behind_s = max(self.behind_s, lag)
+                if lag > 10 * self.physics_dt:  # hopelessly behind: restart the schedule
+                    start = time.monotonic() - self.time
+            else:
+                # Sleep to just before the deadline, then yield: the bus is polled each step.
+                time.sleep(max(0.0, -lag))

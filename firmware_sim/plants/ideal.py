@@ -46,6 +46,11 @@ class IdealPlant:
         self.velocity = np.zeros(n)
         self.time = 0.0
 
+    def hold(self, joint: int, position: float) -> None:
+        """Hold a joint still at ``position`` (a locked-joint fault)."""
+        self.position[joint] = position
+        self.velocity[joint] = 0.0
+
     def step(self, torque: FloatArray, dt: float) -> None:
         """Advance by ``dt`` seconds under ``torque`` (joint,)."""
         acceleration = (torque - self._friction * self.velocity) / self._inertia
