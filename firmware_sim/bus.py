@@ -30,8 +30,11 @@ FloatArray = npt.NDArray[np.float64]
 class Plant(Protocol):
     """What the nodes move: joint state arrays in robot order, stepped under joint torques."""
 
-    position: FloatArray
-    velocity: FloatArray
+    @property
+    def position(self) -> FloatArray: ...
+
+    @property
+    def velocity(self) -> FloatArray: ...
 
     def step(self, torque: FloatArray, dt: float) -> None: ...
 
@@ -57,6 +60,9 @@ class FirmwareSim:
     time: float = 0.0
     counters: BusCounters = field(default_factory=BusCounters)
     behind_s: float = 0.0  # real-time mode: the worst lag behind the wall clock, s
+    # Listeners that see every frame read from the bus and every reply sent (a lossless tap:
+    # a second socket can drop frames when its receive buffer overflows).
+    taps: list[can.Listener] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         if not self.physics_dt > 0:
@@ -87,13 +93,20 @@ class FirmwareSim:
         if self.faults is not None and self.faults.bus_off(self.time):
             self.counters.lost_to_bus_off += 1
             return
+        message = can.Message(
+            arbitration_id=self.robot.host_can_id,
+            data=data,
+            is_extended_id=False,
+            timestamp=time.time(),
+        )
         try:
-            self.bus.send(
-                can.Message(arbitration_id=self.robot.host_can_id, data=data, is_extended_id=False)
-            )
+            self.bus.send(message)
             self.counters.replies_sent += 1
         except can.CanError:
             self.counters.send_errors += 1
+            return
+        for tap in self.taps:
+            tap.on_message_received(message)
 
     def _flush_due(self) -> None:
         while self._pending and self._pending[0][0] <= self.time:
@@ -106,34 +119,40 @@ class FirmwareSim:
         read = 0
         while (message := self.bus.recv(timeout=0.0)) is not None:
             read += 1
-            self.counters.frames += 1
-            if self.faults is not None and self.faults.bus_off(self.time):
-                self.counters.lost_to_bus_off += 1
-                continue
-            index = self._by_id.get(message.arbitration_id)
-            if index is None or message.is_extended_id or message.is_remote_frame:
-                self.counters.not_for_us += 1
-                continue
-            node = self.nodes[index]
-            if self.faults is not None and self.faults.dead(node.can_id, self.time):
-                self.faults.counts["dead"] += 1
-                continue
-            position, velocity = self._sensed(index)
-            reply = node.handle(bytes(message.data), self.time, position, velocity)
-            if reply is None:
-                continue
-            delay = 0.0
-            if self.faults is not None:
-                altered = self.faults.reply(node.can_id, reply, self.time)
-                if altered is None:
-                    continue
-                reply, delay = altered
-            if delay > 0.0:
-                self._sequence += 1
-                heapq.heappush(self._pending, (self.time + delay, self._sequence, reply))
-            else:
-                self._send(reply)
+            self.handle(message)
         return read
+
+    def handle(self, message: can.Message) -> None:
+        """One frame from the bus: to its node, and the node's reply (if any) back out."""
+        self.counters.frames += 1
+        for tap in self.taps:
+            tap.on_message_received(message)
+        if self.faults is not None and self.faults.bus_off(self.time):
+            self.counters.lost_to_bus_off += 1
+            return
+        index = self._by_id.get(message.arbitration_id)
+        if index is None or message.is_extended_id or message.is_remote_frame:
+            self.counters.not_for_us += 1
+            return
+        node = self.nodes[index]
+        if self.faults is not None and self.faults.dead(node.can_id, self.time):
+            self.faults.counts["dead"] += 1
+            return
+        position, velocity = self._sensed(index)
+        reply = node.handle(bytes(message.data), self.time, position, velocity)
+        if reply is None:
+            return
+        delay = 0.0
+        if self.faults is not None:
+            altered = self.faults.reply(node.can_id, reply, self.time)
+            if altered is None:
+                return
+            reply, delay = altered
+        if delay > 0.0:
+            self._sequence += 1
+            heapq.heappush(self._pending, (self.time + delay, self._sequence, reply))
+        else:
+            self._send(reply)
 
     # --- physics -----------------------------------------------------------------------------
 
@@ -168,23 +187,37 @@ class FirmwareSim:
             self.step()
 
     def run_realtime(self, stop: threading.Event, on_step: object = None) -> None:
-        """Pace the physics to the wall clock until ``stop`` is set.
+        """Keep simulated time on the wall clock until ``stop`` is set.
 
-        Never bursts to catch up silently: a step that starts late is recorded in ``behind_s``
-        (the worst lag seen) and the schedule continues from where it is.
+        Between physics steps it waits *in* the bus receive, so a frame is handled as soon as
+        it arrives (reply latency ≈ the bus's, not a physics step) and the clock is read once
+        per wake-up.  When it falls behind it runs the missed steps back to back, up to
+        :data:`MAX_CATCH_UP` steps; beyond that it records the lag in ``behind_s`` and resets
+        the schedule rather than racing.
         """
-        start = time.monotonic() - self.time
+        origin = time.monotonic() - self.time
         while not stop.is_set():
-            deadline = start + self.time + self.physics_dt
-            self.poll()
-            self.step()
-            if callable(on_step):
-                on_step(self)
-            lag = time.monotonic() - deadline
-            if lag > 0:
-                self.behind_s = max(self.behind_s, lag)
-                if lag > 10 * self.physics_dt:  # hopelessly behind: restart the schedule
-                    start = time.monotonic() - self.time
-            else:
-                # Sleep to just before the deadline, then yield: the bus is polled each step.
-                time.sleep(max(0.0, -lag))
+            now = time.monotonic()
+            due = now - origin
+            steps = 0
+            while self.time + self.physics_dt <= due + 1e-12:
+                if steps == MAX_CATCH_UP:
+                    self.behind_s = max(self.behind_s, due - self.time)
+                    origin = now - self.time
+                    break
+                self._flush_due()
+                self.step()
+                steps += 1
+                if callable(on_step):
+                    on_step(self)
+            if steps > 1:
+                self.behind_s = max(self.behind_s, (steps - 1) * self.physics_dt)
+            wait = origin + self.time + self.physics_dt - now
+            message = self.bus.recv(timeout=max(0.0, min(wait, 0.05)))
+            if message is not None:
+                self.handle(message)
+                while (message := self.bus.recv(timeout=0.0)) is not None:
+                    self.handle(message)
+
+
+MAX_CATCH_UP = 200  # physics steps run back to back before the schedule is reset

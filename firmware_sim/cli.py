@@ -1,27 +1,174 @@
-"""``snakegait-fwsim``: simulated actuators on a CAN bus."""
+"""``snakegait-fwsim``: simulated MIT actuators on a CAN bus, until SIGTERM or SIGINT."""
 
 from __future__ import annotations
 
 import argparse
+import json
+import signal
+import socket
+import sys
+import threading
 from collections.abc import Sequence
+from pathlib import Path
+from types import FrameType
+from typing import Any, TextIO
 
+import can
+
+from firmware_sim.bus import FirmwareSim, Plant
+from firmware_sim.faults import FaultInjector, load_faults
+from firmware_sim.monitor import BusMonitor, Record
+from firmware_sim.plants import IdealPlant
 from shared import __version__
+from shared.errors import SnakegaitError
+from shared.robot import RobotDescription, bundled_robots, load_robot
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="snakegait-fwsim",
         description=(
-            "Simulated MIT-protocol actuator firmware (one node per joint) on a python-can bus, "
-            "with an ideal or a MuJoCo plant and fault injection. The simulator itself arrives "
-            "with the firmware_sim issue."
+            "Simulated MIT-protocol actuator firmware: one node per joint of the robot on one "
+            "python-can bus, moving an ideal or a MuJoCo plant in real time. Prints a ready "
+            "line, runs until SIGTERM/SIGINT, then shuts the bus down and exits 0."
+        ),
+        epilog=(
+            "example: snakegait-fwsim --robot eels --plant mujoco --interface socketcan "
+            "--channel vcan0 --faults faults.toml --monitor bus.jsonl"
         ),
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    parser.add_argument(
+        "--robot", required=True, help=f"bundled name ({', '.join(bundled_robots())}) or a .toml"
+    )
+    parser.add_argument(
+        "--plant",
+        choices=("ideal", "mujoco"),
+        default="ideal",
+        help="ideal: independent joint inertias at 1 kHz (numpy only); mujoco: the whole robot "
+        "at the description's timestep (needs mujoco)",
+    )
+    parser.add_argument("--interface", default="socketcan", help="python-can interface")
+    parser.add_argument("--channel", default="vcan0", help="python-can channel (default vcan0)")
+    parser.add_argument(
+        "--faults", type=Path, help="TOML fault injection (see firmware_sim/faults.py)"
+    )
+    parser.add_argument("--monitor", type=Path, help="write every decoded frame as JSON lines")
+    parser.add_argument(
+        "--telemetry", type=Path, help="mujoco plant: ground truth as JSON lines (50 Hz)"
+    )
+    parser.add_argument(
+        "--duration", type=float, help="stop by itself after this many simulated seconds"
+    )
     return parser
 
 
+class _JsonLinesMonitor(BusMonitor):
+    """A bus monitor that also streams each record to a file."""
+
+    def __init__(self, robot: RobotDescription, out: TextIO) -> None:
+        super().__init__(robot)
+        self.out = out
+
+    def _record(self, msg: can.Message, kind: Any, joint: str | None, values: Any) -> None:
+        super()._record(msg, kind, joint, values)
+        record: Record = self.records[-1]
+        self.out.write(json.dumps(record.__dict__) + "\n")
+
+
+def _make_plant(robot: RobotDescription, kind: str) -> tuple[Plant, float]:
+    if kind == "ideal":
+        return IdealPlant(robot), 0.001
+    from firmware_sim.plants.mujoco_plant import MujocoPlant  # noqa: PLC0415 (mujoco is optional)
+
+    plant = MujocoPlant(robot)
+    return plant, plant.timestep
+
+
+RECEIVE_BUFFER_BYTES = 8 * 1024 * 1024
+
+
+def _enlarge_receive_buffer(bus: can.BusABC) -> None:
+    """A SocketCAN socket holds only a few hundred frames by default: 20 nodes at 100 Hz fill
+    it in a tenth of a second if the simulator is descheduled.  Ask for 8 MiB (FORCE needs
+    root; otherwise the kernel caps it at rmem_max)."""
+    sock = getattr(bus, "socket", None)
+    if not isinstance(sock, socket.socket):
+        return
+    force = getattr(socket, "SO_RCVBUFFORCE", 33)  # Linux's value; Python may not name it
+    for option in (force, socket.SO_RCVBUF):
+        try:
+            sock.setsockopt(socket.SOL_SOCKET, option, RECEIVE_BUFFER_BYTES)
+            return
+        except OSError:
+            continue
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    build_parser().parse_args(argv)
-    build_parser().print_help()
+    args = build_parser().parse_args(argv)
+    try:
+        robot = load_robot(args.robot)
+        faults = FaultInjector(load_faults(args.faults)) if args.faults else None
+        if args.telemetry and args.plant != "mujoco":
+            raise SnakegaitError("--telemetry needs --plant mujoco (the ideal plant has no pose)")
+        plant, dt = _make_plant(robot, args.plant)
+    except (SnakegaitError, ImportError) as exc:
+        print(f"snakegait-fwsim: {exc}", file=sys.stderr)
+        return 2
+    try:
+        bus = can.Bus(interface=args.interface, channel=args.channel)
+    except (can.CanError, OSError, ValueError) as exc:
+        print(
+            f"snakegait-fwsim: cannot open {args.interface}:{args.channel}: {exc}", file=sys.stderr
+        )
+        return 2
+    _enlarge_receive_buffer(bus)
+    stop = threading.Event()
+
+    def on_signal(signum: int, frame: FrameType | None) -> None:
+        stop.set()
+
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
+    sim = FirmwareSim(robot, bus, plant, physics_dt=dt, faults=faults)
+    monitor_file = telemetry = None
+    try:
+        if args.monitor:
+            monitor_file = args.monitor.open("w", encoding="utf-8")
+            sim.taps.append(_JsonLinesMonitor(robot, monitor_file))
+        if args.telemetry:
+            from firmware_sim.plants.mujoco_plant import TelemetryWriter  # noqa: PLC0415
+
+            telemetry = TelemetryWriter(args.telemetry)
+        writer = telemetry
+
+        def on_step(s: FirmwareSim) -> None:
+            if writer is not None:
+                writer.maybe_write(s.plant)  # type: ignore[arg-type]
+            if args.duration is not None and s.time >= args.duration:
+                stop.set()
+
+        runner = threading.Thread(target=sim.run_realtime, args=(stop, on_step), daemon=False)
+        runner.start()
+        print(
+            f"snakegait-fwsim: ready: {robot.n_joints} nodes of {robot.name} on "
+            f"{args.interface}:{args.channel}, plant {args.plant} at {1 / dt:.0f} Hz",
+            flush=True,
+        )
+        while runner.is_alive():
+            runner.join(timeout=0.2)
+    finally:
+        stop.set()
+        if monitor_file is not None:
+            monitor_file.close()
+        if telemetry is not None:
+            telemetry.close()
+        bus.shutdown()
+    c = sim.counters
+    print(
+        f"snakegait-fwsim: stopped at t={sim.time:.3f} s: {c.frames} frames in, "
+        f"{c.replies_sent} replies ({c.send_errors} failed to send), "
+        f"worst lag {sim.behind_s * 1000:.2f} ms",
+        flush=True,
+    )
     return 0

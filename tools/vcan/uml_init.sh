@@ -34,6 +34,10 @@ mkdir -p "$SG_WORKDIR" 2>/dev/null
 mount -t hostfs -o "$SG_WORKDIR" hostfs "$SG_WORKDIR" || fail "cannot mount $SG_WORKDIR writable"
 
 ip link set lo up
+# Syscalls cost ~40x more in UML than natively, so a Python CAN node falls behind a 2,000
+# frame/s host sooner: give sockets room for a few seconds of backlog instead of dropping.
+echo 8388608 > /proc/sys/net/core/rmem_max
+echo 1048576 > /proc/sys/net/core/rmem_default
 modules=/usr/lib/uml/modules/$(uname -r)/kernel
 for m in net/can/can.ko net/can/can-raw.ko net/can/can-bcm.ko \
          drivers/net/can/dev/can-dev.ko drivers/net/can/vcan.ko; do
