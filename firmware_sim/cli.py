@@ -70,6 +70,12 @@ class _JsonLinesMonitor(BusMonitor):
         super().__init__(robot)
         self.out = out
 
+    def on_message_received(self, msg: can.Message) -> None:
+        flagged = len(self.violations)
+        super().on_message_received(msg)
+        for violation in self.violations[flagged:]:
+            self.out.write(json.dumps({"kind": "violation", "detail": violation}) + "\n")
+
     def _record(self, msg: can.Message, kind: Any, joint: str | None, values: Any) -> None:
         super()._record(msg, kind, joint, values)
         record: Record = self.records[-1]

@@ -3,6 +3,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import threading
 from pathlib import Path
 
 import pytest
@@ -49,6 +50,7 @@ def test_bad_faults_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> 
 def test_runs_in_real_time_and_stops_cleanly(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
+    threads_before = threading.active_count()
     monitor = tmp_path / "bus.jsonl"
     code = main(
         [
@@ -69,6 +71,7 @@ def test_runs_in_real_time_and_stops_cleanly(
     assert "ready: 20 nodes of seels on virtual:cli-test, plant ideal at 1000 Hz" in out
     assert "stopped at t=0.3" in out
     assert monitor.exists()
+    assert threading.active_count() == threads_before  # no thread left behind
 
 
 def test_mujoco_plant_with_telemetry(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

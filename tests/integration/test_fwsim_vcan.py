@@ -95,3 +95,48 @@ def test_fwsim_answers_a_host_on_vcan_and_stops_on_sigterm(vcan0: str, tmp_path:
     assert kinds.count("enter") == 20
     assert kinds.count("command") == 2000
     assert kinds.count("reply") == 2020
+
+
+def test_faults_file_on_vcan_drops_replies_of_one_node(vcan0: str, tmp_path: Path) -> None:
+    faults = tmp_path / "faults.toml"
+    faults.write_text('seed = 2\n[[fault]]\nkind = "drop_replies"\nnodes = [7]\nfraction = 1.0\n')
+    robot = load_robot("seels")
+    process = subprocess.Popen(
+        [
+            str(BIN / "snakegait-fwsim"),
+            "--robot",
+            "seels",
+            "--interface",
+            "socketcan",
+            "--channel",
+            vcan0,
+            "--faults",
+            str(faults),
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert process.stdout is not None
+        assert "ready" in process.stdout.readline()
+        heard: set[int] = set()
+        with can.Bus(interface="socketcan", channel=vcan0) as host:
+            for can_id in robot.can_ids():
+                host.send(
+                    can.Message(arbitration_id=can_id, data=ENTER_MOTOR_MODE, is_extended_id=False)
+                )
+            deadline = time.monotonic() + 5.0
+            while len(heard) < robot.n_joints - 1 and time.monotonic() < deadline:
+                message = host.recv(timeout=0.5)
+                if message is not None:
+                    heard.add(message.data[0])
+            time.sleep(0.2)
+            while (message := host.recv(timeout=0.1)) is not None:
+                heard.add(message.data[0])
+        assert heard == set(robot.can_ids()) - {7}
+        process.send_signal(signal.SIGINT)
+        assert process.wait(timeout=10) == 0
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
