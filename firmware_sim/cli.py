@@ -110,6 +110,25 @@ def _enlarge_receive_buffer(bus: can.BusABC) -> None:
             continue
 
 
+def _print_summary(robot: RobotDescription, sim: FirmwareSim) -> None:
+    for joint, node in zip(robot.joints, sim.nodes, strict=True):
+        n = node.counters
+        if n.watchdog_trips or n.malformed:
+            last = node.events[-1] if node.events else "-"
+            print(
+                f"snakegait-fwsim: {joint.name}: {n.watchdog_trips} watchdog trips, "
+                f"{n.malformed} malformed frames; last event: {last}",
+                flush=True,
+            )
+    c = sim.counters
+    print(
+        f"snakegait-fwsim: stopped at t={sim.time:.3f} s: {c.frames} frames in, "
+        f"{c.replies_sent} replies ({c.send_errors} failed to send), "
+        f"worst lag {sim.behind_s * 1000:.2f} ms",
+        flush=True,
+    )
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
@@ -170,11 +189,5 @@ def main(argv: Sequence[str] | None = None) -> int:
         if telemetry is not None:
             telemetry.close()
         bus.shutdown()
-    c = sim.counters
-    print(
-        f"snakegait-fwsim: stopped at t={sim.time:.3f} s: {c.frames} frames in, "
-        f"{c.replies_sent} replies ({c.send_errors} failed to send), "
-        f"worst lag {sim.behind_s * 1000:.2f} ms",
-        flush=True,
-    )
+    _print_summary(robot, sim)
     return 0
