@@ -3,10 +3,15 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from types import FrameType
 
+import can
+
+from onboard.executor import Executor, ExecutorConfig, FaultError, State
 from onboard.verify import verify_gait_file
 from shared import __version__
 from shared.errors import SnakegaitError
@@ -38,6 +43,24 @@ def build_parser() -> argparse.ArgumentParser:
     verify.add_argument(
         "--robot", required=True, help=f"bundled name ({', '.join(bundled_robots())}) or a .toml"
     )
+    run = commands.add_parser(
+        "run",
+        help="verify a gait, then run it over CAN until it ends or SIGTERM",
+        description=(
+            "Verify GAIT exactly as `verify` does (nothing is sent if that fails: exit 2), arm "
+            "the actuators, ramp in, run the gait, ramp out and stop. SIGTERM/SIGINT: ramp out "
+            "then stop (exit 0); a second signal: immediate safe stop. A fault: damping, FD, "
+            "exit 1 with the reason."
+        ),
+    )
+    run.add_argument("gait", type=Path, help="gait .json (its .minisig beside it)")
+    run.add_argument("--keys", type=Path, required=True, help="directory of trusted *.pub")
+    run.add_argument("--robot", required=True, help="bundled name or a .toml")
+    run.add_argument("--interface", default="socketcan", help="python-can interface")
+    run.add_argument("--channel", default="can0", help="python-can channel (default can0)")
+    run.add_argument("--rate-hz", type=float, default=100.0, help="control rate (default 100)")
+    run.add_argument("--duration", type=float, help="seconds of RUNNING (default: the gait's)")
+
     robot = commands.add_parser(
         "robot",
         help="print a robot description's joints, limits and CAN IDs",
@@ -61,7 +84,60 @@ def main(argv: Sequence[str] | None = None) -> int:
         elif args.command == "verify":
             report = verify_gait_file(args.gait, args.keys, load_robot(args.robot))
             print(report.summary())
+        elif args.command == "run":
+            return run_gait(args)
     except SnakegaitError as exc:
         print(f"snakegait-onboard: {exc}", file=sys.stderr)
         return 2
+    return 0
+
+
+def run_gait(args: argparse.Namespace) -> int:
+    """``run``: verify, open the bus, arm, run; signals end it gracefully, twice immediately."""
+    robot = load_robot(args.robot)
+    report = verify_gait_file(args.gait, args.keys, robot)  # before the bus is even opened
+    print(report.summary().splitlines()[0], flush=True)
+    signals: list[int] = []
+
+    def on_signal(signum: int, frame: FrameType | None) -> None:
+        signals.append(signum)
+
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
+    try:
+        bus = can.Bus(interface=args.interface, channel=args.channel)
+    except (can.CanError, OSError, ValueError) as exc:
+        print(
+            f"snakegait-onboard: cannot open {args.interface}:{args.channel}: {exc}",
+            file=sys.stderr,
+        )
+        return 2
+    executor = Executor(
+        robot,
+        report.gait,
+        bus,
+        ExecutorConfig(rate_hz=args.rate_hz),
+        on_event=lambda line: print(line, flush=True),
+    )
+    try:
+        executor.arm()
+        executor.run(
+            duration=args.duration,
+            stop=lambda: bool(signals),
+            abort=lambda: "second signal: immediate safe stop" if len(signals) > 1 else None,
+        )
+    except FaultError as exc:
+        if executor.state != State.FAULT:  # failed while arming: still leave the motors safe
+            executor.fault(str(exc))
+        print(f"snakegait-onboard: FAULT: {exc}", file=sys.stderr, flush=True)
+        return 1
+    finally:
+        bus.shutdown()
+        s = executor.stats
+        print(
+            f"snakegait-onboard: {s.cycles} cycles, {s.overruns} overruns "
+            f"(worst {s.worst_lateness * 1000:.2f} ms late), {s.clamps} clamps, "
+            f"final state {executor.state.value}",
+            flush=True,
+        )
     return 0

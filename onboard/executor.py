@@ -1,0 +1,309 @@
+"""The certified-gait executor: lifecycle, fixed-rate loop, guards, MIT frames on the bus.
+
+Lifecycle (as ros2_control): ``IDLE → ARMED → RAMP_IN → RUNNING → RAMP_OUT → IDLE``, and
+``FAULT`` from any state.  Nothing but zero-gain commands and ``FC`` reaches the bus before ARMED.
+
+Each cycle, on a monotonic deadline clock: drain feedback without blocking; evaluate φ(t), φ̇(t)
+for all joints in one call (the shared evaluator); blend for the ramps; guards (envelope, rate
+limit); fault checks (stale feedback, tracking error, measured twist windup, implausible replies,
+overrun streak); encode all frames; send.  The loop sleeps to just before the deadline and spins
+the rest; a late cycle is counted, never made up by bursting.
+
+FAULT sends damping commands (kp 0, the actuator's watchdog kd), then ``FD`` to every node, and
+the run ends with the reason.  Units: rad, rad/s, s.
+"""
+
+from __future__ import annotations
+
+import enum
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import can
+import numpy as np
+import numpy.typing as npt
+
+from onboard.guards import Envelope, envelope_guard, rate_limit_guard
+from shared.gaiteval import coefficients, evaluate
+from shared.gaitfile import GaitFile
+from shared.mit import (
+    ENTER_MOTOR_MODE,
+    EXIT_MOTOR_MODE,
+    MitRanges,
+    decode_replies,
+    encode_commands,
+)
+from shared.robot import RobotDescription
+
+FloatArray = npt.NDArray[np.float64]
+
+
+class State(enum.Enum):
+    IDLE = "IDLE"
+    ARMED = "ARMED"
+    RAMP_IN = "RAMP_IN"
+    RUNNING = "RUNNING"
+    RAMP_OUT = "RAMP_OUT"
+    FAULT = "FAULT"
+
+
+class FaultError(RuntimeError):
+    """The run ended in FAULT; the message is the reason."""
+
+
+@dataclass(frozen=True)
+class ExecutorConfig:
+    rate_hz: float = 100.0
+    arm_timeout: float = 1.0  # s to hear every node after FC
+    stale_cycles: int = 5  # a node silent this many cycles is a fault
+    tracking_error_limit: float = 0.5  # rad between command and measurement, sustained
+    tracking_error_cycles: int = 10
+    overrun_streak: int = 5  # consecutive late cycles that fault
+    spin: float = 0.0003  # s spent spinning before each deadline instead of sleeping
+    reply_tolerance: float = 0.2  # rad beyond the hard stops a reply may claim before it's insane
+
+
+@dataclass
+class Stats:
+    cycles: int = 0
+    overruns: int = 0
+    clamps: int = 0
+    wrong_id_replies: int = 0
+    worst_lateness: float = 0.0  # s
+
+
+@dataclass
+class Executor:
+    robot: RobotDescription
+    gait: GaitFile
+    bus: can.BusABC
+    config: ExecutorConfig = field(default_factory=ExecutorConfig)
+    clock: Callable[[], float] = time.monotonic
+    on_event: Callable[[str], None] = lambda line: None
+    state: State = State.IDLE
+    stats: Stats = field(default_factory=Stats)
+
+    def __post_init__(self) -> None:
+        n = self.robot.n_joints
+        self.coefficients = coefficients(self.gait)
+        self.ranges = MitRanges.for_robot(self.robot)
+        self.envelope = Envelope.for_robot(self.robot)
+        self.max_rate = self.robot.velocity_limits()
+        self.kp = np.full(n, self.robot.control.kp)
+        self.kd = np.full(n, self.robot.control.kd)
+        self.damping_kd = np.array(
+            [self.robot.actuator_of(i).watchdog_kd for i in range(n)], dtype=np.float64
+        )
+        self.index_of = {can_id: i for i, can_id in enumerate(self.robot.can_ids())}
+        self.measured = np.zeros(n)
+        self.velocity = np.zeros(n)
+        self.silent_cycles = np.zeros(n, dtype=np.int64)
+        self.tracking_cycles = np.zeros(n, dtype=np.int64)
+        self.command = np.zeros(n)
+        lower, upper = self.robot.position_limits()
+        self.sane_lower = lower - self.config.reply_tolerance
+        self.sane_upper = upper + self.config.reply_tolerance
+        twist = np.array([j.kind == "twist" for j in self.robot.joints])
+        self.twist_limit = np.where(twist, 2 * np.pi - self.robot.safety.twist_margin, np.inf)
+        self.dt = 1.0 / self.config.rate_hz
+        self.fault_reason: str | None = None
+        self._messages = [
+            can.Message(arbitration_id=can_id, data=bytes(8), is_extended_id=False)
+            for can_id in self.robot.can_ids()
+        ]
+
+    # --- bus ---------------------------------------------------------------------------------
+
+    def _event(self, text: str) -> None:
+        self.on_event(f"{self.clock():.6f} {self.state.value}: {text}")
+
+    def _transition(self, state: State, why: str) -> None:
+        self._event(f"-> {state.value} ({why})")
+        self.state = state
+
+    def _send_all(self, frames: npt.NDArray[np.uint8] | list[bytes]) -> None:
+        for message, frame in zip(self._messages, frames, strict=True):
+            message.data = bytearray(bytes(frame))
+            self.bus.send(message)
+
+    def _send_special(self, data: bytes) -> None:
+        self._send_all([data] * self.robot.n_joints)
+
+    def _drain(self) -> npt.NDArray[np.bool_]:
+        """Read every waiting reply; returns which nodes were heard from."""
+        heard = np.zeros(self.robot.n_joints, dtype=bool)
+        while (message := self.bus.recv(timeout=0.0)) is not None:
+            if message.arbitration_id != self.robot.host_can_id or len(message.data) != 6:
+                continue
+            index = self.index_of.get(message.data[0])
+            if index is None:
+                self.stats.wrong_id_replies += 1
+                continue
+            reply = decode_replies(bytes(message.data), self.ranges)
+            position = float(reply.p[0])
+            if not self.sane_lower[index] <= position <= self.sane_upper[index]:
+                raise FaultError(
+                    f"{self.robot.joints[index].name} reports {position:+.3f} rad, beyond its stops"
+                )
+            self.measured[index] = position
+            self.velocity[index] = float(reply.v[0])
+            heard[index] = True
+        return heard
+
+    # --- lifecycle ---------------------------------------------------------------------------
+
+    def arm(self) -> None:
+        """Zero-gain commands, then FC to each node; wait until every node has answered."""
+        if self.state != State.IDLE:
+            raise RuntimeError(f"arm from {self.state.value}, not IDLE")
+        zero = encode_commands(0.0, 0.0, 0.0, 0.0, 0.0, self.ranges)
+        self._send_all(zero)
+        self._send_special(ENTER_MOTOR_MODE)
+        heard = np.zeros(self.robot.n_joints, dtype=bool)
+        deadline = self.clock() + self.config.arm_timeout
+        while not heard.all():
+            if self.clock() > deadline:
+                silent = [self.robot.joints[i].name for i in np.flatnonzero(~heard)]
+                raise FaultError(f"arming: no reply from {', '.join(silent)}")
+            message = self.bus.recv(timeout=0.01)
+            if message is None or message.arbitration_id != self.robot.host_can_id:
+                continue
+            if len(message.data) == 6 and message.data[0] in self.index_of:
+                index = self.index_of[message.data[0]]
+                reply = decode_replies(bytes(message.data), self.ranges)
+                self.measured[index] = float(reply.p[0])
+                heard[index] = True
+        self.command = np.array(self.measured)
+        self._transition(State.ARMED, "every node answered")
+
+    def _target(self, t_ramp: float, t_gait: float, phase: State) -> tuple[FloatArray, FloatArray]:
+        phi, phi_dot = evaluate(self.coefficients, t_gait)
+        if phase == State.RUNNING:
+            return phi, phi_dot
+        duration = self.gait.ramp_in if phase == State.RAMP_IN else self.gait.ramp_out
+        u = 1.0 if duration <= 0 else min(1.0, max(0.0, t_ramp / duration))
+        s = u * u * (3.0 - 2.0 * u)  # smoothstep: C¹ at both ends
+        s_dot = 0.0 if duration <= 0 else 6.0 * u * (1.0 - u) / duration
+        if phase == State.RAMP_IN:
+            start = self._ramp_start
+            return (1 - s) * start + s * phi, s * phi_dot + s_dot * (phi - start)
+        return (1 - s) * phi, (1 - s) * phi_dot - s_dot * phi
+
+    def _checks(self, heard: npt.NDArray[np.bool_]) -> None:
+        self.silent_cycles = np.where(heard, 0, self.silent_cycles + 1)
+        if (self.silent_cycles >= self.config.stale_cycles).any():
+            names = [
+                self.robot.joints[i].name
+                for i in np.flatnonzero(self.silent_cycles >= self.config.stale_cycles)
+            ]
+            raise FaultError(f"stale feedback from {', '.join(names)}")
+        if (np.abs(self.measured) > self.twist_limit).any():
+            index = int(np.flatnonzero(np.abs(self.measured) > self.twist_limit)[0])
+            raise FaultError(
+                f"{self.robot.joints[index].name} measured {self.measured[index]:+.3f} rad: "
+                "twist windup past the margin"
+            )
+        error = np.abs(self.measured - self.command)
+        self.tracking_cycles = np.where(
+            error > self.config.tracking_error_limit, self.tracking_cycles + 1, 0
+        )
+        if (self.tracking_cycles >= self.config.tracking_error_cycles).any():
+            index = int(np.argmax(self.tracking_cycles))
+            raise FaultError(
+                f"{self.robot.joints[index].name} tracking error {error[index]:.3f} rad for "
+                f"{self.config.tracking_error_cycles} cycles"
+            )
+
+    def _cycle(self, t_ramp: float, t_gait: float, phase: State) -> None:
+        heard = self._drain()
+        if phase != State.ARMED:
+            self._checks(heard)
+        target, rate = self._target(t_ramp, t_gait, phase)
+        inside = envelope_guard(target, self.envelope)
+        limited = rate_limit_guard(self.command, inside.command, self.max_rate, self.dt)
+        clamped = int(inside.clamped.sum() + limited.clamped.sum())
+        if clamped:
+            self.stats.clamps += clamped
+            for line in inside.events(self.robot.joint_names, target):
+                self._event(line)
+        self.command = limited.command
+        rate = np.clip(rate, -self.max_rate, self.max_rate)
+        frames = encode_commands(self.command, rate, self.kp, self.kd, 0.0, self.ranges)
+        self._send_all(frames)
+
+    def run(
+        self,
+        duration: float | None = None,
+        stop: Callable[[], bool] = lambda: False,
+        abort: Callable[[], str | None] = lambda: None,
+    ) -> None:
+        """RAMP_IN, RUNNING (for ``duration`` s, or until the gait's end or ``stop()``), RAMP_OUT,
+        then zero gains and FD.  ``abort()`` returning a reason, checked every cycle, is an
+        immediate safe stop.  Raises FaultError after the safe stop of a FAULT."""
+        if self.state != State.ARMED:
+            raise RuntimeError(f"run from {self.state.value}, not ARMED")
+        gait_end = self.gait.duration if isinstance(self.gait.duration, float) else None
+        run_for = min(d for d in (duration, gait_end, float("inf")) if d is not None)
+        self._ramp_start = np.array(self.measured)
+        phase, phase_start, t_gait = State.RAMP_IN, 0.0, 0.0
+        self._transition(State.RAMP_IN, f"{self.gait.ramp_in:.2f} s onto the gait")
+        start = self.clock()
+        next_deadline = start
+        late_streak = 0
+        try:
+            while True:
+                if (reason := abort()) is not None:
+                    raise FaultError(reason)
+                now = self.clock()
+                elapsed = now - start
+                t_ramp = elapsed - phase_start
+                if phase == State.RAMP_IN and t_ramp >= self.gait.ramp_in:
+                    phase, phase_start = State.RUNNING, elapsed
+                    self._transition(State.RUNNING, "ramp-in complete")
+                elif phase == State.RUNNING and (
+                    (asked := stop()) or elapsed - phase_start >= run_for
+                ):
+                    phase, phase_start = State.RAMP_OUT, elapsed
+                    self._transition(State.RAMP_OUT, "stop requested" if asked else "done")
+                elif phase == State.RAMP_OUT and t_ramp >= self.gait.ramp_out:
+                    break
+                t_gait = elapsed
+                self._cycle(elapsed - phase_start, t_gait, phase)
+                self.stats.cycles += 1
+                next_deadline += self.dt
+                lateness = self.clock() - next_deadline
+                if lateness > 0:
+                    self.stats.overruns += 1
+                    self.stats.worst_lateness = max(self.stats.worst_lateness, lateness)
+                    late_streak += 1
+                    if late_streak >= self.config.overrun_streak:
+                        raise FaultError(f"{late_streak} cycles in a row overran")
+                    next_deadline = self.clock()  # no catching up by bursting
+                    continue
+                late_streak = 0
+                self._wait_until(next_deadline)
+        except FaultError as exc:
+            self.fault(str(exc))
+            raise
+        self._safe_stop()
+        self._transition(State.IDLE, "ramp-out complete, motors off")
+
+    def _wait_until(self, deadline: float) -> None:
+        remaining = deadline - self.clock()
+        if remaining > self.config.spin:
+            time.sleep(remaining - self.config.spin)
+        while self.clock() < deadline:
+            pass
+
+    def _safe_stop(self) -> None:
+        """Zero gains with damping (kp 0, the actuators' watchdog kd), then FD to every node."""
+        frames = encode_commands(self.measured, 0.0, 0.0, self.damping_kd, 0.0, self.ranges)
+        self._send_all(frames)
+        self._send_special(EXIT_MOTOR_MODE)
+
+    def fault(self, reason: str) -> None:
+        """Go to FAULT now: damping commands, then FD to every node."""
+        self.fault_reason = reason
+        self._transition(State.FAULT, reason)
+        self._safe_stop()

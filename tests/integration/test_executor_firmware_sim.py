@@ -1,0 +1,123 @@
+"""onboard's executor against firmware_sim (ideal plant) on a python-can virtual bus.
+
+The bus monitor, attached to its own bus handle, is the referee of what went on the bus.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+import uuid
+from typing import Any
+
+import can
+import numpy as np
+import pytest
+
+from firmware_sim.bus import FirmwareSim
+from firmware_sim.faults import FaultInjector, parse_faults
+from firmware_sim.monitor import BusMonitor
+from firmware_sim.plants import IdealPlant
+from onboard.executor import Executor, ExecutorConfig, FaultError, State
+from onboard.guards import Envelope
+from shared.gaiteval import coefficients, positions
+from shared.gaitfile import parse_gait
+from shared.robot import load_robot
+
+ROBOT = load_robot("eels")
+
+
+class Rig:
+    def __init__(self, gait_data: dict[str, Any], faults: str = "") -> None:
+        channel = f"exec-{uuid.uuid4()}"
+        self.buses = [can.Bus(interface="virtual", channel=channel) for _ in range(3)]
+        host, firmware_bus, watch = self.buses
+        self.gait = parse_gait(json.dumps(gait_data))
+        self.monitor = BusMonitor(ROBOT)
+        self.notifier = can.Notifier(watch, [self.monitor])
+        injector = FaultInjector(parse_faults(faults)) if faults else None
+        self.sim = FirmwareSim(ROBOT, firmware_bus, IdealPlant(ROBOT), faults=injector)
+        self.stop_sim = threading.Event()
+        self.thread = threading.Thread(target=self.sim.run_realtime, args=(self.stop_sim,))
+        self.thread.start()
+        self.events: list[str] = []
+        self.executor = Executor(
+            ROBOT, self.gait, host, ExecutorConfig(), on_event=self.events.append
+        )
+
+    def close(self) -> None:
+        time.sleep(0.05)
+        self.stop_sim.set()
+        self.thread.join(timeout=5)
+        self.notifier.stop()
+        for bus in self.buses:
+            bus.shutdown()
+
+
+@pytest.fixture
+def rig_for(example_gait_dict):  # type: ignore[no-untyped-def]
+    rigs: list[Rig] = []
+
+    def make(faults: str = "", **changes: Any) -> Rig:
+        data = dict(example_gait_dict, ramp_in=0.5, ramp_out=0.5, **changes)
+        rigs.append(Rig(data, faults))
+        return rigs[-1]
+
+    yield make
+    for rig in rigs:
+        rig.close()
+
+
+def test_a_gait_runs_tracks_and_never_leaves_the_envelope(rig_for) -> None:  # type: ignore[no-untyped-def]
+    rig = rig_for()
+    rig.executor.arm()
+    samples: list[tuple[float, np.ndarray]] = []
+    start = time.monotonic()
+
+    def sample() -> bool:
+        if rig.executor.state == State.RUNNING:
+            samples.append((time.monotonic() - start, np.array(rig.sim.plant.position)))
+        return False
+
+    rig.executor.run(duration=2.0, stop=sample)
+    assert rig.executor.state == State.IDLE
+    states = [e.split("-> ")[1].split(" ")[0] for e in rig.events if "-> " in e]
+    assert states == ["ARMED", "RAMP_IN", "RUNNING", "RAMP_OUT", "IDLE"]
+    time.sleep(0.1)
+    envelope = Envelope.for_robot(ROBOT)
+    commands = [r for r in rig.monitor.records if r.kind == "command"]
+    assert len(commands) >= 20 * 250  # ≥ 2.5 s of 100 Hz cycles for 20 joints
+    index = {j.name: i for i, j in enumerate(ROBOT.joints)}
+    outside = [
+        r
+        for r in commands
+        if not envelope.lower[index[r.joint]] - 4e-4
+        <= r.fields["p"]
+        <= envelope.upper[index[r.joint]] + 4e-4
+    ]
+    assert outside == []
+    assert rig.monitor.violations == []
+    sent = [r for r in rig.monitor.records if r.kind != "reply"]
+    assert [r.kind for r in sent[:40]] == ["command"] * 20 + ["enter"] * 20
+    assert all(r.fields["kp"] == 0.0 and r.fields["kd"] == 0.0 for r in sent[:20])
+    assert [r.kind for r in sent].count("exit") == 20  # FD to every node at the end
+    # Tracking while RUNNING: the plant follows the gait within 0.05 rad (PD on a 0.6 kg·m²
+    # joint, 100 Hz set-points with the rate feed-forward).
+    c = coefficients(rig.gait)
+    errors = [np.max(np.abs(q - positions(c, t))) for t, q in samples[20:]]
+    assert max(errors) < 0.05, max(errors)
+
+
+def test_dead_node_is_a_fault_with_a_safe_stop(rig_for) -> None:  # type: ignore[no-untyped-def]
+    rig = rig_for(faults='[[fault]]\nkind = "dead"\nnodes = [4]\nafter = 1.0\n')
+    rig.executor.arm()
+    with pytest.raises(FaultError, match="stale feedback from bend_01"):
+        rig.executor.run(duration=3.0)
+    assert rig.executor.state == State.FAULT
+    time.sleep(0.1)
+    sent = [r.kind for r in rig.monitor.records if r.kind != "reply"]
+    assert sent[-20:] == ["exit"] * 20  # the last thing sent: FD to every node
+    assert sent[-40:-20] == ["command"] * 20  # right after damping commands
+    damping = [r for r in rig.monitor.records if r.kind == "command"][-20:]
+    assert all(r.fields["kp"] == 0.0 and r.fields["kd"] > 0 for r in damping)
