@@ -60,6 +60,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--duration", type=float, help="stop by itself after this many simulated seconds"
     )
+    parser.add_argument(
+        "--physics-hz",
+        type=float,
+        help="ideal plant integration rate (default 1000; the mujoco plant uses its timestep)",
+    )
     return parser
 
 
@@ -110,6 +115,22 @@ def _enlarge_receive_buffer(bus: can.BusABC) -> None:
             continue
 
 
+def _setup(
+    args: argparse.Namespace,
+) -> tuple[RobotDescription, FaultInjector | None, Plant, float]:
+    """Everything that can be refused before the bus is opened."""
+    robot = load_robot(args.robot)
+    faults = FaultInjector(load_faults(args.faults)) if args.faults else None
+    if args.telemetry and args.plant != "mujoco":
+        raise SnakegaitError("--telemetry needs --plant mujoco (the ideal plant has no pose)")
+    plant, dt = _make_plant(robot, args.plant)
+    if args.physics_hz is not None:
+        if args.plant != "ideal" or args.physics_hz <= 0:
+            raise SnakegaitError("--physics-hz needs --plant ideal and a positive rate")
+        dt = 1.0 / args.physics_hz
+    return robot, faults, plant, dt
+
+
 def _print_summary(robot: RobotDescription, sim: FirmwareSim) -> None:
     for joint, node in zip(robot.joints, sim.nodes, strict=True):
         n = node.counters
@@ -132,11 +153,7 @@ def _print_summary(robot: RobotDescription, sim: FirmwareSim) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        robot = load_robot(args.robot)
-        faults = FaultInjector(load_faults(args.faults)) if args.faults else None
-        if args.telemetry and args.plant != "mujoco":
-            raise SnakegaitError("--telemetry needs --plant mujoco (the ideal plant has no pose)")
-        plant, dt = _make_plant(robot, args.plant)
+        robot, faults, plant, dt = _setup(args)
     except (SnakegaitError, ImportError) as exc:
         print(f"snakegait-fwsim: {exc}", file=sys.stderr)
         return 2

@@ -1,0 +1,158 @@
+"""The robot's own processes on real SocketCAN: snakegait-onboard run against snakegait-fwsim."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from shared.gaitsig import sign_gait
+from shared.minisign import generate_key, write_key_pair
+
+pytestmark = pytest.mark.vcan
+BIN = Path(sys.executable).parent
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "onboard"))
+from test_verify import certify_by_hand  # noqa: E402
+
+sys.path.pop(0)
+
+
+def _start_fwsim(channel: str, tmp_path: Path) -> subprocess.Popen[str]:
+    process = subprocess.Popen(
+        [
+            str(BIN / "snakegait-fwsim"),
+            "--robot",
+            "eels",
+            "--interface",
+            "socketcan",
+            "--channel",
+            channel,
+            "--monitor",
+            str(tmp_path / "bus.jsonl"),
+            # UML gives both processes one slow-syscall CPU: a 250 Hz plant and a 25 Hz
+            # executor keep the closed loop in real time there.
+            "--physics-hz",
+            "250",
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    assert process.stdout is not None
+    assert "ready" in process.stdout.readline()
+    return process
+
+
+def _signed_gait(tmp_path: Path, data: dict[str, Any]) -> tuple[Path, Path]:
+    key = generate_key()
+    write_key_pair(key, tmp_path / "keys", "studio")
+    (tmp_path / "keys" / "studio.key").unlink()
+    path = tmp_path / "gait.json"
+    path.write_text(json.dumps(certify_by_hand(dict(data, ramp_in=0.5, ramp_out=0.5))))
+    sign_gait(path, key)
+    return path, tmp_path / "keys"
+
+
+def _onboard(gait: Path, keys: Path, channel: str, *extra: str) -> subprocess.Popen[str]:
+    return subprocess.Popen(
+        [
+            str(BIN / "snakegait-onboard"),
+            "run",
+            str(gait),
+            "--keys",
+            str(keys),
+            "--robot",
+            "eels",
+            "--interface",
+            "socketcan",
+            "--channel",
+            channel,
+            "--rate-hz",
+            "25",
+            *extra,
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def _stop(process: subprocess.Popen[str]) -> str:
+    if process.poll() is None:
+        process.send_signal(signal.SIGTERM)
+    out, _ = process.communicate(timeout=20)
+    return out
+
+
+def test_sigterm_ramps_out_and_exits_0(vcan0: str, tmp_path: Path, example_gait_dict) -> None:  # type: ignore[no-untyped-def]
+    gait, keys = _signed_gait(tmp_path, example_gait_dict)
+    fwsim = _start_fwsim(vcan0, tmp_path)
+    try:
+        onboard = _onboard(gait, keys, vcan0, "--duration", "30")
+        deadline = time.monotonic() + 20
+        lines: list[str] = []
+        assert onboard.stdout is not None
+        while time.monotonic() < deadline:
+            line = onboard.stdout.readline()
+            lines.append(line)
+            if "-> RUNNING" in line or not line:
+                break
+        assert any("-> RUNNING" in line for line in lines), lines
+        time.sleep(1.0)
+        onboard.send_signal(signal.SIGTERM)
+        out, err = onboard.communicate(timeout=20)
+        assert onboard.returncode == 0, err
+        assert "-> RAMP_OUT (stop requested)" in out
+        assert "final state IDLE" in out
+    finally:
+        _stop(fwsim)
+    kinds = [json.loads(line)["kind"] for line in (tmp_path / "bus.jsonl").read_text().splitlines()]
+    assert kinds.count("exit") == 20
+    assert "violation" not in kinds
+
+
+def test_sigkill_leaves_the_actuators_to_their_watchdog(
+    vcan0: str,
+    tmp_path: Path,  # type: ignore[no-untyped-def]
+    example_gait_dict,
+) -> None:
+    gait, keys = _signed_gait(tmp_path, example_gait_dict)
+    fwsim = _start_fwsim(vcan0, tmp_path)
+    try:
+        onboard = _onboard(gait, keys, vcan0, "--duration", "30")
+        assert onboard.stdout is not None
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline:
+            line = onboard.stdout.readline()
+            if "-> RUNNING" in line or not line:
+                break
+        time.sleep(0.5)
+        onboard.kill()
+        onboard.wait(timeout=10)
+        time.sleep(1.0)  # 10 watchdog timeouts
+    finally:
+        summary = _stop(fwsim)
+    # every node's last word in fwsim's exit summary: its watchdog took it to damping
+    lines = [line for line in summary.splitlines() if "watchdog trips" in line]
+    assert len(lines) == 20, summary
+    assert all(line.endswith("motor -> damping: no command for 100 ms") for line in lines)
+
+
+def test_a_refused_gait_sends_nothing(vcan0: str, tmp_path: Path, example_gait_dict) -> None:  # type: ignore[no-untyped-def]
+    gait, keys = _signed_gait(tmp_path, example_gait_dict)
+    gait.write_text(gait.read_text().replace('"ramp_in": 0.5', '"ramp_in": 0.6'))
+    fwsim = _start_fwsim(vcan0, tmp_path)
+    try:
+        onboard = _onboard(gait, keys, vcan0)
+        _, err = onboard.communicate(timeout=20)
+        assert onboard.returncode == 2
+        assert "signature does not match" in err
+        time.sleep(0.3)
+    finally:
+        _stop(fwsim)
+    assert (tmp_path / "bus.jsonl").read_text() == ""
