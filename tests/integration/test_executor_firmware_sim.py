@@ -26,6 +26,11 @@ from shared.gaitfile import parse_gait
 from shared.robot import load_robot
 
 ROBOT = load_robot("eels")
+HOST_KINDS = {"command", "enter", "exit", "zero"}  # what the executor itself puts on the bus
+# Two real-time loops share one Python process (and its GIL) here, and the test machine may be
+# busy: the overrun fault is tested on its own (test_executor.py), so the rig tolerates late
+# cycles; a tighter tracking limit makes a locked joint show within the run.
+RIG_CONFIG = ExecutorConfig(overrun_streak=1000, tracking_error_limit=0.2)
 
 
 class Rig:
@@ -42,9 +47,7 @@ class Rig:
         self.thread = threading.Thread(target=self.sim.run_realtime, args=(self.stop_sim,))
         self.thread.start()
         self.events: list[str] = []
-        self.executor = Executor(
-            ROBOT, self.gait, host, ExecutorConfig(), on_event=self.events.append
-        )
+        self.executor = Executor(ROBOT, self.gait, host, RIG_CONFIG, on_event=self.events.append)
 
     def close(self) -> None:
         time.sleep(0.05)
@@ -121,3 +124,85 @@ def test_dead_node_is_a_fault_with_a_safe_stop(rig_for) -> None:  # type: ignore
     assert sent[-40:-20] == ["command"] * 20  # right after damping commands
     damping = [r for r in rig.monitor.records if r.kind == "command"][-20:]
     assert all(r.fields["kp"] == 0.0 and r.fields["kd"] > 0 for r in damping)
+
+
+def _ended_safely(rig: Rig) -> None:
+    """From the monitor's record: damping commands, then FD to every node, nothing after."""
+    time.sleep(0.1)
+    sent = [r for r in rig.monitor.records if r.kind in HOST_KINDS]
+    assert [r.kind for r in sent[-20:]] == ["exit"] * 20
+    assert all(r.fields["kp"] == 0.0 and r.fields["kd"] > 0 for r in sent[-40:-20])
+
+
+def _arm_and_run(rig: Rig) -> None:
+    rig.executor.arm()
+    rig.executor.run()
+
+
+@pytest.mark.parametrize(
+    ("name", "faults", "outcome"),
+    [
+        (
+            "1% reply loss",
+            'seed = 1\n[[fault]]\nkind = "drop_replies"\nnodes = [5]\nfraction = 0.01\n',
+            "IDLE",
+        ),
+        (
+            "10% reply loss",
+            'seed = 1\n[[fault]]\nkind = "drop_replies"\nnodes = [5]\nfraction = 0.10\n',
+            "IDLE",
+        ),
+        (
+            "late replies",
+            '[[fault]]\nkind = "delay_replies"\ndistribution = "fixed"\nvalue = 0.02\n',
+            "IDLE",
+        ),
+        (
+            "stuck joint",
+            '[[fault]]\nkind = "stuck"\nnodes = [6]\nmode = "locked"\nafter = 1.0\n',
+            "tracking error",
+        ),
+        (
+            "wrong-ID replies",
+            '[[fault]]\nkind = "wrong_id"\nnodes = [8]\nfraction = 1.0\n'
+            "reply_id = 99\nafter = 0.0\n",
+            "arming: no reply from bend_03",
+        ),
+        ("bus-off", '[[fault]]\nkind = "bus_off"\nstart = 1.0\nduration = 0.3\n', "stale feedback"),
+    ],
+)
+def test_fault_matrix(rig_for, name: str, faults: str, outcome: str) -> None:  # type: ignore[no-untyped-def]
+    rig = rig_for(faults=faults, duration=2.5)
+    if outcome == "IDLE":
+        rig.executor.arm()
+        rig.executor.run()
+        assert rig.executor.state == State.IDLE, name
+        time.sleep(0.1)
+        sent = [r.kind for r in rig.monitor.records if r.kind in HOST_KINDS]
+        assert sent[-20:] == ["exit"] * 20
+        return
+    with pytest.raises(FaultError, match=outcome):
+        _arm_and_run(rig)
+    if rig.executor.state != State.FAULT:  # refused while arming: the caller's safe stop
+        rig.executor.fault("arming failed")
+    _ended_safely(rig)
+
+
+def test_one_node_losing_every_reply_mid_run_faults_within_the_stale_limit(rig_for) -> None:  # type: ignore[no-untyped-def]
+    rig = rig_for(faults='[[fault]]\nkind = "dead"\nnodes = [9]\nafter = 1.2\n')
+    rig.executor.arm()
+    with pytest.raises(FaultError, match="stale feedback from twist_04"):
+        rig.executor.run(duration=3.0)
+    fault_line = next(e for e in rig.events if "-> FAULT" in e)
+    assert float(fault_line.split()[0]) > 0  # logged with its time
+    _ended_safely(rig)
+
+
+def test_stop_request_ramps_out(rig_for) -> None:  # type: ignore[no-untyped-def]
+    rig = rig_for()
+    rig.executor.arm()
+    start = time.monotonic()
+    rig.executor.run(duration=30.0, stop=lambda: time.monotonic() - start > 1.0)
+    assert rig.executor.state == State.IDLE
+    assert any("-> RAMP_OUT (stop requested)" in e for e in rig.events)
+    assert time.monotonic() - start < 3.0  # 1 s, then the 0.5 s ramp-out

@@ -1,0 +1,101 @@
+"""Executor units that need no simulator: a fake clock and a bus that answers every frame."""
+
+from __future__ import annotations
+
+import copy
+import json
+from typing import Any
+
+import can
+import numpy as np
+import pytest
+
+from onboard.executor import Executor, ExecutorConfig, FaultError, State
+from shared.gaitfile import parse_gait
+from shared.mit import MitRanges, decode_commands, encode_replies
+from shared.robot import load_robot
+
+ROBOT = load_robot("eels")
+
+
+class EchoBus(can.BusABC):  # type: ignore[misc]
+    """Answers every frame with the reply an actuator at zero would send; records what it got."""
+
+    def __init__(self) -> None:
+        super().__init__(channel="echo")
+        self.sent: list[can.Message] = []
+        self.inbox: list[can.Message] = []
+        self.ranges = MitRanges.for_robot(ROBOT)
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        self.sent.append(copy.deepcopy(msg))  # the executor reuses its preallocated messages
+        data = encode_replies(msg.arbitration_id, 0.0, 0.0, 0.0, self.ranges)[0].tobytes()
+        self.inbox.append(can.Message(arbitration_id=0, data=data, is_extended_id=False))
+
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        return (self.inbox.pop(0) if self.inbox else None), False
+
+
+class SlowClock:
+    """Each reading is `step` seconds after the previous: every cycle overruns."""
+
+    def __init__(self, step: float) -> None:
+        self.now, self.step = 0.0, step
+
+    def __call__(self) -> float:
+        self.now += self.step
+        return self.now
+
+
+def _gait(example: dict[str, Any]) -> Any:
+    return parse_gait(json.dumps(dict(example, ramp_in=0.1, ramp_out=0.1)))
+
+
+def test_overrun_streak_faults_and_stops_safely(example_gait_dict: dict[str, Any]) -> None:
+    bus = EchoBus()
+    executor = Executor(
+        ROBOT,
+        _gait(example_gait_dict),
+        bus,
+        ExecutorConfig(overrun_streak=5),
+        clock=SlowClock(0.02),
+    )
+    executor.arm()
+    assert executor.state == State.ARMED
+    with pytest.raises(FaultError, match="5 cycles in a row overran"):
+        executor.run(duration=10.0)
+    assert executor.state == State.FAULT
+    assert executor.stats.overruns == 5
+    assert [bytes(m.data)[-1] for m in bus.sent[-20:]] == [0xFD] * 20
+
+
+def test_nothing_but_zero_gains_and_enable_before_armed(example_gait_dict: dict[str, Any]) -> None:
+    bus = EchoBus()
+    executor = Executor(ROBOT, _gait(example_gait_dict), bus)
+    executor.arm()
+    first = bus.sent[:40]
+    assert all(bytes(m.data) != b"\xff" * 7 + b"\xfc" for m in first[:20])
+    ranges = MitRanges.for_robot(ROBOT)
+    gains = decode_commands(np.array([list(m.data) for m in first[:20]], dtype=np.uint8), ranges)
+    assert np.all(gains.kp == 0.0) and np.all(gains.kd == 0.0)
+    assert all(bytes(m.data) == b"\xff" * 7 + b"\xfc" for m in first[20:40])
+    with pytest.raises(RuntimeError, match="not IDLE"):
+        executor.arm()
+
+
+def test_run_needs_arming(example_gait_dict: dict[str, Any]) -> None:
+    executor = Executor(ROBOT, _gait(example_gait_dict), EchoBus())
+    with pytest.raises(RuntimeError, match="not ARMED"):
+        executor.run(duration=1.0)
+
+
+def test_ramp_in_is_c1_from_the_measured_pose(example_gait_dict: dict[str, Any]) -> None:
+    executor = Executor(ROBOT, _gait(example_gait_dict), EchoBus())
+    executor._ramp_start = np.full(ROBOT.n_joints, 0.2)
+    begin, begin_rate = executor._target(0.0, 0.0, State.RAMP_IN)
+    np.testing.assert_allclose(begin, 0.2)
+    np.testing.assert_allclose(begin_rate, 0.0, atol=1e-12)
+    end, end_rate = executor._target(0.1, 0.1, State.RAMP_IN)
+    running, running_rate = executor._target(0.0, 0.1, State.RUNNING)
+    np.testing.assert_allclose(end, running)
+    np.testing.assert_allclose(end_rate, running_rate)
