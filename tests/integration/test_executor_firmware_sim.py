@@ -164,8 +164,7 @@ def _arm_and_run(rig: Rig) -> None:
         ),
         (
             "wrong-ID replies",
-            '[[fault]]\nkind = "wrong_id"\nnodes = [8]\nfraction = 1.0\n'
-            "reply_id = 99\nafter = 0.0\n",
+            '[[fault]]\nkind = "wrong_id"\nnodes = [8]\nfraction = 1.0\nreply_id = 99\n',
             "arming: no reply from bend_03",
         ),
         ("bus-off", '[[fault]]\nkind = "bus_off"\nstart = 1.0\nduration = 0.3\n', "stale feedback"),
