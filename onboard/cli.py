@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import ctypes
+import os
 import signal
 import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
 from types import FrameType
@@ -12,6 +15,8 @@ from types import FrameType
 import can
 
 from onboard.executor import Executor, ExecutorConfig, FaultError, State
+from onboard.logs import RunLog
+from onboard.sdnotify import Notifier
 from onboard.verify import verify_gait_file
 from shared import __version__
 from shared.errors import SnakegaitError
@@ -60,6 +65,10 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--channel", default="can0", help="python-can channel (default can0)")
     run.add_argument("--rate-hz", type=float, default=100.0, help="control rate (default 100)")
     run.add_argument("--duration", type=float, help="seconds of RUNNING (default: the gait's)")
+    run.add_argument("--log-dir", type=Path, help="can.log (candump) and events.jsonl, rotated")
+    run.add_argument("--rt-priority", type=int, metavar="N", help="SCHED_FIFO priority 1-99")
+    run.add_argument("--cpu", type=int, metavar="K", help="pin the process to CPU K")
+    run.add_argument("--mlock", action="store_true", help="lock all memory (mlockall)")
 
     robot = commands.add_parser(
         "robot",
@@ -97,6 +106,8 @@ def run_gait(args: argparse.Namespace) -> int:
     robot = load_robot(args.robot)
     report = verify_gait_file(args.gait, args.keys, robot)  # before the bus is even opened
     print(report.summary().splitlines()[0], flush=True)
+    for line in apply_realtime_options(args.rt_priority, args.cpu, args.mlock):
+        print(f"snakegait-onboard: {line}", flush=True)
     signals: list[int] = []
 
     def on_signal(signum: int, frame: FrameType | None) -> None:
@@ -112,15 +123,28 @@ def run_gait(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
+    log = RunLog(args.log_dir, channel=args.channel) if args.log_dir else None
+    systemd = Notifier()
+
+    def on_event(line: str) -> None:
+        print(line, flush=True)
+        if log is not None:
+            log.event("lifecycle" if "-> " in line else "guard", text=line)
+
+    pace = _Pace(log, systemd)
     executor = Executor(
         robot,
         report.gait,
         bus,
         ExecutorConfig(rate_hz=args.rate_hz),
-        on_event=lambda line: print(line, flush=True),
+        on_event=on_event,
+        frame_sink=log.frame if log is not None else None,
+        on_cycle=pace,
     )
+    code = 0
     try:
         executor.arm()
+        systemd.notify("READY=1")
         executor.run(
             duration=args.duration,
             stop=lambda: bool(signals),
@@ -130,14 +154,81 @@ def run_gait(args: argparse.Namespace) -> int:
         if executor.state != State.FAULT:  # failed while arming: still leave the motors safe
             executor.fault(str(exc))
         print(f"snakegait-onboard: FAULT: {exc}", file=sys.stderr, flush=True)
-        return 1
+        if log is not None:
+            log.event("fault", reason=str(exc))
+        code = 1
     finally:
+        systemd.notify("STOPPING=1")
         bus.shutdown()
         s = executor.stats
-        print(
-            f"snakegait-onboard: {s.cycles} cycles, {s.overruns} overruns "
-            f"(worst {s.worst_lateness * 1000:.2f} ms late), {s.clamps} clamps, "
-            f"final state {executor.state.value}",
-            flush=True,
+        summary = (
+            f"{s.cycles} cycles, {s.overruns} overruns (worst {s.worst_lateness * 1000:.2f} ms "
+            f"late), {s.clamps} clamps, final state {executor.state.value}"
         )
-    return 0
+        print(f"snakegait-onboard: {summary}", flush=True)
+        if log is not None:
+            log.event(
+                "summary",
+                text=summary,
+                cycles=s.cycles,
+                overruns=s.overruns,
+                clamps=s.clamps,
+                state=executor.state.value,
+            )
+            log.close()
+        systemd.close()
+    return code
+
+
+class _Pace:
+    """Once a second: pet systemd's watchdog and log the loop statistics."""
+
+    def __init__(self, log: RunLog | None, systemd: Notifier) -> None:
+        self.log, self.systemd = log, systemd
+        self.next = time.monotonic() + 1.0
+        self.cycles = self.overruns = 0
+
+    def __call__(self, executor: Executor) -> None:
+        now = time.monotonic()
+        if now < self.next:
+            return
+        self.next = now + 1.0
+        self.systemd.notify("WATCHDOG=1")
+        s = executor.stats
+        if self.log is not None:
+            self.log.event(
+                "loop",
+                state=executor.state.value,
+                cycles=s.cycles - self.cycles,
+                overruns=s.overruns - self.overruns,
+                worst_late_ms=s.worst_lateness * 1000,
+                clamps=s.clamps,
+            )
+        self.cycles, self.overruns = s.cycles, s.overruns
+
+
+def apply_realtime_options(priority: int | None, cpu: int | None, lock: bool) -> list[str]:
+    """Apply the opt-in real-time settings; returns one report line per setting (or refusal)."""
+    report = []
+    if priority is not None:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+            report.append(f"SCHED_FIFO priority {priority}")
+        except (OSError, ValueError) as exc:
+            report.append(f"SCHED_FIFO priority {priority} refused: {exc}")
+    if cpu is not None:
+        try:
+            os.sched_setaffinity(0, {cpu})
+            report.append(f"pinned to CPU {cpu}")
+        except (OSError, ValueError) as exc:
+            report.append(f"CPU {cpu} affinity refused: {exc}")
+    if lock:
+        libc = ctypes.CDLL(None, use_errno=True)
+        mcl_current, mcl_future = 1, 2
+        if libc.mlockall(mcl_current | mcl_future) == 0:
+            report.append("memory locked (mlockall)")
+        else:
+            report.append(f"mlockall refused: {os.strerror(ctypes.get_errno())}")
+    if not report:
+        report.append("real-time options: none (see --rt-priority, --cpu, --mlock)")
+    return report

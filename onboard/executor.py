@@ -16,6 +16,7 @@ the run ends with the reason.  Units: rad, rad/s, s.
 from __future__ import annotations
 
 import enum
+import gc
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -62,6 +63,7 @@ class ExecutorConfig:
     overrun_streak: int = 5  # consecutive late cycles that fault
     spin: float = 0.0003  # s spent spinning before each deadline instead of sleeping
     reply_tolerance: float = 0.2  # rad beyond the hard stops a reply may claim before it's insane
+    gc_slack: float = 0.004  # s left before a deadline that is worth a young-generation collect
 
 
 @dataclass
@@ -81,6 +83,9 @@ class Executor:
     config: ExecutorConfig = field(default_factory=ExecutorConfig)
     clock: Callable[[], float] = time.monotonic
     on_event: Callable[[str], None] = lambda line: None
+    # Every frame sent (received=False) and every reply read (True): (time, id, data, received).
+    frame_sink: Callable[[float, int, bytes, bool], None] | None = None
+    on_cycle: Callable[[Executor], None] | None = None  # after each cycle's frames are sent
     state: State = State.IDLE
     stats: Stats = field(default_factory=Stats)
 
@@ -108,6 +113,7 @@ class Executor:
         self.twist_limit = np.where(twist, 2 * np.pi - self.robot.safety.twist_margin, np.inf)
         self.dt = 1.0 / self.config.rate_hz
         self.fault_reason: str | None = None
+        self._late_streak = 0
         self._messages = [
             can.Message(arbitration_id=can_id, data=bytes(8), is_extended_id=False)
             for can_id in self.robot.can_ids()
@@ -123,9 +129,13 @@ class Executor:
         self.state = state
 
     def _send_all(self, frames: npt.NDArray[np.uint8] | list[bytes]) -> None:
+        sink = self.frame_sink
         for message, frame in zip(self._messages, frames, strict=True):
-            message.data = bytearray(bytes(frame))
+            data = bytes(frame)
+            message.data = bytearray(data)
             self.bus.send(message)
+            if sink is not None:
+                sink(time.time(), message.arbitration_id, data, False)
 
     def _send_special(self, data: bytes) -> None:
         self._send_all([data] * self.robot.n_joints)
@@ -133,7 +143,10 @@ class Executor:
     def _drain(self) -> npt.NDArray[np.bool_]:
         """Read every waiting reply; returns which nodes were heard from."""
         heard = np.zeros(self.robot.n_joints, dtype=bool)
+        sink = self.frame_sink
         while (message := self.bus.recv(timeout=0.0)) is not None:
+            if sink is not None:
+                sink(message.timestamp, message.arbitration_id, bytes(message.data), True)
             if message.arbitration_id != self.robot.host_can_id or len(message.data) != 6:
                 continue
             index = self.index_of.get(message.data[0])
@@ -250,7 +263,10 @@ class Executor:
         self._transition(State.RAMP_IN, f"{self.gait.ramp_in:.2f} s onto the gait")
         start = self.clock()
         next_deadline = start
-        late_streak = 0
+        self._late_streak = 0
+        # No collector pauses inside a cycle: freeze what exists, collect only in slack time.
+        gc.freeze()
+        gc.disable()
         try:
             while True:
                 if (reason := abort()) is not None:
@@ -271,26 +287,38 @@ class Executor:
                 t_gait = elapsed
                 self._cycle(elapsed - phase_start, t_gait, phase)
                 self.stats.cycles += 1
-                next_deadline += self.dt
-                lateness = self.clock() - next_deadline
-                if lateness > 0:
-                    self.stats.overruns += 1
-                    self.stats.worst_lateness = max(self.stats.worst_lateness, lateness)
-                    late_streak += 1
-                    if late_streak >= self.config.overrun_streak:
-                        raise FaultError(f"{late_streak} cycles in a row overran")
-                    next_deadline = self.clock()  # no catching up by bursting
-                    continue
-                late_streak = 0
-                self._wait_until(next_deadline)
+                if self.on_cycle is not None:
+                    self.on_cycle(self)
+                next_deadline = self._pace(next_deadline + self.dt)
         except FaultError as exc:
             self.fault(str(exc))
             raise
+        finally:
+            gc.enable()
+            gc.unfreeze()
         self._safe_stop()
         self._transition(State.IDLE, "ramp-out complete, motors off")
 
+    def _pace(self, deadline: float) -> float:
+        """Wait for ``deadline``; a late cycle is counted and the schedule restarts from now
+        (never caught up by bursting).  Returns the deadline the next cycle ends at."""
+        lateness = self.clock() - deadline
+        if lateness <= 0:
+            self._late_streak = 0
+            self._wait_until(deadline)
+            return deadline
+        self.stats.overruns += 1
+        self.stats.worst_lateness = max(self.stats.worst_lateness, lateness)
+        self._late_streak += 1
+        if self._late_streak >= self.config.overrun_streak:
+            raise FaultError(f"{self._late_streak} cycles in a row overran")
+        return self.clock()
+
     def _wait_until(self, deadline: float) -> None:
         remaining = deadline - self.clock()
+        if remaining > self.config.gc_slack:
+            gc.collect(0)  # the youngest generation only: well under a millisecond
+            remaining = deadline - self.clock()
         if remaining > self.config.spin:
             time.sleep(remaining - self.config.spin)
         while self.clock() < deadline:

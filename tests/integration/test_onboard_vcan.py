@@ -15,12 +15,10 @@ import pytest
 from shared.gaitsig import sign_gait
 from shared.minisign import generate_key, write_key_pair
 
+from ..onboard.test_verify import certify_by_hand
+
 pytestmark = pytest.mark.vcan
 BIN = Path(sys.executable).parent
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "onboard"))
-from test_verify import certify_by_hand  # noqa: E402
-
-sys.path.pop(0)
 
 
 def _start_fwsim(channel: str, tmp_path: Path) -> subprocess.Popen[str]:
