@@ -64,7 +64,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--interface", default="socketcan", help="python-can interface")
     run.add_argument("--channel", default="can0", help="python-can channel (default can0)")
     run.add_argument("--rate-hz", type=float, default=100.0, help="control rate (default 100)")
-    run.add_argument("--duration", type=float, help="seconds of RUNNING (default: the gait's)")
+    span = run.add_mutually_exclusive_group()
+    span.add_argument("--duration", type=float, help="seconds of RUNNING (default: the gait's)")
+    span.add_argument("--cycles", type=int, help="control cycles of RUNNING instead of seconds")
     run.add_argument("--log-dir", type=Path, help="can.log (candump) and events.jsonl, rotated")
     run.add_argument("--rt-priority", type=int, metavar="N", help="SCHED_FIFO priority 1-99")
     run.add_argument("--cpu", type=int, metavar="K", help="pin the process to CPU K")
@@ -146,7 +148,7 @@ def run_gait(args: argparse.Namespace) -> int:
         executor.arm()
         systemd.notify("READY=1")
         executor.run(
-            duration=args.duration,
+            duration=args.cycles / args.rate_hz if args.cycles is not None else args.duration,
             stop=lambda: bool(signals),
             abort=lambda: "second signal: immediate safe stop" if len(signals) > 1 else None,
         )

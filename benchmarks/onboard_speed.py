@@ -1,0 +1,164 @@
+#!/usr/bin/env python3
+"""Onboard executor speed: per-cycle compute, the highest rate held, period error, bus load.
+
+    .venv/bin/python benchmarks/onboard_speed.py [--hold-seconds 60]
+
+* per-cycle compute: evaluate φ, φ̇ (shared evaluator) + guards + encode, 20 joints, K = 1, 8, 75;
+* highest rate held: the executor against firmware_sim's ideal plant on a python-can virtual
+  bus (both in this process), for ``--hold-seconds`` at each rate, zero missed deadlines;
+* period error p50 / p99 at 100 and 200 Hz (cycle start to cycle start, minus the period);
+* the load a classic 1 Mbit/s CAN bus would carry at a rate: 20 commands + 20 replies a cycle.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import threading
+import time
+import timeit
+import uuid
+from typing import Any
+
+import can
+import numpy as np
+
+from firmware_sim.bus import FirmwareSim
+from firmware_sim.plants import IdealPlant
+from onboard.executor import Executor, ExecutorConfig, FaultError, State
+from onboard.guards import Envelope, envelope_guard, rate_limit_guard
+from shared.gaiteval import GaitCoefficients, evaluate
+from shared.gaitfile import parse_gait
+from shared.mit import MitRanges, encode_commands
+from shared.robot import description_hash, load_robot
+
+ROBOT = load_robot("eels")
+
+
+def gait_dict(k: int, ramp: float = 0.2) -> dict[str, Any]:
+    joints = [
+        {
+            "joint": j.name,
+            "offset": 0.0,
+            "components": [
+                {"amplitude": 0.3 / k, "frequency_hz": 0.5 * (c + 1) / k, "phase": 0.3 * n + c}
+                for c in range(k)
+            ],
+        }
+        for n, j in enumerate(ROBOT.joints)
+    ]
+    return {
+        "schema_version": 1,
+        "gait_id": f"bench-k{k}",
+        "robot": {"name": "eels", "description_hash": description_hash(ROBOT)},
+        "form": {"kind": "fourier", "joints": joints},
+        "duration": "periodic",
+        "ramp_in": ramp,
+        "ramp_out": ramp,
+        "provenance": {"created_at": "2026-12-13T00:00:00Z", "code_version": "bench"},
+    }
+
+
+def cycle_compute(k: int) -> float:
+    rng = np.random.default_rng(k)
+    c = GaitCoefficients(
+        np.zeros(20),
+        rng.uniform(0, 0.01, (20, k)),
+        rng.uniform(0, 1, (20, k)),
+        rng.uniform(0, 6, (20, k)),
+    )
+    envelope = Envelope.for_robot(ROBOT)
+    ranges = MitRanges.for_robot(ROBOT)
+    rates = ROBOT.velocity_limits()
+    state = np.zeros(20)
+    kp, kd = np.full(20, 1000.0), np.full(20, 50.0)
+
+    def one(t: float = 1.234) -> None:
+        phi, phi_dot = evaluate(c, t)
+        inside = envelope_guard(phi, envelope)
+        limited = rate_limit_guard(state, inside.command, rates, 0.01)
+        encode_commands(limited.command, np.clip(phi_dot, -rates, rates), kp, kd, 0.0, ranges)
+
+    runs = timeit.repeat(one, number=2000, repeat=5)
+    return min(runs) / 2000 * 1e6
+
+
+def hold(rate_hz: float, seconds: float) -> dict[str, float]:
+    channel = f"hold-{uuid.uuid4()}"
+    host = can.Bus(interface="virtual", channel=channel)
+    firmware = can.Bus(interface="virtual", channel=channel)
+    sim = FirmwareSim(ROBOT, firmware, IdealPlant(ROBOT))
+    stop = threading.Event()
+    thread = threading.Thread(target=sim.run_realtime, args=(stop,))
+    thread.start()
+    starts: list[float] = []
+    try:
+        gait = parse_gait(json.dumps(gait_dict(8)))
+        executor = Executor(
+            ROBOT,
+            gait,
+            host,
+            ExecutorConfig(rate_hz=rate_hz, overrun_streak=10**9),
+            on_cycle=lambda e: starts.append(time.perf_counter()),
+        )
+        executor.arm()
+        try:
+            executor.run(duration=seconds)
+        except FaultError as exc:
+            print(f"  {rate_hz:.0f} Hz: not held: {exc}"[:100])
+        ok = executor.state == State.IDLE
+    finally:
+        stop.set()
+        thread.join()
+        host.shutdown()
+        firmware.shutdown()
+    periods = np.diff(np.array(starts)) - 1.0 / rate_hz
+    return {
+        "overruns": executor.stats.overruns,
+        "ok": float(ok),
+        "p50_us": float(np.percentile(np.abs(periods), 50) * 1e6),
+        "p99_us": float(np.percentile(np.abs(periods), 99) * 1e6),
+    }
+
+
+def bus_load(rate_hz: float) -> float:
+    # Classic CAN, 11-bit ID, worst-case stuffing: 8 data bytes ≈ 135 bits, 6 bytes ≈ 115 bits.
+    bits = 20 * 135 + 20 * 115
+    return bits * rate_hz / 1e6
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--hold-seconds", type=float, default=60.0)
+    parser.add_argument("--rates", default="100,200,500,1000")
+    args = parser.parse_args()
+    print(
+        f"machine: {platform.machine()}, {os.cpu_count()} cpus, python "
+        f"{platform.python_version()}; 20 joints"
+    )
+    print("per-cycle compute (evaluate + guards + encode):")
+    for k in (1, 8, 75):
+        print(f"  K = {k:<3} {cycle_compute(k):8.1f} µs (best of 5 x 2000)")
+    print(f"executor + firmware_sim ideal plant on a virtual bus, {args.hold_seconds:.0f} s each:")
+    print(
+        f"  {'rate Hz':>8} {'overruns':>9} {'|period error| p50 µs':>22} {'p99 µs':>8} "
+        f"{'1 Mbit/s CAN load':>18}"
+    )
+    for rate in (float(r) for r in args.rates.split(",")):
+        result = hold(rate, args.hold_seconds)
+        print(
+            f"  {rate:>8.0f} {result['overruns']:>9.0f} {result['p50_us']:>22.1f} "
+            f"{result['p99_us']:>8.1f} {bus_load(rate):>17.0%}"
+        )
+    print(
+        f"  classic CAN saturates at ≈ {1e6 / (20 * 135 + 20 * 115):.0f} Hz "
+        f"(worst-case stuffing) to {1e6 / (20 * 111 + 20 * 95):.0f} Hz (none) for 20 joints"
+    )
+    assert math.isfinite(bus_load(100.0))
+
+
+if __name__ == "__main__":
+    main()
