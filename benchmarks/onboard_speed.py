@@ -144,13 +144,14 @@ def main() -> None:
         print(f"  K = {k:<3} {cycle_compute(k):8.1f} µs (best of 5 x 2000)")
     print(f"executor + firmware_sim ideal plant on a virtual bus, {args.hold_seconds:.0f} s each:")
     print(
-        f"  {'rate Hz':>8} {'overruns':>9} {'|period error| p50 µs':>22} {'p99 µs':>8} "
-        f"{'1 Mbit/s CAN load':>18}"
+        f"  {'rate Hz':>8} {'held':>5} {'overruns':>9} {'|period error| p50 µs':>22} "
+        f"{'p99 µs':>8} {'1 Mbit/s CAN load':>18}"
     )
     for rate in (float(r) for r in args.rates.split(",")):
         result = hold(rate, args.hold_seconds)
+        held = "yes" if result["ok"] and result["overruns"] == 0 else "no"
         print(
-            f"  {rate:>8.0f} {result['overruns']:>9.0f} {result['p50_us']:>22.1f} "
+            f"  {rate:>8.0f} {held:>5} {result['overruns']:>9.0f} {result['p50_us']:>22.1f} "
             f"{result['p99_us']:>8.1f} {bus_load(rate):>17.0%}"
         )
     print(
