@@ -95,6 +95,22 @@ class MitRanges:
         pair: tuple[FloatArray, FloatArray] = getattr(self, name)
         return pair
 
+    def command_tables(self, joints: int) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """(min, max, 2^bits − 1, span) of the five command fields, ``(5, joints)`` each.
+
+        Built once per joint count and kept on the (frozen) instance: the encoder's hot path.
+        """
+        cache: dict[int, tuple[FloatArray, FloatArray, FloatArray, FloatArray]] = (
+            self.__dict__.setdefault("_tables", {})
+        )
+        if joints not in cache:
+            pairs = [self.field(name) for name in COMMAND_BITS]
+            low = np.array([np.broadcast_to(lo, (joints,)) for lo, _ in pairs], dtype=np.float64)
+            high = np.array([np.broadcast_to(hi, (joints,)) for _, hi in pairs], dtype=np.float64)
+            steps = np.array([[2**bits - 1] for bits in COMMAND_BITS.values()], dtype=np.float64)
+            cache[joints] = (low, high, np.broadcast_to(steps, low.shape).copy(), high - low)
+        return cache[joints]
+
     def lsb(self, field: str) -> FloatArray:
         """One quantisation step of a field, in its unit."""
         low, high = self.field(field)
@@ -148,26 +164,34 @@ class Reply:
 def encode_commands(
     p: ArrayLike, v: ArrayLike, kp: ArrayLike, kd: ArrayLike, t: ArrayLike, ranges: MitRanges
 ) -> Bytes2D:
-    """Command frames for every joint, ``(joint, 8)`` uint8 (fields broadcast together)."""
-    fields = np.broadcast_arrays(
-        *(np.atleast_1d(np.asarray(f, dtype=np.float64)) for f in (p, v, kp, kd, t))
+    """Command frames for every joint, ``(joint, 8)`` uint8 (fields broadcast together).
+
+    The robot sends these every cycle, so all five fields are quantised in one pass and packed
+    as one big-endian 64-bit word per joint.
+    """
+    fields = np.array(
+        np.broadcast_arrays(
+            *(np.atleast_1d(np.asarray(f, dtype=np.float64)) for f in (p, v, kp, kd, t))
+        ),
+        dtype=np.float64,
     )
-    codes = {
-        name: float_to_uint(value, *ranges.field(name), COMMAND_BITS[name], name)
-        for name, value in zip(COMMAND_BITS, fields, strict=True)
-    }
-    cp, cv, ckp, ckd, ct = np.broadcast_arrays(*(codes[name] for name in COMMAND_BITS))
-    collides = (cp == 0xFFFF) & (cv == 0xFFF) & (ckp == 0xFFF) & (ckd == 0xFFF)
-    ct = np.where(collides & (ct >= 0xFFC) & (ct <= 0xFFE), _SAFE_T_CODE, ct)
-    frames = np.empty((cp.shape[0], COMMAND_BYTES), dtype=np.uint8)
-    frames[:, 0] = cp >> 8
-    frames[:, 1] = cp & 0xFF
-    frames[:, 2] = cv >> 4
-    frames[:, 3] = ((cv & 0xF) << 4) | (ckp >> 8)
-    frames[:, 4] = ckp & 0xFF
-    frames[:, 5] = ckd >> 4
-    frames[:, 6] = ((ckd & 0xF) << 4) | (ct >> 8)
-    frames[:, 7] = ct & 0xFF
+    joints = np.broadcast_shapes(fields.shape[1:], np.shape(ranges.p[0]))[0]
+    fields = np.broadcast_to(fields, (len(COMMAND_BITS), joints))
+    low, high, steps, span = ranges.command_tables(joints)
+    if not np.isfinite(fields).all():
+        for name, row in zip(COMMAND_BITS, fields, strict=True):
+            float_to_uint(row, 0.0, 1.0, 1, name)  # raises, naming the field and joint
+    # Same operation order as float_to_uint, so that both round identically.
+    codes = np.floor((np.minimum(np.maximum(fields, low), high) - low) * steps / span + 0.5)
+    c = codes.astype(np.uint64)
+    word = (c[0] << 48) | (c[1] << 36) | (c[2] << 24) | (c[3] << 12) | c[4]
+    # Every field at its maximum with t_ff in its top 3 codes would read as FC/FD/FE.
+    special = (word >> np.uint64(12)) == np.uint64(0xFFFFFFFFFFFFF)
+    if special.any():
+        t_code = word & np.uint64(0xFFF)
+        collides = special & (t_code >= 0xFFC) & (t_code <= 0xFFE)
+        word = np.where(collides, (word & ~np.uint64(0xFFF)) | np.uint64(_SAFE_T_CODE), word)
+    frames: Bytes2D = word.astype(">u8").view(np.uint8).reshape(-1, COMMAND_BYTES)
     return frames
 
 
