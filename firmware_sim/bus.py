@@ -186,6 +186,13 @@ class FirmwareSim:
             self.poll()
             self.step()
 
+    def advance_to(self, until: float) -> None:
+        """Lock-step until simulated time reaches ``until`` (s)."""
+        while self.time < until - 1e-12:
+            self.poll()
+            self.step()
+        self.poll()
+
     def run_realtime(self, stop: threading.Event, on_step: object = None) -> None:
         """Keep simulated time on the wall clock until ``stop`` is set.
 

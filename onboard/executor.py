@@ -82,6 +82,9 @@ class Executor:
     bus: can.BusABC
     config: ExecutorConfig = field(default_factory=ExecutorConfig)
     clock: Callable[[], float] = time.monotonic
+    # Lock-step hook: when set, waiting for a deadline is handed to it (a simulator advancing
+    # its own time, with ``clock`` reading that time) instead of sleeping.  Tests only.
+    wait: Callable[[float], None] | None = None
     on_event: Callable[[str], None] = lambda line: None
     # Every frame sent (received=False) and every reply read (True): (time, id, data, received).
     frame_sink: Callable[[float, int, bytes, bool], None] | None = None
@@ -179,7 +182,9 @@ class Executor:
             if self.clock() > deadline:
                 silent = [self.robot.joints[i].name for i in np.flatnonzero(~heard)]
                 raise FaultError(f"arming: no reply from {', '.join(silent)}")
-            message = self.bus.recv(timeout=0.01)
+            if self.wait is not None:
+                self.wait(self.clock() + 0.001)
+            message = self.bus.recv(timeout=0.0 if self.wait is not None else 0.01)
             if message is None or message.arbitration_id != self.robot.host_can_id:
                 continue
             if len(message.data) == 6 and message.data[0] in self.index_of:
@@ -315,6 +320,9 @@ class Executor:
         return self.clock()
 
     def _wait_until(self, deadline: float) -> None:
+        if self.wait is not None:
+            self.wait(deadline)
+            return
         remaining = deadline - self.clock()
         if remaining > self.config.gc_slack:
             gc.collect(0)  # the youngest generation only: well under a millisecond

@@ -6,8 +6,6 @@ The bus monitor, attached to its own bus handle, is the referee of what went on 
 from __future__ import annotations
 
 import json
-import threading
-import time
 import uuid
 from typing import Any
 
@@ -27,33 +25,39 @@ from shared.robot import load_robot
 
 ROBOT = load_robot("eels")
 HOST_KINDS = {"command", "enter", "exit", "zero"}  # what the executor itself puts on the bus
-# Two real-time loops share one Python process (and its GIL) here, and the test machine may be
-# busy: the overrun fault is tested on its own (test_executor.py), so the rig tolerates late
-# cycles; a tighter tracking limit makes a locked joint show within the run.
-RIG_CONFIG = ExecutorConfig(overrun_streak=1000, tracking_error_limit=0.2)
+RIG_CONFIG = ExecutorConfig()
 
 
 class Rig:
-    def __init__(self, gait_data: dict[str, Any], faults: str = "") -> None:
+    """Executor and simulated firmware in lock-step on one virtual bus: the executor's clock is
+    the simulator's time and its waits advance the simulator, so every run is deterministic.
+    The monitor taps every frame the simulated actuators read or send."""
+
+    def __init__(
+        self, gait_data: dict[str, Any], faults: str = "", config: ExecutorConfig = RIG_CONFIG
+    ) -> None:
         channel = f"exec-{uuid.uuid4()}"
-        self.buses = [can.Bus(interface="virtual", channel=channel) for _ in range(3)]
-        host, firmware_bus, watch = self.buses
+        self.buses = [can.Bus(interface="virtual", channel=channel) for _ in range(2)]
+        host, firmware_bus = self.buses
         self.gait = parse_gait(json.dumps(gait_data))
         self.monitor = BusMonitor(ROBOT)
-        self.notifier = can.Notifier(watch, [self.monitor])
         injector = FaultInjector(parse_faults(faults)) if faults else None
-        self.sim = FirmwareSim(ROBOT, firmware_bus, IdealPlant(ROBOT), faults=injector)
-        self.stop_sim = threading.Event()
-        self.thread = threading.Thread(target=self.sim.run_realtime, args=(self.stop_sim,))
-        self.thread.start()
+        self.sim = FirmwareSim(
+            ROBOT, firmware_bus, IdealPlant(ROBOT), faults=injector, taps=[self.monitor]
+        )
         self.events: list[str] = []
-        self.executor = Executor(ROBOT, self.gait, host, RIG_CONFIG, on_event=self.events.append)
+        self.executor = Executor(
+            ROBOT,
+            self.gait,
+            host,
+            config,
+            on_event=self.events.append,
+            clock=lambda: self.sim.time,
+            wait=self.sim.advance_to,
+        )
 
     def close(self) -> None:
-        time.sleep(0.05)
-        self.stop_sim.set()
-        self.thread.join(timeout=5)
-        self.notifier.stop()
+        self.sim.advance(0.01)  # let the last frames reach the simulator (and the monitor)
         for bus in self.buses:
             bus.shutdown()
 
@@ -62,9 +66,9 @@ class Rig:
 def rig_for(example_gait_dict):  # type: ignore[no-untyped-def]
     rigs: list[Rig] = []
 
-    def make(faults: str = "", **changes: Any) -> Rig:
+    def make(faults: str = "", config: ExecutorConfig = RIG_CONFIG, **changes: Any) -> Rig:
         data = dict(example_gait_dict, ramp_in=0.5, ramp_out=0.5, **changes)
-        rigs.append(Rig(data, faults))
+        rigs.append(Rig(data, faults, config))
         return rigs[-1]
 
     yield make
@@ -76,18 +80,18 @@ def test_a_gait_runs_tracks_and_never_leaves_the_envelope(rig_for) -> None:  # t
     rig = rig_for()
     rig.executor.arm()
     samples: list[tuple[float, np.ndarray]] = []
-    start = time.monotonic()
+    start = rig.sim.time
 
     def sample() -> bool:
         if rig.executor.state == State.RUNNING:
-            samples.append((time.monotonic() - start, np.array(rig.sim.plant.position)))
+            samples.append((rig.sim.time - start, np.array(rig.sim.plant.position)))
         return False
 
     rig.executor.run(duration=2.0, stop=sample)
     assert rig.executor.state == State.IDLE
     states = [e.split("-> ")[1].split(" ")[0] for e in rig.events if "-> " in e]
     assert states == ["ARMED", "RAMP_IN", "RUNNING", "RAMP_OUT", "IDLE"]
-    time.sleep(0.1)
+    rig.sim.advance(0.01)
     envelope = Envelope.for_robot(ROBOT)
     commands = [r for r in rig.monitor.records if r.kind == "command"]
     assert len(commands) >= 20 * 250  # ≥ 2.5 s of 100 Hz cycles for 20 joints
@@ -118,7 +122,7 @@ def test_dead_node_is_a_fault_with_a_safe_stop(rig_for) -> None:  # type: ignore
     with pytest.raises(FaultError, match="stale feedback from bend_01"):
         rig.executor.run(duration=3.0)
     assert rig.executor.state == State.FAULT
-    time.sleep(0.1)
+    rig.sim.advance(0.01)
     sent = [r.kind for r in rig.monitor.records if r.kind != "reply"]
     assert sent[-20:] == ["exit"] * 20  # the last thing sent: FD to every node
     assert sent[-40:-20] == ["command"] * 20  # right after damping commands
@@ -128,7 +132,7 @@ def test_dead_node_is_a_fault_with_a_safe_stop(rig_for) -> None:  # type: ignore
 
 def _ended_safely(rig: Rig) -> None:
     """From the monitor's record: damping commands, then FD to every node, nothing after."""
-    time.sleep(0.1)
+    rig.sim.advance(0.01)
     sent = [r for r in rig.monitor.records if r.kind in HOST_KINDS]
     assert [r.kind for r in sent[-20:]] == ["exit"] * 20
     assert all(r.fields["kp"] == 0.0 and r.fields["kd"] > 0 for r in sent[-40:-20])
@@ -171,12 +175,18 @@ def _arm_and_run(rig: Rig) -> None:
     ],
 )
 def test_fault_matrix(rig_for, name: str, faults: str, outcome: str) -> None:  # type: ignore[no-untyped-def]
-    rig = rig_for(faults=faults, duration=2.5)
+    # A joint of this gait swings ±0.45 rad, so a locked one shows against a 0.2 rad limit.
+    limit = 0.2 if name == "stuck joint" else RIG_CONFIG.tracking_error_limit
+    rig = rig_for(
+        faults=faults,
+        duration=2.5,
+        config=ExecutorConfig(overrun_streak=1000, tracking_error_limit=limit),
+    )
     if outcome == "IDLE":
         rig.executor.arm()
         rig.executor.run()
         assert rig.executor.state == State.IDLE, name
-        time.sleep(0.1)
+        rig.sim.advance(0.01)
         sent = [r.kind for r in rig.monitor.records if r.kind in HOST_KINDS]
         assert sent[-20:] == ["exit"] * 20
         return
@@ -200,8 +210,8 @@ def test_one_node_losing_every_reply_mid_run_faults_within_the_stale_limit(rig_f
 def test_stop_request_ramps_out(rig_for) -> None:  # type: ignore[no-untyped-def]
     rig = rig_for()
     rig.executor.arm()
-    start = time.monotonic()
-    rig.executor.run(duration=30.0, stop=lambda: time.monotonic() - start > 1.0)
+    start = rig.sim.time
+    rig.executor.run(duration=30.0, stop=lambda: rig.sim.time - start > 1.0)
     assert rig.executor.state == State.IDLE
     assert any("-> RAMP_OUT (stop requested)" in e for e in rig.events)
-    assert time.monotonic() - start < 3.0  # 1 s, then the 0.5 s ramp-out
+    assert rig.sim.time - start < 2.5  # ramp-in 0.5 s, 1 s, then the 0.5 s ramp-out
