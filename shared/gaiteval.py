@@ -56,7 +56,20 @@ class GaitCoefficients:
     @property
     def angular_frequency(self) -> FloatArray:
         """2π f, rad/s, (joint, K)."""
-        return TWO_PI * self.frequency_hz
+        return self._derived()[0]
+
+    @property
+    def amplitude_rate(self) -> FloatArray:
+        """A · 2π f, rad/s, (joint, K): the velocity amplitude of every sine."""
+        return self._derived()[1]
+
+    def _derived(self) -> tuple[FloatArray, FloatArray]:
+        cached: tuple[FloatArray, FloatArray] | None = self.__dict__.get("_cache")
+        if cached is None:
+            omega = TWO_PI * self.frequency_hz
+            cached = (omega, self.amplitude * omega)
+            object.__setattr__(self, "_cache", cached)  # frozen: computed once, on first use
+        return cached
 
 
 def coefficients(gait: GaitFile | FourierForm | SerpentoidForm) -> GaitCoefficients:
@@ -98,11 +111,23 @@ def _angles(c: GaitCoefficients, t: float | FloatArray) -> tuple[FloatArray, boo
 
 def evaluate(c: GaitCoefficients, t: float | FloatArray) -> tuple[FloatArray, FloatArray]:
     """φ(t) (rad) and φ̇(t) (rad/s) of every joint at once."""
+    if isinstance(t, float | int):
+        return _evaluate_now(c, float(t))
     theta, scalar = _angles(c, t)
     position = c.offset + np.einsum("tjk,jk->tj", np.sin(theta), c.amplitude)
     velocity = np.einsum("tjk,jk->tj", np.cos(theta), c.amplitude * c.angular_frequency)
     if scalar:
         return position[0], velocity[0]
+    return position, velocity
+
+
+def _evaluate_now(c: GaitCoefficients, t: float) -> tuple[FloatArray, FloatArray]:
+    """One instant (the robot's every cycle): (joint, K) arrays only, no time axis."""
+    if not math.isfinite(t):
+        raise ValueError("t holds NaN or inf")
+    theta = c.angular_frequency * t + c.phase
+    position = c.offset + (c.amplitude * np.sin(theta)).sum(axis=1)
+    velocity = (c.amplitude_rate * np.cos(theta)).sum(axis=1)
     return position, velocity
 
 

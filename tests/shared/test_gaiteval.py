@@ -105,3 +105,14 @@ def test_coefficients_refuse_bad_arrays() -> None:
         GaitCoefficients(np.zeros(2), np.zeros((3, 1)), np.zeros((3, 1)), np.zeros((3, 1)))
     with pytest.raises(ValueError, match="NaN"):
         GaitCoefficients(np.zeros(1), np.full((1, 1), np.nan), np.zeros((1, 1)), np.zeros((1, 1)))
+
+
+def test_one_instant_equals_the_time_axis_path(example_gait_dict: dict[str, Any]) -> None:
+    # The robot evaluates one instant per cycle through a faster path: it must agree.
+    c = coefficients(parse_gait(json.dumps(example_gait_dict)))
+    for t in (0.0, 0.37, 12.5, 1e4):
+        phi, phi_dot = evaluate(c, t)
+        np.testing.assert_allclose(phi, positions(c, np.array([t]))[0], atol=1e-12)
+        np.testing.assert_allclose(phi_dot, velocities(c, np.array([t]))[0], atol=1e-12)
+    with pytest.raises(ValueError, match="NaN"):
+        evaluate(c, float("inf"))
