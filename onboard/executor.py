@@ -25,7 +25,15 @@ import can
 import numpy as np
 import numpy.typing as npt
 
-from onboard.guards import Envelope, envelope_guard, rate_limit_guard
+from onboard.guards import (
+    Envelope,
+    envelope_guard,
+    feedback_freshness,
+    rate_limit_guard,
+    reply_plausible,
+    tracking_error,
+    twist_windup,
+)
 from shared.gaiteval import coefficients, evaluate
 from shared.gaitfile import GaitFile
 from shared.mit import (
@@ -158,7 +166,7 @@ class Executor:
                 continue
             reply = decode_replies(bytes(message.data), self.ranges)
             position = float(reply.p[0])
-            if not self.sane_lower[index] <= position <= self.sane_upper[index]:
+            if not reply_plausible(position, self.sane_lower[index], self.sane_upper[index]):
                 raise FaultError(
                     f"{self.robot.joints[index].name} reports {position:+.3f} rad, beyond its stops"
                 )
@@ -209,27 +217,32 @@ class Executor:
         return (1 - s) * phi, (1 - s) * phi_dot - s_dot * phi
 
     def _checks(self, heard: npt.NDArray[np.bool_]) -> None:
-        self.silent_cycles = np.where(heard, 0, self.silent_cycles + 1)
-        if (self.silent_cycles >= self.config.stale_cycles).any():
-            names = [
-                self.robot.joints[i].name
-                for i in np.flatnonzero(self.silent_cycles >= self.config.stale_cycles)
-            ]
-            raise FaultError(f"stale feedback from {', '.join(names)}")
-        if (np.abs(self.measured) > self.twist_limit).any():
-            index = int(np.flatnonzero(np.abs(self.measured) > self.twist_limit)[0])
+        names = self.robot.joint_names
+        self.silent_cycles, stale = feedback_freshness(
+            self.silent_cycles, heard, self.config.stale_cycles
+        )
+        if stale.any():
+            silent = ", ".join(names[i] for i in np.flatnonzero(stale))
+            raise FaultError(f"stale feedback from {silent}")
+        wound = twist_windup(self.measured, self.twist_limit)
+        if wound.any():
+            index = int(np.flatnonzero(wound)[0])
             raise FaultError(
-                f"{self.robot.joints[index].name} measured {self.measured[index]:+.3f} rad: "
+                f"{names[index]} measured {self.measured[index]:+.3f} rad: "
                 "twist windup past the margin"
             )
-        error = np.abs(self.measured - self.command)
-        self.tracking_cycles = np.where(
-            error > self.config.tracking_error_limit, self.tracking_cycles + 1, 0
+        self.tracking_cycles, lost = tracking_error(
+            self.measured,
+            self.command,
+            self.config.tracking_error_limit,
+            self.tracking_cycles,
+            self.config.tracking_error_cycles,
         )
-        if (self.tracking_cycles >= self.config.tracking_error_cycles).any():
-            index = int(np.argmax(self.tracking_cycles))
+        if lost.any():
+            index = int(np.flatnonzero(lost)[0])
+            error = abs(self.measured[index] - self.command[index])
             raise FaultError(
-                f"{self.robot.joints[index].name} tracking error {error[index]:.3f} rad for "
+                f"{names[index]} tracking error {error:.3f} rad for "
                 f"{self.config.tracking_error_cycles} cycles"
             )
 

@@ -130,3 +130,38 @@ def setpoint_guards(
     inside = envelope_guard(desired, envelope)
     limited = rate_limit_guard(previous, inside.command, max_rate, dt)
     return limited.command, inside.clamped, limited.clamped
+
+
+# --- fault guards: what cannot be clamped away ------------------------------------------------
+
+IntArray = npt.NDArray[np.int64]
+
+
+def feedback_freshness(
+    silent_cycles: IntArray, heard: BoolArray, limit: int
+) -> tuple[IntArray, BoolArray]:
+    """Cycles each node has been silent (0 when heard this cycle), and which reached ``limit``."""
+    silent = np.where(heard, 0, silent_cycles + 1)
+    return silent, silent >= limit
+
+
+def tracking_error(
+    measured: FloatArray, commanded: FloatArray, limit: float, streak: IntArray, cycles: int
+) -> tuple[IntArray, BoolArray]:
+    """Consecutive cycles each joint has been more than ``limit`` rad from its command, and
+    which have been so for ``cycles`` cycles (a transient is not a fault)."""
+    over = np.abs(measured - commanded) > limit
+    streak = np.where(over, streak + 1, 0)
+    return streak, streak >= cycles
+
+
+def twist_windup(measured: FloatArray, twist_limit: FloatArray) -> BoolArray:
+    """Joints whose measured angle is beyond ``twist_limit`` (rad; inf for non-twist joints)."""
+    result: BoolArray = np.abs(measured) > twist_limit
+    return result
+
+
+def reply_plausible(position: float, lower: float, upper: float) -> bool:
+    """A reported angle inside the hard stops widened by a tolerance: anything else is a sensor
+    or bus fault, not a state to act on."""
+    return lower <= position <= upper

@@ -8,9 +8,13 @@ import pytest
 from onboard.guards import (
     Envelope,
     envelope_guard,
+    feedback_freshness,
     rate_limit_guard,
     rate_limit_ramp,
+    reply_plausible,
     setpoint_guards,
+    tracking_error,
+    twist_windup,
 )
 from shared.robot import load_robot
 
@@ -97,3 +101,26 @@ def test_chain_never_leaves_the_envelope(envelope: Envelope) -> None:
 def test_envelope_validation() -> None:
     with pytest.raises(ValueError, match="below"):
         Envelope(lower=np.array([1.0]), upper=np.array([0.0]))
+
+
+def test_fault_guards() -> None:
+    silent = np.zeros(3, dtype=np.int64)
+    for _ in range(4):
+        silent, stale = feedback_freshness(silent, np.array([True, False, False]), 5)
+    assert silent.tolist() == [0, 4, 4] and not stale.any()
+    silent, stale = feedback_freshness(silent, np.array([True, True, False]), 5)
+    assert stale.tolist() == [False, False, True]
+
+    streak = np.zeros(2, dtype=np.int64)
+    for _ in range(9):
+        streak, lost = tracking_error(np.array([0.0, 0.6]), np.zeros(2), 0.5, streak, 10)
+    assert not lost.any()
+    streak, lost = tracking_error(np.array([0.0, 0.6]), np.zeros(2), 0.5, streak, 10)
+    assert lost.tolist() == [False, True]
+    streak, _ = tracking_error(np.zeros(2), np.zeros(2), 0.5, streak, 10)
+    assert streak.tolist() == [0, 0]  # a good cycle resets the streak
+
+    limit = np.array([2 * math.pi - 0.25, np.inf])
+    assert twist_windup(np.array([6.1, 100.0]), limit).tolist() == [True, False]
+    assert reply_plausible(0.3, -1.7, 1.7)
+    assert not reply_plausible(2.0, -1.7, 1.7)
