@@ -34,6 +34,8 @@ from studio.extras import require
 from studio.metrics import SidewindingReport
 from studio.rollout import record_rollout, rollout_report
 
+BaseCallback = require("stable_baselines3.common.callbacks").BaseCallback
+
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
 
 
@@ -213,13 +215,7 @@ def train(
     return callback.summary()
 
 
-def _callback_base():  # type: ignore[no-untyped-def]
-    from stable_baselines3.common.callbacks import BaseCallback
-
-    return BaseCallback
-
-
-class _Progress(_callback_base()):  # type: ignore[misc]
+class _Progress(BaseCallback):  # type: ignore[misc]
     """Evaluation, best-policy keeping, checkpoints, CSV + PNG and the progress bar."""
 
     def __init__(self, out: Path, robot: str, config: TrainConfig, progress: bool) -> None:
