@@ -123,6 +123,7 @@ class Executor:
         twist = np.array([j.kind == "twist" for j in self.robot.joints])
         self.twist_limit = np.where(twist, 2 * np.pi - self.robot.safety.twist_margin, np.inf)
         self.dt = 1.0 / self.config.rate_hz
+        self._reply_rows = np.zeros((n, 6), dtype=np.uint8)
         self.fault_reason: str | None = None
         self._late_streak = 0
         self._messages = [
@@ -152,27 +153,35 @@ class Executor:
         self._send_all([data] * self.robot.n_joints)
 
     def _drain(self) -> npt.NDArray[np.bool_]:
-        """Read every waiting reply; returns which nodes were heard from."""
+        """Read every waiting reply; returns which nodes were heard from.
+
+        Each node's latest reply lands in its row of a preallocated buffer, and the buffer is
+        decoded in one call, row by row with that joint's own actuator ranges.
+        """
         heard = np.zeros(self.robot.n_joints, dtype=bool)
-        sink = self.frame_sink
+        sink, host, rows = self.frame_sink, self.robot.host_can_id, self._reply_rows
         while (message := self.bus.recv(timeout=0.0)) is not None:
             if sink is not None:
                 sink(message.timestamp, message.arbitration_id, bytes(message.data), True)
-            if message.arbitration_id != self.robot.host_can_id or len(message.data) != 6:
+            if message.arbitration_id != host or len(message.data) != 6:
                 continue
             index = self.index_of.get(message.data[0])
             if index is None:
                 self.stats.wrong_id_replies += 1
                 continue
-            reply = decode_replies(bytes(message.data), self.ranges)
-            position = float(reply.p[0])
-            if not reply_plausible(position, self.sane_lower[index], self.sane_upper[index]):
-                raise FaultError(
-                    f"{self.robot.joints[index].name} reports {position:+.3f} rad, beyond its stops"
-                )
-            self.measured[index] = position
-            self.velocity[index] = float(reply.v[0])
+            rows[index] = np.frombuffer(bytes(message.data), dtype=np.uint8)
             heard[index] = True
+        if heard.any():
+            reply = decode_replies(rows, self.ranges)
+            implausible = heard & ~reply_plausible(reply.p, self.sane_lower, self.sane_upper)
+            if implausible.any():
+                index = int(np.flatnonzero(implausible)[0])
+                raise FaultError(
+                    f"{self.robot.joints[index].name} reports {reply.p[index]:+.3f} rad, "
+                    "beyond its stops"
+                )
+            self.measured = np.where(heard, reply.p, self.measured)
+            self.velocity = np.where(heard, reply.v, self.velocity)
         return heard
 
     # --- lifecycle ---------------------------------------------------------------------------
@@ -197,9 +206,9 @@ class Executor:
                 continue
             if len(message.data) == 6 and message.data[0] in self.index_of:
                 index = self.index_of[message.data[0]]
-                reply = decode_replies(bytes(message.data), self.ranges)
-                self.measured[index] = float(reply.p[0])
+                self._reply_rows[index] = np.frombuffer(bytes(message.data), dtype=np.uint8)
                 heard[index] = True
+        self.measured = np.array(decode_replies(self._reply_rows, self.ranges).p)
         self.command = np.array(self.measured)
         self._transition(State.ARMED, "every node answered")
 

@@ -161,7 +161,8 @@ def twist_windup(measured: FloatArray, twist_limit: FloatArray) -> BoolArray:
     return result
 
 
-def reply_plausible(position: float, lower: float, upper: float) -> bool:
-    """A reported angle inside the hard stops widened by a tolerance: anything else is a sensor
+def reply_plausible(position: FloatArray, lower: FloatArray, upper: FloatArray) -> BoolArray:
+    """Reported angles inside the hard stops widened by a tolerance: anything else is a sensor
     or bus fault, not a state to act on."""
-    return lower <= position <= upper
+    result: BoolArray = (position >= lower) & (position <= upper)
+    return result

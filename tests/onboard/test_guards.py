@@ -122,5 +122,5 @@ def test_fault_guards() -> None:
 
     limit = np.array([2 * math.pi - 0.25, np.inf])
     assert twist_windup(np.array([6.1, 100.0]), limit).tolist() == [True, False]
-    assert reply_plausible(0.3, -1.7, 1.7)
-    assert not reply_plausible(2.0, -1.7, 1.7)
+    lower, upper = np.full(2, -1.7), np.full(2, 1.7)
+    assert reply_plausible(np.array([0.3, 2.0]), lower, upper).tolist() == [True, False]
