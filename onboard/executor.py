@@ -27,10 +27,9 @@ import numpy.typing as npt
 
 from onboard.guards import (
     Envelope,
-    envelope_guard,
     feedback_freshness,
-    rate_limit_guard,
     reply_plausible,
+    setpoint_guards,
     tracking_error,
     twist_windup,
 )
@@ -260,14 +259,14 @@ class Executor:
         if phase != State.ARMED:
             self._checks(heard)
         target, rate = self._target(t_ramp, t_gait, phase)
-        inside = envelope_guard(target, self.envelope)
-        limited = rate_limit_guard(self.command, inside.command, self.max_rate, self.dt)
+        self.command, inside, limited = setpoint_guards(
+            self.command, target, self.envelope, self.max_rate, self.dt
+        )
         clamped = int(inside.clamped.sum() + limited.clamped.sum())
         if clamped:
             self.stats.clamps += clamped
             for line in inside.events(self.robot.joint_names, target):
                 self._event(line)
-        self.command = limited.command
         rate = np.clip(rate, -self.max_rate, self.max_rate)
         frames = encode_commands(self.command, rate, self.kp, self.kd, 0.0, self.ranges)
         self._send_all(frames)

@@ -120,16 +120,17 @@ def setpoint_guards(
     envelope: Envelope,
     max_rate: FloatArray,
     dt: float,
-) -> tuple[FloatArray, BoolArray, BoolArray]:
-    """Envelope, then rate limit: the set-point chain every command cycle runs.
+) -> tuple[FloatArray, GuardResult, GuardResult]:
+    """Envelope, then rate limit: the set-point chain every command cycle runs, on the robot
+    and in the studio's simulator alike.
 
-    Returns the command and the envelope and rate-limit clamp masks.  The result is inside the
-    envelope whenever ``previous`` was (a clip of an in-envelope value towards an in-envelope
-    target stays inside).
+    Returns the command and what each guard did (for clamp counts and events).  The result is
+    inside the envelope whenever ``previous`` was (a clip of an in-envelope value towards an
+    in-envelope target stays inside).
     """
     inside = envelope_guard(desired, envelope)
     limited = rate_limit_guard(previous, inside.command, max_rate, dt)
-    return limited.command, inside.clamped, limited.clamped
+    return limited.command, inside, limited
 
 
 # --- fault guards: what cannot be clamped away ------------------------------------------------

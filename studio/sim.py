@@ -174,11 +174,11 @@ class SnakePhysics:
 
         Returns the set-point that was applied.  Raises DivergenceError.
         """
-        setpoint, envelope_clamped, rate_clamped = setpoint_guards(
+        setpoint, inside, limited = setpoint_guards(
             self.setpoint, desired, self.envelope, self.max_rate, self.command_dt
         )
-        self.guard_counts.envelope += int(envelope_clamped.sum())
-        self.guard_counts.rate_limit += int(rate_clamped.sum())
+        self.guard_counts.envelope += int(inside.clamped.sum())
+        self.guard_counts.rate_limit += int(limited.clamped.sum())
         self.setpoint = setpoint
         self.data.ctrl[self._actuator_index] = setpoint
         mujoco.mj_step(self.model, self.data, nstep=self.substeps_per_command)
