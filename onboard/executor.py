@@ -112,7 +112,6 @@ class Executor:
         )
         self.index_of = {can_id: i for i, can_id in enumerate(self.robot.can_ids())}
         self.measured = np.zeros(n)
-        self.velocity = np.zeros(n)
         self.silent_cycles = np.zeros(n, dtype=np.int64)
         self.tracking_cycles = np.zeros(n, dtype=np.int64)
         self.command = np.zeros(n)
@@ -142,11 +141,10 @@ class Executor:
     def _send_all(self, frames: npt.NDArray[np.uint8] | list[bytes]) -> None:
         sink = self.frame_sink
         for message, frame in zip(self._messages, frames, strict=True):
-            data = bytes(frame)
-            message.data = bytearray(data)
+            message.data = bytearray(frame)
             self.bus.send(message)
             if sink is not None:
-                sink(time.time(), message.arbitration_id, data, False)
+                sink(time.time(), message.arbitration_id, bytes(message.data), False)
 
     def _send_special(self, data: bytes) -> None:
         self._send_all([data] * self.robot.n_joints)
@@ -180,7 +178,6 @@ class Executor:
                     "beyond its stops"
                 )
             self.measured = np.where(heard, reply.p, self.measured)
-            self.velocity = np.where(heard, reply.v, self.velocity)
         return heard
 
     # --- lifecycle ---------------------------------------------------------------------------

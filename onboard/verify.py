@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from shared.errors import GaitFileError, SignatureError, SnakegaitError
-from shared.gaiteval import AnalyticBounds, analytic_bounds, coefficients
+from shared.gaiteval import AnalyticBounds, GaitCoefficients, analytic_bounds, coefficients
 from shared.gaitfile import Certificate, GaitFile
 from shared.gaitsig import verify_gait
 from shared.minisign import Verified, load_trusted_keys
@@ -81,9 +81,10 @@ def verify_gait_file(
     certificate = gait.certificate
     if certificate is None:
         raise VerifyError(f"{path}: not certified (no certificate); run snakegait-studio certify")
-    derived = analytic_bounds(coefficients(gait))
+    c = coefficients(gait)
+    derived = analytic_bounds(c)
     _check_claims(path, certificate, derived)
-    _check_limits(path, gait, robot, derived)
+    _check_limits(path, c, robot, derived)
     return VerifiedGaitReport(gait=gait, signature=verified.signature, bounds=derived)
 
 
@@ -107,9 +108,8 @@ def _check_claims(path: Path, certificate: Certificate, derived: AnalyticBounds)
 
 
 def _check_limits(
-    path: Path, gait: GaitFile, robot: RobotDescription, derived: AnalyticBounds
+    path: Path, c: GaitCoefficients, robot: RobotDescription, derived: AnalyticBounds
 ) -> None:
-    c = coefficients(gait)
     reach = np.abs(c.amplitude).sum(axis=1)
     lowest, highest = c.offset - reach, c.offset + reach
     lower, upper = robot.safe_position_limits()
