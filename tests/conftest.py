@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import importlib.util
 import os
-import socket
 from pathlib import Path
+from types import ModuleType
 
 import pytest
 
@@ -18,22 +19,21 @@ VCAN_HOWTO = (
 )
 
 
-def vcan_usable(channel: str) -> bool:
-    """True when this kernel has AF_CAN and ``channel`` can be bound."""
-    try:
-        sock = socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW)
-    except (OSError, AttributeError):
-        return False
-    with sock:
-        try:
-            sock.bind((channel,))
-        except OSError:
-            return False
-    return True
+def _load_vcan_harness() -> ModuleType:
+    """tools/vcan/run.py (stdlib only): the one place that decides whether vcan is here."""
+    spec = importlib.util.spec_from_file_location("vcan_harness", REPO / "tools/vcan/run.py")
+    if spec is None or spec.loader is None:
+        raise ImportError("tools/vcan/run.py is missing")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+VCAN_HARNESS = _load_vcan_harness()
 
 
 def _vcan(channel: str) -> str:
-    if vcan_usable(channel):
+    if VCAN_HARNESS.host_has_vcan(channel):
         return channel
     if os.environ.get("SNAKEGAIT_VCAN") == "required":
         pytest.fail(f"the vcan harness promised {channel}, but it cannot be bound here")

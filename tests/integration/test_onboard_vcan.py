@@ -80,6 +80,19 @@ def _onboard(gait: Path, keys: Path, channel: str, *extra: str) -> subprocess.Po
     )
 
 
+def _wait_until_running(process: subprocess.Popen[str], timeout: float = 20.0) -> list[str]:
+    """The onboard's output lines up to its RUNNING transition (or its end, or the timeout)."""
+    assert process.stdout is not None
+    deadline = time.monotonic() + timeout
+    lines: list[str] = []
+    while time.monotonic() < deadline:
+        line = process.stdout.readline()
+        lines.append(line)
+        if "-> RUNNING" in line or not line:
+            break
+    return lines
+
+
 def _stop(process: subprocess.Popen[str]) -> str:
     if process.poll() is None:
         process.send_signal(signal.SIGTERM)
@@ -92,14 +105,7 @@ def test_sigterm_ramps_out_and_exits_0(vcan0: str, tmp_path: Path, example_gait_
     fwsim = _start_fwsim(vcan0, tmp_path)
     try:
         onboard = _onboard(gait, keys, vcan0, "--duration", "30")
-        deadline = time.monotonic() + 20
-        lines: list[str] = []
-        assert onboard.stdout is not None
-        while time.monotonic() < deadline:
-            line = onboard.stdout.readline()
-            lines.append(line)
-            if "-> RUNNING" in line or not line:
-                break
+        lines = _wait_until_running(onboard)
         assert any("-> RUNNING" in line for line in lines), lines
         time.sleep(1.0)
         onboard.send_signal(signal.SIGTERM)
@@ -123,12 +129,7 @@ def test_sigkill_leaves_the_actuators_to_their_watchdog(
     fwsim = _start_fwsim(vcan0, tmp_path)
     try:
         onboard = _onboard(gait, keys, vcan0, "--duration", "30")
-        assert onboard.stdout is not None
-        deadline = time.monotonic() + 20
-        while time.monotonic() < deadline:
-            line = onboard.stdout.readline()
-            if "-> RUNNING" in line or not line:
-                break
+        _wait_until_running(onboard)
         time.sleep(0.5)
         onboard.kill()
         onboard.wait(timeout=10)
