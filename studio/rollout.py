@@ -128,15 +128,7 @@ def record_rollout(
             for name, value in values.items():
                 rows[name].append(value)
             if terminated or truncated:
-                end = (
-                    "diverged: " + info["diverged"]
-                    if info["diverged"]
-                    else "reached goal"
-                    if info["reached_goal"]
-                    else "left corridor"
-                    if info["left_corridor"]
-                    else "truncated"
-                )
+                end = _end_reason(info)
                 break
     finally:
         physics.setpoint_trace = None
@@ -161,6 +153,14 @@ def record_rollout(
         joint_names=np.array(env.robot.joint_names),
         meta=meta,
     )
+
+
+def _end_reason(info: dict[str, Any]) -> str:
+    if info["diverged"]:
+        return f"diverged: {info['diverged']}"
+    if info["reached_goal"]:
+        return "reached goal"
+    return "left corridor" if info["left_corridor"] else "truncated"
 
 
 _STEP_FIELDS = (
