@@ -33,6 +33,7 @@ from onboard.guards import (
     tracking_error,
     twist_windup,
 )
+from onboard.schedule import ramp_in_target, ramp_out_target
 from shared.gaiteval import coefficients, evaluate
 from shared.gaitfile import GaitFile
 from shared.mit import (
@@ -212,14 +213,9 @@ class Executor:
         phi, phi_dot = evaluate(self.coefficients, t_gait)
         if phase == State.RUNNING:
             return phi, phi_dot
-        duration = self.gait.ramp_in if phase == State.RAMP_IN else self.gait.ramp_out
-        u = 1.0 if duration <= 0 else min(1.0, max(0.0, t_ramp / duration))
-        s = u * u * (3.0 - 2.0 * u)  # smoothstep: C¹ at both ends
-        s_dot = 0.0 if duration <= 0 else 6.0 * u * (1.0 - u) / duration
         if phase == State.RAMP_IN:
-            start = self._ramp_start
-            return (1 - s) * start + s * phi, s * phi_dot + s_dot * (phi - start)
-        return (1 - s) * phi, (1 - s) * phi_dot - s_dot * phi
+            return ramp_in_target(phi, phi_dot, self._ramp_start, t_ramp, self.gait.ramp_in)
+        return ramp_out_target(phi, phi_dot, t_ramp, self.gait.ramp_out)
 
     def _checks(self, heard: npt.NDArray[np.bool_]) -> None:
         names = self.robot.joint_names

@@ -14,14 +14,47 @@ from shared.robot import bundled_robots, describe, load_robot
 from studio.extras import StudioDependencyError, require
 
 
+def add_demo_command(commands: argparse._SubParsersAction, robots: str) -> None:  # type: ignore[type-arg]
+    demo = commands.add_parser(
+        "demo",
+        help="the whole path: rollout → distill → signed gait run over CAN (about a minute)",
+        description=(
+            "Roll out the committed policy (or the hand-made gait), distil it with a demo key, "
+            "start firmware_sim with the MuJoCo plant, run the signed gait with "
+            "snakegait-onboard over CAN, and compare the bus run with the studio's replay."
+        ),
+    )
+    demo.add_argument(
+        "--robot",
+        default="seels",
+        help=f"bundled name ({robots}); default seels (no EELS gait certifies yet: see README)",
+    )
+    demo.add_argument(
+        "--policy",
+        help="policy .zip, or `openloop` (default: the robot's committed zoo policy if it "
+        "distils into a certifiable gait, else the hand-made gait)",
+    )
+    demo.add_argument("--form", choices=("fourier", "serpentoid"), default="fourier")
+    demo.add_argument("-k", type=int, default=4, help="sines per joint (fourier; default 4)")
+    demo.add_argument(
+        "--independent",
+        dest="harmonic",
+        action="store_false",
+        help="fourier with independent frequencies (default: harmonics of one fundamental)",
+    )
+    demo.add_argument("--duration", type=float, default=20.0, help="s of gait on the bus (20)")
+    demo.add_argument("--out", type=Path, help="output folder (default: a new ./demo-* folder)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     robots = ", ".join(bundled_robots())
     parser = argparse.ArgumentParser(
         prog="snakegait-studio",
         description=(
-            "Design snake-robot gaits: learn one with PPO in MuJoCo, distil it into a small "
-            "formula, certify and sign it. Training, fitting and the demo arrive with later "
-            "issues; today the studio shows robots and their MuJoCo models."
+            "Design snake-robot gaits: learn one with PPO in MuJoCo (train, rollout), distil it "
+            "into a small formula (fit), prove it safe (certify), sign it (keygen, sign), or all "
+            "three at once (distill). `demo` runs the whole path and executes the signed gait "
+            "over CAN with the onboard daemon against simulated actuators."
         ),
         epilog="Robots are bundled names (" + robots + ") or paths to description .toml files.",
     )
@@ -69,21 +102,30 @@ def build_parser() -> argparse.ArgumentParser:
         help="record a deterministic rollout of a policy",
         description="Run a trained policy deterministically and write the rollout (.npz).",
     )
-    rollout.add_argument("policy", type=Path, help="a policy .zip from `train`")
+    rollout.add_argument(
+        "policy",
+        type=Path,
+        help="a policy .zip from `train`, or `openloop`: the hand-made gait, ramped in from rest",
+    )
     rollout.add_argument("--robot", required=True, help=f"bundled name ({robots})")
     rollout.add_argument("--config", type=Path, help="env settings (default: the run's config)")
     rollout.add_argument("--steps", type=int, default=600, help="env steps (default 600 = 30 s)")
     rollout.add_argument("--seed", type=int, default=0)
     rollout.add_argument("--out", type=Path, required=True, help="rollout file to write (.npz)")
+
+    from studio.gait_cli import add_commands
+
+    add_commands(commands, robots)
+    add_demo_command(commands, robots)
     return parser
 
 
-def _mjcf(args: argparse.Namespace) -> None:
+def _mjcf(args: argparse.Namespace) -> int:
     robot = load_robot(args.robot)
     text = build_mjcf(robot, args.actuator)
     if not args.check:
         sys.stdout.write(text)
-        return
+        return 0
     mujoco = require("mujoco")
     model = mujoco.MjModel.from_xml_string(text)
     print(
@@ -91,6 +133,53 @@ def _mjcf(args: argparse.Namespace) -> None:
         f"{model.njnt} joints (1 free), {model.nu} {args.actuator} actuators, "
         f"timestep {model.opt.timestep} s"
     )
+    return 0
+
+
+def _robot(args: argparse.Namespace) -> int:
+    print(describe(load_robot(args.robot)))
+    return 0
+
+
+def _train(args: argparse.Namespace) -> int:
+    from studio.train import main_train
+
+    out = args.resume or args.out
+    return main_train(
+        args.robot, out, args.config, args.seed, args.resume is not None, args.total_timesteps
+    )
+
+
+def _rollout(args: argparse.Namespace) -> int:
+    from studio.rollout_cli import main_rollout
+
+    return main_rollout(args)
+
+
+def _gait(args: argparse.Namespace) -> int:
+    from studio.gait_cli import main_gait
+
+    return main_gait(args)
+
+
+def _demo(args: argparse.Namespace) -> int:
+    from studio.demo import main_demo
+
+    return main_demo(args)
+
+
+HANDLERS = {
+    "robot": _robot,
+    "mjcf": _mjcf,
+    "train": _train,
+    "rollout": _rollout,
+    "fit": _gait,
+    "certify": _gait,
+    "keygen": _gait,
+    "sign": _gait,
+    "distill": _gait,
+    "demo": _demo,
+}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -100,26 +189,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 0
     try:
-        if args.command == "robot":
-            print(describe(load_robot(args.robot)))
-        elif args.command == "mjcf":
-            _mjcf(args)
-        elif args.command == "train":
-            from studio.train import main_train
-
-            out = args.resume or args.out
-            return main_train(
-                args.robot,
-                out,
-                args.config,
-                args.seed,
-                args.resume is not None,
-                args.total_timesteps,
-            )
-        elif args.command == "rollout":
-            from studio.rollout_cli import main_rollout
-
-            return main_rollout(args)
+        return HANDLERS[args.command](args)
     except (
         SnakegaitError,
         StudioDependencyError,
@@ -129,4 +199,3 @@ def main(argv: Sequence[str] | None = None) -> int:
     ) as exc:
         print(f"snakegait-studio: {exc}", file=sys.stderr)
         return 2
-    return 0

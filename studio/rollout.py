@@ -160,6 +160,8 @@ def _end_reason(info: dict[str, Any]) -> str:
         return f"diverged: {info['diverged']}"
     if info["reached_goal"]:
         return "reached goal"
+    if info.get("tracking_fault"):
+        return "tracking fault"
     return "left corridor" if info["left_corridor"] else "truncated"
 
 

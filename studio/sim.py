@@ -5,6 +5,9 @@ position actuators only through the robot's own guards (``onboard.guards``: posi
 then the set-point rate limit) at the robot's command rate (default 100 Hz, as the onboard
 executor runs), so what the simulator does is what the robot would be allowed to do.
 
+The executor's tracking-error fault is watched with its own guard every cycle
+(:attr:`SnakePhysics.tracking_fault`): a motion the robot would refuse to follow is visible here.
+
 Divergence (non-finite state, MuJoCo's bad-acceleration / instability warnings, or joint speeds
 beyond :data:`DIVERGED_JOINT_SPEED`) raises :class:`DivergenceError`; callers end the
 episode, they never reset silently.
@@ -17,7 +20,14 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from onboard.guards import Envelope, envelope_guard, rate_limit_ramp, setpoint_guards
+from onboard.executor import ExecutorConfig
+from onboard.guards import (
+    Envelope,
+    envelope_guard,
+    rate_limit_ramp,
+    setpoint_guards,
+    tracking_error,
+)
 from shared.mjcf import build_mjcf
 from shared.robot import RobotDescription
 from studio.extras import require
@@ -60,6 +70,13 @@ class SnakePhysics:
     guard_counts: GuardCounts = field(init=False, default_factory=GuardCounts)
     # When a list, every command cycle's applied set-point (joint,) is appended to it.
     setpoint_trace: list[FloatArray] | None = field(init=False, default=None)
+    # The executor's tracking-error fault, watched every command cycle with its own guard:
+    # ``tracking_fault`` turns True (and stays so until reset) where the robot would FAULT.
+    tracking_limit: float = ExecutorConfig.tracking_error_limit  # rad
+    tracking_cycles: int = ExecutorConfig.tracking_error_cycles
+    tracking_fault: bool = field(init=False, default=False)
+    # Largest |set-point - measured| over the cycles of the last command / hold, rad.
+    last_tracking_error: float = field(init=False, default=0.0)
 
     def __post_init__(self) -> None:
         self.model = mujoco.MjModel.from_xml_string(build_mjcf(self.robot, "position"))
@@ -122,6 +139,9 @@ class SnakePhysics:
         mujoco.mj_forward(m, d)
         self.setpoint = np.zeros(self.robot.n_joints)
         self.guard_counts = GuardCounts()
+        self._tracking_streak = np.zeros(self.robot.n_joints, dtype=np.int64)
+        self.tracking_fault = False
+        self.last_tracking_error = 0.0
 
     @property
     def time(self) -> float:
@@ -184,8 +204,19 @@ class SnakePhysics:
         mujoco.mj_step(self.model, self.data, nstep=self.substeps_per_command)
         if self.setpoint_trace is not None:
             self.setpoint_trace.append(setpoint)
+        self.last_tracking_error = self._watch_tracking(setpoint)
         self._check_divergence()
         return setpoint
+
+    def _watch_tracking(self, setpoint: FloatArray) -> float:
+        measured = self.data.qpos[self._qpos_index]
+        self._tracking_streak, lost = tracking_error(
+            measured, setpoint, self.tracking_limit, self._tracking_streak, self.tracking_cycles
+        )
+        if lost.any():
+            self.tracking_fault = True
+        error = np.abs(measured - setpoint)
+        return float(error.max())
 
     def hold(self, desired: FloatArray, cycles: int) -> FloatArray:
         """Run ``cycles`` command cycles towards one held target (a policy step).
@@ -204,14 +235,46 @@ class SnakePhysics:
         m, d, n = self.model, self.data, self.substeps_per_command
         ctrl, index = d.ctrl, self._actuator_index
         trace = self.setpoint_trace
+        worst = 0.0
         for setpoint in setpoints:
             ctrl[index] = setpoint
             mujoco.mj_step(m, d, nstep=n)
             if trace is not None:
                 trace.append(setpoint)
+            worst = max(worst, self._watch_tracking(setpoint))
+        self.last_tracking_error = worst
         self.setpoint = setpoints[-1]
         self._check_divergence()
         return self.setpoint
+
+    def sweep(self, start: FloatArray, end: FloatArray, cycles: int) -> FloatArray:
+        """Run ``cycles`` command cycles with the target moving linearly from ``start`` to ``end``.
+
+        A first-order hold of a policy step: cycle k (1..cycles) aims at
+        ``start + (end - start) k / cycles``, through the same guards as :meth:`command`.
+        Returns the last set-point.
+        """
+        if cycles < 1:
+            raise ValueError(f"cycles must be at least 1, got {cycles}")
+        targets = start + (end - start) * (np.arange(1, cycles + 1)[:, None] / cycles)
+        m, d, n = self.model, self.data, self.substeps_per_command
+        ctrl, index = d.ctrl, self._actuator_index
+        trace, setpoint, worst = self.setpoint_trace, self.setpoint, 0.0
+        for target in targets:
+            setpoint, inside, limited = setpoint_guards(
+                setpoint, target, self.envelope, self.max_rate, self.command_dt
+            )
+            self.guard_counts.envelope += int(np.count_nonzero(inside.clamped))
+            self.guard_counts.rate_limit += int(np.count_nonzero(limited.clamped))
+            ctrl[index] = setpoint
+            mujoco.mj_step(m, d, nstep=n)
+            if trace is not None:
+                trace.append(setpoint)
+            worst = max(worst, self._watch_tracking(setpoint))
+        self.last_tracking_error = worst
+        self.setpoint = setpoint
+        self._check_divergence()
+        return setpoint
 
     def _check_divergence(self) -> None:
         d = self.data

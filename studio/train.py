@@ -8,6 +8,8 @@
 * ``checkpoint.zip`` every ``checkpoint_minutes`` (``--resume DIR`` continues from it)
 * ``learning_curve.csv`` and ``learning_curve.png``: timesteps, wall time, training reward,
   and the deterministic evaluation rollout's sidewinding metrics
+* ``warm_start.json``: the behaviour-cloning losses, when ``[train] warm_start = "openloop"``
+  (``studio.warmstart``)
 * ``best_policy.zip`` + ``best_metrics.json``: the best evaluation by counting speed *among
   rollouts that pass the sidewinding metrics* (none is written until one passes)
 """
@@ -63,6 +65,17 @@ class TrainSettings:
     eval_every: int = 50_000  # timesteps
     checkpoint_minutes: float = 5.0
     eval_seed: int = 0
+    # Opt-in curriculum (studio.warmstart): "openloop" clones the hand-made gait before PPO.
+    warm_start: str = "none"
+    warm_start_episodes: int = 16
+    warm_start_noise: float = 0.1  # std of the noise on executed demonstration actions
+    warm_start_epochs: int = 30
+    warm_start_corridor: float = 50.0  # m: demonstrations are not cut short by the corridor
+    warm_start_ramp: float = 4.0  # s: demonstrations blend onto the gait from rest
+
+    def __post_init__(self) -> None:
+        if self.warm_start not in ("none", "openloop"):
+            raise ValueError(f"warm_start is 'none' or 'openloop', got {self.warm_start!r}")
 
 
 @dataclass(frozen=True)
@@ -204,6 +217,8 @@ def train(
             device="cpu",
             verbose=0,
         )
+        if config.train.warm_start == "openloop":
+            _warm_start(model, robot, config, seed, out)
     callback = _Progress(out, robot, config, progress)
     remaining = max(config.train.total_timesteps - model.num_timesteps, 0)
     try:
@@ -213,6 +228,25 @@ def train(
         vec.close()
         callback.close()
     return callback.summary()
+
+
+def _warm_start(model: Any, robot: str, config: TrainConfig, seed: int, out: Path) -> None:
+    from studio.warmstart import clone, collect_demonstrations
+
+    t = config.train
+    started = time.monotonic()
+    demos = collect_demonstrations(
+        robot,
+        replace(config.env, corridor=t.warm_start_corridor),
+        t.warm_start_episodes,
+        t.warm_start_noise,
+        config.ppo.gamma,
+        seed=seed,
+        ramp_in=t.warm_start_ramp,
+    )
+    losses = clone(model, demos, t.warm_start_epochs, seed=seed)
+    losses["wall_s"] = round(time.monotonic() - started, 1)
+    (out / "warm_start.json").write_text(json.dumps(losses, indent=2) + "\n")
 
 
 class _Progress(BaseCallback):  # type: ignore[misc]

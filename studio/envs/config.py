@@ -29,6 +29,10 @@ class LineFollowConfig:
     # --- actions ---------------------------------------------------------------------------
     bend_action_range: float = 1.4  # rad reached by action ±1 on a bend joint
     twist_action_range: float = math.pi  # rad reached by action ±1 on a twist joint (not ±2π)
+    # How a policy step's set-point is held over its command cycles: "zero" (the paper: held
+    # constant) or "linear" (first-order hold: the target moves linearly from the previous
+    # step's set-point to this one's, so the actuators are not sent 20 Hz steps).
+    setpoint_hold: str = "zero"
 
     # --- reward (paper eq. 5-6) ------------------------------------------------------------
     progress_weight: float = 1.0  # per (m/s) of progress towards G_end
@@ -45,6 +49,11 @@ class LineFollowConfig:
     height_limit: float = 0.25  # m
     c8_roll: float = 0.0  # per rad/s of virtual-chassis roll about its long axis
     c9_torque: float = 0.0  # weight of the mean squared torque / torque limit
+    c10_tracking: float = 0.0  # per rad the step's largest tracking error exceeds tracking_free
+    tracking_free: float = 0.25  # rad of |set-point - measured| that costs nothing
+    # End the episode where the onboard executor would FAULT on tracking error (its own guard,
+    # its limit and cycle count, watched every command cycle): such a gait cannot run.
+    terminate_on_tracking_fault: bool = False
 
     # --- observation scales ----------------------------------------------------------------
     psi_rate_scale: float = 2.0  # rad/s that maps to 1
@@ -60,6 +69,8 @@ class LineFollowConfig:
         ratio = self.command_rate_hz / self.policy_rate_hz
         if abs(ratio - round(ratio)) > 1e-9:
             raise ValueError("command_rate_hz must be a whole multiple of policy_rate_hz")
+        if self.setpoint_hold not in ("zero", "linear"):
+            raise ValueError(f"setpoint_hold is 'zero' or 'linear', got {self.setpoint_hold!r}")
         if self.heading_axis not in (0, 1, 2):
             raise ValueError("heading_axis is 0, 1 or 2")
         if self.corridor <= 0 or self.goal_distance <= 0 or self.max_steps < 1:

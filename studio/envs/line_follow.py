@@ -22,14 +22,16 @@ a_{t-1}               J           the previous action, already in [-1, 1]
 ====================  ==========  ===========================================================
 
 Action: (J,) in [-1, 1]; joint set-point = action × range (bend ``bend_action_range``, twist
-``twist_action_range``).
+``twist_action_range``), held over the step's command cycles (``setpoint_hold``: constant, the
+paper's zero-order hold, or a linear sweep from the previous step's set-point).
 
 Reward (eq. 5-6), each term also in ``info["reward_terms"]``:
 progress ``w (p_{t-1} - p_t) / Δt`` (the decrease of the remaining distance to G_end: the paper
 typesets G_start there; this is the intent), safety ``C1 exp(-d²/C2)``, action ``-C3 mean(a²)``,
 heading ``C4 exp(-ψ²/C5)``.
 
-Termination: G_end reached (p_t ≤ 0), d_t > corridor, or the physics diverged
+Termination: G_end reached (p_t ≤ 0), d_t > corridor, the onboard executor's tracking-error
+fault (``terminate_on_tracking_fault``: a gait the robot would refuse), or the physics diverged
 (``info["diverged"]`` says why).  Truncation after ``max_steps`` steps.
 """
 
@@ -84,7 +86,9 @@ class LineFollowEnv(gym.Env):  # type: ignore[misc]
         self.rate_limits = self.robot.velocity_limits()
         self.torque_limits = self.robot.torque_limits()
         c = self.config
-        self._shaping = bool(c.c6_contact or c.c7_height or c.c8_roll or c.c9_torque)
+        self._shaping = bool(
+            c.c6_contact or c.c7_height or c.c8_roll or c.c9_torque or c.c10_tracking
+        )
         n = self.robot.n_joints
         limit = self.config.observation_clip
         self.observation_space = spaces.Box(-limit, limit, shape=(4 + 3 * n,), dtype=np.float32)
@@ -151,6 +155,9 @@ class LineFollowEnv(gym.Env):  # type: ignore[misc]
         if c.c9_torque:
             load = physics.joint_torques() / self.torque_limits
             terms["torque"] = -c.c9_torque * float(load @ load) / load.size
+        if c.c10_tracking:
+            excess = max(0.0, physics.last_tracking_error - c.tracking_free)
+            terms["tracking"] = -c.c10_tracking * excess
         return terms
 
     # --- gymnasium API ---------------------------------------------------------------------
@@ -177,6 +184,7 @@ class LineFollowEnv(gym.Env):  # type: ignore[misc]
         self._p, self._d, self._psi = self._measure()
         self._psi_rate = 0.0
         self._previous_action = np.zeros(self.robot.n_joints)
+        self._previous_desired = np.zeros(self.robot.n_joints)
         self._steps = 0
         self._last_observation = self._observation()
         return self._last_observation, self._info()
@@ -189,7 +197,10 @@ class LineFollowEnv(gym.Env):  # type: ignore[misc]
         desired = a * self.action_range
         diverged: str | None = None
         try:
-            self.physics.hold(desired, c.commands_per_step)
+            if c.setpoint_hold == "linear":
+                self.physics.sweep(self._previous_desired, desired, c.commands_per_step)
+            else:
+                self.physics.hold(desired, c.commands_per_step)
         except DivergenceError as exc:
             diverged = str(exc)
         self._steps += 1
@@ -208,15 +219,18 @@ class LineFollowEnv(gym.Env):  # type: ignore[misc]
             terms.update(self._shaping_terms(previous_axes))
         reward = float(sum(terms.values()))
         self._previous_action = a
+        self._previous_desired = desired
         reached = self._p <= 0.0
         left_corridor = self._d > c.corridor
-        terminated = bool(reached or left_corridor or diverged is not None)
+        tracking_fault = c.terminate_on_tracking_fault and self.physics.tracking_fault
+        terminated = bool(reached or left_corridor or tracking_fault or diverged is not None)
         truncated = bool(not terminated and self._steps >= c.max_steps)
         info = self._info()
         info.update(
             reward_terms=terms,
             reached_goal=reached,
             left_corridor=left_corridor,
+            tracking_fault=tracking_fault,
             diverged=diverged,
             step=self._steps,
         )

@@ -1,0 +1,271 @@
+"""Certification: prove a gait safe for a robot, or refuse it with the reasons.
+
+Checks, each stored in the certificate with its value, limit and margin:
+
+1. **Analytic bounds** (``shared.gaiteval.analytic_bounds``, true for every t), per joint:
+   * position: ``[β − Σ|A|, β + Σ|A|]`` inside the robot's limits less ``position_margin``; a
+     twist joint inside ±(2π − ``twist_margin``), so windup is impossible by construction;
+   * velocity: ``Σ|A|·2πf`` within the set-point rate limit;
+   * acceleration: ``Σ|A|(2πf)²`` within what the PD can impose on the smallest inertia it drives
+     — one link about the joint plus the rotor, ``I = m(L/2)² + m(3r² + L²)/12 + armature`` — with
+     at most half the executor's tracking-error limit ``e`` of position error and within the
+     torque limit: ``a_max = min(kp · e/2, τ_max) / I``.  This only refuses motions no PD could
+     follow;
+     the replay below measures the real tracking error.
+2. **Dense sampling** at 1 kHz over the whole duration (or 60 s when periodic): the sampled
+   maxima never exceed the analytic bounds (a check of the arithmetic, not of the robot).
+3. **Closed-loop replay** in MuJoCo with the executor's schedule and the onboard guards
+   (``studio.replay``): no divergence, **zero guard clamps** (a gait that only passes because
+   the guards clamp it is not certified), the tracking error the executor's own guard watches
+   (held for its cycle count) within 80 % of the executor's fault limit, the measured twist
+   within the windup margin.  Distance, speed, lateral divergence, peak torque,
+   tracking error and clamps are stored as the certificate's replay metrics.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from onboard.executor import ExecutorConfig
+from shared import __version__
+from shared.gaiteval import accelerations, analytic_bounds, coefficients, evaluate
+from shared.gaitfile import (
+    Certificate,
+    CheckResult,
+    GaitFile,
+    JointBounds,
+    ReplayMetrics,
+    check_gait_for_robot,
+    dump_gait,
+    parse_gait,
+)
+from shared.robot import RobotDescription
+from studio.distill import now_utc
+from studio.replay import Replay, replay_gait
+
+SAMPLE_RATE_HZ = 1000.0
+TRACKING_SHARE = 0.8  # of the executor's tracking-error fault limit a replay may use
+PERIODIC_SAMPLE_SPAN = 60.0  # s
+_SLACK = 1e-9
+
+
+@dataclass(frozen=True)
+class Certification:
+    gait: GaitFile  # certified when ``passed``, else the input unchanged
+    checks: tuple[CheckResult, ...]
+    replay: Replay | None
+    metrics: ReplayMetrics | None
+
+    @property
+    def passed(self) -> bool:
+        return self.metrics is not None and all(c.passed for c in self.checks)
+
+    @property
+    def reasons(self) -> list[str]:
+        return [f"{c.name}: {c.detail}" for c in self.checks if not c.passed]
+
+
+def acceleration_limits(robot: RobotDescription) -> np.ndarray:
+    """Per joint, the largest |φ̈| the certification accepts, rad/s² (see module text)."""
+    links, physics = robot.links, robot.physics
+    inertia = (
+        links.mass * (links.length / 2) ** 2
+        + links.mass * (3 * links.radius**2 + links.length**2) / 12
+        + physics.joint_armature
+    )
+    error = ExecutorConfig.tracking_error_limit / 2
+    torque = np.minimum(robot.control.kp * error, robot.torque_limits())
+    return np.asarray(torque / inertia, dtype=np.float64)
+
+
+def _check(
+    name: str, value: float, limit: float, margin: float, unit: str, detail: str
+) -> CheckResult:
+    passed = bool(np.isfinite(value) and value <= limit + _SLACK)
+    return CheckResult(
+        name=name,
+        passed=passed,
+        value=float(value) if np.isfinite(value) else float(limit) * 10,
+        limit=float(limit),
+        margin=margin,
+        unit=unit,
+        detail=detail,
+    )
+
+
+def bound_checks(gait: GaitFile, robot: RobotDescription) -> list[CheckResult]:
+    c = coefficients(gait)
+    b = analytic_bounds(c)
+    reach = np.abs(c.amplitude).sum(axis=1)
+    lower, upper = robot.safe_position_limits()
+    rates = robot.velocity_limits()
+    accel = acceleration_limits(robot)
+    s = robot.safety
+    checks = []
+    for j, joint in enumerate(robot.joints):
+        low, high = c.offset[j] - reach[j], c.offset[j] + reach[j]
+        # How far past the envelope the reach goes on the worse side (≤ 0 when inside).
+        excess = max(lower[j] - low, high - upper[j])
+        twist = joint.kind == "twist"
+        checks.append(
+            _check(
+                f"position:{joint.name}",
+                excess,
+                0.0,
+                s.twist_margin if twist else s.position_margin,
+                "rad",
+                f"reach [{low:+.4f}, {high:+.4f}] rad within "
+                f"[{lower[j]:+.4f}, {upper[j]:+.4f}]"
+                + (" (twist: windup impossible)" if twist else ""),
+            )
+        )
+        checks.append(
+            _check(
+                f"velocity:{joint.name}",
+                b.max_abs_velocity[j],
+                rates[j],
+                0.0,
+                "rad/s",
+                f"max |dφ/dt| ≤ {b.max_abs_velocity[j]:.4f} rad/s, limit {rates[j]:.4f}",
+            )
+        )
+        checks.append(
+            _check(
+                f"acceleration:{joint.name}",
+                b.max_abs_acceleration[j],
+                accel[j],
+                0.0,
+                "rad/s^2",
+                f"max |d²φ/dt²| ≤ {b.max_abs_acceleration[j]:.3f} rad/s², PD criterion "
+                f"{accel[j]:.1f}",
+            )
+        )
+    return checks
+
+
+def sampled_check(gait: GaitFile) -> CheckResult:
+    """Dense samples against the analytic bounds; value is the worst sampled/bound ratio."""
+    c = coefficients(gait)
+    b = analytic_bounds(c)
+    span = gait.duration if isinstance(gait.duration, float) else PERIODIC_SAMPLE_SPAN
+    t = np.arange(0.0, span + 1e-12, 1.0 / SAMPLE_RATE_HZ)
+    worst = 0.0
+    for start in range(0, t.size, 20_000):  # bounded memory for long gaits
+        chunk = t[start : start + 20_000]
+        p, v = evaluate(c, chunk)
+        a = accelerations(c, chunk)
+        for sampled, bound in (
+            (p, b.max_abs_position),
+            (v, b.max_abs_velocity),
+            (a, b.max_abs_acceleration),
+        ):
+            peak = np.abs(sampled).max(axis=0)
+            ratio = np.where(bound > 0, peak / np.maximum(bound, 1e-300), 0.0)
+            over = peak > bound + 1e-9
+            worst = max(worst, float(ratio.max()), 2.0 if over.any() else 0.0)
+            if not np.all(np.isfinite(sampled)):
+                worst = math.inf
+    return _check(
+        "sampled",
+        worst,
+        1.0,
+        0.0,
+        "ratio",
+        f"{t.size} samples at {SAMPLE_RATE_HZ:.0f} Hz over {span:.1f} s; largest sample / bound "
+        f"{worst:.4f}",
+    )
+
+
+def sustained_tracking_error(error: np.ndarray, cycles: int) -> float:
+    """The largest error held for ``cycles`` cycles in a row by any joint: the smallest value
+    of each window of ``cycles`` samples, maximised — what the executor's tracking guard
+    (``onboard.guards.tracking_error``) compares with its limit."""
+    if error.shape[0] < cycles:
+        return 0.0
+    windows = np.lib.stride_tricks.sliding_window_view(error, cycles, axis=0)
+    return float(windows.min(axis=-1).max())
+
+
+def replay_checks(replay: Replay, robot: RobotDescription) -> list[CheckResult]:
+    twist = np.array([j.kind == "twist" for j in robot.joints])
+    bound = 2 * math.pi - robot.safety.twist_margin
+    measured_twist = float(np.abs(replay.position[:, twist]).max()) if twist.any() else 0.0
+    error = np.abs(replay.setpoint - replay.position)
+    tracking = float(error.max()) if error.size else 0.0
+    limit = TRACKING_SHARE * ExecutorConfig.tracking_error_limit
+    cycles = ExecutorConfig.tracking_error_cycles
+    sustained = sustained_tracking_error(error, cycles)
+    return [
+        _check(
+            "replay:diverged",
+            1.0 if replay.diverged else 0.0,
+            0.0,
+            0.0,
+            "",
+            replay.diverged or "the physics stayed finite",
+        ),
+        _check(
+            "replay:guard_clamps",
+            float(replay.guard_clamps),
+            0.0,
+            0.0,
+            "count",
+            f"{replay.guard_clamps} set-points clamped by the onboard guards (must be 0)",
+        ),
+        _check(
+            "replay:tracking_error",
+            sustained,
+            limit,
+            0.0,
+            "rad",
+            f"sustained |set-point − measured| {sustained:.4f} rad (the executor's tracking guard: "
+            f"{cycles} cycles in a row) within {limit:.4f} = {TRACKING_SHARE:.0%} of its fault "
+            f"limit; largest single sample {tracking:.4f} rad",
+        ),
+        _check(
+            "replay:twist",
+            measured_twist,
+            bound,
+            robot.safety.twist_margin,
+            "rad",
+            f"max measured |twist| {measured_twist:.4f} rad within ±{bound:.4f}",
+        ),
+    ]
+
+
+def certify(
+    gait: GaitFile, robot: RobotDescription, replay_duration: float | None = None
+) -> Certification:
+    """Run every check; a certified copy of ``gait`` when all pass (the replay only runs when the
+    bounds pass: a gait outside the limits is refused before it moves a simulated joint)."""
+    check_gait_for_robot(gait, robot)
+    checks = bound_checks(gait, robot)
+    checks.append(sampled_check(gait))
+    if not all(c.passed for c in checks):
+        return Certification(gait, tuple(checks), None, None)
+    replay = replay_gait(gait, robot, duration=replay_duration)
+    checks.extend(replay_checks(replay, robot))
+    metrics = replay.metrics() if replay.time.size > 1 else None
+    if metrics is None or not all(c.passed for c in checks):
+        return Certification(gait, tuple(checks), replay, metrics)
+    b = analytic_bounds(coefficients(gait))
+    certificate = Certificate(
+        certified_at=now_utc(),
+        code_version=__version__,
+        bounds=tuple(
+            JointBounds(
+                joint=name,
+                max_abs_position=float(b.max_abs_position[j]),
+                max_abs_velocity=float(b.max_abs_velocity[j]),
+                max_abs_acceleration=float(b.max_abs_acceleration[j]),
+            )
+            for j, name in enumerate(robot.joint_names)
+        ),
+        checks=tuple(checks),
+        replay=metrics,
+    )
+    certified = parse_gait(dump_gait(gait.model_copy(update={"certificate": certificate})))
+    return Certification(certified, tuple(checks), replay, metrics)

@@ -1,0 +1,368 @@
+"""``snakegait-studio demo``: learned motion → small formula → proved safe → signed → run over CAN.
+
+1. rollout of the robot's committed policy (``studio/zoo/ROBOT/policy.zip``) or the hand-made
+   gait (``--policy openloop``, and the fallback when the committed policy has no certifiable
+   distillation: the demo says so);
+2. distill (fit → certify → sign) with a demo key generated into the output folder;
+3. firmware_sim with the MuJoCo plant, and ``snakegait-onboard run`` on the signed gait — on
+   SocketCAN ``vcan0`` as two processes when it exists, else on python-can's ``virtual`` bus in
+   this process (fwsim in a thread);
+4. the bus run measured from firmware_sim's ground truth with the same function as the studio's
+   replay (``studio.replay.line_coordinates``), and the two compared.
+
+Everything goes under ``--out``: rollout.npz, gait.json(.minisig), keys/ (the DEMO secret key),
+trusted-keys/ (its public half, what the robot would hold), onboard/ (can.log, events.jsonl),
+telemetry.jsonl, summary.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import json
+import shutil
+import socket
+import subprocess
+import sys
+import threading
+import time
+import uuid
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import can
+import numpy as np
+from stable_baselines3 import PPO
+
+from firmware_sim.bus import FirmwareSim
+from firmware_sim.plants.mujoco_plant import MujocoPlant, TelemetryWriter
+from onboard.cli import main as onboard_main
+from shared.errors import SnakegaitError
+from shared.gaitfile import GaitFile, save_gait
+from shared.gaitsig import sign_gait
+from shared.minisign import generate_key, write_key_pair
+from shared.robot import RobotDescription, load_robot
+from studio.certify import certify
+from studio.distill import fit_rollout, gait_from_fit
+from studio.envs import LineFollowEnv
+from studio.gait_cli import certification_summary, fit_summary
+from studio.replay import line_coordinates, link_centre
+from studio.rollout import file_hash, load_rollout, record_rollout, save_rollout
+from studio.rollout_cli import OPENLOOP, _env_config, openloop_config
+from studio.sim import SnakePhysics
+from studio.warmstart import open_loop_policy
+
+ZOO = Path(__file__).resolve().parent / "zoo"
+VCAN = "vcan0"
+DEMO_KEY_NOTE = (
+    "DEMO KEY made by `snakegait-studio demo`: its secret half is in this folder, unprotected.\n"
+    "Never put its public key among a robot's trusted keys.\n"
+)
+
+
+class DemoError(SnakegaitError):
+    """The demo could not go on; the message says why."""
+
+
+def _say(text: str) -> None:
+    print(f"demo: {text}", flush=True)
+
+
+def vcan_available(channel: str = VCAN) -> bool:
+    try:
+        with socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW) as s:
+            s.bind((channel,))
+        return True
+    except (AttributeError, OSError):
+        return False
+
+
+def _rollout(robot: RobotDescription, policy: str, out: Path) -> Path:
+
+    path = out / "rollout.npz"
+    if policy == OPENLOOP:
+        env = LineFollowEnv(robot, openloop_config())
+        act, policy_hash = open_loop_policy(env), None
+    else:
+        env = LineFollowEnv(robot, _env_config(Path(policy), None))
+        model = PPO.load(policy, device="cpu")
+        policy_hash = file_hash(policy)
+
+        def act(obs: object) -> object:
+            return model.predict(obs, deterministic=True)[0]
+
+    rollout = record_rollout(env, act, seed=0, policy_hash=policy_hash)
+    save_rollout(rollout, path)
+    _say(
+        f"rollout of {policy}: {rollout.steps} steps, {rollout.distance[-1]:.2f} m along the "
+        f"line, ended: {rollout.meta['end']} -> {path}"
+    )
+    return path
+
+
+def _distill(
+    robot: RobotDescription,
+    rollout_path: Path,
+    args: argparse.Namespace,
+    duration: float,
+) -> tuple[GaitFile, str] | str:
+    """A certified gait and the text of its summary, or the reasons it was refused."""
+    rollout = load_rollout(rollout_path)
+    fit, summary = fit_rollout(rollout, robot, args.form, args.k, args.harmonic)
+    k_text = f"-k{args.k}" if args.form == "fourier" else ""
+    gait = gait_from_fit(
+        fit,
+        summary,
+        robot,
+        f"{robot.name}-demo-{args.form}{k_text}",
+        duration,
+        rollout,
+        rollout_hash=file_hash(rollout_path),
+    )
+    _say(fit_summary(gait, summary))
+    result = certify(gait, robot, replay_duration=duration)
+    print(certification_summary(result), flush=True)
+    if not result.passed:
+        return "; ".join(result.reasons[:3])
+    return result.gait, fit_summary(gait, summary)
+
+
+@dataclass(frozen=True)
+class BusRun:
+    interface: str
+    onboard_exit: int
+    telemetry: Path
+    logs: Path
+
+
+def _run_virtual(
+    robot: RobotDescription, gait: Path, keys: Path, out: Path, duration: float
+) -> BusRun:
+
+    channel = f"snakegait-demo-{uuid.uuid4()}"
+    bus = can.Bus(interface="virtual", channel=channel)
+    plant = MujocoPlant(robot)
+    sim = FirmwareSim(robot, bus, plant, physics_dt=plant.timestep)
+    telemetry_path = out / "telemetry.jsonl"
+    stop = threading.Event()
+    with TelemetryWriter(telemetry_path) as writer:
+        thread = threading.Thread(
+            target=sim.run_realtime, args=(stop, lambda s: writer.maybe_write(s.plant))
+        )
+        thread.start()
+        try:
+            code = onboard_main(_onboard_args(robot, gait, keys, out, duration, "virtual", channel))
+        finally:
+            stop.set()
+            thread.join(timeout=10)
+            bus.shutdown()
+    return BusRun("virtual (one process)", code, telemetry_path, out / "onboard")
+
+
+def _onboard_args(
+    robot: RobotDescription,
+    gait: Path,
+    keys: Path,
+    out: Path,
+    duration: float,
+    interface: str,
+    channel: str,
+) -> list[str]:
+    return [
+        "run",
+        str(gait),
+        "--keys",
+        str(keys),
+        "--robot",
+        robot.name,
+        "--interface",
+        interface,
+        "--channel",
+        channel,
+        "--duration",
+        f"{duration}",
+        "--log-dir",
+        str(out / "onboard"),
+    ]
+
+
+def _run_vcan(
+    robot: RobotDescription, gait: Path, keys: Path, out: Path, duration: float
+) -> BusRun:
+    telemetry_path = out / "telemetry.jsonl"
+    bindir = Path(sys.executable).parent
+    fwsim_cmd = [
+        str(bindir / "snakegait-fwsim"),
+        "--robot",
+        robot.name,
+        "--plant",
+        "mujoco",
+        "--interface",
+        "socketcan",
+        "--channel",
+        VCAN,
+        "--telemetry",
+        str(telemetry_path),
+    ]
+    with (out / "fwsim.log").open("w") as log:
+        fwsim = subprocess.Popen(fwsim_cmd, stdout=subprocess.PIPE, stderr=log, text=True)
+        try:
+            assert fwsim.stdout is not None
+            ready = fwsim.stdout.readline()
+            if "ready" not in ready:
+                raise DemoError(f"firmware_sim did not start: {ready.strip() or 'no output'}")
+            onboard = subprocess.run(
+                [
+                    str(bindir / "snakegait-onboard"),
+                    *_onboard_args(robot, gait, keys, out, duration, "socketcan", VCAN),
+                ],
+                check=False,
+            )
+        finally:
+            fwsim.terminate()
+            rest, _ = fwsim.communicate(timeout=10)
+            log.write(ready + rest)
+    return BusRun(
+        f"socketcan {VCAN} (two processes)", onboard.returncode, telemetry_path, out / "onboard"
+    )
+
+
+def bus_metrics(telemetry: Path, robot: RobotDescription, run_start: float) -> dict[str, float]:
+    """Distance, speed and lateral divergence of the bus run from firmware_sim's ground truth;
+    the line starts where the robot was when the run began (``run_start``, simulated s)."""
+
+    rows = [json.loads(line) for line in telemetry.read_text().splitlines() if line.strip()]
+    t = np.array([r["t"] for r in rows])
+    links = np.array([r["links"] for r in rows])
+    masses = SnakePhysics(robot).link_masses()
+    keep = t >= run_start - 1e-9
+    if keep.sum() < 2:
+        raise DemoError(f"{telemetry}: no ground truth after the run started")
+    origins = link_centre(links[keep], masses)
+    along, across = line_coordinates(origins)
+    duration = float(t[keep][-1] - t[keep][0])
+    return {
+        "duration": duration,
+        "distance": float(along[-1]),
+        "speed": float(along[-1]) / duration,
+        "lateral_divergence": float(np.abs(across).max()),
+    }
+
+
+def _events(logs: Path) -> list[dict[str, Any]]:
+    path = logs / "events.jsonl"
+    if not path.exists():
+        return []
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+def main_demo(args: argparse.Namespace) -> int:
+    started = time.monotonic()
+    robot = load_robot(args.robot)
+    out = args.out or Path(f"snakegait-demo-{_dt.datetime.now():%Y%m%d-%H%M%S}")
+    if out.exists() and any(out.iterdir()):
+        raise FileExistsError(f"{out} is not empty; pass a new --out")
+    out.mkdir(parents=True, exist_ok=True)
+    duration = float(args.duration)
+    if not duration > 0:
+        raise ValueError("--duration must be positive")
+
+    key = generate_key()
+    _, public = write_key_pair(key, out / "keys", "demo")
+    (out / "keys" / "README.txt").write_text(DEMO_KEY_NOTE)
+    trusted = out / "trusted-keys"
+    trusted.mkdir()
+    shutil.copy(public, trusted / "demo.pub")
+    _say(f"demo key {key.key_id_hex} in {out / 'keys'} (DEMO KEY: not for a real robot)")
+
+    zoo_policy = ZOO / robot.name / "policy.zip"
+    candidates = [args.policy] if args.policy else []
+    if not candidates:
+        candidates = ([str(zoo_policy)] if zoo_policy.exists() else []) + ["openloop"]
+    outcome: tuple[GaitFile, str] | str = "no source"
+    source = ""
+    for source in candidates:
+        rollout_path = _rollout(robot, source, out)
+        outcome = _distill(robot, rollout_path, args, duration)
+        if not isinstance(outcome, str):
+            break
+        _say(f"the gait distilled from {source} is not certifiable: {outcome}")
+        if source != candidates[-1]:
+            _say(f"falling back to {candidates[-1]}")
+    if isinstance(outcome, str):
+        raise DemoError(f"no certifiable gait: {outcome}")
+    gait, _ = outcome
+    gait_path = out / "gait.json"
+    save_gait(gait, gait_path)
+    signature = sign_gait(gait_path, key)
+    _say(f"signed {gait_path} -> {signature}")
+
+    runner = _run_vcan if vcan_available() else _run_virtual
+    bus_run = runner(robot, gait_path, trusted, out, duration)
+    events = _events(bus_run.logs)
+    summary_event = next((e for e in reversed(events) if e.get("kind") == "summary"), {})
+    faults = [e.get("reason", "") for e in events if e.get("kind") == "fault"]
+    replay = gait.certificate.replay if gait.certificate else None
+    bus = bus_metrics(bus_run.telemetry, robot, run_start=0.0)
+    frames_sent = sum(
+        1 for line in (bus_run.logs / "can.log").read_text().splitlines() if line.endswith(" T")
+    )
+    ratio = bus["distance"] / replay.distance if replay and replay.distance else float("nan")
+    summary = {
+        "robot": robot.name,
+        "source": source,
+        "bus": bus_run.interface,
+        "gait": gait.gait_id,
+        "bus_run": bus,
+        "replay": replay.model_dump() if replay else None,
+        "distance_ratio": ratio,
+        "frames_sent": frames_sent,
+        "clamps": summary_event.get("clamps"),
+        "cycles": summary_event.get("cycles"),
+        "overruns": summary_event.get("overruns"),
+        "final_state": summary_event.get("state"),
+        "faults": faults,
+        "onboard_exit": bus_run.onboard_exit,
+        "wall_s": round(time.monotonic() - started, 1),
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    _print_table(summary, out, replay is not None)
+    return 0 if bus_run.onboard_exit == 0 and not faults else 1
+
+
+def _print_table(s: dict[str, Any], out: Path, has_replay: bool) -> None:
+    bus, replay = s["bus_run"], s["replay"] or {}
+    rows = [
+        ("", "bus (firmware_sim)", "studio replay"),
+        (
+            "distance along the line, m",
+            f"{bus['distance']:.2f}",
+            f"{replay.get('distance', float('nan')):.2f}",
+        ),
+        ("speed, m/s", f"{bus['speed']:.3f}", f"{replay.get('speed', float('nan')):.3f}"),
+        (
+            "lateral divergence, m",
+            f"{bus['lateral_divergence']:.2f}",
+            f"{replay.get('lateral_divergence', float('nan')):.2f}",
+        ),
+        (
+            "simulated time, s",
+            f"{bus['duration']:.1f}",
+            f"{replay.get('duration', float('nan')):.1f}",
+        ),
+    ]
+    width = max(len(r[0]) for r in rows)
+    print()
+    print(f"snakegait demo: {s['robot']}, gait {s['gait']} from {s['source']}, bus {s['bus']}")
+    for name, a, b in rows:
+        print(f"  {name:<{width}}  {a:>18}  {b:>14}")
+    print(f"  bus / replay distance: {s['distance_ratio']:.3f} (goal ≥ 0.95)")
+    print(
+        f"  onboard: {s['frames_sent']} frames sent, {s['cycles']} cycles, {s['overruns']} "
+        f"overruns, {s['clamps']} clamps, faults: {', '.join(s['faults']) or 'none'}, final "
+        f"state {s['final_state']}"
+    )
+    print(f"  logs: {out / 'onboard' / 'can.log'}, {out / 'onboard' / 'events.jsonl'}")
+    print(f"  ground truth: {out / 'telemetry.jsonl'}; summary: {out / 'summary.json'}")
+    print(f"  wall time {s['wall_s']:.0f} s")

@@ -1,0 +1,260 @@
+"""``snakegait-studio fit | certify | keygen | sign | distill``: rollout → signed, certified gait.
+
+Every command writes nothing when it fails: a refused certification leaves the input file as it
+was, and ``distill`` writes its gait (and signature) only once the gait is certified.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+
+from shared.errors import SnakegaitError
+from shared.gaiteval import analytic_bounds, coefficients
+from shared.gaitfile import GaitFile, load_gait, save_gait
+from shared.gaitsig import sign_gait
+from shared.minisign import SecretKey, generate_key, key_id_hex, load_secret_key, write_key_pair
+from shared.robot import RobotDescription, load_robot
+from studio.certify import Certification, certify
+from studio.distill import FitSummary, fit_rollout, gait_from_fit
+from studio.rollout import file_hash, load_rollout
+
+
+class DistillError(SnakegaitError):
+    """A gait that could not be made or certified; the message says why."""
+
+
+def add_commands(commands: argparse._SubParsersAction, robots: str) -> None:  # type: ignore[type-arg]
+    def fit_options(p: argparse.ArgumentParser) -> None:
+        p.add_argument("rollout", type=Path, help="rollout file (.npz) from `rollout`")
+        p.add_argument(
+            "--form",
+            choices=("fourier", "serpentoid"),
+            default="fourier",
+            help="fourier: K sines per joint (eq. 8); serpentoid: eq. 9 (default fourier)",
+        )
+        p.add_argument("-k", type=int, default=8, help="sines per joint for fourier (default 8)")
+        p.add_argument(
+            "--harmonic",
+            action="store_true",
+            help="fourier: one fundamental shared by all joints and its harmonics",
+        )
+        p.add_argument(
+            "--signal",
+            choices=("setpoint", "commanded", "position"),
+            default="setpoint",
+            help="what to fit: guarded set-points (default), policy commands, measured angles",
+        )
+        p.add_argument(
+            "--duration",
+            default=None,
+            help="gait duration in s, or `periodic` (default: the rollout's episode duration)",
+        )
+        p.add_argument("--gait-id", help="default: ROBOT-FORM[-kK]")
+        p.add_argument("--out", type=Path, required=True, help="gait file to write (.json)")
+
+    fit = commands.add_parser(
+        "fit",
+        help="fit a gait formula to a rollout (uncertified)",
+        description="Distil a rollout's periodic part into a fourier or serpentoid gait file.",
+    )
+    fit_options(fit)
+
+    cert = commands.add_parser(
+        "certify",
+        help="prove a gait safe for a robot and write the certificate into it",
+        description=(
+            "Analytic bounds against the robot's limits, a dense sampled check, and a closed-loop "
+            "MuJoCo replay through the onboard guards. Writes the certificate into GAIT, or "
+            "refuses with the reasons (exit 2) and leaves GAIT untouched."
+        ),
+    )
+    cert.add_argument("gait", type=Path)
+    cert.add_argument("--robot", required=True, help=f"bundled name ({robots}) or .toml")
+    cert.add_argument("--replay-duration", type=float, help="s of gait replayed (default: its own)")
+
+    keygen = commands.add_parser(
+        "keygen",
+        help="make a minisign key pair for signing gaits",
+        description="Write NAME.key (secret: keep it off the robot) and NAME.pub into DIR.",
+    )
+    keygen.add_argument("--out", type=Path, required=True, help="directory for the key pair")
+    keygen.add_argument("--name", default="studio", help="file stem (default studio)")
+
+    sign = commands.add_parser(
+        "sign",
+        help="sign a certified gait (writes GAIT.minisig)",
+        description="Sign with minisign (Ed25519, prehashed); stock `minisign -V` accepts it.",
+    )
+    sign.add_argument("gait", type=Path)
+    sign.add_argument("--key", type=Path, required=True, help="secret key from `keygen`")
+
+    distill = commands.add_parser(
+        "distill",
+        help="fit, certify and sign in one go",
+        description="Fit a rollout, certify the gait for ROBOT, sign it, print a summary.",
+    )
+    fit_options(distill)
+    distill.add_argument("--robot", required=True, help=f"bundled name ({robots}) or .toml")
+    distill.add_argument("--key", type=Path, required=True, help="secret key from `keygen`")
+
+
+def _duration(text: str | None, default: float) -> float | Literal["periodic"]:
+    if text is None:
+        return default
+    if text == "periodic":
+        return "periodic"
+    value = float(text)
+    if not value > 0:
+        raise ValueError(f"--duration must be positive or `periodic`, got {text}")
+    return value
+
+
+def make_gait(args: argparse.Namespace, robot: RobotDescription) -> tuple[GaitFile, FitSummary]:
+    if args.form == "fourier" and not 1 <= args.k <= 256:
+        raise ValueError(f"-k is 1..256, got {args.k}")
+    rollout = load_rollout(args.rollout)
+    if rollout.meta.get("robot") != robot.name:
+        raise ValueError(
+            f"{args.rollout} is a {rollout.meta.get('robot')} rollout, not {robot.name}"
+        )
+    fit, summary = fit_rollout(rollout, robot, args.form, args.k, args.harmonic, args.signal)
+    k_text = f"-k{args.k}" + ("h" if args.harmonic else "") if args.form == "fourier" else ""
+    gait_id = args.gait_id or f"{robot.name}-{args.form}{k_text}"
+    duration = _duration(args.duration, float(rollout.meta.get("episode_duration", 30.0)))
+    gait = gait_from_fit(
+        fit, summary, robot, gait_id, duration, rollout, rollout_hash=file_hash(args.rollout)
+    )
+    return gait, summary
+
+
+def fit_summary(gait: GaitFile, summary: FitSummary) -> str:
+    rms = summary.residual_rms
+    return (
+        f"fit: {gait.gait_id}: {summary.form}, K={summary.k}"
+        + (" (harmonics of one fundamental)" if summary.harmonic else "")
+        + f", f0 {summary.fundamental_hz:.4f} Hz, transient {summary.transient:.2f} s dropped, "
+        f"residual RMS mean {rms.mean():.4f} rad / worst {rms.max():.4f} rad"
+        + (
+            f"; {int((summary.scale < 1).sum())} joints' amplitudes scaled to stay certifiable"
+            if (summary.scale < 1).any()
+            else ""
+        )
+    )
+
+
+def certification_summary(result: Certification) -> str:
+    failed = [c for c in result.checks if not c.passed]
+    lines = [f"certify: {len(result.checks) - len(failed)}/{len(result.checks)} checks pass"]
+    gait = result.gait
+    b = analytic_bounds(coefficients(gait))
+    lines.append(
+        f"  bounds: max |φ| {b.max_abs_position.max():.3f} rad, max |φ̇| "
+        f"{b.max_abs_velocity.max():.3f} rad/s, max |φ̈| {b.max_abs_acceleration.max():.2f} rad/s²"
+    )
+    m = result.metrics
+    if m is not None:
+        lines.append(
+            f"  replay: {m.duration:.1f} s, distance {m.distance:.2f} m, speed {m.speed:.3f} m/s, "
+            f"lateral divergence {m.lateral_divergence:.2f} m, "
+            f"peak torque {m.peak_torque:.1f} N·m, "
+            f"max tracking error {m.max_tracking_error:.3f} rad, clamps {m.guard_clamps}"
+        )
+    lines.extend(f"  REFUSED {c.name}: {c.detail}" for c in failed)
+    return "\n".join(lines)
+
+
+def _certify_or_raise(
+    gait: GaitFile, robot: RobotDescription, duration: float | None
+) -> Certification:
+    result = certify(gait, robot, replay_duration=duration)
+    print(certification_summary(result))
+    if not result.passed:
+        raise DistillError(f"{gait.gait_id} not certified: " + "; ".join(result.reasons[:3]))
+    return result
+
+
+def _load_key(path: Path) -> SecretKey:
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no such key; make one with `snakegait-studio keygen`")
+    return load_secret_key(path)
+
+
+def main_gait(args: argparse.Namespace) -> int:
+    if args.command == "fit":
+        robot_name = load_rollout(args.rollout).meta.get("robot")
+        robot = load_robot(str(robot_name))
+        gait, summary = make_gait(args, robot)
+        save_gait(gait, args.out)
+        print(fit_summary(gait, summary))
+        print(f"wrote {args.out} (uncertified: run `snakegait-studio certify {args.out}`)")
+    elif args.command == "certify":
+        robot = load_robot(args.robot)
+        result = _certify_or_raise(load_gait(args.gait), robot, args.replay_duration)
+        save_gait(result.gait, args.gait)
+        print(f"certified {args.gait}")
+    elif args.command == "keygen":
+        key = generate_key()
+        secret, public = write_key_pair(key, args.out, args.name)
+        print(
+            f"key id {key_id_hex(key.key_id)}: secret {secret} (keep it off the robot), "
+            f"public {public}"
+        )
+    elif args.command == "sign":
+        gait = load_gait(args.gait)
+        if gait.certificate is None:
+            raise DistillError(f"{args.gait}: not certified; run `snakegait-studio certify` first")
+        signature = sign_gait(args.gait, _load_key(args.key))
+        print(f"signed {args.gait} -> {signature}")
+    elif args.command == "distill":
+        robot = load_robot(args.robot)
+        key = _load_key(args.key)
+        gait, summary = make_gait(args, robot)
+        print(fit_summary(gait, summary))
+        result = _certify_or_raise(gait, robot, None)
+        save_gait(result.gait, args.out)
+        signature = sign_gait(args.out, key)
+        print(distill_summary(result.gait, summary, robot, key, signature))
+    return 0
+
+
+def distill_summary(
+    gait: GaitFile,
+    summary: FitSummary,
+    robot: RobotDescription,
+    key: SecretKey,
+    signature: Path,
+) -> str:
+    """The one-screen summary ``distill`` prints."""
+    b = analytic_bounds(coefficients(gait))
+    twist = np.array([j.kind == "twist" for j in robot.joints])
+    twist_text = f" (twist {b.max_abs_position[twist].max():.3f}, stop ±2π)" if twist.any() else ""
+    m = gait.certificate.replay if gait.certificate else None
+    rows = [
+        ("gait", gait.gait_id),
+        ("form", f"{summary.form}, K={summary.k}" + (" harmonic" if summary.harmonic else "")),
+        ("fundamental", f"{summary.fundamental_hz:.4f} Hz"),
+        (
+            "residual RMS",
+            f"mean {summary.residual_rms.mean():.4f}, worst {summary.residual_rms.max():.4f} rad",
+        ),
+        ("ramps", f"in {gait.ramp_in:.1f} s, out {gait.ramp_out:.1f} s"),
+        ("duration", f"{gait.duration}" + (" s" if isinstance(gait.duration, float) else "")),
+        ("max |φ|", f"{b.max_abs_position.max():.3f} rad" + twist_text),
+        ("max |φ̇|", f"{b.max_abs_velocity.max():.3f} rad/s"),
+        ("max |φ̈|", f"{b.max_abs_acceleration.max():.2f} rad/s²"),
+    ]
+    if m is not None:
+        rows += [
+            ("replay distance", f"{m.distance:.2f} m in {m.duration:.1f} s ({m.speed:.3f} m/s)"),
+            ("lateral divergence", f"{m.lateral_divergence:.2f} m"),
+            ("peak torque", f"{m.peak_torque:.1f} N·m"),
+            ("max tracking error", f"{m.max_tracking_error:.3f} rad"),
+            ("guard clamps", f"{m.guard_clamps}"),
+        ]
+    rows += [("signature", f"{signature} (key id {key_id_hex(key.key_id)})")]
+    width = max(len(name) for name, _ in rows)
+    return "\n".join(f"{name:<{width}}  {value}" for name, value in rows)

@@ -1,0 +1,130 @@
+"""Closed-loop replay of a gait file in MuJoCo, commanded exactly as the onboard executor does.
+
+The executor's schedule (``onboard.schedule``: ramp-in from the measured pose, the gait, ramp-out
+to zero) at its default rate, through the onboard guards (``studio.sim.SnakePhysics``), into the
+PD actuators.  The robot starts at rest, straight, heading along world x; the heading line is the
+line-following task's (``LineFollowConfig.line_yaw_offset`` from the body axis, through the
+starting centre of the links), so a replay's distance is comparable with the RL rollout's.
+
+:func:`line_coordinates` is also how the demo measures the robot on the bus (firmware_sim's
+ground truth), so both sides are measured by one function.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from onboard.schedule import ramp_in_target, ramp_out_target
+from shared.gaiteval import coefficients, evaluate
+from shared.gaitfile import GaitFile, ReplayMetrics
+from shared.robot import RobotDescription
+from studio.envs.config import LineFollowConfig
+from studio.sim import DivergenceError, SnakePhysics
+
+FloatArray = npt.NDArray[np.float64]
+DEFAULT_DURATION = 30.0  # s of gait replayed when the file says "periodic"
+
+
+def link_centre(links: FloatArray, masses: FloatArray) -> FloatArray:
+    """Mass-weighted centre of the link centres, (..., 3): the virtual chassis origin."""
+    return np.tensordot(masses / masses.sum(), links, axes=([0], [-2]))
+
+
+def line_coordinates(
+    origins: FloatArray, line_yaw_offset: float = LineFollowConfig.line_yaw_offset
+) -> tuple[FloatArray, FloatArray]:
+    """(along, across) of chassis origins (time, 3) relative to the heading line through the
+    first one, at ``line_yaw_offset`` from world x (the robot's initial body axis), m."""
+    direction = np.array([math.cos(line_yaw_offset), math.sin(line_yaw_offset)])
+    relative = origins[:, :2] - origins[0, :2]
+    along = relative @ direction
+    across = relative[:, 1] * direction[0] - relative[:, 0] * direction[1]
+    return along, across
+
+
+@dataclass(frozen=True)
+class Replay:
+    """What the replay did; arrays at the command rate, (time, ...)."""
+
+    time: FloatArray  # (T,) s since the ramp-in began; row 0 is the state before it
+    phase: npt.NDArray[np.str_]  # (T,) ARMED (row 0), RAMP_IN, RUNNING or RAMP_OUT
+    setpoint: FloatArray  # (T, J) rad, after the guards
+    position: FloatArray  # (T, J) rad, measured
+    torque: FloatArray  # (T, J) N·m
+    chassis_origin: FloatArray  # (T, 3) m
+    guard_clamps: int
+    diverged: str | None
+
+    def metrics(self) -> ReplayMetrics:
+        along, across = line_coordinates(self.chassis_origin)
+        duration = float(self.time[-1]) if self.time.size else 0.0
+        return ReplayMetrics(
+            duration=max(duration, 1e-9),
+            distance=float(along[-1]),
+            speed=float(along[-1]) / max(duration, 1e-9),
+            lateral_divergence=float(np.abs(across).max()),
+            peak_torque=float(np.abs(self.torque).max()),
+            max_tracking_error=float(np.abs(self.setpoint - self.position).max()),
+            guard_clamps=self.guard_clamps,
+        )
+
+
+def replay_gait(
+    gait: GaitFile, robot: RobotDescription, duration: float | None = None, rate_hz: float = 100.0
+) -> Replay:
+    """Ramp-in, ``duration`` s of gait (default: the file's, or 30 s when periodic), ramp-out."""
+    if duration is None:
+        duration = gait.duration if isinstance(gait.duration, float) else DEFAULT_DURATION
+    physics = SnakePhysics(robot, command_rate_hz=rate_hz)
+    c = coefficients(gait)
+    dt = physics.command_dt
+    start = physics.joint_positions()
+    masses = physics.link_masses()
+    total = gait.ramp_in + duration + gait.ramp_out
+    cycles = math.ceil(total / dt - 1e-9)
+    rows: dict[str, list[object]] = {
+        "t": [0.0],
+        "phase": ["ARMED"],
+        "sp": [start],
+        "q": [start],
+        "tau": [np.zeros(robot.n_joints)],
+        "origin": [link_centre(physics.link_positions(), masses)],
+    }
+    diverged = None
+    for k in range(cycles):
+        t = k * dt
+        phi, phi_dot = evaluate(c, t)
+        if t < gait.ramp_in:
+            phase, (target, _) = "RAMP_IN", ramp_in_target(phi, phi_dot, start, t, gait.ramp_in)
+        elif t < gait.ramp_in + duration:
+            phase, target = "RUNNING", phi
+        else:
+            t_out = t - gait.ramp_in - duration
+            phase, (target, _) = "RAMP_OUT", ramp_out_target(phi, phi_dot, t_out, gait.ramp_out)
+        try:
+            setpoint = physics.command(target)
+        except DivergenceError as exc:
+            diverged = str(exc)
+            break
+        rows["t"].append(physics.time)
+        rows["phase"].append(phase)
+        rows["sp"].append(setpoint)
+        rows["q"].append(physics.joint_positions())
+        rows["tau"].append(physics.joint_torques())
+        rows["origin"].append(link_centre(physics.link_positions(), masses))
+    counts = physics.guard_counts
+    n = robot.n_joints
+    return Replay(
+        time=np.array(rows["t"], dtype=np.float64),
+        phase=np.array(rows["phase"], dtype=np.str_),
+        setpoint=np.array(rows["sp"]).reshape(-1, n),
+        position=np.array(rows["q"]).reshape(-1, n),
+        torque=np.array(rows["tau"]).reshape(-1, n),
+        chassis_origin=np.array(rows["origin"]).reshape(-1, 3),
+        guard_clamps=counts.envelope + counts.rate_limit,
+        diverged=diverged,
+    )

@@ -1,0 +1,136 @@
+"""Warm start for PPO: behaviour cloning of the hand-made open-loop gait, an opt-in curriculum.
+
+The policy keeps the paper's formulation (observation → joint set-points, the same env and
+reward); only its initial weights change.  Demonstrations are collected in the line-following env
+itself: each episode drives the robot with the open-loop gait (``studio.openloop``) from a random
+phase, ramped in from rest like the onboard ramp-in, with Gaussian noise added to the *executed*
+action while the label stays the clean gait action (DART-style noise injection, so the clone
+sees and corrects the states its own errors lead to).  The actor's mean is fitted to the labels
+by least squares and the critic to the episodes' discounted returns, so PPO starts from a moving
+gait with a value function that knows it.
+
+Selected by ``[train] warm_start = "openloop"`` (default ``"none"``: PPO from scratch).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import torch
+
+from onboard.schedule import smoothstep
+from shared.robot import RobotDescription
+from studio.envs import LineFollowConfig, LineFollowEnv
+from studio.openloop import SetpointFn, serpentoid_sidewinding, universal_joint_sidewinding
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Demonstrations:
+    observations: npt.NDArray[np.float32]  # (sample, observation)
+    actions: FloatArray  # (sample, joint): the clean gait action, in [-1, 1]
+    returns: FloatArray  # (sample,): discounted return from that step on
+
+
+def open_loop_gait(robot: RobotDescription) -> SetpointFn:
+    """The hand-made sidewinder of this robot's kind of chain."""
+    if any(j.kind == "twist" for j in robot.joints):
+        return universal_joint_sidewinding(robot)
+    return serpentoid_sidewinding(robot)
+
+
+def open_loop_policy(env: LineFollowEnv, ramp_in: float = 4.0) -> Callable[[object], FloatArray]:
+    """The hand-made gait as a policy of ``env`` (for one episode from reset): the action of
+    step i is the gait at the end of that step, blended in from rest over ``ramp_in`` s."""
+    gait = open_loop_gait(env.robot)
+    dt, step = env.config.policy_dt, [0]
+
+    def act(observation: object) -> FloatArray:
+        step[0] += 1
+        t = step[0] * dt
+        value = smoothstep(t, ramp_in)[0] * gait(np.array([t]))[0] / env.action_range
+        return np.asarray(np.clip(value, -1.0, 1.0), dtype=np.float64)
+
+    return act
+
+
+def collect_demonstrations(
+    robot: str | RobotDescription,
+    config: LineFollowConfig,
+    episodes: int,
+    noise: float,
+    gamma: float,
+    seed: int = 0,
+    ramp_in: float = 2.0,
+) -> Demonstrations:
+    """``episodes`` noisy open-loop episodes of the env; labels are the noise-free actions,
+    blended in from the zero pose over ``ramp_in`` s (``onboard.schedule.smoothstep``)."""
+    env = LineFollowEnv(robot, config)
+    gait = open_loop_gait(env.robot)
+    rng = np.random.default_rng(seed)
+    dt = config.policy_dt
+    period = 1.0 / 0.5  # the open-loop gaits' period, s (studio.openloop.FREQUENCY_HZ)
+    # One gait sample per step over the longest episode, shifted by each episode's phase.
+    observations, actions, returns = [], [], []
+    for episode in range(episodes):
+        offset = float(rng.uniform(0.0, period)) if episode else 0.0
+        steps = dt * np.arange(1, config.max_steps + 1)
+        # Onto the gait from the resting pose, as the onboard ramp-in does (no start-up jump).
+        blend = np.array([smoothstep(t, ramp_in)[0] for t in steps])[:, None]
+        labels = np.clip(blend * gait(offset + steps) / env.action_range, -1.0, 1.0)
+        obs, _ = env.reset(seed=seed + episode)
+        rewards = []
+        for label in labels:
+            observations.append(obs)
+            actions.append(label)
+            executed = label + noise * rng.standard_normal(label.shape)
+            obs, reward, terminated, truncated, _ = env.step(executed)
+            rewards.append(reward)
+            if terminated or truncated:
+                break
+        running, discounted = 0.0, []
+        for reward in reversed(rewards):
+            running = reward + gamma * running
+            discounted.append(running)
+        returns.extend(reversed(discounted))
+    return Demonstrations(
+        np.asarray(observations, dtype=np.float32), np.asarray(actions), np.asarray(returns)
+    )
+
+
+def clone(
+    model: Any, demos: Demonstrations, epochs: int, batch_size: int = 256, seed: int = 0
+) -> dict[str, float]:
+    """Fit ``model`` (an SB3 PPO with an MLP policy) to ``demos``; returns the final losses."""
+    policy = model.policy
+    policy.set_training_mode(True)
+    generator = torch.Generator().manual_seed(seed)
+    obs = torch.as_tensor(demos.observations)
+    act = torch.as_tensor(demos.actions, dtype=torch.float32)
+    ret = torch.as_tensor(demos.returns, dtype=torch.float32)
+    optimiser = torch.optim.Adam(policy.parameters(), lr=1e-3)
+    n = obs.shape[0]
+    actor_loss = critic_loss = math.nan
+    for _ in range(epochs):
+        order = torch.randperm(n, generator=generator)
+        actor_sum = critic_sum = 0.0
+        for start in range(0, n, batch_size):
+            index = order[start : start + batch_size]
+            mean = policy.get_distribution(obs[index]).distribution.mean
+            values = policy.predict_values(obs[index]).squeeze(-1)
+            a_loss = torch.mean((mean - act[index]) ** 2)
+            c_loss = torch.mean((values - ret[index]) ** 2)
+            optimiser.zero_grad()
+            (a_loss + 0.1 * c_loss).backward()
+            optimiser.step()
+            actor_sum += float(a_loss.detach()) * len(index)
+            critic_sum += float(c_loss.detach()) * len(index)
+        actor_loss, critic_loss = actor_sum / n, critic_sum / n
+    policy.set_training_mode(False)
+    return {"actor_mse": actor_loss, "critic_mse": critic_loss, "samples": float(n)}
