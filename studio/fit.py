@@ -157,7 +157,10 @@ def fundamental_frequency(t: FloatArray, q: FloatArray, harmonics: int = 4) -> f
 
     width = 1.0 / span
     result = optimize.minimize_scalar(
-        cost, bounds=(max(guess - width, 0.5 * guess), guess + width), method="bounded"
+        cost,
+        bounds=(max(guess - width, 0.5 * guess), guess + width),
+        method="bounded",
+        options={"xatol": 1e-10},
     )
     return float(result.x)
 
@@ -228,7 +231,9 @@ def _independent(t: FloatArray, q: FloatArray, k: int) -> Fit:
 
             # The new frequency alone, within a spectral bin of its peak (cheap, 1-D) ...
             bounds = (max(guess - 1.0 / span, low), min(guess + 1.0 / span, nyquist))
-            found = optimize.minimize_scalar(cost, bounds=bounds, method="bounded").x
+            found = optimize.minimize_scalar(
+                cost, bounds=bounds, method="bounded", options={"xatol": 1e-10}
+            ).x
             freqs = np.append(freqs, found)
             residual = _linear(t, y, freqs)[1]
 
@@ -277,7 +282,11 @@ def _harmonic(t: FloatArray, q: FloatArray, k: int, f0: float) -> Fit:
         )
 
     width = 0.02 * f0
-    f0 = float(optimize.minimize_scalar(cost, bounds=(f0 - width, f0 + width), method="bounded").x)
+    f0 = float(
+        optimize.minimize_scalar(
+            cost, bounds=(f0 - width, f0 + width), method="bounded", options={"xatol": 1e-10}
+        ).x
+    )
     offsets, amplitudes, frequencies, phases, rms = [], [], [], [], []
     for j in range(q.shape[1]):
         freqs = f0 * choice[j]

@@ -1,0 +1,64 @@
+"""Distillation fidelity: replayed distance of the fitted gait vs the rollout's, K = 1 … 16.
+
+    python benchmarks/fit_distance.py ROLLOUT.npz [--k 1 2 4 8 16] [--modes harmonic independent]
+
+For each K and fourier mode (and the serpentoid once) it fits the rollout's guarded set-points
+(``studio.distill``), replays the gait closed-loop for the rollout's own duration
+(``studio.replay``: executor schedule, onboard guards) and prints the distance along the line
+against the rollout's, with whether the gait would certify and the fit's wall time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from shared.robot import load_robot
+from studio.certify import certify
+from studio.distill import fit_rollout, gait_from_fit
+from studio.rollout import load_rollout
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("rollout", type=Path)
+    parser.add_argument("--k", type=int, nargs="+", default=list(range(1, 17)))
+    parser.add_argument("--modes", nargs="+", default=["harmonic", "independent"])
+    args = parser.parse_args()
+    rollout = load_rollout(args.rollout)
+    robot = load_robot(str(rollout.meta["robot"]))
+    duration = float(rollout.time[-1])
+    reference = float(rollout.distance[-1])
+    print(
+        f"{args.rollout}: {robot.name}, {reference:.2f} m in {duration:.1f} s ({rollout.meta['end']})"
+    )
+    print(
+        f"{'form':<22} {'K':>3} {'rms rad':>8} {'fit s':>6} {'replay m':>9} {'ratio':>6}  certified"
+    )
+    cases = [("serpentoid", 1, False)]
+    for mode in args.modes:
+        cases += [("fourier", k, mode == "harmonic") for k in args.k]
+    for form, k, harmonic in cases:
+        started = time.perf_counter()
+        fit, summary = fit_rollout(rollout, robot, form, k, harmonic)  # type: ignore[arg-type]
+        fit_s = time.perf_counter() - started
+        gait = gait_from_fit(fit, summary, robot, "bench", duration)
+        result = certify(gait, robot, replay_duration=duration)
+        replay = result.replay
+        distance = replay.metrics().distance if replay is not None else float("nan")
+        why = (
+            "yes"
+            if result.passed
+            else "no: " + (result.reasons[0].split(":")[0] + ":" + result.reasons[0].split(":")[1])
+        )
+        name = f"{form} {'harmonic' if harmonic else 'independent'}" if form == "fourier" else form
+        print(
+            f"{name:<22} {k:>3} {summary.residual_rms.mean():>8.4f} {fit_s:>6.1f} "
+            f"{distance:>9.2f} {distance / reference:>6.3f}  {why}",
+            flush=True,
+        )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,164 @@
+"""studio.certify and the fit → certify → sign commands: what is refused, and what verifies."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from onboard.cli import main as onboard_main
+from shared.gaitfile import GaitFile, load_gait, parse_gait
+from shared.robot import load_robot
+from studio.certify import certify, sustained_tracking_error
+from studio.cli import main as studio_main
+from studio.openloop import serpentoid_sidewinding_gait
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def _fourier(data: dict[str, Any], **changes: float) -> GaitFile:
+    """The example gait with joint 0's first component changed."""
+    data = json.loads(json.dumps(data))
+    data["form"]["joints"][0]["components"][0].update(changes)
+    return parse_gait(json.dumps(data))
+
+
+def test_refuses_a_twist_bound_past_the_stop(example_gait_dict: dict[str, Any]) -> None:
+    robot = load_robot("eels")  # joint 0 is a twist: stop at 2π, certified up to 2π − 0.25
+    result = certify(_fourier(example_gait_dict, amplitude=6.2, frequency_hz=0.05), robot)
+    assert not result.passed
+    assert result.replay is None  # refused before anything moved
+    assert any(r.startswith("position:twist_00") and "windup" in r for r in result.reasons)
+
+
+def test_refuses_a_velocity_bound_over_the_rate_limit(example_gait_dict: dict[str, Any]) -> None:
+    robot = load_robot("eels")  # 5 rad/s: 0.5 rad at 2 Hz reaches 2π rad/s
+    result = certify(_fourier(example_gait_dict, amplitude=0.5, frequency_hz=2.0), robot)
+    assert not result.passed
+    assert [r.split(":")[1] for r in result.reasons if r.startswith("velocity")] == ["twist_00"]
+
+
+def test_nan_never_reaches_certification(example_gait_dict: dict[str, Any]) -> None:
+    text = json.dumps(example_gait_dict).replace('"amplitude": 0.3,', '"amplitude": NaN,', 1)
+    assert "NaN" in text
+    with pytest.raises(Exception, match="amplitude"):
+        parse_gait(text)
+
+
+def test_hand_made_serpentoid_certifies_with_replay_metrics() -> None:
+    robot = load_robot("seels")
+    result = certify(serpentoid_sidewinding_gait(robot), robot, replay_duration=6.0)
+    assert result.passed, result.reasons
+    certificate = result.gait.certificate
+    assert certificate is not None
+    assert certificate.replay.guard_clamps == 0
+    assert certificate.replay.distance > 1.0  # it sidewinds along the line
+    assert 0 < certificate.replay.max_tracking_error < 0.5
+    assert {c.name.split(":")[0] for c in certificate.checks} >= {
+        "position",
+        "velocity",
+        "acceleration",
+        "sampled",
+        "replay",
+    }
+
+
+def test_sustained_tracking_error_is_the_executor_guards_view() -> None:
+    error = np.zeros((30, 2))
+    error[5:14, 0] = 0.9  # 9 cycles: a transient for a 10-cycle guard
+    error[15:25, 1] = 0.3  # 10 cycles
+    assert sustained_tracking_error(error, 10) == pytest.approx(0.3)
+
+
+@pytest.fixture(scope="module")
+def seels_rollout(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("rollout") / "seels.npz"
+    code = studio_main(
+        ["rollout", "openloop", "--robot", "seels", "--steps", "240", "--out", str(path)]
+    )
+    assert code == 0
+    return path
+
+
+@pytest.mark.minisign
+def test_distill_output_verifies_onboard_and_with_stock_minisign(
+    seels_rollout: Path, tmp_path: Path
+) -> None:
+    keys = tmp_path / "keys"
+    assert studio_main(["keygen", "--out", str(keys)]) == 0
+    gait_path = tmp_path / "gait.json"
+    args = ["distill", str(seels_rollout), "--robot", "seels", "--form", "fourier", "-k", "3"]
+    args += ["--harmonic", "--duration", "8", "--key", str(keys / "studio.key")]
+    assert studio_main([*args, "--out", str(gait_path)]) == 0
+    gait = load_gait(gait_path)
+    assert gait.certificate is not None and gait.n_components == 3
+    assert gait.provenance.rollout_hash is not None
+    trusted = tmp_path / "trusted"
+    trusted.mkdir()
+    shutil.copy(keys / "studio.pub", trusted)
+    assert onboard_main(["verify", str(gait_path), "--keys", str(trusted), "--robot", "seels"]) == 0
+    binary = shutil.which("minisign")
+    assert binary is not None
+    stock = subprocess.run(
+        [binary, "-V", "-m", str(gait_path), "-p", str(keys / "studio.pub")],
+        capture_output=True,
+        text=True,
+        check=False,
+        stdin=subprocess.DEVNULL,
+    )
+    assert stock.returncode == 0, stock.stderr
+
+
+def test_fit_then_certify_then_sign(seels_rollout: Path, tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    gait_path = tmp_path / "g.json"
+    args = ["fit", str(seels_rollout), "--form", "serpentoid", "--duration", "6"]
+    assert studio_main([*args, "--out", str(gait_path)]) == 0
+    assert load_gait(gait_path).certificate is None
+    keys = tmp_path / "keys"
+    studio_main(["keygen", "--out", str(keys)])
+    # Signing an uncertified gait is refused, and nothing is written.
+    assert studio_main(["sign", str(gait_path), "--key", str(keys / "studio.key")]) == 2
+    assert not gait_path.with_suffix(".json.minisig").exists()
+    assert studio_main(["certify", str(gait_path), "--robot", "seels"]) == 0
+    assert load_gait(gait_path).certificate is not None
+    assert studio_main(["sign", str(gait_path), "--key", str(keys / "studio.key")]) == 0
+    assert gait_path.with_suffix(".json.minisig").exists()
+    assert "certified" in capsys.readouterr().out
+
+
+def test_refused_certification_leaves_the_file_untouched(
+    tmp_path: Path, example_gait_dict: dict[str, Any]
+) -> None:
+    gait_path = tmp_path / "g.json"
+    bad = _fourier(example_gait_dict, amplitude=0.5, frequency_hz=2.0)
+    gait_path.write_text(bad.model_dump_json())
+    before = gait_path.read_bytes()
+    assert studio_main(["certify", str(gait_path), "--robot", "eels"]) == 2
+    assert gait_path.read_bytes() == before
+
+
+@pytest.mark.parametrize("name", sorted(p.name for p in (REPO / "gaits").glob("*.json")))
+def test_committed_gaits_still_verify(name: str) -> None:
+    """The ready gaits must survive every contract change: schema, signature, bounds."""
+    gait = load_gait(REPO / "gaits" / name)
+    code = onboard_main(
+        [
+            "verify",
+            str(REPO / "gaits" / name),
+            "--keys",
+            str(REPO / "gaits" / "keys"),
+            "--robot",
+            gait.robot.name,
+        ]
+    )
+    assert code == 0
+
+
+def test_some_gaits_are_committed() -> None:
+    assert len(list((REPO / "gaits").glob("*.json"))) >= 2
+    assert [p.name for p in (REPO / "gaits" / "keys").iterdir()] == ["snakegait-gaits.pub"]

@@ -1,0 +1,36 @@
+"""The demo path end to end on a short horizon: the bus run agrees with the studio's replay."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from studio.cli import main
+
+
+@pytest.mark.slow
+def test_demo_runs_the_signed_gait_over_can(tmp_path: Path) -> None:
+    out = tmp_path / "demo"
+    code = main(["demo", "--policy", "openloop", "--duration", "4", "--out", str(out)])
+    summary = json.loads((out / "summary.json").read_text())
+    assert code == 0, summary
+    assert summary["final_state"] == "IDLE" and summary["faults"] == []
+    for name in ("rollout.npz", "gait.json", "gait.json.minisig", "telemetry.jsonl"):
+        assert (out / name).exists(), name
+    assert (out / "onboard" / "can.log").exists() and (out / "onboard" / "events.jsonl").exists()
+    assert sorted(p.name for p in (out / "trusted-keys").iterdir()) == ["demo.pub"]
+    assert "DEMO KEY" in (out / "keys" / "README.txt").read_text()
+    # The robot moved on the bus about as far as the replay said it would (measured 0.99 for
+    # a 20 s run; a short run's ramps weigh more).
+    assert summary["replay"]["distance"] > 1.0
+    assert summary["distance_ratio"] == pytest.approx(1.0, abs=0.1)
+    assert summary["frames_sent"] >= 20 * summary["cycles"]
+
+
+def test_demo_refuses_a_used_output_folder(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    (tmp_path / "x").write_text("keep me")
+    assert main(["demo", "--out", str(tmp_path)]) == 2
+    assert "not empty" in capsys.readouterr().err
+    assert (tmp_path / "x").read_text() == "keep me"

@@ -1,0 +1,61 @@
+"""Env options beyond the paper's: linear set-point hold, the executor's tracking fault, warm start."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from stable_baselines3 import PPO
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+from studio.envs import LineFollowConfig, LineFollowEnv
+from studio.warmstart import clone, collect_demonstrations
+
+
+def test_linear_hold_sweeps_from_the_previous_setpoint() -> None:
+    env = LineFollowEnv("seels", LineFollowConfig(setpoint_hold="linear"))
+    env.reset(seed=0)
+    trace: list[np.ndarray] = []
+    env.physics.setpoint_trace = trace
+    action = np.full(env.robot.n_joints, 0.1)
+    env.step(action)
+    target = action * env.action_range
+    steps = np.diff(np.array([np.zeros(env.robot.n_joints), *trace]), axis=0)
+    # Five equal steps of target / 5 (well inside the rate limit), not one jump.
+    np.testing.assert_allclose(steps, np.tile(target / 5, (5, 1)), atol=1e-12)
+
+
+def test_unknown_hold_is_refused() -> None:
+    with pytest.raises(ValueError, match="setpoint_hold"):
+        LineFollowConfig(setpoint_hold="cubic")
+
+
+def test_tracking_fault_ends_the_episode_where_the_executor_would() -> None:
+    config = LineFollowConfig(terminate_on_tracking_fault=True, c10_tracking=1.0)
+    env = LineFollowEnv("eels", config)
+    env.reset(seed=0)
+    # Full-range bang-bang set-points: the PD cannot follow, the executor's guard trips.
+    for step in range(200):
+        sign = 1.0 if (step // 4) % 2 else -1.0
+        _, _, terminated, _, info = env.step(np.full(env.robot.n_joints, sign))
+        if terminated:
+            break
+    assert info["tracking_fault"] and terminated
+    assert info["reward_terms"]["tracking"] < 0
+    calm = LineFollowEnv("eels", config)
+    calm.reset(seed=0)
+    for _ in range(20):
+        _, _, terminated, _, info = calm.step(np.zeros(calm.robot.n_joints))
+    assert not terminated and not info["tracking_fault"]
+
+
+def test_behaviour_cloning_fits_the_open_loop_gait() -> None:
+    config = LineFollowConfig(max_steps=60, corridor=50.0)
+    demos = collect_demonstrations("seels", config, episodes=2, noise=0.05, gamma=0.99)
+    assert demos.observations.shape[0] == demos.actions.shape[0] == 120
+    vec = DummyVecEnv([lambda: LineFollowEnv("seels", config)])
+    model = PPO("MlpPolicy", vec, seed=0, device="cpu", n_steps=64, batch_size=64)
+    before = clone(model, demos, epochs=0)
+    after = clone(model, demos, epochs=20)
+    assert np.isnan(before["actor_mse"])
+    variance = float(demos.actions.var(axis=0).mean())
+    assert after["actor_mse"] < 0.2 * variance  # the clone explains most of the motion
