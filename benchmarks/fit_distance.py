@@ -30,9 +30,8 @@ def main() -> None:
     robot = load_robot(str(rollout.meta["robot"]))
     duration = float(rollout.time[-1])
     reference = float(rollout.distance[-1])
-    print(
-        f"{args.rollout}: {robot.name}, {reference:.2f} m in {duration:.1f} s ({rollout.meta['end']})"
-    )
+    end = rollout.meta["end"]
+    print(f"{args.rollout}: {robot.name}, {reference:.2f} m in {duration:.1f} s ({end})")
     print(
         f"{'form':<22} {'K':>3} {'rms rad':>8} {'fit s':>6} {'replay m':>9} {'ratio':>6}  certified"
     )

@@ -1,4 +1,4 @@
-"""Env options beyond the paper's: linear set-point hold, the executor's tracking fault, warm start."""
+"""Env options beyond the paper's: linear hold, the executor's tracking fault, warm start."""
 
 from __future__ import annotations
 

@@ -92,7 +92,7 @@ def test_periodic_start_drops_the_transient() -> None:
 
 def test_bad_input_is_refused() -> None:
     with pytest.raises(ValueError, match="uniform"):
-        fit_fourier(np.array([0, 1, 3] + list(range(4, 20)), dtype=float), np.zeros((19, 1)), 1)
+        fit_fourier(np.array([0, 1, 3, *range(4, 20)], dtype=float), np.zeros((19, 1)), 1)
     with pytest.raises(ValueError, match="NaN"):
         fit_fourier(T, np.full((T.size, 1), np.nan), 1)
     with pytest.raises(ValueError, match="K is"):
