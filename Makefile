@@ -2,8 +2,9 @@
 .PHONY: demo test setup lint test-vcan test-robot-venv schema vectors dbc clean
 
 # Set up (Debian packages, .venv) and run the main job.
+# DEMO_OUT=DIR picks the output folder (default: a new snakegait-demo-* folder here).
 demo: setup
-	.venv/bin/snakegait-studio --help
+	.venv/bin/snakegait-studio demo $(if $(DEMO_OUT),--out $(DEMO_OUT),)
 
 # The whole suite, as CI runs it (.ci/run calls exactly this).
 test:
