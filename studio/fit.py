@@ -217,7 +217,7 @@ def _independent(t: FloatArray, q: FloatArray, k: int) -> Fit:
     # A component must complete two cycles in the data: slower ones are drift, and a sine
     # fitted to drift swings far outside the data once the gait runs longer than the rollout.
     low = 2.0 / span
-    offsets, amplitudes, frequencies, phases, rms = [], [], [], [], []
+    frequencies = []
     for j in range(q.shape[1]):
         y = q[:, j]
         freqs = np.zeros(0)
@@ -248,17 +248,26 @@ def _independent(t: FloatArray, q: FloatArray, k: int) -> Fit:
             x_scale=1.0 / span,
             max_nfev=20,
         ).x
-        weights, residual = _linear(t, y, freqs)
+        frequencies.append(freqs)
+    fit = _fit_at(t, q, frequencies, fundamental_hz=0.0)
+    c = fit.coefficients
+    fundamental = float(np.median(c.frequency_hz[np.arange(c.n_joints), c.amplitude.argmax(1)]))
+    return Fit(c, fit.residual_rms, fundamental)
+
+
+def _fit_at(
+    t: FloatArray, q: FloatArray, frequencies: list[FloatArray], fundamental_hz: float
+) -> Fit:
+    """Linear least squares of every joint at its given frequencies (the same count each)."""
+    offsets, amplitudes, phases, rms = [], [], [], []
+    for j, freqs in enumerate(frequencies):
+        weights, residual = _linear(t, q[:, j], freqs)
         offset, amplitude, phase = _as_sines(weights, freqs.size)
         offsets.append(offset)
         amplitudes.append(amplitude)
-        frequencies.append(freqs)
         phases.append(phase)
         rms.append(float(np.sqrt(np.mean(residual**2))))
-    fundamental = float(
-        np.median([f[np.argmax(a)] for f, a in zip(frequencies, amplitudes, strict=True)])
-    )
-    return Fit(_pack(offsets, amplitudes, frequencies, phases), np.array(rms), fundamental)
+    return Fit(_pack(offsets, amplitudes, frequencies, phases), np.array(rms), fundamental_hz)
 
 
 def _harmonic_choice(t: FloatArray, q: FloatArray, k: int, f0: float) -> list[FloatArray]:
@@ -287,17 +296,7 @@ def _harmonic(t: FloatArray, q: FloatArray, k: int, f0: float) -> Fit:
             cost, bounds=(f0 - width, f0 + width), method="bounded", options={"xatol": 1e-10}
         ).x
     )
-    offsets, amplitudes, frequencies, phases, rms = [], [], [], [], []
-    for j in range(q.shape[1]):
-        freqs = f0 * choice[j]
-        weights, residual = _linear(t, q[:, j], freqs)
-        offset, amplitude, phase = _as_sines(weights, freqs.size)
-        offsets.append(offset)
-        amplitudes.append(amplitude)
-        frequencies.append(freqs)
-        phases.append(phase)
-        rms.append(float(np.sqrt(np.mean(residual**2))))
-    return Fit(_pack(offsets, amplitudes, frequencies, phases), np.array(rms), f0)
+    return _fit_at(t, q, [f0 * orders for orders in choice], f0)
 
 
 def _circular_mean(angles: FloatArray) -> float:

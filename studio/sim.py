@@ -232,20 +232,7 @@ class SnakePhysics:
         )
         self.guard_counts.envelope += int(np.count_nonzero(inside.clamped)) * cycles
         self.guard_counts.rate_limit += rate_clamped
-        m, d, n = self.model, self.data, self.substeps_per_command
-        ctrl, index = d.ctrl, self._actuator_index
-        trace = self.setpoint_trace
-        worst = 0.0
-        for setpoint in setpoints:
-            ctrl[index] = setpoint
-            mujoco.mj_step(m, d, nstep=n)
-            if trace is not None:
-                trace.append(setpoint)
-            worst = max(worst, self._watch_tracking(setpoint))
-        self.last_tracking_error = worst
-        self.setpoint = setpoints[-1]
-        self._check_divergence()
-        return self.setpoint
+        return self._run_cycles(setpoints)
 
     def sweep(self, start: FloatArray, end: FloatArray, cycles: int) -> FloatArray:
         """Run ``cycles`` command cycles with the target moving linearly from ``start`` to ``end``.
@@ -257,24 +244,33 @@ class SnakePhysics:
         if cycles < 1:
             raise ValueError(f"cycles must be at least 1, got {cycles}")
         targets = start + (end - start) * (np.arange(1, cycles + 1)[:, None] / cycles)
-        m, d, n = self.model, self.data, self.substeps_per_command
-        ctrl, index = d.ctrl, self._actuator_index
-        trace, setpoint, worst = self.setpoint_trace, self.setpoint, 0.0
-        for target in targets:
+        # The guards depend only on the previous set-point, so the cycles' set-points come first.
+        setpoints, setpoint = np.empty_like(targets), self.setpoint
+        for k, target in enumerate(targets):
             setpoint, inside, limited = setpoint_guards(
                 setpoint, target, self.envelope, self.max_rate, self.command_dt
             )
             self.guard_counts.envelope += int(np.count_nonzero(inside.clamped))
             self.guard_counts.rate_limit += int(np.count_nonzero(limited.clamped))
+            setpoints[k] = setpoint
+        return self._run_cycles(setpoints)
+
+    def _run_cycles(self, setpoints: FloatArray) -> FloatArray:
+        """Apply guarded set-points (cycle, joint), one command cycle each; tracking watched
+        every cycle, divergence once at the end.  Returns the last set-point."""
+        m, d, n = self.model, self.data, self.substeps_per_command
+        ctrl, index = d.ctrl, self._actuator_index
+        trace, worst = self.setpoint_trace, 0.0
+        for setpoint in setpoints:
             ctrl[index] = setpoint
             mujoco.mj_step(m, d, nstep=n)
             if trace is not None:
                 trace.append(setpoint)
             worst = max(worst, self._watch_tracking(setpoint))
         self.last_tracking_error = worst
-        self.setpoint = setpoint
+        self.setpoint = setpoints[-1]
         self._check_divergence()
-        return setpoint
+        return self.setpoint
 
     def _check_divergence(self) -> None:
         d = self.data
