@@ -33,7 +33,6 @@ from typing import Any
 
 import can
 import numpy as np
-from stable_baselines3 import PPO
 
 from firmware_sim.bus import FirmwareSim
 from firmware_sim.plants.mujoco_plant import MujocoPlant, TelemetryWriter
@@ -45,13 +44,11 @@ from shared.minisign import generate_key, write_key_pair
 from shared.robot import RobotDescription, load_robot
 from studio.certify import certify
 from studio.distill import fit_rollout, gait_from_fit
-from studio.envs import LineFollowEnv
 from studio.gait_cli import certification_summary, fit_summary
 from studio.replay import line_coordinates, link_centre
 from studio.rollout import file_hash, load_rollout, record_rollout, save_rollout
-from studio.rollout_cli import OPENLOOP, _env_config, openloop_config
+from studio.rollout_cli import policy_in_env
 from studio.sim import SnakePhysics
-from studio.warmstart import open_loop_policy
 
 ZOO = Path(__file__).resolve().parent / "zoo"
 VCAN = "vcan0"
@@ -79,19 +76,8 @@ def vcan_available(channel: str = VCAN) -> bool:
 
 
 def _rollout(robot: RobotDescription, policy: str, out: Path) -> Path:
-
     path = out / "rollout.npz"
-    if policy == OPENLOOP:
-        env = LineFollowEnv(robot, openloop_config())
-        act, policy_hash = open_loop_policy(env), None
-    else:
-        env = LineFollowEnv(robot, _env_config(Path(policy), None))
-        model = PPO.load(policy, device="cpu")
-        policy_hash = file_hash(policy)
-
-        def act(obs: object) -> object:
-            return model.predict(obs, deterministic=True)[0]
-
+    env, act, policy_hash = policy_in_env(robot, policy)
     rollout = record_rollout(env, act, seed=0, policy_hash=policy_hash)
     save_rollout(rollout, path)
     _say(

@@ -3,14 +3,17 @@
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
+import numpy.typing as npt
+
+from shared.robot import RobotDescription
 from studio.envs import LineFollowConfig, LineFollowEnv
 from studio.extras import require
-from studio.rollout import record_rollout, rollout_report, save_rollout
+from studio.rollout import Policy, file_hash, record_rollout, rollout_report, save_rollout
 from studio.warmstart import open_loop_policy
 
 
@@ -30,23 +33,31 @@ def openloop_config() -> LineFollowConfig:
     return replace(LineFollowConfig(), setpoint_hold="linear", corridor=50.0)
 
 
+def policy_in_env(
+    robot: str | RobotDescription, policy: str | Path, config: Path | None = None
+) -> tuple[LineFollowEnv, Policy, str | None]:
+    """The env a policy runs in, the policy as a function, and its hash (None for openloop).
+
+    ``policy`` is a PPO ``.zip`` (env settings: ``config``, else the run's ``config.toml``
+    beside it) or :data:`OPENLOOP` (env: ``config``, else :func:`openloop_config`)."""
+    if str(policy) == OPENLOOP:
+        settings = LineFollowConfig.from_toml(config) if config else openloop_config()
+        env = LineFollowEnv(robot, settings)
+        return env, open_loop_policy(env), None
+    path = Path(policy)
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no such policy file")
+    env = LineFollowEnv(robot, _env_config(path, config))
+    model = require("stable_baselines3").PPO.load(path, device="cpu")
+
+    def act(obs: npt.NDArray[np.float32]) -> npt.ArrayLike:
+        return model.predict(obs, deterministic=True)[0]  # type: ignore[no-any-return]
+
+    return env, act, file_hash(path)
+
+
 def main_rollout(args: argparse.Namespace) -> int:
-    if str(args.policy) == OPENLOOP:
-        config = LineFollowConfig.from_toml(args.config) if args.config else openloop_config()
-        env = LineFollowEnv(args.robot, config)
-        act, policy_hash = open_loop_policy(env), None
-    else:
-        sb3 = require("stable_baselines3")
-        if not args.policy.exists():
-            raise FileNotFoundError(f"{args.policy}: no such policy file")
-        config = _env_config(args.policy, args.config)
-        env = LineFollowEnv(args.robot, config)
-        model = sb3.PPO.load(args.policy, device="cpu")
-        policy_hash = "sha256:" + hashlib.sha256(args.policy.read_bytes()).hexdigest()
-
-        def act(obs: object) -> object:
-            return model.predict(obs, deterministic=True)[0]
-
+    env, act, policy_hash = policy_in_env(args.robot, args.policy, args.config)
     rollout = record_rollout(env, act, seed=args.seed, steps=args.steps, policy_hash=policy_hash)
     digest = save_rollout(rollout, args.out)
     twist = [i for i, j in enumerate(env.robot.joints) if j.kind == "twist"]

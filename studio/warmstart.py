@@ -26,7 +26,12 @@ import torch
 from onboard.schedule import smoothstep
 from shared.robot import RobotDescription
 from studio.envs import LineFollowConfig, LineFollowEnv
-from studio.openloop import SetpointFn, serpentoid_sidewinding, universal_joint_sidewinding
+from studio.openloop import (
+    FREQUENCY_HZ,
+    SetpointFn,
+    serpentoid_sidewinding,
+    universal_joint_sidewinding,
+)
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -45,17 +50,24 @@ def open_loop_gait(robot: RobotDescription) -> SetpointFn:
     return serpentoid_sidewinding(robot)
 
 
-def open_loop_policy(env: LineFollowEnv, ramp_in: float = 4.0) -> Callable[[object], FloatArray]:
-    """The hand-made gait as a policy of ``env`` (for one episode from reset): the action of
-    step i is the gait at the end of that step, blended in from rest over ``ramp_in`` s."""
+def open_loop_actions(env: LineFollowEnv, ramp_in: float, offset: float = 0.0) -> FloatArray:
+    """The hand-made gait's action for every step of an episode, (step, joint): step i ends at
+    t = i·Δt and commands the gait at ``offset + t``, blended in from the resting pose over
+    ``ramp_in`` s as the onboard ramp-in does (no start-up jump)."""
+    steps = env.config.policy_dt * np.arange(1, env.config.max_steps + 1)
+    blend = np.array([smoothstep(t, ramp_in)[0] for t in steps])[:, None]
     gait = open_loop_gait(env.robot)
-    dt, step = env.config.policy_dt, [0]
+    return np.asarray(np.clip(blend * gait(offset + steps) / env.action_range, -1.0, 1.0))
+
+
+def open_loop_policy(env: LineFollowEnv, ramp_in: float = 4.0) -> Callable[[object], FloatArray]:
+    """The hand-made gait as a policy of ``env``, for one episode from reset
+    (:func:`open_loop_actions` in turn; the last one is held past the episode's length)."""
+    actions, step = open_loop_actions(env, ramp_in), [0]
 
     def act(observation: object) -> FloatArray:
         step[0] += 1
-        t = step[0] * dt
-        value = smoothstep(t, ramp_in)[0] * gait(np.array([t]))[0] / env.action_range
-        return np.asarray(np.clip(value, -1.0, 1.0), dtype=np.float64)
+        return actions[min(step[0], len(actions)) - 1]
 
     return act
 
@@ -72,18 +84,12 @@ def collect_demonstrations(
     """``episodes`` noisy open-loop episodes of the env; labels are the noise-free actions,
     blended in from the zero pose over ``ramp_in`` s (``onboard.schedule.smoothstep``)."""
     env = LineFollowEnv(robot, config)
-    gait = open_loop_gait(env.robot)
     rng = np.random.default_rng(seed)
-    dt = config.policy_dt
-    period = 1.0 / 0.5  # the open-loop gaits' period, s (studio.openloop.FREQUENCY_HZ)
-    # One gait sample per step over the longest episode, shifted by each episode's phase.
+    period = 1.0 / FREQUENCY_HZ  # each episode starts at a random phase of the gait
     observations, actions, returns = [], [], []
     for episode in range(episodes):
         offset = float(rng.uniform(0.0, period)) if episode else 0.0
-        steps = dt * np.arange(1, config.max_steps + 1)
-        # Onto the gait from the resting pose, as the onboard ramp-in does (no start-up jump).
-        blend = np.array([smoothstep(t, ramp_in)[0] for t in steps])[:, None]
-        labels = np.clip(blend * gait(offset + steps) / env.action_range, -1.0, 1.0)
+        labels = open_loop_actions(env, ramp_in, offset)
         obs, _ = env.reset(seed=seed + episode)
         rewards = []
         for label in labels:
