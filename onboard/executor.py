@@ -33,7 +33,7 @@ from onboard.guards import (
     tracking_error,
     twist_windup,
 )
-from onboard.schedule import ramp_in_target, ramp_out_target
+from onboard.schedule import RampWindows, ramp_in_target, ramp_out_target
 from shared.gaiteval import coefficients, evaluate
 from shared.gaitfile import GaitFile
 from shared.mit import (
@@ -106,6 +106,7 @@ class Executor:
         self.ranges = MitRanges.for_robot(self.robot)
         self.envelope = Envelope.for_robot(self.robot)
         self.max_rate = self.robot.velocity_limits()
+        self.ramp_windows = RampWindows.for_kinds([j.kind for j in self.robot.joints])
         self.kp = np.full(n, self.robot.control.kp)
         self.kd = np.full(n, self.robot.control.kd)
         self.damping_kd = np.array(
@@ -214,8 +215,10 @@ class Executor:
         if phase == State.RUNNING:
             return phi, phi_dot
         if phase == State.RAMP_IN:
-            return ramp_in_target(phi, phi_dot, self._ramp_start, t_ramp, self.gait.ramp_in)
-        return ramp_out_target(phi, phi_dot, t_ramp, self.gait.ramp_out)
+            return ramp_in_target(
+                phi, phi_dot, self._ramp_start, t_ramp, self.gait.ramp_in, self.ramp_windows
+            )
+        return ramp_out_target(phi, phi_dot, t_ramp, self.gait.ramp_out, self.ramp_windows)
 
     def _checks(self, heard: npt.NDArray[np.bool_]) -> None:
         names = self.robot.joint_names

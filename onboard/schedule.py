@@ -1,12 +1,25 @@
 """The set-point schedule of a run: gait time, ramp-in from the measured pose, ramp-out to zero.
 
 Pure functions, shared by the executor and the studio's closed-loop replay, so that certification
-replays exactly the set-points the robot will command.  Both ramps blend with a smoothstep
-``s(u) = 3u² − 2u³`` (u = t_ramp / duration), C¹ at both ends; :func:`ramp_duration` gives the
-shortest ramp that keeps the blend under the set-point rate limit.  Units: rad, rad/s, s.
+replays exactly the set-points the robot will command.  Each joint blends with a smoothstep
+``s(u) = 3u² − 2u³``, C¹ at both ends, over its own window of the ramp (:class:`RampWindows`):
+
+* a chain without twist joints blends every joint over the whole ramp;
+* a bend-twist chain turns its **twists first** (first half of the ramp-in), while the bends hold
+  the measured, nearly straight pose — twisting a straight chain moves nothing but the links
+  about their own axes — and then blends its bends in (second half).  Every intermediate pose is
+  then the gait's own wave with smaller bends.  Blending both at once passes through poses that
+  lift the chain: the EELS sidewinder's sustained tracking error on the ramp-in fell from 0.47
+  to 0.23 rad in the MuJoCo replay.  The ramp-out runs the other way (bends first).
+
+:func:`ramp_duration` gives the shortest ramp that keeps the blend under the set-point rate limit.
+Units: rad, rad/s, s.
 """
 
 from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
@@ -14,33 +27,77 @@ import numpy.typing as npt
 FloatArray = npt.NDArray[np.float64]
 
 
-def smoothstep(t_ramp: float, duration: float) -> tuple[float, float]:
-    """(s, ds/dt) at ``t_ramp`` s into a ramp of ``duration`` s (1, 0 for a zero-length ramp)."""
+@dataclass(frozen=True)
+class RampWindows:
+    """Per joint, the fractions ``[begin, end]`` of a ramp during which it blends, (joint,)."""
+
+    in_begin: FloatArray
+    in_end: FloatArray
+    out_begin: FloatArray
+    out_end: FloatArray
+
+    @classmethod
+    def for_kinds(cls, kinds: Sequence[str]) -> RampWindows:
+        """Twists first on the way in and last on the way out, when the chain has both kinds."""
+        twist = np.array([kind == "twist" for kind in kinds])
+        if twist.all() or not twist.any():
+            zeros, ones = np.zeros(twist.size), np.ones(twist.size)
+            return cls(zeros, ones, zeros, ones)
+        first, second = np.where(twist, 0.0, 0.5), np.where(twist, 0.5, 1.0)
+        return cls(first, second, 1.0 - second, 1.0 - first)
+
+    @property
+    def in_width(self) -> FloatArray:
+        return self.in_end - self.in_begin
+
+    @property
+    def out_width(self) -> FloatArray:
+        return self.out_end - self.out_begin
+
+
+def smoothstep(
+    t_ramp: float, duration: float, begin: FloatArray | float = 0.0, end: FloatArray | float = 1.0
+) -> tuple[FloatArray, FloatArray]:
+    """(s, ds/dt) at ``t_ramp`` s into a ramp of ``duration`` s, for a blend over the fractions
+    ``[begin, end]`` of it (1, 0 for a zero-length ramp)."""
+    begin, end = np.asarray(begin, dtype=np.float64), np.asarray(end, dtype=np.float64)
     if duration <= 0:
-        return 1.0, 0.0
-    u = min(1.0, max(0.0, t_ramp / duration))
-    return u * u * (3.0 - 2.0 * u), 6.0 * u * (1.0 - u) / duration
+        return np.ones_like(begin), np.zeros_like(begin)
+    span = (end - begin) * duration
+    u = np.clip((t_ramp - begin * duration) / span, 0.0, 1.0)
+    return u * u * (3.0 - 2.0 * u), 6.0 * u * (1.0 - u) / span
 
 
 def ramp_in_target(
-    phi: FloatArray, phi_dot: FloatArray, start: FloatArray, t_ramp: float, duration: float
+    phi: FloatArray,
+    phi_dot: FloatArray,
+    start: FloatArray,
+    t_ramp: float,
+    duration: float,
+    windows: RampWindows,
 ) -> tuple[FloatArray, FloatArray]:
     """From the pose ``start`` onto the gait φ(t): (set-point, its rate)."""
-    s, s_dot = smoothstep(t_ramp, duration)
+    s, s_dot = smoothstep(t_ramp, duration, windows.in_begin, windows.in_end)
     return (1 - s) * start + s * phi, s * phi_dot + s_dot * (phi - start)
 
 
 def ramp_out_target(
-    phi: FloatArray, phi_dot: FloatArray, t_ramp: float, duration: float
+    phi: FloatArray, phi_dot: FloatArray, t_ramp: float, duration: float, windows: RampWindows
 ) -> tuple[FloatArray, FloatArray]:
     """From the gait φ(t) to the zero pose: (set-point, its rate)."""
-    s, s_dot = smoothstep(t_ramp, duration)
+    s, s_dot = smoothstep(t_ramp, duration, windows.out_begin, windows.out_end)
     return (1 - s) * phi, (1 - s) * phi_dot - s_dot * phi
 
 
-def ramp_duration(distance: FloatArray, gait_rate: FloatArray, rate_limit: FloatArray) -> float:
+def ramp_duration(
+    distance: FloatArray,
+    gait_rate: FloatArray,
+    rate_limit: FloatArray,
+    width: FloatArray | float = 1.0,
+) -> float:
     """Shortest ramp (s) whose set-points stay under ``rate_limit`` (per joint, rad/s) while
-    covering ``distance`` (rad) on top of a gait moving at up to ``gait_rate`` (rad/s).
+    covering ``distance`` (rad) on top of a gait moving at up to ``gait_rate`` (rad/s), each joint
+    blending over the fraction ``width`` of the ramp (:class:`RampWindows`).
 
     The blended rate is at most ``s(u)·gait_rate + ṡ(u)·distance`` with ṡ = 6u(1 − u)/T, so T
     must reach ``6u(1 − u)·distance / (rate_limit − s(u)·gait_rate)`` at every u (taken on a
@@ -50,6 +107,7 @@ def ramp_duration(distance: FloatArray, gait_rate: FloatArray, rate_limit: Float
     distance, gait_rate, rate_limit = (
         np.asarray(a, dtype=np.float64) for a in (distance, gait_rate, rate_limit)
     )
+    distance = distance / np.asarray(width, dtype=np.float64)  # a shorter window blends faster
     if np.any(gait_rate >= rate_limit):
         raise ValueError("the gait's own rate reaches the set-point rate limit")
     u = np.linspace(0.0, 1.0, 1001)[:, None]

@@ -22,7 +22,7 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
-from onboard.schedule import ramp_duration
+from onboard.schedule import RampWindows, ramp_duration
 from shared import __version__
 from shared.gaiteval import GaitCoefficients, analytic_bounds, positions
 from shared.gaitfile import (
@@ -96,8 +96,11 @@ def ramps(c: GaitCoefficients, robot: RobotDescription) -> tuple[float, float]:
     bounds = analytic_bounds(c)
     limit = robot.velocity_limits()
     start = np.abs(positions(c, 0.0))
-    ramp_in = ramp_duration(start, bounds.max_abs_velocity, limit)
-    ramp_out = ramp_duration(bounds.max_abs_position, bounds.max_abs_velocity, limit)
+    windows = RampWindows.for_kinds([j.kind for j in robot.joints])
+    ramp_in = ramp_duration(start, bounds.max_abs_velocity, limit, windows.in_width)
+    ramp_out = ramp_duration(
+        bounds.max_abs_position, bounds.max_abs_velocity, limit, windows.out_width
+    )
     return max(MIN_RAMP, math.ceil(ramp_in * 10) / 10), max(MIN_RAMP, math.ceil(ramp_out * 10) / 10)
 
 

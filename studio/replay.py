@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from onboard.schedule import ramp_in_target, ramp_out_target
+from onboard.schedule import RampWindows, ramp_in_target, ramp_out_target
 from shared.gaiteval import coefficients, evaluate
 from shared.gaitfile import GaitFile, ReplayMetrics
 from shared.robot import RobotDescription
@@ -81,6 +81,7 @@ def replay_gait(
         duration = gait.duration if isinstance(gait.duration, float) else DEFAULT_DURATION
     physics = SnakePhysics(robot, command_rate_hz=rate_hz)
     c = coefficients(gait)
+    windows = RampWindows.for_kinds([j.kind for j in robot.joints])
     dt = physics.command_dt
     start = physics.joint_positions()
     masses = physics.link_masses()
@@ -99,12 +100,14 @@ def replay_gait(
         t = k * dt
         phi, phi_dot = evaluate(c, t)
         if t < gait.ramp_in:
-            phase, (target, _) = "RAMP_IN", ramp_in_target(phi, phi_dot, start, t, gait.ramp_in)
+            phase = "RAMP_IN"
+            target, _ = ramp_in_target(phi, phi_dot, start, t, gait.ramp_in, windows)
         elif t < gait.ramp_in + duration:
             phase, target = "RUNNING", phi
         else:
             t_out = t - gait.ramp_in - duration
-            phase, (target, _) = "RAMP_OUT", ramp_out_target(phi, phi_dot, t_out, gait.ramp_out)
+            phase = "RAMP_OUT"
+            target, _ = ramp_out_target(phi, phi_dot, t_out, gait.ramp_out, windows)
         try:
             setpoint = physics.command(target)
         except DivergenceError as exc:
