@@ -35,9 +35,10 @@ def main() -> None:
     print(
         f"{'form':<22} {'K':>3} {'rms rad':>8} {'fit s':>6} {'replay m':>9} {'ratio':>6}  certified"
     )
-    cases = [("serpentoid", 1, False)]
+    cases = []
     for mode in args.modes:
         cases += [("fourier", k, mode == "harmonic") for k in args.k]
+    cases.append(("serpentoid", 1, False))  # last: its curve_fit is the slowest
     for form, k, harmonic in cases:
         started = time.perf_counter()
         fit, summary = fit_rollout(rollout, robot, form, k, harmonic)  # type: ignore[arg-type]

@@ -24,11 +24,7 @@ def add_demo_command(commands: argparse._SubParsersAction, robots: str) -> None:
             "snakegait-onboard over CAN, and compare the bus run with the studio's replay."
         ),
     )
-    demo.add_argument(
-        "--robot",
-        default="seels",
-        help=f"bundled name ({robots}); default seels (no EELS gait certifies yet: see README)",
-    )
+    demo.add_argument("--robot", default="eels", help=f"bundled name ({robots}); default eels")
     demo.add_argument(
         "--policy",
         help="policy .zip, or `openloop` (default: the robot's committed zoo policy if it "

@@ -266,6 +266,8 @@ def main_demo(args: argparse.Namespace) -> int:
     candidates = [args.policy] if args.policy else []
     if not candidates:
         candidates = ([str(zoo_policy)] if zoo_policy.exists() else []) + ["openloop"]
+        if not zoo_policy.exists():
+            _say(f"no committed {robot.name} policy ({zoo_policy}): using the hand-made gait")
     outcome: tuple[GaitFile, str] | str = "no source"
     source = ""
     for source in candidates:
