@@ -17,6 +17,8 @@ torque              (T, J)               actuator torques, N·m
 chassis_origin      (T, 3)               virtual chassis origin (centre of mass of the links), m
 chassis_axes        (T, 3, 3)            chassis axes as rows (0 long, 1 width, 2 normal)
 centre_of_mass      (T, 3)               whole-robot centre of mass, m
+base_pose           (T, 7)               head link pose: position m, quaternion w x y z
+                                         (NaN in files written before it was recorded)
 link_heights        (T, L)               link centre heights above the ground, m
 link_contacts       (T, L)               link touches the ground (bool)
 p, d, psi           (T,)                 line task: remaining distance (m), distance from the
@@ -64,6 +66,7 @@ class Rollout:
     chassis_origin: FloatArray
     chassis_axes: FloatArray
     centre_of_mass: FloatArray
+    base_pose: FloatArray
     link_heights: FloatArray
     link_contacts: npt.NDArray[np.bool_]
     p: FloatArray
@@ -116,6 +119,7 @@ def record_rollout(
                 "chassis_origin": frame.origin if frame is not None else np.full(3, np.nan),
                 "chassis_axes": frame.axes if frame is not None else np.full((3, 3), np.nan),
                 "centre_of_mass": physics.centre_of_mass(),
+                "base_pose": physics.base_pose(),
                 "link_heights": links[:, 2],
                 "link_contacts": physics.links_in_contact(),
                 "p": info["p"],
@@ -175,6 +179,7 @@ _STEP_FIELDS = (
     "chassis_origin",
     "chassis_axes",
     "centre_of_mass",
+    "base_pose",
     "link_heights",
     "link_contacts",
     "p",
@@ -184,6 +189,9 @@ _STEP_FIELDS = (
     "reward",
     "reward_terms",
 )
+
+
+_ADDED_LATER = {"base_pose": 7}  # fields older rollout files lack: read as NaN, (T, width)
 
 
 def save_rollout(rollout: Rollout, path: str | Path) -> str:
@@ -199,10 +207,13 @@ def load_rollout(path: str | Path) -> Rollout:
     """Read a rollout file; raises ValueError naming a missing field."""
     with np.load(Path(path), allow_pickle=False) as data:
         names = [f.name for f in fields(Rollout)]
-        missing = [n for n in names if n not in data.files]
+        missing = [n for n in names if n not in data.files and n not in _ADDED_LATER]
         if missing:
             raise ValueError(f"{path}: not a rollout file, missing {', '.join(missing)}")
-        values = {n: data[n] for n in names if n != "meta"}
+        values = {n: data[n] for n in names if n != "meta" and n in data.files}
+        for name, width in _ADDED_LATER.items():
+            if name not in values:
+                values[name] = np.full((values["time"].size, width), np.nan)
         meta = json.loads(str(data["meta"]))
     return Rollout(**values, meta=meta)
 
