@@ -230,10 +230,16 @@ def _independent(t: FloatArray, q: FloatArray, k: int) -> Fit:
                 return float(np.sum(_linear(t, y, np.append(freqs, f))[1] ** 2))
 
             # The new frequency alone, within a spectral bin of its peak (cheap, 1-D) ...
+            # (a peak's parabolic refinement can land just outside [low, nyquist])
+            guess = min(max(guess, low), nyquist)
             bounds = (max(guess - 1.0 / span, low), min(guess + 1.0 / span, nyquist))
-            found = optimize.minimize_scalar(
-                cost, bounds=bounds, method="bounded", options={"xatol": 1e-10}
-            ).x
+            found = (
+                optimize.minimize_scalar(
+                    cost, bounds=bounds, method="bounded", options={"xatol": 1e-10}
+                ).x
+                if bounds[0] < bounds[1]
+                else guess
+            )
             freqs = np.append(freqs, found)
             residual = _linear(t, y, freqs)[1]
 
