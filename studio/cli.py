@@ -109,6 +109,20 @@ def build_parser() -> argparse.ArgumentParser:
     rollout.add_argument("--seed", type=int, default=0)
     rollout.add_argument("--out", type=Path, required=True, help="rollout file to write (.npz)")
 
+    view = commands.add_parser(
+        "view",
+        help="write a run as a rerun recording (.rrd), optionally open the viewer",
+        description=(
+            "RUN is a rollout (.npz), an onboard log directory (can.log + events.jsonl; give "
+            "--robot) or a demo output folder. Writes the 3-D body, chassis, line, joint plots "
+            "and events into OUT with a default layout."
+        ),
+    )
+    view.add_argument("run", type=Path)
+    view.add_argument("--out", type=Path, required=True, help="recording to write (.rrd)")
+    view.add_argument("--robot", help="robot of an onboard log directory")
+    view.add_argument("--spawn", action="store_true", help="open the rerun viewer on it")
+
     from studio.gait_cli import add_commands
 
     add_commands(commands, robots)
@@ -158,6 +172,12 @@ def _gait(args: argparse.Namespace) -> int:
     return main_gait(args)
 
 
+def _view(args: argparse.Namespace) -> int:
+    from studio.view import main_view
+
+    return main_view(args.run, args.out, args.robot, args.spawn)
+
+
 def _demo(args: argparse.Namespace) -> int:
     from studio.demo import main_demo
 
@@ -175,6 +195,7 @@ HANDLERS = {
     "sign": _gait,
     "distill": _gait,
     "demo": _demo,
+    "view": _view,
 }
 
 

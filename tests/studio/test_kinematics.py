@@ -28,5 +28,7 @@ def test_without_a_base_pose_the_head_starts_at_the_origin() -> None:
     robot = load_robot("seels")
     points = chain_points(robot, np.zeros((2, robot.n_joints)), np.full((2, 7), np.nan))
     assert points.shape == (2, robot.links.count + 1, 3)
-    np.testing.assert_allclose(points[0, :, 0], robot.links.length * np.arange(robot.links.count + 1))
+    np.testing.assert_allclose(
+        points[0, :, 0], robot.links.length * np.arange(robot.links.count + 1)
+    )
     np.testing.assert_allclose(points[:, :, 1:], 0.0)

@@ -1,0 +1,163 @@
+"""studio.view: recordings of a rollout and of onboard logs, read back with rerun's own reader."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pytest
+from rerun.chunk import RrdReader
+
+from shared.mit import MitRanges, encode_commands, encode_replies
+from shared.robot import load_robot
+from studio.cli import main as studio_main
+from studio.rollout import load_rollout
+from studio.view import rerun_command
+
+
+@pytest.fixture(autouse=True)
+def quiet_home(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> dict[str, str]:
+    """Nothing of rerun's (analytics config included) lands in the real home directory."""
+    home = tmp_path / "home"
+    home.mkdir()
+    for name, value in {
+        "HOME": home,
+        "XDG_CONFIG_HOME": home / ".config",
+        "XDG_DATA_HOME": home / ".local" / "share",
+        "XDG_CACHE_HOME": home / ".cache",
+    }.items():
+        monkeypatch.setenv(name, str(value))
+    subprocess.run([rerun_command(), "analytics", "disable"], check=False, capture_output=True)
+    return {"HOME": str(home)}
+
+
+def _columns(path: Path) -> dict[str, pa.Table]:
+    """Every entity's rows on the ``t`` timeline as one table (static-only entities: empty)."""
+    reader = RrdReader(path)
+    assert len(reader.recordings()) == 1
+    temporal: dict[str, list[pa.RecordBatch]] = {}
+    static: set[str] = set()
+    for chunk in reader.stream().to_chunks():
+        batch = chunk.to_record_batch()
+        if "t" in batch.schema.names:
+            temporal.setdefault(chunk.entity_path, []).append(batch)
+        else:
+            static.add(chunk.entity_path)
+    tables = {k: pa.Table.from_batches(v) for k, v in temporal.items()}
+    for entity in static - set(tables):
+        tables[entity] = pa.table({})
+    return tables
+
+
+def _verify(path: Path) -> None:
+    result = subprocess.run(
+        [rerun_command(), "rrd", "verify", str(path)], capture_output=True, text=True, check=False
+    )
+    assert result.returncode == 0, result.stderr
+
+
+def test_rollout_recording(tmp_path: Path) -> None:
+    rollout_path, out = tmp_path / "r.npz", tmp_path / "r.rrd"
+    assert (
+        studio_main(
+            ["rollout", "openloop", "--robot", "eels", "--steps", "60", "--out", str(rollout_path)]
+        )
+        == 0
+    )
+    assert studio_main(["view", str(rollout_path), "--out", str(out)]) == 0
+    _verify(out)
+    columns = _columns(out)
+    for entity in (
+        "/world/body",
+        "/world/links",
+        "/world/chassis",
+        "/world/line",
+        "/world/goal",
+        "/world/com_path",
+        "/joints/bend/measured",
+        "/joints/twist/commanded",
+        "/joints/twist/torque",
+        "/events",
+    ):
+        assert entity in columns, entity
+    rollout = load_rollout(rollout_path)
+    measured = columns["/joints/twist/measured"]
+    assert measured.num_rows == 60
+    scalars = np.array(measured.column("Scalars:scalars").to_pylist())
+    np.testing.assert_array_equal(scalars, rollout.position[:, 0::2])  # twists: even joints
+    t = measured.column("t").to_numpy().astype("timedelta64[ns]").astype(np.int64) / 1e9
+    np.testing.assert_allclose(t, rollout.time, atol=1e-9)
+    body = columns["/world/body"]
+    assert body.num_rows == 60  # 20 Hz rollout, under the 25 Hz body rate: every row
+    events = [row[0] for row in columns["/events"].column("TextLog:text").to_pylist()]
+    assert events == [f"episode ended: {rollout.meta['end']}"]
+
+
+def _write_log(folder: Path, cycles: int) -> np.ndarray:
+    """A small onboard log: ``cycles`` 100 Hz cycles of commands and replies, and events."""
+    robot = load_robot("seels")
+    ranges = MitRanges.for_robot(robot)
+    n = robot.n_joints
+    t0 = 1_000_000.0
+    lines, commanded = [], np.zeros((cycles, n))
+    for k in range(cycles):
+        p = 0.3 * np.sin(0.05 * k + np.arange(n))
+        commanded[k] = p
+        frames = encode_commands(p, np.zeros(n), np.full(n, 1000.0), np.full(n, 50.0), 0.0, ranges)
+        replies = encode_replies(
+            np.array(robot.can_ids()), p * 0.9, np.zeros(n), np.full(n, 2.0), ranges
+        )
+        stamp = t0 + 0.01 * k
+        for can_id, frame in zip(robot.can_ids(), np.asarray(frames), strict=True):
+            lines.append(f"({stamp:.6f}) can0 {can_id:03X}#{bytes(frame).hex().upper()} T")
+        for frame in np.asarray(replies):
+            lines.append(f"({stamp + 0.001:.6f}) can0 000#{bytes(frame).hex().upper()} R")
+    folder.mkdir()
+    (folder / "can.log").write_text("\n".join(lines) + "\n")
+    events = [
+        {"time": t0 + 0.0, "kind": "lifecycle", "text": "ARMED: -> RAMP_IN"},
+        {"time": t0 + 0.2, "kind": "guard", "text": "pitch_00 clamped"},
+        {"time": t0 + 0.25, "kind": "loop", "cycles": 100},
+        {"time": t0 + 0.3, "kind": "fault", "reason": "stale feedback from yaw_03"},
+    ]
+    (folder / "events.jsonl").write_text("".join(json.dumps(e) + "\n" for e in events))
+    return commanded
+
+
+def test_onboard_log_recording(tmp_path: Path) -> None:
+    commanded = _write_log(tmp_path / "logs", cycles=50)
+    out = tmp_path / "log.rrd"
+    assert studio_main(["view", str(tmp_path / "logs"), "--robot", "seels", "--out", str(out)]) == 0
+    _verify(out)
+    columns = _columns(out)
+    robot = load_robot("seels")
+    ranges = MitRanges.for_robot(robot)
+    got = np.array(columns["/joints/bend/commanded"].column("Scalars:scalars").to_pylist())
+    assert got.shape == (50, robot.n_joints)  # SEELS: every joint bends
+    step = (ranges.p[1][0] - ranges.p[0][0]) / 65535  # the 16-bit position field's resolution
+    np.testing.assert_allclose(got, commanded, atol=step)
+    torque = np.array(columns["/joints/bend/torque"].column("Scalars:scalars").to_pylist())
+    current_step = (ranges.i[1][0] - ranges.i[0][0]) / 4095
+    constant = robot.actuator_of(0).torque_constant
+    np.testing.assert_allclose(torque, 2.0 * constant, atol=current_step * constant)
+    cycles = columns["/joints/bend/measured"].column("cycle").to_pylist()
+    assert cycles == list(range(50))
+    texts = [row[0] for row in columns["/events"].column("TextLog:text").to_pylist()]
+    levels = [row[0] for row in columns["/events"].column("TextLog:level").to_pylist()]
+    assert texts == [
+        "lifecycle: ARMED: -> RAMP_IN",
+        "guard: pitch_00 clamped",
+        "fault: stale feedback from yaw_03",
+    ]
+    assert levels == ["INFO", "WARN", "ERROR"]
+    assert "/world/body" in columns and "/joints/twist/measured" not in columns
+
+
+def test_a_log_without_a_robot_is_refused(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    _write_log(tmp_path / "logs", cycles=3)
+    assert studio_main(["view", str(tmp_path / "logs"), "--out", str(tmp_path / "x.rrd")]) == 2
+    assert "--robot" in capsys.readouterr().err
+    assert not (tmp_path / "x.rrd").exists()
