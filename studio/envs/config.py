@@ -54,6 +54,9 @@ class LineFollowConfig:
     # End the episode where the onboard executor would FAULT on tracking error (its own guard,
     # its limit and cycle count, watched every command cycle): such a gait cannot run.
     terminate_on_tracking_fault: bool = False
+    # Reward on the step that faults (≤ 0).  Ending an episode costs nothing by itself, so
+    # without it a policy whose steps earn less than nothing learns to fault at once.
+    tracking_fault_penalty: float = 0.0
 
     # --- observation scales ----------------------------------------------------------------
     psi_rate_scale: float = 2.0  # rad/s that maps to 1

@@ -217,12 +217,14 @@ class LineFollowEnv(gym.Env):  # type: ignore[misc]
         }
         if self._shaping:
             terms.update(self._shaping_terms(previous_axes))
+        tracking_fault = c.terminate_on_tracking_fault and self.physics.tracking_fault
+        if c.tracking_fault_penalty:
+            terms["tracking_fault"] = -c.tracking_fault_penalty if tracking_fault else 0.0
         reward = float(sum(terms.values()))
         self._previous_action = a
         self._previous_desired = desired
         reached = self._p <= 0.0
         left_corridor = self._d > c.corridor
-        tracking_fault = c.terminate_on_tracking_fault and self.physics.tracking_fault
         terminated = bool(reached or left_corridor or tracking_fault or diverged is not None)
         truncated = bool(not terminated and self._steps >= c.max_steps)
         info = self._info()

@@ -30,7 +30,9 @@ def test_unknown_hold_is_refused() -> None:
 
 
 def test_tracking_fault_ends_the_episode_where_the_executor_would() -> None:
-    config = LineFollowConfig(terminate_on_tracking_fault=True, c10_tracking=1.0)
+    config = LineFollowConfig(
+        terminate_on_tracking_fault=True, c10_tracking=1.0, tracking_fault_penalty=50.0
+    )
     env = LineFollowEnv("eels", config)
     env.reset(seed=0)
     # Full-range bang-bang set-points: the PD cannot follow, the executor's guard trips.
@@ -41,11 +43,13 @@ def test_tracking_fault_ends_the_episode_where_the_executor_would() -> None:
             break
     assert info["tracking_fault"] and terminated
     assert info["reward_terms"]["tracking"] < 0
+    assert info["reward_terms"]["tracking_fault"] == -50.0
     calm = LineFollowEnv("eels", config)
     calm.reset(seed=0)
     for _ in range(20):
         _, _, terminated, _, info = calm.step(np.zeros(calm.robot.n_joints))
     assert not terminated and not info["tracking_fault"]
+    assert info["reward_terms"]["tracking_fault"] == 0.0
 
 
 def test_behaviour_cloning_fits_the_open_loop_gait() -> None:
