@@ -35,6 +35,7 @@ import rerun.blueprint as rrb
 from shared.gaitfile import load_gait
 from shared.mit import MitRanges, decode_commands, decode_replies
 from shared.robot import RobotDescription, load_robot
+from studio.chassis import virtual_chassis
 from studio.envs.config import LineFollowConfig
 from studio.kinematics import chain_points, link_centres
 from studio.rollout import load_rollout
@@ -342,22 +343,24 @@ def _log_world(rec: rr.RecordingStream, run: RunData) -> None:
     )
     if run.chassis_origin is not None and run.chassis_axes is not None:
         origin, axes = run.chassis_origin[rows], run.chassis_axes[rows]
-        good = np.all(np.isfinite(origin), axis=1) & np.all(np.isfinite(axes), axis=(1, 2))
-        rec.log(
-            "world/chassis",
-            rr.Arrows3D.from_fields(colors=[[230, 60, 60], [60, 200, 60], [60, 90, 230]]),
-            static=True,
-        )
-        rec.send_columns(
-            "world/chassis",
-            indexes=[
-                rr.TimeColumn("t", duration=run.t[rows][good]),
-                rr.TimeColumn("cycle", sequence=run.cycle[rows][good]),
-            ],
-            columns=rr.Arrows3D.columns(
-                origins=np.repeat(origin[good], 3, axis=0), vectors=0.5 * axes[good].reshape(-1, 3)
-            ).partition([3] * int(good.sum())),
-        )
+    else:  # the virtual chassis of the forward-kinematics body, as the studio computes it
+        origin, axes = _chassis(centres, np.full(links, run.robot.links.mass))
+    good = np.all(np.isfinite(origin), axis=1) & np.all(np.isfinite(axes), axis=(1, 2))
+    rec.log(
+        "world/chassis",
+        rr.Arrows3D.from_fields(colors=[[230, 60, 60], [60, 200, 60], [60, 90, 230]]),
+        static=True,
+    )
+    rec.send_columns(
+        "world/chassis",
+        indexes=[
+            rr.TimeColumn("t", duration=run.t[rows][good]),
+            rr.TimeColumn("cycle", sequence=run.cycle[rows][good]),
+        ],
+        columns=rr.Arrows3D.columns(
+            origins=np.repeat(origin[good], 3, axis=0), vectors=0.5 * axes[good].reshape(-1, 3)
+        ).partition([3] * int(good.sum())),
+    )
     if run.com is not None:
         path = run.com[np.all(np.isfinite(run.com), axis=1)]
         rec.log("world/com_path", rr.LineStrips3D([path]), static=True)
@@ -376,6 +379,15 @@ def rerun_command() -> str:
     """The ``rerun`` executable installed beside this interpreter (a venv need not be active)."""
     beside = Path(sys.executable).parent / "rerun"
     return str(beside) if beside.exists() else "rerun"
+
+
+def _chassis(centres: FloatArray, masses: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Virtual chassis origins (T, 3) and axes (T, 3, 3) of link centres (T, links, 3)."""
+    frames, previous = [], None
+    for links in centres:
+        previous = virtual_chassis(links, masses, previous)
+        frames.append(previous)
+    return np.array([f.origin for f in frames]), np.array([f.axes for f in frames])
 
 
 def main_view(run: Path, out: Path, robot: str | None, spawn: bool) -> int:

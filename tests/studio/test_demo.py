@@ -6,11 +6,13 @@ import json
 from pathlib import Path
 
 import pytest
+from rerun.chunk import RrdReader
 
 from studio.cli import main
 
 
 @pytest.mark.slow
+@pytest.mark.usefixtures("quiet_home")
 def test_demo_runs_the_signed_gait_over_can(tmp_path: Path) -> None:
     out = tmp_path / "demo"
     code = main(["demo", "--policy", "openloop", "--duration", "4", "--out", str(out)])
@@ -27,6 +29,11 @@ def test_demo_runs_the_signed_gait_over_can(tmp_path: Path) -> None:
     assert summary["replay"]["distance"] > 1.0
     assert summary["distance_ratio"] == pytest.approx(1.0, abs=0.1)
     assert summary["frames_sent"] >= 20 * summary["cycles"]
+    # The demo folder as a rerun recording: logs placed in the world by the ground truth.
+    assert main(["view", str(out), "--out", str(tmp_path / "demo.rrd")]) == 0
+    chunks = list(RrdReader(tmp_path / "demo.rrd").stream().to_chunks())
+    paths = {c.entity_path for c in chunks}
+    assert {"/world/body", "/world/line", "/world/com_path", "/joints/bend/measured"} <= paths
 
 
 def test_demo_refuses_a_used_output_folder(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]

@@ -17,21 +17,7 @@ from studio.cli import main as studio_main
 from studio.rollout import load_rollout
 from studio.view import rerun_command
 
-
-@pytest.fixture(autouse=True)
-def quiet_home(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> dict[str, str]:
-    """Nothing of rerun's (analytics config included) lands in the real home directory."""
-    home = tmp_path / "home"
-    home.mkdir()
-    for name, value in {
-        "HOME": home,
-        "XDG_CONFIG_HOME": home / ".config",
-        "XDG_DATA_HOME": home / ".local" / "share",
-        "XDG_CACHE_HOME": home / ".cache",
-    }.items():
-        monkeypatch.setenv(name, str(value))
-    subprocess.run([rerun_command(), "analytics", "disable"], check=False, capture_output=True)
-    return {"HOME": str(home)}
+pytestmark = pytest.mark.usefixtures("quiet_home")
 
 
 def _columns(path: Path) -> dict[str, pa.Table]:
@@ -154,6 +140,9 @@ def test_onboard_log_recording(tmp_path: Path) -> None:
     ]
     assert levels == ["INFO", "WARN", "ERROR"]
     assert "/world/body" in columns and "/joints/twist/measured" not in columns
+    # The body at 25 Hz (every 4th of the 100 Hz cycles), its virtual chassis with it.
+    assert columns["/world/body"].num_rows == columns["/world/chassis"].num_rows == 13
+    assert len(columns["/world/chassis"].column("Arrows3D:vectors")[0]) == 3
 
 
 def test_a_log_without_a_robot_is_refused(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
