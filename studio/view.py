@@ -189,15 +189,14 @@ def _ranges_for(ranges: MitRanges, joints: list[int]) -> MitRanges:
 
 
 def _hold_last(values: FloatArray) -> FloatArray:
-    """NaN rows filled with the joint's last known value (a cycle without that frame)."""
-    out = values.copy()
-    for j in range(out.shape[1]):
-        column = out[:, j]
-        known = np.flatnonzero(~np.isnan(column))
-        if known.size:
-            index = np.maximum.accumulate(np.where(~np.isnan(column), np.arange(column.size), 0))
-            column[:] = np.where(np.arange(column.size) < known[0], column[known[0]], column[index])
-    return out
+    """NaN entries (a cycle without that joint's frame) take the joint's last known value;
+    those before its first frame take the first one.  A joint never heard stays NaN."""
+    known = ~np.isnan(values)
+    rows = np.arange(values.shape[0])[:, None]
+    last = np.maximum.accumulate(np.where(known, rows, 0), axis=0)
+    held = np.take_along_axis(values, last, axis=0)
+    first = known.argmax(axis=0)
+    return np.where(rows < first, values[first, np.arange(values.shape[1])], held)
 
 
 def _events(path: Path, origin: float) -> list[tuple[float, str, str]]:

@@ -15,7 +15,7 @@ from shared.mit import MitRanges, encode_commands, encode_replies
 from shared.robot import load_robot
 from studio.cli import main as studio_main
 from studio.rollout import load_rollout
-from studio.view import rerun_command
+from studio.view import _hold_last, rerun_command
 
 pytestmark = pytest.mark.usefixtures("quiet_home")
 
@@ -150,3 +150,10 @@ def test_a_log_without_a_robot_is_refused(tmp_path: Path, capsys) -> None:  # ty
     assert studio_main(["view", str(tmp_path / "logs"), "--out", str(tmp_path / "x.rrd")]) == 2
     assert "--robot" in capsys.readouterr().err
     assert not (tmp_path / "x.rrd").exists()
+
+
+def test_a_cycle_without_a_frame_holds_the_last_value() -> None:
+    v = np.array([[np.nan, 1.0, np.nan], [2.0, np.nan, np.nan], [np.nan, 3.0, np.nan]])
+    held = _hold_last(v)
+    np.testing.assert_array_equal(held[:, :2], [[2.0, 1.0], [2.0, 1.0], [2.0, 3.0]])
+    assert np.isnan(held[:, 2]).all()  # never heard: stays unknown
