@@ -50,7 +50,8 @@ def build_parser() -> argparse.ArgumentParser:
             "Design snake-robot gaits: learn one with PPO in MuJoCo (train, rollout), distil it "
             "into a small formula (fit), prove it safe (certify), sign it (keygen, sign), or all "
             "three at once (distill). `demo` runs the whole path and executes the signed gait "
-            "over CAN with the onboard daemon against simulated actuators."
+            "over CAN with the onboard daemon against simulated actuators; `view` writes any "
+            "run as a rerun recording."
         ),
         epilog="Robots are bundled names (" + robots + ") or paths to description .toml files.",
     )
