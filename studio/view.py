@@ -108,17 +108,23 @@ def _from_rollout(path: Path) -> RunData:
 
 
 def parse_candump(path: Path) -> tuple[FloatArray, npt.NDArray[np.int64], list[bytes]]:
-    """(timestamps s, CAN IDs, payloads) of a candump ``-L`` log (python-can's Logger format)."""
+    """(timestamps s, CAN IDs, payloads) of a candump ``-L`` log (python-can's Logger format).
+
+    Lines that are not frames (a last line cut short by a kill, say) are skipped."""
     stamps, ids, payloads = [], [], []
-    with path.open(encoding="ascii") as handle:
+    with path.open(encoding="ascii", errors="replace") as handle:
         for line in handle:
             parts = line.split()
             if len(parts) < 3 or "#" not in parts[2]:
                 continue
             can_id, data = parts[2].split("#", 1)
-            stamps.append(float(parts[0][1:-1]))
-            ids.append(int(can_id, 16))
-            payloads.append(bytes.fromhex(data))
+            try:
+                frame = (float(parts[0][1:-1]), int(can_id, 16), bytes.fromhex(data))
+            except ValueError:
+                continue
+            stamps.append(frame[0])
+            ids.append(frame[1])
+            payloads.append(frame[2])
     return np.array(stamps), np.array(ids, dtype=np.int64), payloads
 
 
@@ -143,11 +149,11 @@ def _from_onboard_log(logs: Path, robot: RobotDescription) -> RunData:
     rows = starts.size
     commanded = np.full((rows, n), np.nan)
     command_index = np.flatnonzero(is_command & (cycle_of >= 0))
+    joints = np.array([joint_of[int(ids[i])] for i in command_index])
     decoded = decode_commands(
         np.frombuffer(b"".join(payloads[i] for i in command_index), np.uint8).reshape(-1, 8),
-        _ranges_for(ranges, [joint_of[int(ids[i])] for i in command_index]),
+        _ranges_for(ranges, list(joints)),
     )
-    joints = np.array([joint_of[int(ids[i])] for i in command_index])
     commanded[cycle_of[command_index], joints] = decoded.p
     measured = np.full((rows, n), np.nan)
     torque = np.full((rows, n), np.nan)
