@@ -102,7 +102,9 @@ def _write_log(folder: Path, cycles: int) -> np.ndarray:
         for frame in np.asarray(replies):
             lines.append(f"({stamp + 0.001:.6f}) can0 000#{bytes(frame).hex().upper()} R")
     folder.mkdir()
-    lines.append("(1000000.990000) can0 001#8000F")  # a last line cut short (the daemon killed mid-write)
+    lines.append(
+        "(1000000.990000) can0 001#8000F"
+    )  # a last line cut short (the daemon killed mid-write)
     (folder / "can.log").write_text("\n".join(lines) + "\n")
     events = [
         {"time": t0 + 0.0, "kind": "lifecycle", "text": "ARMED: -> RAMP_IN"},
