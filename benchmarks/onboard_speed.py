@@ -3,7 +3,8 @@
 
     .venv/bin/python benchmarks/onboard_speed.py [--hold-seconds 60]
 
-* per-cycle compute: evaluate φ, φ̇ (shared evaluator) + guards + encode, 20 joints, K = 1, 8, 75;
+* per-cycle compute: the executor's ``compute`` (evaluate φ, φ̇ with the shared GaitClock, the
+  set-point guards, the MIT encoder), 20 joints, K = 1, 8, 75, median of 19,000 cycles;
 * highest rate held: the executor against firmware_sim's ideal plant on a python-can virtual
   bus (both in this process), for ``--hold-seconds`` at each rate, zero missed deadlines;
 * period error p50 / p99 at 100 and 200 Hz (cycle start to cycle start, minus the period);
@@ -29,10 +30,7 @@ import numpy as np
 from firmware_sim.bus import FirmwareSim
 from firmware_sim.plants import IdealPlant
 from onboard.executor import Executor, ExecutorConfig, FaultError, State
-from onboard.guards import Envelope, envelope_guard, rate_limit_guard
-from shared.gaiteval import GaitCoefficients, evaluate
 from shared.gaitfile import parse_gait
-from shared.mit import MitRanges, encode_commands
 from shared.robot import description_hash, load_robot
 
 ROBOT = load_robot("eels")
@@ -63,27 +61,23 @@ def gait_dict(k: int, ramp: float = 0.2) -> dict[str, Any]:
 
 
 def cycle_compute(k: int) -> float:
-    rng = np.random.default_rng(k)
-    c = GaitCoefficients(
-        np.zeros(20),
-        rng.uniform(0, 0.01, (20, k)),
-        rng.uniform(0, 1, (20, k)),
-        rng.uniform(0, 6, (20, k)),
-    )
-    envelope = Envelope.for_robot(ROBOT)
-    ranges = MitRanges.for_robot(ROBOT)
-    rates = ROBOT.velocity_limits()
-    state = np.zeros(20)
-    kp, kd = np.full(20, 1000.0), np.full(20, 50.0)
+    """Median µs of the executor's own ``compute`` (RUNNING: gait clock, guards, encoder) over
+    consecutive scheduled instants, as the loop calls it."""
+    gait = parse_gait(json.dumps(gait_dict(k)))
+    bus = can.Bus(interface="virtual", channel=f"compute-{uuid.uuid4()}")
+    try:
+        executor = Executor(ROBOT, gait, bus)
+        cycle = iter(range(10**9))
+        dt = executor.dt
 
-    def one(t: float = 1.234) -> None:
-        phi, phi_dot = evaluate(c, t)
-        inside = envelope_guard(phi, envelope)
-        limited = rate_limit_guard(state, inside.command, rates, 0.01)
-        encode_commands(limited.command, np.clip(phi_dot, -rates, rates), kp, kd, 0.0, ranges)
+        def one() -> None:
+            t = next(cycle) * dt
+            executor.compute(t, t, State.RUNNING)
 
-    runs = timeit.repeat(one, number=2000, repeat=5)
-    return min(runs) / 2000 * 1e6
+        runs = timeit.repeat(one, number=1, repeat=20000)
+    finally:
+        bus.shutdown()
+    return float(np.median(runs[1000:])) * 1e6
 
 
 def hold(rate_hz: float, seconds: float) -> dict[str, float]:
@@ -141,7 +135,7 @@ def main() -> None:
     )
     print("per-cycle compute (evaluate + guards + encode):")
     for k in (1, 8, 75):
-        print(f"  K = {k:<3} {cycle_compute(k):8.1f} µs (best of 5 x 2000)")
+        print(f"  K = {k:<3} {cycle_compute(k):8.1f} µs (median)")
     print(f"executor + firmware_sim ideal plant on a virtual bus, {args.hold_seconds:.0f} s each:")
     print(
         f"  {'rate Hz':>8} {'held':>5} {'overruns':>9} {'|period error| p50 µs':>22} "

@@ -4,7 +4,8 @@ Lifecycle (as ros2_control): ``IDLE → ARMED → RAMP_IN → RUNNING → RAMP_O
 ``FAULT`` from any state.  Nothing but zero-gain commands and ``FC`` reaches the bus before ARMED.
 
 Each cycle, on a monotonic deadline clock: drain feedback without blocking; evaluate φ(t), φ̇(t)
-for all joints in one call (the shared evaluator); blend for the ramps; guards (envelope, rate
+for all joints in one call (the shared evaluator's :class:`~shared.gaiteval.GaitClock`, at the
+cycle's scheduled instant); blend for the ramps; guards (envelope, rate
 limit); fault checks (stale feedback, tracking error, measured twist windup, implausible replies,
 overrun streak); encode all frames; send.  The loop sleeps to just before the deadline and spins
 the rest; a late cycle is counted, never made up by bursting.
@@ -34,14 +35,14 @@ from onboard.guards import (
     twist_windup,
 )
 from onboard.schedule import RampWindows, ramp_in_target, ramp_out_target
-from shared.gaiteval import coefficients, evaluate
+from shared.gaiteval import GaitClock, coefficients
 from shared.gaitfile import GaitFile
 from shared.mit import (
     ENTER_MOTOR_MODE,
     EXIT_MOTOR_MODE,
+    CommandEncoder,
     MitRanges,
     decode_replies,
-    encode_commands,
 )
 from shared.robot import RobotDescription
 
@@ -103,7 +104,10 @@ class Executor:
     def __post_init__(self) -> None:
         n = self.robot.n_joints
         self.coefficients = coefficients(self.gait)
+        self.dt = 1.0 / self.config.rate_hz
+        self.gait_clock = GaitClock(self.coefficients, self.dt)
         self.ranges = MitRanges.for_robot(self.robot)
+        self.encoder = CommandEncoder(self.ranges, n)
         self.envelope = Envelope.for_robot(self.robot)
         self.max_rate = self.robot.velocity_limits()
         self.ramp_windows = RampWindows.for_kinds([j.kind for j in self.robot.joints])
@@ -122,7 +126,6 @@ class Executor:
         self.sane_upper = upper + self.config.reply_tolerance
         twist = np.array([j.kind == "twist" for j in self.robot.joints])
         self.twist_limit = np.where(twist, 2 * np.pi - self.robot.safety.twist_margin, np.inf)
-        self.dt = 1.0 / self.config.rate_hz
         self._reply_rows = np.zeros((n, 6), dtype=np.uint8)
         self.fault_reason: str | None = None
         self._late_streak = 0
@@ -188,8 +191,7 @@ class Executor:
         """Zero-gain commands, then FC to each node; wait until every node has answered."""
         if self.state != State.IDLE:
             raise RuntimeError(f"arm from {self.state.value}, not IDLE")
-        zero = encode_commands(0.0, 0.0, 0.0, 0.0, 0.0, self.ranges)
-        self._send_all(zero)
+        self._send_all(self.encoder.encode(0.0, 0.0, 0.0, 0.0, 0.0))
         self._send_special(ENTER_MOTOR_MODE)
         heard = np.zeros(self.robot.n_joints, dtype=bool)
         deadline = self.clock() + self.config.arm_timeout
@@ -211,7 +213,7 @@ class Executor:
         self._transition(State.ARMED, "every node answered")
 
     def _target(self, t_ramp: float, t_gait: float, phase: State) -> tuple[FloatArray, FloatArray]:
-        phi, phi_dot = evaluate(self.coefficients, t_gait)
+        phi, phi_dot = self.gait_clock(t_gait)
         if phase == State.RUNNING:
             return phi, phi_dot
         if phase == State.RAMP_IN:
@@ -250,22 +252,27 @@ class Executor:
                 f"{self.config.tracking_error_cycles} cycles"
             )
 
-    def _cycle(self, t_ramp: float, t_gait: float, phase: State) -> None:
-        heard = self._drain()
-        if phase != State.ARMED:
-            self._checks(heard)
+    def compute(self, t_ramp: float, t_gait: float, phase: State) -> npt.NDArray[np.uint8]:
+        """One cycle's compute, no I/O: evaluate the gait (blended for a ramp), the set-point
+        guards (clamps counted and logged), encode.  Returns the ``(joint, 8)`` frames, a view
+        of the encoder's buffer valid until the next call."""
         target, rate = self._target(t_ramp, t_gait, phase)
         self.command, inside, limited = setpoint_guards(
             self.command, target, self.envelope, self.max_rate, self.dt
         )
-        clamped = int(inside.clamped.sum() + limited.clamped.sum())
+        clamped = int(np.count_nonzero(inside.clamped)) + int(np.count_nonzero(limited.clamped))
         if clamped:
             self.stats.clamps += clamped
             for line in inside.events(self.robot.joint_names, target):
                 self._event(line)
-        rate = np.clip(rate, -self.max_rate, self.max_rate)
-        frames = encode_commands(self.command, rate, self.kp, self.kd, 0.0, self.ranges)
-        self._send_all(frames)
+        np.clip(rate, -self.max_rate, self.max_rate, out=rate)
+        return self.encoder.encode(self.command, rate, self.kp, self.kd, 0.0)
+
+    def _cycle(self, t_ramp: float, t_gait: float, phase: State) -> None:
+        heard = self._drain()
+        if phase != State.ARMED:
+            self._checks(heard)
+        self._send_all(self.compute(t_ramp, t_gait, phase))
 
     def run(
         self,
@@ -281,10 +288,13 @@ class Executor:
         gait_end = self.gait.duration if isinstance(self.gait.duration, float) else None
         run_for = min(d for d in (duration, gait_end, float("inf")) if d is not None)
         self._ramp_start = np.array(self.measured)
-        phase, phase_start, t_gait = State.RAMP_IN, 0.0, 0.0
+        phase, phase_start = State.RAMP_IN, 0.0
         self._transition(State.RAMP_IN, f"{self.gait.ramp_in:.2f} s onto the gait")
         start = self.clock()
-        next_deadline = start
+        # Cycle k of the current schedule is due at start + origin + k·dt, and the gait is
+        # evaluated at that instant, not at the jittery wake-up: the set-points are a uniform
+        # sampling of the certified formula.  An overrun restarts the schedule from now.
+        origin, k = 0.0, 0
         self._late_streak = 0
         # No collector pauses inside a cycle: freeze what exists, collect only in slack time.
         gc.freeze()
@@ -293,8 +303,7 @@ class Executor:
             while True:
                 if (reason := abort()) is not None:
                     raise FaultError(reason)
-                now = self.clock()
-                elapsed = now - start
+                elapsed = origin + k * self.dt
                 t_ramp = elapsed - phase_start
                 if phase == State.RAMP_IN and t_ramp >= self.gait.ramp_in:
                     phase, phase_start = State.RUNNING, elapsed
@@ -306,12 +315,13 @@ class Executor:
                     self._transition(State.RAMP_OUT, "stop requested" if asked else "done")
                 elif phase == State.RAMP_OUT and t_ramp >= self.gait.ramp_out:
                     break
-                t_gait = elapsed
-                self._cycle(elapsed - phase_start, t_gait, phase)
+                self._cycle(elapsed - phase_start, elapsed, phase)
                 self.stats.cycles += 1
                 if self.on_cycle is not None:
                     self.on_cycle(self)
-                next_deadline = self._pace(next_deadline + self.dt)
+                k += 1
+                if not self._pace(start + origin + k * self.dt):
+                    origin, k = self.clock() - start, 0
         except FaultError as exc:
             self.fault(str(exc))
             raise
@@ -321,20 +331,20 @@ class Executor:
         self._safe_stop()
         self._transition(State.IDLE, "ramp-out complete, motors off")
 
-    def _pace(self, deadline: float) -> float:
-        """Wait for ``deadline``; a late cycle is counted and the schedule restarts from now
-        (never caught up by bursting).  Returns the deadline the next cycle ends at."""
+    def _pace(self, deadline: float) -> bool:
+        """Wait for ``deadline`` and return True; past it, count an overrun and return False:
+        the caller restarts its schedule from now (never caught up by bursting)."""
         lateness = self.clock() - deadline
         if lateness <= 0:
             self._late_streak = 0
             self._wait_until(deadline)
-            return deadline
+            return True
         self.stats.overruns += 1
         self.stats.worst_lateness = max(self.stats.worst_lateness, lateness)
         self._late_streak += 1
         if self._late_streak >= self.config.overrun_streak:
             raise FaultError(f"{self._late_streak} cycles in a row overran")
-        return self.clock()
+        return False
 
     def _wait_until(self, deadline: float) -> None:
         if self.wait is not None:
@@ -351,8 +361,7 @@ class Executor:
 
     def _safe_stop(self) -> None:
         """Zero gains with damping (kp 0, the actuators' watchdog kd), then FD to every node."""
-        frames = encode_commands(self.measured, 0.0, 0.0, self.damping_kd, 0.0, self.ranges)
-        self._send_all(frames)
+        self._send_all(self.encoder.encode(self.measured, 0.0, 0.0, self.damping_kd, 0.0))
         self._send_special(EXIT_MOTOR_MODE)
 
     def fault(self, reason: str) -> None:

@@ -131,6 +131,57 @@ def _evaluate_now(c: GaitCoefficients, t: float) -> tuple[FloatArray, FloatArray
     return position, velocity
 
 
+class GaitClock:
+    """φ(t), φ̇(t) of every joint on a fixed-step schedule, as :func:`evaluate` gives them but
+    without a sine per call: the robot's hot path.
+
+    Each sine is kept as a phasor e^{i(2πf t + δ)}.  When ``t`` is the previous call's plus ``dt``
+    (to rounding), every phasor is turned by the constant e^{i 2πf dt} — one complex multiply
+    per sine instead of a sine and a cosine; any other ``t`` (the first call, a restarted
+    schedule, a jump), and every ``resync_every``-th step, computes the phasors exactly from
+    ``t``.  Between resyncs the rounding of the turns accumulates to at most about
+    ``resync_every`` · 1e-16 relative, far below the MIT codec's position resolution, so what
+    runs is what was certified.  Returned arrays are owned by the caller.
+    """
+
+    def __init__(self, c: GaitCoefficients, dt: float, resync_every: int = 1000) -> None:
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f"dt must be a positive number of seconds, got {dt}")
+        if resync_every < 1:
+            raise ValueError(f"resync_every must be at least 1, got {resync_every}")
+        self.coefficients = c
+        self.dt = dt
+        self.resync_every = resync_every
+        self._turn = np.exp(1j * c.angular_frequency * dt)
+        self._phasor = np.empty(c.amplitude.shape, dtype=np.complex128)
+        self._t: float | None = None
+        self._since_sync = 0
+        self.resyncs = 0  # exact evaluations so far (diagnostics)
+
+    def _on_schedule(self, t: float) -> bool:
+        if self._t is None or self._since_sync >= self.resync_every:
+            return False
+        expected = self._t + self.dt
+        return abs(t - expected) <= 16.0 * math.ulp(max(abs(expected), self.dt))
+
+    def __call__(self, t: float) -> tuple[FloatArray, FloatArray]:
+        """φ(t) (rad) and φ̇(t) (rad/s), ``(joint,)`` each.  Raises ValueError on NaN/inf."""
+        if not math.isfinite(t):
+            raise ValueError("t holds NaN or inf")
+        c = self.coefficients
+        if self._on_schedule(t):
+            np.multiply(self._phasor, self._turn, out=self._phasor)
+            self._since_sync += 1
+        else:
+            np.exp(1j * (c.angular_frequency * t + c.phase), out=self._phasor)
+            self._since_sync = 0
+            self.resyncs += 1
+        self._t = t
+        position = c.offset + np.einsum("jk,jk->j", c.amplitude, self._phasor.imag)
+        velocity = np.einsum("jk,jk->j", c.amplitude_rate, self._phasor.real)
+        return position, velocity
+
+
 def positions(c: GaitCoefficients, t: float | FloatArray) -> FloatArray:
     """φ(t), rad."""
     return evaluate(c, t)[0]

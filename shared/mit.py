@@ -166,8 +166,8 @@ def encode_commands(
 ) -> Bytes2D:
     """Command frames for every joint, ``(joint, 8)`` uint8 (fields broadcast together).
 
-    The robot sends these every cycle, so all five fields are quantised in one pass and packed
-    as one big-endian 64-bit word per joint.
+    Raises MitCodecError, naming the field and joint, on NaN/inf.  The robot's loop uses a
+    :class:`CommandEncoder` instead, which gives the same bytes without allocating.
     """
     fields = np.array(
         np.broadcast_arrays(
@@ -176,23 +176,71 @@ def encode_commands(
         dtype=np.float64,
     )
     joints = np.broadcast_shapes(fields.shape[1:], np.shape(ranges.p[0]))[0]
-    fields = np.broadcast_to(fields, (len(COMMAND_BITS), joints))
-    low, high, steps, span = ranges.command_tables(joints)
-    if not np.isfinite(fields).all():
-        for name, row in zip(COMMAND_BITS, fields, strict=True):
-            float_to_uint(row, 0.0, 1.0, 1, name)  # raises, naming the field and joint
-    # Same operation order as float_to_uint, so that both round identically.
-    codes = np.floor((np.minimum(np.maximum(fields, low), high) - low) * steps / span + 0.5)
-    c = codes.astype(np.uint64)
-    word = (c[0] << 48) | (c[1] << 36) | (c[2] << 24) | (c[3] << 12) | c[4]
-    # Every field at its maximum with t_ff in its top 3 codes would read as FC/FD/FE.
-    special = (word >> np.uint64(12)) == np.uint64(0xFFFFFFFFFFFFF)
-    if special.any():
-        t_code = word & np.uint64(0xFFF)
-        collides = special & (t_code >= 0xFFC) & (t_code <= 0xFFE)
-        word = np.where(collides, (word & ~np.uint64(0xFFF)) | np.uint64(_SAFE_T_CODE), word)
-    frames: Bytes2D = word.astype(">u8").view(np.uint8).reshape(-1, COMMAND_BYTES)
-    return frames
+    encoder = CommandEncoder(ranges, joints)
+    encoder.fields[:] = fields
+    return encoder.pack().copy()
+
+
+_FIELD_SHIFTS = np.array([[48], [36], [24], [12], [0]], dtype=np.uint64)
+_SPECIAL_PREFIX = np.uint64(0xFFFFFFFFFFFFF)  # the top 52 bits of FF×6 then FC/FD/FE's top nibble
+
+
+class CommandEncoder:
+    """:func:`encode_commands` for a fixed number of joints, into buffers allocated once.
+
+    All five fields are quantised in one pass and packed as one big-endian 64-bit word per
+    joint.  :meth:`encode` returns a view of the encoder's own frame buffer, overwritten by the
+    next call: copy what must outlive it.  One encoder per thread.
+    """
+
+    def __init__(self, ranges: MitRanges, joints: int) -> None:
+        self.low, self.high, self.steps, self.span = ranges.command_tables(joints)
+        self.fields = np.zeros((len(COMMAND_BITS), joints), dtype=np.float64)
+        self._codes = np.zeros_like(self.fields, dtype=np.uint64)
+        self._word = np.zeros(joints, dtype=np.uint64)
+        self._probe = np.zeros(joints, dtype=np.uint64)
+        self._special = np.zeros(joints, dtype=bool)
+        self._big_endian = np.zeros(joints, dtype=">u8")
+        self.frames: Bytes2D = self._big_endian.view(np.uint8).reshape(joints, COMMAND_BYTES)
+
+    def encode(
+        self, p: ArrayLike, v: ArrayLike, kp: ArrayLike, kd: ArrayLike, t: ArrayLike
+    ) -> Bytes2D:
+        """Frames ``(joint, 8)`` for set-point (rad), velocity (rad/s), gains (N·m/rad,
+        N·m·s/rad) and feed-forward torque (N·m), each a scalar or ``(joint,)``.  Raises
+        MitCodecError on NaN/inf, ValueError on a wrong shape."""
+        fields = self.fields
+        fields[0], fields[1], fields[2], fields[3], fields[4] = p, v, kp, kd, t
+        return self.pack()
+
+    def pack(self) -> Bytes2D:
+        """Quantise and pack :attr:`fields` (overwritten) into :attr:`frames`."""
+        f = self.fields
+        if not np.isfinite(f).all():
+            for name, row in zip(COMMAND_BITS, f, strict=True):
+                float_to_uint(row, 0.0, 1.0, 1, name)  # raises, naming the field and joint
+        # Same operation order as float_to_uint, so that both round identically.
+        np.maximum(f, self.low, out=f)
+        np.minimum(f, self.high, out=f)
+        np.subtract(f, self.low, out=f)
+        np.multiply(f, self.steps, out=f)
+        np.divide(f, self.span, out=f)
+        np.add(f, 0.5, out=f)
+        np.floor(f, out=f)
+        codes, word = self._codes, self._word
+        np.copyto(codes, f, casting="unsafe")
+        np.left_shift(codes, _FIELD_SHIFTS, out=codes)
+        np.bitwise_or.reduce(codes, axis=0, out=word)
+        # Every field at its maximum with t_ff in its top 3 codes would read as FC/FD/FE.
+        np.right_shift(word, np.uint64(12), out=self._probe)
+        np.equal(self._probe, _SPECIAL_PREFIX, out=self._special)
+        if self._special.any():
+            t_code = word & np.uint64(0xFFF)
+            collides = self._special & (t_code >= 0xFFC) & (t_code <= 0xFFE)
+            safe = (word & ~np.uint64(0xFFF)) | np.uint64(_SAFE_T_CODE)
+            np.copyto(word, safe, where=collides)
+        self._big_endian[:] = word
+        return self.frames
 
 
 def _as_frames(frames: npt.ArrayLike | bytes, width: int, what: str) -> IntArray:

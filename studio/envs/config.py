@@ -51,6 +51,10 @@ class LineFollowConfig:
     c9_torque: float = 0.0  # weight of the mean squared torque / torque limit
     c10_tracking: float = 0.0  # per rad the step's largest tracking error exceeds tracking_free
     tracking_free: float = 0.25  # rad of |set-point - measured| that costs nothing
+    # Per unit share of the step's joint-cycles whose set-point the rate-limit (or envelope)
+    # guard clamped: a gait driven at the rate limit cannot be distilled into sines that
+    # certify (they must stay inside it), so this keeps the policy's motion inside it too.
+    c11_clamp: float = 0.0
     # End the episode where the onboard executor would FAULT on tracking error (its own guard,
     # its limit and cycle count, watched every command cycle): such a gait cannot run.
     terminate_on_tracking_fault: bool = False

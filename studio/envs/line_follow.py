@@ -87,7 +87,7 @@ class LineFollowEnv(gym.Env):  # type: ignore[misc]
         self.torque_limits = self.robot.torque_limits()
         c = self.config
         self._shaping = bool(
-            c.c6_contact or c.c7_height or c.c8_roll or c.c9_torque or c.c10_tracking
+            c.c6_contact or c.c7_height or c.c8_roll or c.c9_torque or c.c10_tracking or c.c11_clamp
         )
         n = self.robot.n_joints
         limit = self.config.observation_clip
@@ -134,11 +134,13 @@ class LineFollowEnv(gym.Env):  # type: ignore[misc]
             "psi": self._psi,
             "distance": self.config.goal_distance - self._p,
             "time": self.physics.time,
-            "guard_clamps": self.physics.guard_counts.envelope
-            + self.physics.guard_counts.rate_limit,
+            "guard_clamps": self._clamps(),
         }
 
-    def _shaping_terms(self, previous_axes: FloatArray | None) -> dict[str, float]:
+    def _clamps(self) -> int:
+        return self.physics.guard_counts.envelope + self.physics.guard_counts.rate_limit
+
+    def _shaping_terms(self, previous_axes: FloatArray | None, clamped: int) -> dict[str, float]:
         """The optional terms that keep a learned gait a real sidewinder (all ≤ 0)."""
         c, physics = self.config, self.physics
         terms: dict[str, float] = {}
@@ -158,6 +160,9 @@ class LineFollowEnv(gym.Env):  # type: ignore[misc]
         if c.c10_tracking:
             excess = max(0.0, physics.last_tracking_error - c.tracking_free)
             terms["tracking"] = -c.c10_tracking * excess
+        if c.c11_clamp:
+            share = clamped / (c.commands_per_step * self.robot.n_joints)
+            terms["clamp"] = -c.c11_clamp * share
         return terms
 
     # --- gymnasium API ---------------------------------------------------------------------
@@ -196,6 +201,7 @@ class LineFollowEnv(gym.Env):  # type: ignore[misc]
         a = np.minimum(np.maximum(np.asarray(action, dtype=np.float64), -1.0), 1.0)
         desired = a * self.action_range
         diverged: str | None = None
+        clamps_before = self._clamps()
         try:
             if c.setpoint_hold == "linear":
                 self.physics.sweep(self._previous_desired, desired, c.commands_per_step)
@@ -216,7 +222,7 @@ class LineFollowEnv(gym.Env):  # type: ignore[misc]
             "heading": c.c4_heading * math.exp(-(self._psi**2) / c.c5_heading_width),
         }
         if self._shaping:
-            terms.update(self._shaping_terms(previous_axes))
+            terms.update(self._shaping_terms(previous_axes, self._clamps() - clamps_before))
         tracking_fault = c.terminate_on_tracking_fault and self.physics.tracking_fault
         if c.tracking_fault_penalty:
             terms["tracking_fault"] = -c.tracking_fault_penalty if tracking_fault else 0.0

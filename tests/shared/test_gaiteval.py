@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from shared.gaiteval import (
+    GaitClock,
     GaitCoefficients,
     accelerations,
     analytic_bounds,
@@ -116,3 +117,61 @@ def test_one_instant_equals_the_time_axis_path(example_gait_dict: dict[str, Any]
         np.testing.assert_allclose(phi_dot, velocities(c, np.array([t]))[0], atol=1e-12)
     with pytest.raises(ValueError, match="NaN"):
         evaluate(c, float("inf"))
+
+
+def _random_gait(seed: int, joints: int = 20, k: int = 75) -> GaitCoefficients:
+    rng = np.random.default_rng(seed)
+    return GaitCoefficients(
+        rng.uniform(-0.5, 0.5, joints),
+        rng.uniform(0.0, 0.05, (joints, k)),
+        rng.uniform(0.0, 10.0, (joints, k)),
+        rng.uniform(-math.pi, math.pi, (joints, k)),
+    )
+
+
+@pytest.mark.parametrize("start", [0.0, 1e5])
+@pytest.mark.parametrize("dt", [0.01, 0.001, 1 / 300])
+def test_gait_clock_on_schedule_matches_the_formula(dt: float, start: float) -> None:
+    # Up to 28 h into a run: the turned phasors agree with sin/cos of the exact argument, between
+    # resyncs (the worst case) and across them.  At t = 1e5 s the times themselves are only
+    # known to 1.5e-11 s, which is ~1e-9 rad of argument: the bounds allow that, no more
+    # (the MIT codec's resolutions are ~4e-4 rad and ~0.03 rad/s).
+    c = _random_gait(1)
+    clock = GaitClock(c, dt, resync_every=1000)
+    position_error = velocity_error = 0.0
+    for k in range(5000):
+        t = start + k * dt
+        phi, phi_dot = clock(t)
+        want_phi, want_dot = evaluate(c, t)
+        position_error = max(position_error, float(np.abs(phi - want_phi).max()))
+        velocity_error = max(velocity_error, float(np.abs(phi_dot - want_dot).max()))
+    assert position_error < 1e-8
+    assert velocity_error < 1e-6
+    assert clock.resyncs == 5  # the first call, then every 1000 steps: the fast path ran
+
+
+def test_gait_clock_resyncs_exactly_off_schedule() -> None:
+    c = _random_gait(2, joints=3, k=4)
+    clock = GaitClock(c, 0.01)
+    clock(0.0)
+    clock(0.01)
+    assert clock.resyncs == 1
+    for t in (0.0213, 5.0, 4.99):  # a late cycle, a jump, time going back
+        phi, phi_dot = clock(t)
+        want_phi, want_dot = evaluate(c, t)
+        np.testing.assert_allclose(phi, want_phi, atol=1e-13)
+        np.testing.assert_allclose(phi_dot, want_dot, atol=1e-13)
+    assert clock.resyncs == 4
+    first, _ = clock(5.0)
+    second, _ = clock(5.01)
+    assert second is not first  # the caller owns what it is given
+
+
+def test_gait_clock_refuses_bad_input() -> None:
+    c = _random_gait(3, joints=2, k=1)
+    with pytest.raises(ValueError, match="dt"):
+        GaitClock(c, 0.0)
+    with pytest.raises(ValueError, match="resync_every"):
+        GaitClock(c, 0.01, resync_every=0)
+    with pytest.raises(ValueError, match="NaN"):
+        GaitClock(c, 0.01)(float("nan"))

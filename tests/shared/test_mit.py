@@ -14,6 +14,7 @@ from shared.mit import (
     ENTER_MOTOR_MODE,
     EXIT_MOTOR_MODE,
     SET_ZERO,
+    CommandEncoder,
     MitRanges,
     decode_commands,
     decode_replies,
@@ -56,6 +57,31 @@ def test_command_golden(case: dict[str, Any]) -> None:
         if "collide" in case["name"] and name == "t":
             tolerance = 3.5 * float(ranges.lsb(name))
         assert float(getattr(decoded, name)[0]) == pytest.approx(want, abs=tolerance), name
+
+
+def test_preallocated_encoder_gives_the_golden_bytes() -> None:
+    # Every golden command of one range set in one batch, then again: the same bytes each time,
+    # written into the same buffer (the robot's loop allocates nothing here).
+    for name in VECTORS["ranges"]:
+        cases = [c for c in VECTORS["commands"] if c["ranges"] == name]
+        encoder = CommandEncoder(ranges_named(name), len(cases))
+        fields = [np.array([c["fields"][f] for c in cases]) for f in COMMAND_FIELDS]
+        first = encoder.encode(*fields)
+        assert [row.tobytes().hex() for row in first] == [c["hex"] for c in cases]
+        encoder.encode(*(np.zeros(len(cases)) for _ in COMMAND_FIELDS))
+        again = encoder.encode(*fields)
+        assert again is first  # one buffer, overwritten
+        assert [row.tobytes().hex() for row in again] == [c["hex"] for c in cases]
+
+
+def test_preallocated_encoder_refuses_nan_and_wrong_shapes() -> None:
+    encoder = CommandEncoder(MitRanges.for_robot(load_robot("eels")), 20)
+    velocity = np.zeros(20)
+    velocity[7] = np.nan
+    with pytest.raises(MitCodecError, match="v: joint 7"):
+        encoder.encode(0.0, velocity, 10.0, 1.0, 0.0)
+    with pytest.raises(ValueError, match="broadcast"):
+        encoder.encode(np.zeros(19), 0.0, 10.0, 1.0, 0.0)
 
 
 @pytest.mark.parametrize("case", VECTORS["replies"], ids=lambda c: f"{c['ranges']}:{c['name']}")

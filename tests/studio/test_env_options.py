@@ -52,6 +52,20 @@ def test_tracking_fault_ends_the_episode_where_the_executor_would() -> None:
     assert info["reward_terms"]["tracking_fault"] == 0.0
 
 
+def test_clamp_penalty_costs_the_share_of_clamped_joint_cycles() -> None:
+    env = LineFollowEnv("seels", LineFollowConfig(c11_clamp=2.0, setpoint_hold="linear"))
+    env.reset(seed=0)
+    # A small step, swept over the policy step, is inside the rate limit: free.
+    _, _, _, _, info = env.step(np.full(env.robot.n_joints, 0.05))
+    assert info["reward_terms"]["clamp"] == 0.0
+    before = info["guard_clamps"]
+    # A full-range jump on every joint in one 50 ms step: held at 5 rad/s on each command cycle.
+    _, _, _, _, info = env.step(np.ones(env.robot.n_joints))
+    share = (info["guard_clamps"] - before) / (env.config.commands_per_step * env.robot.n_joints)
+    assert share > 0.5
+    assert info["reward_terms"]["clamp"] == pytest.approx(-2.0 * share)
+
+
 def test_behaviour_cloning_fits_the_open_loop_gait() -> None:
     config = LineFollowConfig(max_steps=60, corridor=50.0)
     demos = collect_demonstrations("seels", config, episodes=2, noise=0.05, gamma=0.99)
