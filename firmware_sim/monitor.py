@@ -17,9 +17,8 @@ import can
 from shared.mit import (
     COMMAND_BYTES,
     REPLY_BYTES,
+    ActuatorCodec,
     MitRanges,
-    decode_commands,
-    decode_replies,
     special_kind,
 )
 from shared.robot import RobotDescription
@@ -44,9 +43,9 @@ class BusMonitor(can.Listener):
 
     def __post_init__(self) -> None:
         self._joint_by_id = {j.can_id: i for i, j in enumerate(self.robot.joints)}
-        self._ranges = [
-            MitRanges.from_model(self.robot.actuator_of(i)) for i in range(self.robot.n_joints)
-        ]
+        models = [self.robot.actuator_of(i) for i in range(self.robot.n_joints)]
+        self._codecs = [ActuatorCodec.for_model(m) for m in models]
+        self._v_lsb = [float(MitRanges.from_model(m).lsb("v")) for m in models]
 
     def on_message_received(self, msg: can.Message) -> None:
         data = bytes(msg.data)
@@ -65,14 +64,14 @@ class BusMonitor(can.Listener):
         if kind is not None:
             self._record(msg, kind, joint.name, {})
             return
-        command = decode_commands(data, self._ranges[index])
-        values = {name: float(getattr(command, name)[0]) for name in ("p", "v", "kp", "kd", "t")}
+        command = self._codecs[index].decode_command(data)
+        values = dict(zip(("p", "v", "kp", "kd", "t"), command, strict=True))
         self._record(msg, "command", joint.name, values)
         lower, upper = joint.position_limit
         problems = []
         if not lower <= values["p"] <= upper:
             problems.append(f"p_des {values['p']:+.4f} outside [{lower:+.4f}, {upper:+.4f}] rad")
-        if abs(values["v"]) > joint.velocity_limit + float(self._ranges[index].lsb("v")):
+        if abs(values["v"]) > joint.velocity_limit + self._v_lsb[index]:
             problems.append(f"v_des {values['v']:+.3f} beyond {joint.velocity_limit} rad/s")
         if abs(values["t"]) > joint.torque_limit:
             problems.append(f"t_ff {values['t']:+.2f} beyond {joint.torque_limit} N·m")
@@ -84,8 +83,8 @@ class BusMonitor(can.Listener):
         if index is None:
             self._record(msg, "malformed", None, {"actuator_id": float(data[0])})
             return
-        reply = decode_replies(data, self._ranges[index])
-        values = {"p": float(reply.p[0]), "v": float(reply.v[0]), "i": float(reply.i[0])}
+        _, p, v, i = self._codecs[index].decode_reply(data)
+        values = {"p": p, "v": v, "i": i}
         self._record(msg, "reply", self.robot.joints[index].name, values)
 
     def _record(

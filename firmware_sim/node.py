@@ -21,15 +21,12 @@ Malformed frames (wrong length, ``FF×7`` followed by an unknown byte) are ignor
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass, field
-
-import numpy as np
 
 from shared.mit import (
     COMMAND_BYTES,
-    MitRanges,
-    decode_commands,
-    encode_replies,
+    ActuatorCodec,
     special_kind,
 )
 from shared.robot import ActuatorModel
@@ -74,7 +71,7 @@ class ActuatorNode:
     events: list[str] = field(default_factory=list)
 
     def __post_init__(self) -> None:
-        self.ranges = MitRanges.from_model(self.model)
+        self.codec = ActuatorCodec.for_model(self.model)
         self.timeout_s = self.model.timeout_ms / 1000.0
 
     # --- frames ------------------------------------------------------------------------------
@@ -112,10 +109,7 @@ class ActuatorNode:
 
     def _reply(self, now: float, position: float, velocity: float) -> bytes:
         current = self.torque / self.model.torque_constant
-        frame = encode_replies(
-            self.can_id, position - self.zero_offset, velocity, current, self.ranges
-        )
-        return bytes(frame[0].tobytes())
+        return self.codec.encode_reply(self.can_id, position - self.zero_offset, velocity, current)
 
     def _enter_motor_mode(self, now: float, position: float) -> None:
         # No stale set-point survives a mode change: hold where it is, with no gains.
@@ -128,9 +122,8 @@ class ActuatorNode:
         if self.mode == Mode.REST:
             self.counters.ignored_in_rest += 1
             return
-        command = decode_commands(data, self.ranges)
-        values = [float(getattr(command, f)[0]) for f in ("p", "v", "kp", "kd", "t")]
-        if not all(np.isfinite(values)):
+        values = self.codec.decode_command(data)
+        if not all(map(math.isfinite, values)):
             self.counters.malformed += 1
             return
         self.p_des, self.v_des, self.kp, self.kd, self.t_ff = values

@@ -26,6 +26,7 @@ broadcast against the joints.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -305,6 +306,82 @@ def decode_replies(frames: npt.ArrayLike | bytes, ranges: MitRanges) -> Reply:
         v=uint_to_float((b[:, 3] << 4) | (b[:, 4] >> 4), *ranges.v, REPLY_BITS["v"]),
         i=uint_to_float(((b[:, 4] & 0xF) << 8) | b[:, 5], *ranges.i, REPLY_BITS["i"]),
     )
+
+
+@dataclass(frozen=True)
+class ActuatorCodec:
+    """One actuator's frames, one at a time, in plain Python floats: the firmware's path.
+
+    The same arithmetic, in the same order, as the vectorized functions (IEEE doubles either
+    way), so every value and byte equals theirs; for a single frame it skips numpy's per-call
+    overhead (~2 µs instead of ~40).
+    """
+
+    p: tuple[float, float]
+    v: tuple[float, float]
+    kp: tuple[float, float]
+    kd: tuple[float, float]
+    t: tuple[float, float]
+    i: tuple[float, float]
+
+    @classmethod
+    def for_model(cls, model: ActuatorModel) -> ActuatorCodec:
+        def pair(name: str) -> tuple[float, float]:
+            return float(getattr(model, f"{name}_min")), float(getattr(model, f"{name}_max"))
+
+        return cls(p=pair("p"), v=pair("v"), kp=pair("kp"), kd=pair("kd"), t=pair("t"), i=pair("i"))
+
+    def decode_command(self, data: bytes) -> tuple[float, float, float, float, float]:
+        """(p, v, kp, kd, t_ff) of one 8-byte command frame (check for special frames first).
+        Raises MitCodecError on a wrong length."""
+        if len(data) != COMMAND_BYTES:
+            raise MitCodecError(f"command frames must be {COMMAND_BYTES} bytes, got {len(data)}")
+        b0, b1, b2, b3, b4, b5, b6, b7 = data
+        return (
+            _to_float((b0 << 8) | b1, self.p, 16),
+            _to_float((b2 << 4) | (b3 >> 4), self.v, 12),
+            _to_float(((b3 & 0xF) << 8) | b4, self.kp, 12),
+            _to_float((b5 << 4) | (b6 >> 4), self.kd, 12),
+            _to_float(((b6 & 0xF) << 8) | b7, self.t, 12),
+        )
+
+    def decode_reply(self, data: bytes) -> tuple[int, float, float, float]:
+        """(actuator id, p, v, i) of one 6-byte reply frame; raises MitCodecError on a wrong
+        length."""
+        if len(data) != REPLY_BYTES:
+            raise MitCodecError(f"reply frames must be {REPLY_BYTES} bytes, got {len(data)}")
+        b0, b1, b2, b3, b4, b5 = data
+        return (
+            b0,
+            _to_float((b1 << 8) | b2, self.p, 16),
+            _to_float((b3 << 4) | (b4 >> 4), self.v, 12),
+            _to_float(((b4 & 0xF) << 8) | b5, self.i, 12),
+        )
+
+    def encode_reply(self, actuator_id: int, p: float, v: float, i: float) -> bytes:
+        """One 6-byte reply frame; raises MitCodecError on NaN/inf or an id beyond a byte."""
+        if not 0 <= actuator_id <= 0xFF:
+            raise MitCodecError(f"actuator_id: {actuator_id} must fit one byte (0..255)")
+        cp = _to_code(p, self.p, 16, "p")
+        cv = _to_code(v, self.v, 12, "v")
+        ci = _to_code(i, self.i, 12, "i")
+        return bytes(
+            (actuator_id, cp >> 8, cp & 0xFF, cv >> 4, ((cv & 0xF) << 4) | (ci >> 8), ci & 0xFF)
+        )
+
+
+def _to_float(code: int, limits: tuple[float, float], bits: int) -> float:
+    low, high = limits
+    return float(code) * (high - low) / ((1 << bits) - 1) + low
+
+
+def _to_code(x: float, limits: tuple[float, float], bits: int, field: str) -> int:
+    if not math.isfinite(x):
+        raise MitCodecError(f"{field}: {x} is not a finite number")
+    low, high = limits
+    top = (1 << bits) - 1
+    code = math.floor((min(max(x, low), high) - low) * top / (high - low) + 0.5)
+    return min(max(code, 0), top)
 
 
 def reply_actuator_id(data: bytes) -> int:

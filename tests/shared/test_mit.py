@@ -14,6 +14,7 @@ from shared.mit import (
     ENTER_MOTOR_MODE,
     EXIT_MOTOR_MODE,
     SET_ZERO,
+    ActuatorCodec,
     CommandEncoder,
     MitRanges,
     decode_commands,
@@ -100,6 +101,33 @@ def test_reply_golden(case: dict[str, Any]) -> None:
         assert float(getattr(decoded, name)[0]) == pytest.approx(
             want, abs=0.5 * float(ranges.lsb(name)) + 1e-9
         )
+
+
+def test_actuator_codec_against_the_golden_vectors() -> None:
+    for case in VECTORS["replies"]:
+        codec = _scalar_codec(case["ranges"])
+        fields = case["fields"]
+        frame = codec.encode_reply(case["actuator_id"], fields["p"], fields["v"], fields["i"])
+        assert frame.hex() == case["hex"], case["name"]
+        assert codec.decode_reply(frame)[0] == case["actuator_id"]
+    for case in VECTORS["commands"]:
+        decoded = decode_commands(bytes.fromhex(case["hex"]), ranges_named(case["ranges"]))
+        want = tuple(float(getattr(decoded, f)[0]) for f in COMMAND_FIELDS)
+        assert _scalar_codec(case["ranges"]).decode_command(bytes.fromhex(case["hex"])) == want
+    codec = _scalar_codec(VECTORS["commands"][0]["ranges"])
+    with pytest.raises(MitCodecError, match="8 bytes"):
+        codec.decode_command(b"\x00" * 7)
+    with pytest.raises(MitCodecError, match="6 bytes"):
+        codec.decode_reply(b"\x00" * 8)
+    with pytest.raises(MitCodecError, match="v: nan"):
+        codec.encode_reply(1, 0.0, float("nan"), 0.0)
+    with pytest.raises(MitCodecError, match="one byte"):
+        codec.encode_reply(256, 0.0, 0.0, 0.0)
+
+
+def _scalar_codec(name: str) -> ActuatorCodec:
+    r = VECTORS["ranges"][name]
+    return ActuatorCodec(**{k: (float(lo), float(hi)) for k, (lo, hi) in r.items()})
 
 
 def test_hand_checked_bytes() -> None:

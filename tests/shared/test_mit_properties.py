@@ -10,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from shared.mit import (
+    ActuatorCodec,
     MitRanges,
     decode_commands,
     decode_replies,
@@ -60,3 +61,28 @@ def test_out_of_range_saturates_to_the_nearest_end(p: float, t: float) -> None:
     if p <= -12.5:
         assert float(decoded.p[0]) == -12.5
     assert np.sign(float(decoded.t[0])) in (np.sign(t), 1.0)
+
+
+CODEC = ActuatorCodec.for_model(load_robot("eels").actuator_of(0))
+ANY_FLOAT = st.floats(-1e4, 1e4, allow_nan=False)  # beyond every range: saturation too
+
+
+@settings(max_examples=500, deadline=None)
+@given(st.integers(0, 255), ANY_FLOAT, ANY_FLOAT, ANY_FLOAT)
+def test_scalar_reply_codec_equals_the_vectorized_one(
+    actuator_id: int, p: float, v: float, i: float
+) -> None:
+    # The firmware's one-frame path must give the same bytes and values, not merely close ones.
+    frame = CODEC.encode_reply(actuator_id, p, v, i)
+    assert frame == encode_replies(actuator_id, p, v, i, RANGES)[0].tobytes()
+    reply = decode_replies(frame, RANGES)
+    want = (int(reply.actuator_id[0]), float(reply.p[0]), float(reply.v[0]), float(reply.i[0]))
+    assert CODEC.decode_reply(frame) == want
+
+
+@settings(max_examples=500, deadline=None)
+@given(st.binary(min_size=8, max_size=8))
+def test_scalar_command_decoder_equals_the_vectorized_one(frame: bytes) -> None:
+    command = decode_commands(frame, RANGES)
+    want = tuple(float(getattr(command, name)[0]) for name in ("p", "v", "kp", "kd", "t"))
+    assert CODEC.decode_command(frame) == want
