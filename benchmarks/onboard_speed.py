@@ -7,7 +7,8 @@
   set-point guards, the MIT encoder), 20 joints, K = 1, 8, 75, median of 19,000 cycles;
 * highest rate held: the executor against firmware_sim's ideal plant on a python-can virtual
   bus (both in this process), for ``--hold-seconds`` at each rate, zero missed deadlines;
-* period error p50 / p99 at 100 and 200 Hz (cycle start to cycle start, minus the period);
+* period error p50 / p99 / max (cycle start to cycle start, minus the period, as the executor
+  records it), and how far firmware_sim's own real-time loop fell behind;
 * the load a classic 1 Mbit/s CAN bus would carry at a rate: 20 commands + 20 replies a cycle.
 """
 
@@ -19,7 +20,6 @@ import math
 import os
 import platform
 import threading
-import time
 import timeit
 import uuid
 from typing import Any
@@ -88,15 +88,14 @@ def hold(rate_hz: float, seconds: float) -> dict[str, float]:
     stop = threading.Event()
     thread = threading.Thread(target=sim.run_realtime, args=(stop,))
     thread.start()
-    starts: list[float] = []
     try:
         gait = parse_gait(json.dumps(gait_dict(8)))
+        cycles = math.ceil((seconds + 0.5) * rate_hz) + 10
         executor = Executor(
             ROBOT,
             gait,
             host,
-            ExecutorConfig(rate_hz=rate_hz, overrun_streak=10**9),
-            on_cycle=lambda e: starts.append(time.perf_counter()),
+            ExecutorConfig(rate_hz=rate_hz, overrun_streak=10**9, start_history=cycles),
         )
         executor.arm()
         try:
@@ -109,12 +108,14 @@ def hold(rate_hz: float, seconds: float) -> dict[str, float]:
         thread.join()
         host.shutdown()
         firmware.shutdown()
-    periods = np.diff(np.array(starts)) - 1.0 / rate_hz
+    errors = np.abs(executor.period_errors())
     return {
         "overruns": executor.stats.overruns,
         "ok": float(ok),
-        "p50_us": float(np.percentile(np.abs(periods), 50) * 1e6),
-        "p99_us": float(np.percentile(np.abs(periods), 99) * 1e6),
+        "p50_us": float(np.percentile(errors, 50) * 1e6),
+        "p99_us": float(np.percentile(errors, 99) * 1e6),
+        "max_us": float(errors.max() * 1e6),
+        "fw_behind_ms": sim.behind_s * 1e3,
     }
 
 
@@ -139,14 +140,15 @@ def main() -> None:
     print(f"executor + firmware_sim ideal plant on a virtual bus, {args.hold_seconds:.0f} s each:")
     print(
         f"  {'rate Hz':>8} {'held':>5} {'overruns':>9} {'|period error| p50 µs':>22} "
-        f"{'p99 µs':>8} {'1 Mbit/s CAN load':>18}"
+        f"{'p99 µs':>8} {'max µs':>9} {'fw lag ms':>9} {'1 Mbit/s CAN load':>18}"
     )
     for rate in (float(r) for r in args.rates.split(",")):
         result = hold(rate, args.hold_seconds)
         held = "yes" if result["ok"] and result["overruns"] == 0 else "no"
         print(
             f"  {rate:>8.0f} {held:>5} {result['overruns']:>9.0f} {result['p50_us']:>22.1f} "
-            f"{result['p99_us']:>8.1f} {bus_load(rate):>17.0%}"
+            f"{result['p99_us']:>8.1f} {result['max_us']:>9.0f} {result['fw_behind_ms']:>9.1f} "
+            f"{bus_load(rate):>17.0%}"
         )
     print(
         f"  classic CAN saturates at ≈ {1e6 / (20 * 135 + 20 * 115):.0f} Hz "

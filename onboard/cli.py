@@ -13,6 +13,7 @@ from pathlib import Path
 from types import FrameType
 
 import can
+import numpy as np
 
 from onboard.executor import Executor, ExecutorConfig, FaultError, State
 from onboard.logs import RunLog
@@ -64,6 +65,13 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--interface", default="socketcan", help="python-can interface")
     run.add_argument("--channel", default="can0", help="python-can channel (default can0)")
     run.add_argument("--rate-hz", type=float, default=100.0, help="control rate (default 100)")
+    run.add_argument(
+        "--spin-us",
+        type=float,
+        default=1000.0,
+        help="µs to busy-wait before each deadline instead of sleeping, at most a fifth of the "
+        "period (default 1000): trades that much CPU for on-time cycles",
+    )
     span = run.add_mutually_exclusive_group()
     span.add_argument("--duration", type=float, help="seconds of RUNNING (default: the gait's)")
     span.add_argument("--cycles", type=int, help="control cycles of RUNNING instead of seconds")
@@ -106,6 +114,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 def run_gait(args: argparse.Namespace) -> int:
     """``run``: verify, open the bus, arm, run; signals end it gracefully, twice immediately."""
     robot = load_robot(args.robot)
+    config = ExecutorConfig(rate_hz=args.rate_hz, spin=args.spin_us * 1e-6)
     report = verify_gait_file(args.gait, args.keys, robot)  # before the bus is even opened
     print(report.summary().splitlines()[0], flush=True)
     for line in apply_realtime_options(args.rt_priority, args.cpu, args.mlock):
@@ -138,7 +147,7 @@ def run_gait(args: argparse.Namespace) -> int:
         robot,
         report.gait,
         bus,
-        ExecutorConfig(rate_hz=args.rate_hz),
+        config,
         on_event=on_event,
         frame_sink=log.frame if log is not None else None,
         on_cycle=pace,
@@ -198,12 +207,18 @@ class _Pace:
         self.systemd.notify("WATCHDOG=1")
         s = executor.stats
         if self.log is not None:
+            # The last second's cycle-to-cycle period error: one percentile call a second.
+            errors = np.abs(executor.period_errors(s.cycles - self.cycles + 1)) * 1e6
+            p50, p99 = np.percentile(errors, [50, 99]) if errors.size else (0.0, 0.0)
             self.log.event(
                 "loop",
                 state=executor.state.value,
                 cycles=s.cycles - self.cycles,
                 overruns=s.overruns - self.overruns,
                 worst_late_ms=s.worst_lateness * 1000,
+                period_error_p50_us=round(float(p50), 1),
+                period_error_p99_us=round(float(p99), 1),
+                period_error_max_us=round(float(errors.max()), 1) if errors.size else 0.0,
                 clamps=s.clamps,
             )
         self.cycles, self.overruns = s.cycles, s.overruns

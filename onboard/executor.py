@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import enum
 import gc
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -35,6 +36,7 @@ from onboard.guards import (
     twist_windup,
 )
 from onboard.schedule import RampWindows, ramp_in_target, ramp_out_target
+from shared.errors import SnakegaitError
 from shared.gaiteval import GaitClock, coefficients
 from shared.gaitfile import GaitFile
 from shared.mit import (
@@ -62,6 +64,10 @@ class FaultError(RuntimeError):
     """The run ended in FAULT; the message is the reason."""
 
 
+class ExecutorConfigError(SnakegaitError, ValueError):
+    """An executor setting out of range (the message names it)."""
+
+
 @dataclass(frozen=True)
 class ExecutorConfig:
     rate_hz: float = 100.0
@@ -70,9 +76,24 @@ class ExecutorConfig:
     tracking_error_limit: float = 0.5  # rad between command and measurement, sustained
     tracking_error_cycles: int = 10
     overrun_streak: int = 5  # consecutive late cycles that fault
-    spin: float = 0.0003  # s spent spinning before each deadline instead of sleeping
+    # s spent spinning before each deadline instead of sleeping, at most spin_share of the
+    # period: a sleeping thread wakes late by the kernel's wake-up latency (on this project's
+    # VMs, up to ~1 ms), a spinning one on time, at the price of that share of a core.
+    spin: float = 0.001
+    spin_share: float = 0.2
     reply_tolerance: float = 0.2  # rad beyond the hard stops a reply may claim before it's insane
     gc_slack: float = 0.004  # s left before a deadline that is worth a young-generation collect
+    start_history: int = 8192  # cycle start times kept for the loop statistics (a ring)
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.rate_hz) and self.rate_hz > 0):
+            raise ExecutorConfigError(f"rate must be a positive number of Hz, got {self.rate_hz}")
+        if not (math.isfinite(self.spin) and self.spin >= 0):
+            raise ExecutorConfigError(f"spin must be ≥ 0 s, got {self.spin}")
+        if not 0.0 <= self.spin_share <= 1.0:
+            raise ExecutorConfigError(f"spin_share must be within [0, 1], got {self.spin_share}")
+        if self.start_history < 2:
+            raise ExecutorConfigError(f"start_history must be ≥ 2, got {self.start_history}")
 
 
 @dataclass
@@ -105,6 +126,7 @@ class Executor:
         n = self.robot.n_joints
         self.coefficients = coefficients(self.gait)
         self.dt = 1.0 / self.config.rate_hz
+        self.spin = min(self.config.spin, self.config.spin_share * self.dt)
         self.gait_clock = GaitClock(self.coefficients, self.dt)
         self.ranges = MitRanges.for_robot(self.robot)
         self.encoder = CommandEncoder(self.ranges, n)
@@ -129,6 +151,7 @@ class Executor:
         self._reply_rows = np.zeros((n, 6), dtype=np.uint8)
         self.fault_reason: str | None = None
         self._late_streak = 0
+        self.cycle_starts = np.zeros(self.config.start_history)  # monotonic s, a ring
         self._messages = [
             can.Message(arbitration_id=can_id, data=bytes(8), is_extended_id=False)
             for can_id in self.robot.can_ids()
@@ -303,6 +326,7 @@ class Executor:
             while True:
                 if (reason := abort()) is not None:
                     raise FaultError(reason)
+                started = self.clock()
                 elapsed = origin + k * self.dt
                 t_ramp = elapsed - phase_start
                 if phase == State.RAMP_IN and t_ramp >= self.gait.ramp_in:
@@ -315,6 +339,7 @@ class Executor:
                     self._transition(State.RAMP_OUT, "stop requested" if asked else "done")
                 elif phase == State.RAMP_OUT and t_ramp >= self.gait.ramp_out:
                     break
+                self.cycle_starts[self.stats.cycles % self.config.start_history] = started
                 self._cycle(elapsed - phase_start, elapsed, phase)
                 self.stats.cycles += 1
                 if self.on_cycle is not None:
@@ -330,6 +355,16 @@ class Executor:
             gc.unfreeze()
         self._safe_stop()
         self._transition(State.IDLE, "ramp-out complete, motors off")
+
+    def period_errors(self, cycles: int | None = None) -> FloatArray:
+        """Cycle start to cycle start, minus the period (s), over the last ``cycles`` cycles
+        (default: all that the start history holds).  An overrun shows as a large error."""
+        held = min(self.stats.cycles, self.config.start_history)
+        count = held if cycles is None else min(cycles, held)
+        end = self.stats.cycles % self.config.start_history
+        index = (end - count + np.arange(count)) % self.config.start_history
+        errors: FloatArray = np.diff(self.cycle_starts[index]) - self.dt
+        return errors
 
     def _pace(self, deadline: float) -> bool:
         """Wait for ``deadline`` and return True; past it, count an overrun and return False:
@@ -354,8 +389,8 @@ class Executor:
         if remaining > self.config.gc_slack:
             gc.collect(0)  # the youngest generation only: well under a millisecond
             remaining = deadline - self.clock()
-        if remaining > self.config.spin:
-            time.sleep(remaining - self.config.spin)
+        if remaining > self.spin:
+            time.sleep(remaining - self.spin)
         while self.clock() < deadline:
             pass
 

@@ -116,6 +116,20 @@ def test_a_gait_runs_tracks_and_never_leaves_the_envelope(rig_for) -> None:  # t
     assert max(errors) < 0.05, max(errors)
 
 
+def test_period_errors_are_the_schedule_in_lock_step(rig_for) -> None:  # type: ignore[no-untyped-def]
+    # Lock-step waits land exactly on each deadline, so the recorded cycle starts are the
+    # schedule itself: every period error is rounding, and the ring keeps the newest cycles.
+    config = ExecutorConfig(start_history=64)
+    rig = rig_for(config=config)
+    rig.executor.arm()
+    rig.executor.run(duration=1.0)
+    errors = rig.executor.period_errors()
+    assert errors.shape == (63,)
+    assert np.abs(errors).max() < 1e-9
+    assert rig.executor.period_errors(10).shape == (9,)
+    assert rig.executor.stats.cycles > 64
+
+
 def test_dead_node_is_a_fault_with_a_safe_stop(rig_for) -> None:  # type: ignore[no-untyped-def]
     rig = rig_for(faults='[[fault]]\nkind = "dead"\nnodes = [4]\nafter = 1.0\n')
     rig.executor.arm()

@@ -78,6 +78,10 @@ def test_run_writes_candump_and_event_logs(  # type: ignore[no-untyped-def]
     assert {"lifecycle", "loop", "summary"} <= kinds
     assert events[-1]["kind"] == "summary"
     assert events[-1]["state"] == "IDLE"
+    loops = [e for e in events if e["kind"] == "loop"]
+    for loop in loops:
+        assert 0.0 <= loop["period_error_p50_us"] <= loop["period_error_p99_us"]
+        assert loop["period_error_p99_us"] <= loop["period_error_max_us"]
 
 
 def test_realtime_options_are_reported() -> None:

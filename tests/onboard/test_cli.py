@@ -34,3 +34,15 @@ def test_bad_robot_is_one_line_and_exit_2(capsys: pytest.CaptureFixture[str]) ->
     err = capsys.readouterr().err
     assert err.count("\n") == 1
     assert "unknown robot 'no_such_robot'" in err
+
+
+@pytest.mark.parametrize(("flag", "value"), [("--rate-hz", "0"), ("--spin-us", "-5")])
+def test_bad_loop_settings_are_refused_before_anything_opens(
+    flag: str, value: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # No gait file, no keys, no bus exist here: the settings are checked first.
+    argv = ["run", str(tmp_path / "gait.json"), "--keys", str(tmp_path), "--robot", "eels"]
+    assert main([*argv, "--interface", "virtual", flag, value]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert ("rate" if flag == "--rate-hz" else "spin") in err

@@ -10,7 +10,9 @@ import can
 import numpy as np
 import pytest
 
-from onboard.executor import Executor, ExecutorConfig, FaultError, State
+from onboard.executor import Executor, ExecutorConfig, ExecutorConfigError, FaultError, State
+from onboard.guards import Envelope
+from shared.gaiteval import coefficients, positions
 from shared.gaitfile import parse_gait
 from shared.mit import MitRanges, decode_commands, encode_replies
 from shared.robot import load_robot
@@ -99,3 +101,57 @@ def test_ramp_in_is_c1_from_the_measured_pose(example_gait_dict: dict[str, Any])
     running, running_rate = executor._target(0.0, 0.1, State.RUNNING)
     np.testing.assert_allclose(end, running)
     np.testing.assert_allclose(end_rate, running_rate)
+
+
+class JitteryClock:
+    """A clock whose waits overshoot each deadline by a random 0-3 ms (a busy machine)."""
+
+    def __init__(self, seed: int) -> None:
+        self.now = 0.0
+        self.rng = np.random.default_rng(seed)
+
+    def __call__(self) -> float:
+        return self.now
+
+    def wait(self, deadline: float) -> None:
+        self.now = max(self.now, deadline) + float(self.rng.uniform(0.0, 0.003))
+
+
+def test_commands_sample_the_gait_at_the_scheduled_instants(
+    example_gait_dict: dict[str, Any],
+) -> None:
+    # Wake-up jitter must not enter the commanded trajectory: cycle k commands φ(k·dt).
+    bus, clock = EchoBus(), JitteryClock(0)
+    gait = _gait(example_gait_dict)
+    executor = Executor(ROBOT, gait, bus, clock=clock, wait=clock.wait)
+    executor.arm()
+    executor.run(duration=1.0)
+    assert executor.stats.overruns == 0
+    commands = [m for m in bus.sent if bytes(m.data)[:7] != b"\xff" * 7]
+    frames = np.array([list(m.data) for m in commands[20:]], dtype=np.uint8)  # after arming
+    cycles = frames.reshape(-1, 20, 8)
+    ranges = MitRanges.for_robot(ROBOT)
+    c = coefficients(gait)
+    envelope = Envelope.for_robot(ROBOT)  # the example gait reaches past a few joints' margins
+    # From 0.4 s: the 0.1 s ramp-in is rate-limited and catches up on the gait for a while.
+    running = range(int(0.4 / executor.dt), int(1.1 / executor.dt) - 2)
+    for k in running:
+        sent = decode_commands(cycles[k], ranges).p
+        want = np.clip(positions(c, k * executor.dt), envelope.lower, envelope.upper)
+        np.testing.assert_allclose(sent, want, atol=ranges.lsb("p").max())
+    assert executor.gait_clock.resyncs == 1  # exact once, then the phasors turned every cycle
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"rate_hz": 0.0}, "rate"),
+        ({"rate_hz": float("nan")}, "rate"),
+        ({"spin": -1e-3}, "spin"),
+        ({"spin_share": 1.5}, "spin_share"),
+        ({"start_history": 1}, "start_history"),
+    ],
+)
+def test_bad_settings_are_refused(change: dict[str, float], message: str) -> None:
+    with pytest.raises(ExecutorConfigError, match=message):
+        ExecutorConfig(**change)  # type: ignore[arg-type]
