@@ -9,6 +9,8 @@
   bus (both in this process), for ``--hold-seconds`` at each rate, zero missed deadlines;
 * period error p50 / p99 / max (cycle start to cycle start, minus the period, as the executor
   records it), and how far firmware_sim's own real-time loop fell behind;
+* the machine's floor: a bare sleep-and-spin deadline loop, nothing else in the process;
+* what one interpreter does per 1 kHz cycle when the executor and firmware_sim share it;
 * the load a classic 1 Mbit/s CAN bus would carry at a rate: 20 commands + 20 replies a cycle.
 """
 
@@ -20,6 +22,7 @@ import math
 import os
 import platform
 import threading
+import time
 import timeit
 import uuid
 from typing import Any
@@ -119,6 +122,70 @@ def hold(rate_hz: float, seconds: float) -> dict[str, float]:
     }
 
 
+def bare_loop(rate_hz: float, seconds: float, spin: float) -> dict[str, float]:
+    """The machine's own floor: a deadline loop that only sleeps and spins as the executor
+    does, with nothing else in the process.  Its errors are the OS's and the VM's."""
+    dt = 1.0 / rate_hz
+    spin = min(spin, 0.2 * dt)
+    n = int(seconds * rate_hz)
+    starts = np.zeros(n)
+    origin = time.monotonic()
+    for k in range(n):
+        deadline = origin + (k + 1) * dt
+        remaining = deadline - time.monotonic()
+        if remaining > spin:
+            time.sleep(remaining - spin)
+        while time.monotonic() < deadline:
+            pass
+        starts[k] = time.monotonic()
+    errors = np.abs(np.diff(starts) - dt)
+    return {
+        "p50_us": float(np.percentile(errors, 50) * 1e6),
+        "p99_us": float(np.percentile(errors, 99) * 1e6),
+        "max_us": float(errors.max() * 1e6),
+        "late": float(np.count_nonzero(errors > dt)),
+    }
+
+
+def interpreter_budget(rate_hz: float, cycles: int = 2000) -> dict[str, float]:
+    """Median µs per control cycle of each party sharing the interpreter, run one after the
+    other in lock-step: the executor's whole cycle (drain, checks, compute, send) and
+    firmware_sim handling the cycle's frames and its physics steps."""
+    channel = f"budget-{uuid.uuid4()}"
+    host = can.Bus(interface="virtual", channel=channel)
+    firmware = can.Bus(interface="virtual", channel=channel)
+    try:
+        sim = FirmwareSim(ROBOT, firmware, IdealPlant(ROBOT))
+        gait = parse_gait(json.dumps(gait_dict(8)))
+        executor = Executor(
+            ROBOT, gait, host, ExecutorConfig(rate_hz=rate_hz), clock=lambda: sim.time
+        )
+        executor.wait = sim.advance_to
+        executor.arm()
+        steps = max(1, round(executor.dt / sim.physics_dt))
+        own, frames, physics = [], [], []
+        for k in range(cycles):
+            t0 = time.perf_counter()
+            executor._cycle(0.0, k * executor.dt, State.RUNNING)
+            t1 = time.perf_counter()
+            sim.poll()
+            t2 = time.perf_counter()
+            for _ in range(steps):
+                sim.step()
+            t3 = time.perf_counter()
+            own.append(t1 - t0)
+            frames.append(t2 - t1)
+            physics.append(t3 - t2)
+    finally:
+        host.shutdown()
+        firmware.shutdown()
+    return {
+        "executor_us": float(np.median(own) * 1e6),
+        "firmware_frames_us": float(np.median(frames) * 1e6),
+        "firmware_physics_us": float(np.median(physics) * 1e6),
+    }
+
+
 def bus_load(rate_hz: float) -> float:
     # Classic CAN, 11-bit ID, worst-case stuffing: 8 data bytes ≈ 135 bits, 6 bytes ≈ 115 bits.
     bits = 20 * 135 + 20 * 115
@@ -128,7 +195,7 @@ def bus_load(rate_hz: float) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--hold-seconds", type=float, default=60.0)
-    parser.add_argument("--rates", default="100,200,500,1000")
+    parser.add_argument("--rates", default="100,200,300,500,1000")
     args = parser.parse_args()
     print(
         f"machine: {platform.machine()}, {os.cpu_count()} cpus, python "
@@ -137,7 +204,11 @@ def main() -> None:
     print("per-cycle compute (evaluate + guards + encode):")
     for k in (1, 8, 75):
         print(f"  K = {k:<3} {cycle_compute(k):8.1f} µs (median)")
-    print(f"executor + firmware_sim ideal plant on a virtual bus, {args.hold_seconds:.0f} s each:")
+    spin = ExecutorConfig().spin
+    print(
+        f"executor + firmware_sim ideal plant on a virtual bus, {args.hold_seconds:.0f} s each, "
+        f"spin {spin * 1e6:.0f} µs (at most a fifth of the period):"
+    )
     print(
         f"  {'rate Hz':>8} {'held':>5} {'overruns':>9} {'|period error| p50 µs':>22} "
         f"{'p99 µs':>8} {'max µs':>9} {'fw lag ms':>9} {'1 Mbit/s CAN load':>18}"
@@ -150,6 +221,22 @@ def main() -> None:
             f"{result['p99_us']:>8.1f} {result['max_us']:>9.0f} {result['fw_behind_ms']:>9.1f} "
             f"{bus_load(rate):>17.0%}"
         )
+    print("the machine's floor, a bare deadline loop (sleep + spin, nothing else running):")
+    for rate in (100.0, 200.0, 1000.0):
+        floor = bare_loop(rate, min(args.hold_seconds, 20.0), spin)
+        print(
+            f"  {rate:>8.0f} Hz: |period error| p50 {floor['p50_us']:.1f} µs, "
+            f"p99 {floor['p99_us']:.1f} µs, max {floor['max_us']:.0f} µs, "
+            f"{floor['late']:.0f} periods over a whole period late"
+        )
+    print("one interpreter's work per cycle at 1 kHz (lock-step, medians):")
+    budget = interpreter_budget(1000.0)
+    total = sum(budget.values())
+    print(
+        f"  executor cycle {budget['executor_us']:.0f} µs + firmware_sim frames "
+        f"{budget['firmware_frames_us']:.0f} µs + physics {budget['firmware_physics_us']:.0f} µs "
+        f"= {total:.0f} µs of the 1000 µs period"
+    )
     print(
         f"  classic CAN saturates at ≈ {1e6 / (20 * 135 + 20 * 115):.0f} Hz "
         f"(worst-case stuffing) to {1e6 / (20 * 111 + 20 * 95):.0f} Hz (none) for 20 joints"
