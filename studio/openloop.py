@@ -187,3 +187,10 @@ def run_open_loop(
         setpoints=np.array(applied),
         guard_clamps=counts.envelope + counts.rate_limit,
     )
+
+
+def open_loop_gait(robot: RobotDescription) -> SetpointFn:
+    """The hand-made sidewinder of this robot's kind of chain."""
+    if any(j.kind == "twist" for j in robot.joints):
+        return universal_joint_sidewinding(robot)
+    return serpentoid_sidewinding(robot)

@@ -8,7 +8,8 @@ field               shape                meaning
 ==================  ===================  ==================================================
 time                (T,)                 s since reset
 action              (T, J)               policy output in [-1, 1]
-commanded           (T, J)               desired set-points: action × joint action range
+commanded           (T, J)               desired set-points (action × joint action range; in
+                                         residual mode the hand-made gait plus the residual)
 setpoint            (T·C, J)             set-points after the onboard guards, every command
 setpoint_time       (T·C,)               cycle (C per step, at ``command_rate_hz``)
 position            (T, J)               measured joint angles
@@ -112,7 +113,7 @@ def record_rollout(
             values = {
                 "time": physics.time,
                 "action": np.clip(action, -1.0, 1.0),
-                "commanded": np.clip(action, -1.0, 1.0) * env.action_range,
+                "commanded": env.last_desired,
                 "position": physics.joint_positions(),
                 "velocity": physics.joint_velocities(),
                 "torque": physics.joint_torques(),

@@ -26,12 +26,7 @@ import torch
 from onboard.schedule import RampWindows, smoothstep
 from shared.robot import RobotDescription
 from studio.envs import LineFollowConfig, LineFollowEnv
-from studio.openloop import (
-    FREQUENCY_HZ,
-    SetpointFn,
-    serpentoid_sidewinding,
-    universal_joint_sidewinding,
-)
+from studio.openloop import FREQUENCY_HZ, open_loop_gait
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -41,13 +36,6 @@ class Demonstrations:
     observations: npt.NDArray[np.float32]  # (sample, observation)
     actions: FloatArray  # (sample, joint): the clean gait action, in [-1, 1]
     returns: FloatArray  # (sample,): discounted return from that step on
-
-
-def open_loop_gait(robot: RobotDescription) -> SetpointFn:
-    """The hand-made sidewinder of this robot's kind of chain."""
-    if any(j.kind == "twist" for j in robot.joints):
-        return universal_joint_sidewinding(robot)
-    return serpentoid_sidewinding(robot)
 
 
 def open_loop_actions(env: LineFollowEnv, ramp_in: float, offset: float = 0.0) -> FloatArray:

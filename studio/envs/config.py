@@ -33,6 +33,13 @@ class LineFollowConfig:
     # constant) or "linear" (first-order hold: the target moves linearly from the previous
     # step's set-point to this one's, so the actuators are not sent 20 Hz steps).
     setpoint_hold: str = "zero"
+    # "absolute": the paper's formulation, the action is the joint set-points.  "residual" (a
+    # structured option, reported apart): the set-points are the robot's hand-made sidewinder
+    # (``studio.openloop``, blended in from rest over ``base_ramp`` s) plus action ×
+    # ``residual_range`` rad, and the observation gains the base gait's phase (sin, cos).
+    action_mode: str = "absolute"
+    residual_range: float = 0.3  # rad reached by action ±1 in residual mode
+    base_ramp: float = 4.0  # s
 
     # --- reward (paper eq. 5-6) ------------------------------------------------------------
     progress_weight: float = 1.0  # per (m/s) of progress towards G_end
@@ -76,6 +83,10 @@ class LineFollowConfig:
         ratio = self.command_rate_hz / self.policy_rate_hz
         if abs(ratio - round(ratio)) > 1e-9:
             raise ValueError("command_rate_hz must be a whole multiple of policy_rate_hz")
+        if self.action_mode not in ("absolute", "residual"):
+            raise ValueError(f"action_mode is 'absolute' or 'residual', got {self.action_mode!r}")
+        if not (self.residual_range > 0 and self.base_ramp >= 0):
+            raise ValueError("residual_range must be positive and base_ramp not negative")
         if self.setpoint_hold not in ("zero", "linear"):
             raise ValueError(f"setpoint_hold is 'zero' or 'linear', got {self.setpoint_hold!r}")
         if self.heading_axis not in (0, 1, 2):

@@ -43,10 +43,13 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from onboard.schedule import RampWindows, smoothstep
 from shared.robot import RobotDescription, load_robot
 from studio.chassis import ChassisFrame, roll_increment, virtual_chassis
 from studio.envs.config import LineFollowConfig
 from studio.extras import require
+from studio.openloop import FREQUENCY_HZ as BASE_FREQUENCY_HZ
+from studio.openloop import open_loop_gait
 from studio.sim import DivergenceError, SnakePhysics
 
 gym = require("gymnasium")
@@ -91,11 +94,34 @@ class LineFollowEnv(gym.Env):  # type: ignore[misc]
         )
         n = self.robot.n_joints
         limit = self.config.observation_clip
-        self.observation_space = spaces.Box(-limit, limit, shape=(4 + 3 * n,), dtype=np.float32)
+        self._base = self._base_setpoints() if c.action_mode == "residual" else None
+        extra = 2 if self._base is not None else 0
+        self.observation_space = spaces.Box(
+            -limit, limit, shape=(4 + 3 * n + extra,), dtype=np.float32
+        )
         self.action_space = spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float32)
         self._frame: ChassisFrame | None = None
         self._previous_action = np.zeros(n)
         self._steps = 0
+
+    def _base_setpoints(self) -> FloatArray:
+        """Residual mode: the hand-made gait's set-points at the end of every step (step i ends
+        at t = i·Δt; row 0 is t = 0), blended in from rest as the onboard ramp-in does, rad."""
+        c = self.config
+        t = c.policy_dt * np.arange(c.max_steps + 1)
+        windows = RampWindows.for_kinds([j.kind for j in self.robot.joints])
+        blend = np.array(
+            [smoothstep(ti, c.base_ramp, windows.in_begin, windows.in_end)[0] for ti in t]
+        )
+        return np.asarray(blend * open_loop_gait(self.robot)(t))
+
+    def desired_setpoints(self, action: npt.ArrayLike) -> FloatArray:
+        """The joint set-points (rad) the next step aims at for ``action`` (clipped to ±1)."""
+        a = np.minimum(np.maximum(np.asarray(action, dtype=np.float64), -1.0), 1.0)
+        if self._base is None:
+            return np.asarray(a * self.action_range)
+        row = min(self._steps + 1, len(self._base) - 1)
+        return np.asarray(self._base[row] + a * self.config.residual_range)
 
     # --- task geometry ---------------------------------------------------------------------
 
@@ -123,9 +149,16 @@ class LineFollowEnv(gym.Env):  # type: ignore[misc]
                 [self._psi / (math.pi / 2), self._psi_rate / c.psi_rate_scale],
                 self._previous_action,
                 self.physics.joint_velocities() / self.rate_limits,
+                self._phase(),
             ]
         )
         return np.clip(obs, -c.observation_clip, c.observation_clip).astype(np.float32)
+
+    def _phase(self) -> list[float]:
+        if self._base is None:
+            return []
+        angle = 2 * math.pi * BASE_FREQUENCY_HZ * self._steps * self.config.policy_dt
+        return [math.sin(angle), math.cos(angle)]
 
     def _info(self) -> dict[str, Any]:
         return {
@@ -191,6 +224,7 @@ class LineFollowEnv(gym.Env):  # type: ignore[misc]
         self._previous_action = np.zeros(self.robot.n_joints)
         self._previous_desired = np.zeros(self.robot.n_joints)
         self._steps = 0
+        self.last_desired = np.zeros(self.robot.n_joints)
         self._last_observation = self._observation()
         return self._last_observation, self._info()
 
@@ -199,7 +233,8 @@ class LineFollowEnv(gym.Env):  # type: ignore[misc]
     ) -> tuple[npt.NDArray[np.float32], float, bool, bool, dict[str, Any]]:
         c = self.config
         a = np.minimum(np.maximum(np.asarray(action, dtype=np.float64), -1.0), 1.0)
-        desired = a * self.action_range
+        desired = self.desired_setpoints(a)
+        self.last_desired = desired
         diverged: str | None = None
         clamps_before = self._clamps()
         try:

@@ -8,6 +8,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from studio.envs import LineFollowConfig, LineFollowEnv
+from studio.openloop import FREQUENCY_HZ, open_loop_gait
 from studio.warmstart import clone, collect_demonstrations
 
 
@@ -64,6 +65,35 @@ def test_clamp_penalty_costs_the_share_of_clamped_joint_cycles() -> None:
     share = (info["guard_clamps"] - before) / (env.config.commands_per_step * env.robot.n_joints)
     assert share > 0.5
     assert info["reward_terms"]["clamp"] == pytest.approx(-2.0 * share)
+
+
+def test_residual_mode_adds_the_action_to_the_hand_made_gait() -> None:
+    config = LineFollowConfig(action_mode="residual", residual_range=0.25, base_ramp=1.0)
+    env = LineFollowEnv("eels", config)
+    plain = LineFollowEnv("eels")
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (plain.observation_space.shape[0] + 2,)
+    assert env.observation_space.contains(obs)
+    gait = open_loop_gait(env.robot)
+    n = env.robot.n_joints
+    for step in range(1, 41):  # past the 1 s blend: 20 steps of 50 ms
+        action = np.zeros(n) if step % 2 else np.linspace(-1.0, 1.0, n)
+        t = step * config.policy_dt
+        want = (gait(np.array([t]))[0] if t >= 1.0 else None, 0.25 * action)
+        obs, _, terminated, _, _ = env.step(action)
+        assert not terminated
+        if want[0] is not None:
+            np.testing.assert_allclose(env.last_desired, want[0] + want[1], atol=1e-12)
+        # The phase of the base gait rides along in the observation.
+        angle = 2 * np.pi * FREQUENCY_HZ * t
+        np.testing.assert_allclose(obs[-2:], [np.sin(angle), np.cos(angle)], atol=1e-6)
+
+
+def test_unknown_action_mode_is_refused() -> None:
+    with pytest.raises(ValueError, match="action_mode"):
+        LineFollowConfig(action_mode="torque")
+    with pytest.raises(ValueError, match="residual_range"):
+        LineFollowConfig(action_mode="residual", residual_range=0.0)
 
 
 def test_behaviour_cloning_fits_the_open_loop_gait() -> None:
