@@ -27,8 +27,9 @@ def add_demo_command(commands: argparse._SubParsersAction, robots: str) -> None:
     demo.add_argument("--robot", default="eels", help=f"bundled name ({robots}); default eels")
     demo.add_argument(
         "--policy",
-        help="policy .zip, or `openloop` (default: the robot's committed zoo policy if it "
-        "distils into a certifiable gait, else the hand-made gait)",
+        help="policy .zip, or `openloop` (default: the first of the robot's committed zoo "
+        "policies, zoo/ROBOT then zoo/ROBOT-residual, that distils into a certifiable gait, "
+        "else the hand-made gait)",
     )
     demo.add_argument("--form", choices=("fourier", "serpentoid"), default="fourier")
     demo.add_argument("-k", type=int, default=4, help="sines per joint (fourier; default 4)")

@@ -1,8 +1,9 @@
 """``snakegait-studio demo``: learned motion → small formula → proved safe → signed → run over CAN.
 
-1. rollout of the robot's committed policy (``studio/zoo/ROBOT/policy.zip``) or the hand-made
-   gait (``--policy openloop``, and the fallback when the committed policy has no certifiable
-   distillation: the demo says so);
+1. rollout of the robot's committed policy (``studio/zoo/ROBOT/policy.zip``, then the
+   residual-action one in ``studio/zoo/ROBOT-residual/``) or the hand-made gait (``--policy
+   openloop``, and the last fallback): the first whose distillation certifies is used, and the
+   demo says which;
 2. distill (fit → certify → sign) with a demo key generated into the output folder;
 3. firmware_sim with the MuJoCo plant, and ``snakegait-onboard run`` on the signed gait — on
    SocketCAN ``vcan0`` as two processes when it exists, else on python-can's ``virtual`` bus in
@@ -60,6 +61,14 @@ DEMO_KEY_NOTE = (
 
 class DemoError(SnakegaitError):
     """The demo could not go on; the message says why."""
+
+
+def default_sources(robot: RobotDescription) -> list[str]:
+    """What the demo distils, in order, until one certifies: the committed policy of the paper's
+    formulation (``zoo/ROBOT``), the committed residual-action policy (``zoo/ROBOT-residual``),
+    then the hand-made gait."""
+    policies = [ZOO / robot.name / "policy.zip", ZOO / f"{robot.name}-residual" / "policy.zip"]
+    return [str(p) for p in policies if p.exists()] + ["openloop"]
 
 
 def _say(text: str) -> None:
@@ -262,22 +271,19 @@ def main_demo(args: argparse.Namespace) -> int:
     shutil.copy(public, trusted / "demo.pub")
     _say(f"demo key {key.key_id_hex} in {out / 'keys'} (DEMO KEY: not for a real robot)")
 
-    zoo_policy = ZOO / robot.name / "policy.zip"
-    candidates = [args.policy] if args.policy else []
-    if not candidates:
-        candidates = ([str(zoo_policy)] if zoo_policy.exists() else []) + ["openloop"]
-        if not zoo_policy.exists():
-            _say(f"no committed {robot.name} policy ({zoo_policy}): using the hand-made gait")
+    candidates = [args.policy] if args.policy else default_sources(robot)
+    if not args.policy and candidates == ["openloop"]:
+        _say(f"no committed {robot.name} policy in {ZOO}: using the hand-made gait")
     outcome: tuple[GaitFile, str] | str = "no source"
     source = ""
-    for source in candidates:
+    for number, source in enumerate(candidates):
         rollout_path = _rollout(robot, source, out)
         outcome = _distill(robot, rollout_path, args, duration)
         if not isinstance(outcome, str):
             break
         _say(f"the gait distilled from {source} is not certifiable: {outcome}")
-        if source != candidates[-1]:
-            _say(f"falling back to {candidates[-1]}")
+        if number + 1 < len(candidates):
+            _say(f"trying the next source: {candidates[number + 1]}")
     if isinstance(outcome, str):
         raise DemoError(f"no certifiable gait: {outcome}")
     gait, _ = outcome
