@@ -12,7 +12,8 @@ Input: uniformly sampled joint trajectories ``q`` (time, joint), rad, at times `
   frequencies), K times.  ``harmonic``: one fundamental shared by every joint, each joint keeping
   its K strongest harmonics of it — the form a periodic gait deserves.
 * **serpentoid** (eq. 9): φ_n = A_n sin(ω_s n + ω_t t + δ_n) + β_n by
-  ``scipy.optimize.curve_fit``, ω_t shared, bounded, multi-start from the FFT's f0.  δ_n absorbs
+  ``scipy.optimize.curve_fit``, ω_t shared, bounded, multi-start from the harmonic of the FFT's
+  f0 that one sine per joint fits best (:func:`dominant_harmonic`).  δ_n absorbs
   any choice of ω_s, so ω_s is set to the mean phase step between neighbouring joints (the wave's
   readable spatial frequency) and held.
 
@@ -309,11 +310,22 @@ def _circular_mean(angles: FloatArray) -> float:
     return float(np.angle(np.mean(np.exp(1j * angles))))
 
 
+def dominant_harmonic(t: FloatArray, q: FloatArray, f0: float, harmonics: int = 3) -> float:
+    """The harmonic m·f0 (m = 1 … ``harmonics``) whose one sine per joint leaves the least
+    residual: eq. 9 has one temporal frequency, and a gait's strongest motion need not be at
+    its fundamental (a universal-joint twist repeats every half period of the wave)."""
+    costs = [
+        float(np.sum(_linear(t, q, np.array([m * f0]))[1] ** 2)) for m in range(1, harmonics + 1)
+    ]
+    return f0 * (1 + int(np.argmin(costs)))
+
+
 def fit_serpentoid(t: FloatArray, q: FloatArray, f0: float | None = None, starts: int = 5) -> Fit:
     """Paper eq. 9 by bounded, multi-start ``curve_fit`` (see the module text)."""
     optimize = require("scipy.optimize")
     t, q = _check(t, q)
     f0 = fundamental_frequency(t, q) if f0 is None else f0
+    f0 = dominant_harmonic(t, q, f0)
     n_joints = q.shape[1]
     index = np.arange(n_joints, dtype=np.float64)
     best: tuple[float, FloatArray, float] | None = None

@@ -9,6 +9,7 @@ import pytest
 
 from shared.gaiteval import positions
 from studio.fit import (
+    dominant_harmonic,
     fit_fourier,
     fit_serpentoid,
     fundamental_frequency,
@@ -62,6 +63,20 @@ def test_fundamental_is_not_a_harmonic() -> None:
     # is still 1 / 0.37 s.
     q = np.stack([0.2 * np.sin(2 * math.pi * 0.37 * T), 1.0 * np.sin(2 * math.pi * 0.74 * T)], 1)
     assert fundamental_frequency(T, q) == pytest.approx(0.37, abs=1e-4)
+
+
+def test_serpentoid_takes_the_harmonic_that_carries_the_motion() -> None:
+    # A travelling wave at 2·f0 with a weak f0 component on every joint: the fundamental is f0,
+    # but eq. 9's single frequency must be 2·f0 (as a universal joint's twist is).
+    n = np.arange(6)
+    f0 = 0.5
+    wave = 0.6 * np.sin(0.7 * n + 2 * math.pi * 2 * f0 * T[:, None])
+    q = wave + 0.1 * np.sin(2 * math.pi * f0 * T[:, None] + n)
+    assert fundamental_frequency(T, q) == pytest.approx(f0, abs=1e-3)
+    assert dominant_harmonic(T, q, f0) == pytest.approx(2 * f0)
+    fit = fit_serpentoid(T, q)
+    assert fit.fundamental_hz == pytest.approx(2 * f0, abs=1e-3)
+    assert fit.residual_rms.max() < 0.08  # what is left is the weak f0 component (0.071 RMS)
 
 
 def test_serpentoid_recovered_from_noisy_data() -> None:
