@@ -19,11 +19,14 @@ d_t                   1           distance of the chassis origin from the line (
 ψ̇_t                   1           its rate (/ psi_rate_scale rad/s)
 a_{t-1}               J           the previous action, already in [-1, 1]
 φ̇_t                   J           measured joint rates (/ the joint's set-point rate limit)
+sin, cos of phase     2           residual mode only: the hand-made base gait's phase
 ====================  ==========  ===========================================================
 
 Action: (J,) in [-1, 1]; joint set-point = action × range (bend ``bend_action_range``, twist
 ``twist_action_range``), held over the step's command cycles (``setpoint_hold``: constant, the
-paper's zero-order hold, or a linear sweep from the previous step's set-point).
+paper's zero-order hold, or a linear sweep from the previous step's set-point).  With
+``action_mode = "residual"`` (an option, not the paper's formulation) the set-point is instead
+the robot's hand-made sidewinder at the step's end plus action × ``residual_range``.
 
 Reward (eq. 5-6), each term also in ``info["reward_terms"]``:
 progress ``w (p_{t-1} - p_t) / Δt`` (the decrease of the remaining distance to G_end: the paper
