@@ -1,7 +1,10 @@
 #!/usr/bin/env python3
 """Onboard executor speed: per-cycle compute, the highest rate held, period error, bus load.
 
-    .venv/bin/python benchmarks/onboard_speed.py [--hold-seconds 60]
+    .venv/bin/python benchmarks/onboard_speed.py [--hold-seconds 60] [--rt-priority N] [--cpu K]
+        [--mlock]
+
+(``benchmarks/onboard_rt_options.py`` compares those options row by row.)
 
 * per-cycle compute: the executor's ``compute`` (evaluate φ, φ̇ with the shared GaitClock, the
   set-point guards, the MIT encoder), 20 joints, K = 1, 8, 75, median of 19,000 cycles;
@@ -32,6 +35,7 @@ import numpy as np
 
 from firmware_sim.bus import FirmwareSim
 from firmware_sim.plants import IdealPlant
+from onboard.cli import apply_realtime_options
 from onboard.executor import Executor, ExecutorConfig, FaultError, State
 from shared.gaitfile import parse_gait
 from shared.robot import description_hash, load_robot
@@ -83,7 +87,7 @@ def cycle_compute(k: int) -> float:
     return float(np.median(runs[1000:])) * 1e6
 
 
-def hold(rate_hz: float, seconds: float) -> dict[str, float]:
+def hold(rate_hz: float, seconds: float, spin: float | None = None) -> dict[str, float]:
     channel = f"hold-{uuid.uuid4()}"
     host = can.Bus(interface="virtual", channel=channel)
     firmware = can.Bus(interface="virtual", channel=channel)
@@ -98,7 +102,12 @@ def hold(rate_hz: float, seconds: float) -> dict[str, float]:
             ROBOT,
             gait,
             host,
-            ExecutorConfig(rate_hz=rate_hz, overrun_streak=10**9, start_history=cycles),
+            ExecutorConfig(
+                rate_hz=rate_hz,
+                overrun_streak=10**9,
+                start_history=cycles,
+                spin=ExecutorConfig().spin if spin is None else spin,
+            ),
         )
         executor.arm()
         try:
@@ -196,11 +205,16 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--hold-seconds", type=float, default=60.0)
     parser.add_argument("--rates", default="100,200,300,500,1000")
+    parser.add_argument("--rt-priority", type=int, metavar="N", help="SCHED_FIFO, as `run` does")
+    parser.add_argument("--cpu", type=int, metavar="K", help="pin to CPU K, as `run` does")
+    parser.add_argument("--mlock", action="store_true", help="mlockall, as `run` does")
     args = parser.parse_args()
     print(
         f"machine: {platform.machine()}, {os.cpu_count()} cpus, python "
         f"{platform.python_version()}; 20 joints"
     )
+    for line in apply_realtime_options(args.rt_priority, args.cpu, args.mlock):
+        print(f"real-time: {line}")
     print("per-cycle compute (evaluate + guards + encode):")
     for k in (1, 8, 75):
         print(f"  K = {k:<3} {cycle_compute(k):8.1f} µs (median)")
