@@ -183,7 +183,7 @@ def encode_commands(
 
 
 _FIELD_SHIFTS = np.array([[48], [36], [24], [12], [0]], dtype=np.uint64)
-_SPECIAL_PREFIX = np.uint64(0xFFFFFFFFFFFFF)  # the top 52 bits of FF×6 then FC/FD/FE's top nibble
+_SPECIAL_PREFIX = np.uint64(0xFFFFFFFFFFFFF)  # word >> 12 of FF×7 then FC/FD/FE: 52 one bits
 
 
 class CommandEncoder:
