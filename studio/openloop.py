@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from onboard.schedule import RampWindows, smoothstep
 from shared.gaiteval import coefficients, positions
 from shared.gaitfile import GaitFile, Provenance, RobotRef, SerpentoidForm, SerpentoidJoint
 from shared.robot import RobotDescription, description_hash
@@ -194,3 +195,15 @@ def open_loop_gait(robot: RobotDescription) -> SetpointFn:
     if any(j.kind == "twist" for j in robot.joints):
         return universal_joint_sidewinding(robot)
     return serpentoid_sidewinding(robot)
+
+
+def ramped_open_loop(
+    robot: RobotDescription, t: FloatArray, ramp: float, offset: float = 0.0
+) -> FloatArray:
+    """The hand-made gait at ``offset + t`` (rad, ``(time, joint)``), blended in from the resting
+    pose over the first ``ramp`` s of ``t`` with the onboard ramp-in's staged schedule
+    (``onboard.schedule``): no start-up jump."""
+    times = np.asarray(t, dtype=np.float64)
+    windows = RampWindows.for_kinds([j.kind for j in robot.joints])
+    blend = np.array([smoothstep(ti, ramp, windows.in_begin, windows.in_end)[0] for ti in times])
+    return np.asarray(blend * open_loop_gait(robot)(offset + times))

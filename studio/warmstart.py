@@ -23,10 +23,9 @@ import numpy as np
 import numpy.typing as npt
 import torch
 
-from onboard.schedule import RampWindows, smoothstep
 from shared.robot import RobotDescription
 from studio.envs import LineFollowConfig, LineFollowEnv
-from studio.openloop import FREQUENCY_HZ, open_loop_gait
+from studio.openloop import FREQUENCY_HZ, ramped_open_loop
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -43,10 +42,8 @@ def open_loop_actions(env: LineFollowEnv, ramp_in: float, offset: float = 0.0) -
     t = i·Δt and commands the gait at ``offset + t``, blended in from the resting pose over
     ``ramp_in`` s as the onboard ramp-in does (no start-up jump)."""
     steps = env.config.policy_dt * np.arange(1, env.config.max_steps + 1)
-    windows = RampWindows.for_kinds([j.kind for j in env.robot.joints])
-    blend = np.array([smoothstep(t, ramp_in, windows.in_begin, windows.in_end)[0] for t in steps])
-    gait = open_loop_gait(env.robot)
-    return np.asarray(np.clip(blend * gait(offset + steps) / env.action_range, -1.0, 1.0))
+    setpoints = ramped_open_loop(env.robot, steps, ramp_in, offset)
+    return np.asarray(np.clip(setpoints / env.action_range, -1.0, 1.0))
 
 
 def open_loop_policy(env: LineFollowEnv, ramp_in: float = 4.0) -> Callable[[object], FloatArray]:

@@ -46,13 +46,12 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from onboard.schedule import RampWindows, smoothstep
 from shared.robot import RobotDescription, load_robot
 from studio.chassis import ChassisFrame, roll_increment, virtual_chassis
 from studio.envs.config import LineFollowConfig
 from studio.extras import require
 from studio.openloop import FREQUENCY_HZ as BASE_FREQUENCY_HZ
-from studio.openloop import open_loop_gait
+from studio.openloop import ramped_open_loop
 from studio.sim import DivergenceError, SnakePhysics
 
 gym = require("gymnasium")
@@ -111,16 +110,10 @@ class LineFollowEnv(gym.Env):  # type: ignore[misc]
         """Residual mode: the hand-made gait's set-points at the end of every step (step i ends
         at t = i·Δt; row 0 is t = 0), blended in from rest as the onboard ramp-in does, rad."""
         c = self.config
-        t = c.policy_dt * np.arange(c.max_steps + 1)
-        windows = RampWindows.for_kinds([j.kind for j in self.robot.joints])
-        blend = np.array(
-            [smoothstep(ti, c.base_ramp, windows.in_begin, windows.in_end)[0] for ti in t]
-        )
-        return np.asarray(blend * open_loop_gait(self.robot)(t))
+        return ramped_open_loop(self.robot, c.policy_dt * np.arange(c.max_steps + 1), c.base_ramp)
 
-    def desired_setpoints(self, action: npt.ArrayLike) -> FloatArray:
-        """The joint set-points (rad) the next step aims at for ``action`` (clipped to ±1)."""
-        a = np.minimum(np.maximum(np.asarray(action, dtype=np.float64), -1.0), 1.0)
+    def _desired(self, a: FloatArray) -> FloatArray:
+        """The joint set-points (rad) the next step aims at for the clipped action ``a``."""
         if self._base is None:
             return np.asarray(a * self.action_range)
         row = min(self._steps + 1, len(self._base) - 1)
@@ -236,7 +229,7 @@ class LineFollowEnv(gym.Env):  # type: ignore[misc]
     ) -> tuple[npt.NDArray[np.float32], float, bool, bool, dict[str, Any]]:
         c = self.config
         a = np.minimum(np.maximum(np.asarray(action, dtype=np.float64), -1.0), 1.0)
-        desired = self.desired_setpoints(a)
+        desired = self._desired(a)
         self.last_desired = desired
         diverged: str | None = None
         clamps_before = self._clamps()
