@@ -36,7 +36,7 @@ import numpy as np
 from firmware_sim.bus import FirmwareSim
 from firmware_sim.plants import IdealPlant
 from onboard.cli import apply_realtime_options
-from onboard.executor import Executor, ExecutorConfig, FaultError, State
+from onboard.executor import Executor, ExecutorConfig, FaultError, State, sleep_then_spin
 from shared.gaitfile import parse_gait
 from shared.robot import description_hash, load_robot
 
@@ -131,21 +131,17 @@ def hold(rate_hz: float, seconds: float, spin: float | None = None) -> dict[str,
     }
 
 
-def bare_loop(rate_hz: float, seconds: float, spin: float) -> dict[str, float]:
-    """The machine's own floor: a deadline loop that only sleeps and spins as the executor
-    does, with nothing else in the process.  Its errors are the OS's and the VM's."""
+def bare_loop(rate_hz: float, seconds: float) -> dict[str, float]:
+    """The machine's own floor: a deadline loop that only waits as the executor does (its own
+    ``sleep_then_spin``, its default spin), with nothing else in the process.  Its errors are
+    the OS's and the VM's."""
     dt = 1.0 / rate_hz
-    spin = min(spin, 0.2 * dt)
+    spin = ExecutorConfig(rate_hz=rate_hz).period_spin
     n = int(seconds * rate_hz)
     starts = np.zeros(n)
     origin = time.monotonic()
     for k in range(n):
-        deadline = origin + (k + 1) * dt
-        remaining = deadline - time.monotonic()
-        if remaining > spin:
-            time.sleep(remaining - spin)
-        while time.monotonic() < deadline:
-            pass
+        sleep_then_spin(origin + (k + 1) * dt, spin, time.monotonic)
         starts[k] = time.monotonic()
     errors = np.abs(np.diff(starts) - dt)
     return {
@@ -237,7 +233,7 @@ def main() -> None:
         )
     print("the machine's floor, a bare deadline loop (sleep + spin, nothing else running):")
     for rate in (100.0, 200.0, 1000.0):
-        floor = bare_loop(rate, min(args.hold_seconds, 20.0), spin)
+        floor = bare_loop(rate, min(args.hold_seconds, 20.0))
         print(
             f"  {rate:>8.0f} Hz: |period error| p50 {floor['p50_us']:.1f} µs, "
             f"p99 {floor['p99_us']:.1f} µs, max {floor['max_us']:.0f} µs, "

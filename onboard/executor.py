@@ -95,6 +95,20 @@ class ExecutorConfig:
         if self.start_history < 2:
             raise ExecutorConfigError(f"start_history must be ≥ 2, got {self.start_history}")
 
+    @property
+    def period_spin(self) -> float:
+        """s actually spun before each deadline: ``spin``, at most ``spin_share`` of the period."""
+        return min(self.spin, self.spin_share / self.rate_hz)
+
+
+def sleep_then_spin(deadline: float, spin: float, clock: Callable[[], float]) -> None:
+    """Sleep until ``spin`` s before ``deadline`` (on ``clock``), then busy-wait the rest."""
+    remaining = deadline - clock()
+    if remaining > spin:
+        time.sleep(remaining - spin)
+    while clock() < deadline:
+        pass
+
 
 @dataclass
 class Stats:
@@ -126,7 +140,6 @@ class Executor:
         n = self.robot.n_joints
         self.coefficients = coefficients(self.gait)
         self.dt = 1.0 / self.config.rate_hz
-        self.spin = min(self.config.spin, self.config.spin_share * self.dt)
         self.gait_clock = GaitClock(self.coefficients, self.dt)
         self.ranges = MitRanges.for_robot(self.robot)
         self.encoder = CommandEncoder(self.ranges, n)
@@ -385,14 +398,9 @@ class Executor:
         if self.wait is not None:
             self.wait(deadline)
             return
-        remaining = deadline - self.clock()
-        if remaining > self.config.gc_slack:
+        if deadline - self.clock() > self.config.gc_slack:
             gc.collect(0)  # the youngest generation only: well under a millisecond
-            remaining = deadline - self.clock()
-        if remaining > self.spin:
-            time.sleep(remaining - self.spin)
-        while self.clock() < deadline:
-            pass
+        sleep_then_spin(deadline, self.config.period_spin, self.clock)
 
     def _safe_stop(self) -> None:
         """Zero gains with damping (kp 0, the actuators' watchdog kd), then FD to every node."""
