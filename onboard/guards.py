@@ -114,6 +114,35 @@ def rate_limit_ramp(
     return previous + moved, int(np.count_nonzero(moved != gap))
 
 
+def setpoint_guards_track(
+    previous: FloatArray,
+    targets: FloatArray,
+    envelope: Envelope,
+    max_rate: FloatArray,
+    dt: float,
+) -> tuple[FloatArray, int, int]:
+    """:func:`setpoint_guards` run over successive cycles' targets ``(cycle, joint)``, each
+    cycle starting from the last one's command.
+
+    Returns the commands ``(cycle, joint)`` and the joint-cycles each guard clamped (envelope,
+    rate limit): the same floats and counts as calling :func:`setpoint_guards` cycle by cycle,
+    with the finiteness checks and the envelope done once for all cycles (the simulator's hot
+    path).  Raises ValueError as the per-cycle guards do.
+    """
+    if not dt > 0.0:
+        raise ValueError(f"dt must be positive, got {dt}")
+    inside = envelope_guard(targets, envelope)
+    _check_finite("previous", previous)
+    step = max_rate * dt
+    commands = np.empty_like(inside.command)
+    command = previous
+    for k, target in enumerate(inside.command):
+        command = np.minimum(np.maximum(target, command - step), command + step)
+        commands[k] = command
+    limited = int(np.count_nonzero(commands != inside.command))
+    return commands, int(np.count_nonzero(inside.clamped)), limited
+
+
 def setpoint_guards(
     previous: FloatArray,
     desired: FloatArray,
@@ -154,6 +183,26 @@ def tracking_error(
     over = np.abs(measured - commanded) > limit
     streak = np.where(over, streak + 1, 0)
     return streak, streak >= cycles
+
+
+def tracking_error_run(
+    measured: FloatArray, commanded: FloatArray, limit: float, streak: IntArray, cycles: int
+) -> tuple[IntArray, BoolArray, float]:
+    """:func:`tracking_error` over successive cycles ``(cycle, joint)``: the streak after the
+    last cycle, which joints reached ``cycles`` at any cycle, and the largest |error| (rad).
+
+    Equal to calling :func:`tracking_error` cycle by cycle, in a few vectorised operations.
+    """
+    error = np.abs(measured - commanded)
+    over = error > limit
+    n = over.shape[0]
+    index = np.arange(n)[:, None]
+    # Streak at cycle k: cycles since the last one within the limit, or the carried streak
+    # plus k + 1 when every cycle so far was over it.
+    last_within = np.maximum.accumulate(np.where(over, -1, index), axis=0)
+    streaks: IntArray = np.where(last_within < 0, streak + index + 1, index - last_within)
+    lost: BoolArray = np.any(streaks >= cycles, axis=0)
+    return streaks[-1], lost, float(error.max())
 
 
 def twist_windup(measured: FloatArray, twist_limit: FloatArray) -> BoolArray:

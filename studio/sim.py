@@ -26,7 +26,9 @@ from onboard.guards import (
     envelope_guard,
     rate_limit_ramp,
     setpoint_guards,
+    setpoint_guards_track,
     tracking_error,
+    tracking_error_run,
 )
 from shared.mjcf import build_mjcf
 from shared.robot import RobotDescription
@@ -245,28 +247,31 @@ class SnakePhysics:
             raise ValueError(f"cycles must be at least 1, got {cycles}")
         targets = start + (end - start) * (np.arange(1, cycles + 1)[:, None] / cycles)
         # The guards depend only on the previous set-point, so the cycles' set-points come first.
-        setpoints, setpoint = np.empty_like(targets), self.setpoint
-        for k, target in enumerate(targets):
-            setpoint, inside, limited = setpoint_guards(
-                setpoint, target, self.envelope, self.max_rate, self.command_dt
-            )
-            self.guard_counts.envelope += int(np.count_nonzero(inside.clamped))
-            self.guard_counts.rate_limit += int(np.count_nonzero(limited.clamped))
-            setpoints[k] = setpoint
+        setpoints, enveloped, limited = setpoint_guards_track(
+            self.setpoint, targets, self.envelope, self.max_rate, self.command_dt
+        )
+        self.guard_counts.envelope += enveloped
+        self.guard_counts.rate_limit += limited
         return self._run_cycles(setpoints)
 
     def _run_cycles(self, setpoints: FloatArray) -> FloatArray:
         """Apply guarded set-points (cycle, joint), one command cycle each; tracking watched
-        every cycle, divergence once at the end.  Returns the last set-point."""
+        every cycle (from the angles sampled at each cycle's end), divergence once at the end.
+        Returns the last set-point."""
         m, d, n = self.model, self.data, self.substeps_per_command
-        ctrl, index = d.ctrl, self._actuator_index
-        trace, worst = self.setpoint_trace, 0.0
-        for setpoint in setpoints:
+        ctrl, qpos, index, joints = d.ctrl, d.qpos, self._actuator_index, self._qpos_index
+        measured = np.empty_like(setpoints)
+        for k, setpoint in enumerate(setpoints):
             ctrl[index] = setpoint
             mujoco.mj_step(m, d, nstep=n)
-            if trace is not None:
-                trace.append(setpoint)
-            worst = max(worst, self._watch_tracking(setpoint))
+            measured[k] = qpos[joints]
+        if self.setpoint_trace is not None:
+            self.setpoint_trace.extend(setpoints)
+        self._tracking_streak, lost, worst = tracking_error_run(
+            measured, setpoints, self.tracking_limit, self._tracking_streak, self.tracking_cycles
+        )
+        if lost.any():
+            self.tracking_fault = True
         self.last_tracking_error = worst
         self.setpoint = setpoints[-1]
         self._check_divergence()
