@@ -11,7 +11,14 @@
 * ``warm_start.json``: the behaviour-cloning losses, when ``[train] warm_start = "openloop"``
   (``studio.warmstart``)
 * ``best_policy.zip`` + ``best_metrics.json``: the best evaluation by counting speed *among
-  rollouts that pass the sidewinding metrics* (none is written until one passes)
+  rollouts that pass the sidewinding metrics* (none is written until one passes).  With
+  ``[train] speed_tie`` > 0, an evaluation within that many m/s of the best counts as a tie and
+  wins it by a smaller lateral divergence: the 20 m goal caps the counting speed at
+  goal / episode length, so every policy that reaches the goal ties on speed alone.
+
+``[train] init_policy`` starts PPO from a saved policy's parameters instead of a random network
+(a fine-tuning stage: e.g. a zoo policy trained with other reward weights; the observation and
+action spaces must match).  A relative path is taken from the project root.
 """
 
 from __future__ import annotations
@@ -39,6 +46,7 @@ from studio.rollout import record_rollout, rollout_report
 BaseCallback = require("stable_baselines3.common.callbacks").BaseCallback
 
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
+PROJECT_ROOT = CONFIG_DIR.parents[1]
 
 
 @dataclass(frozen=True)
@@ -60,7 +68,11 @@ class PPOSettings:
 @dataclass(frozen=True)
 class TrainSettings:
     total_timesteps: int = 2_000_000
-    vec_env: str = "subproc"  # "subproc" (one process per env) or "dummy" (one process)
+    # "blocks" (the copies cut into vec_blocks blocks, one in this process and the others in
+    # worker processes: studio.vecenv), "subproc" (one process per copy) or "dummy" (one
+    # after the other in this process).
+    vec_env: str = "blocks"
+    vec_blocks: int = 2
     torch_threads: int = 1
     eval_every: int = 50_000  # timesteps
     checkpoint_minutes: float = 5.0
@@ -72,10 +84,29 @@ class TrainSettings:
     warm_start_epochs: int = 30
     warm_start_corridor: float = 50.0  # m: demonstrations are not cut short by the corridor
     warm_start_ramp: float = 4.0  # s: demonstrations blend onto the gait from rest
+    # Fine-tuning stage: a policy .zip whose parameters PPO starts from ("" = a random network).
+    init_policy: str = ""
+    # m/s: evaluations this close to the best counting speed are ranked by lateral divergence.
+    speed_tie: float = 0.0
 
     def __post_init__(self) -> None:
         if self.warm_start not in ("none", "openloop"):
             raise ValueError(f"warm_start is 'none' or 'openloop', got {self.warm_start!r}")
+        if self.vec_env not in ("blocks", "subproc", "dummy"):
+            raise ValueError(f"vec_env is 'blocks', 'subproc' or 'dummy', got {self.vec_env!r}")
+        if self.vec_blocks < 1:
+            raise ValueError(f"vec_blocks must be at least 1, got {self.vec_blocks!r}")
+        if self.init_policy and self.warm_start != "none":
+            raise ValueError("init_policy and warm_start both set: a run starts from one of them")
+        if not self.speed_tie >= 0.0:
+            raise ValueError(f"speed_tie must be >= 0 m/s, got {self.speed_tie!r}")
+
+    def init_policy_path(self) -> Path | None:
+        """``init_policy`` resolved (relative to the project root), or None when unset."""
+        if not self.init_policy:
+            return None
+        path = Path(self.init_policy)
+        return path if path.is_absolute() else PROJECT_ROOT / path
 
 
 @dataclass(frozen=True)
@@ -177,8 +208,6 @@ def train(
     ``out`` unless resuming."""
     sb3 = require("stable_baselines3")
     torch = require("torch")
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
-
     load_robot(robot)  # fail early on a bad robot name
     out.mkdir(parents=True, exist_ok=True)
     checkpoint = out / "checkpoint.zip"
@@ -189,45 +218,91 @@ def train(
     if not resume:
         (out / "config.toml").write_text(config.to_toml())
         (out / "command.txt").write_text(shlex.join(sys.argv) + f"\nseed {seed}\n")
-    torch.set_num_threads(config.train.torch_threads)
-    factories = [_make_env(robot, config.env, seed * 1000 + i) for i in range(config.ppo.n_envs)]
-    vec = (
-        SubprocVecEnv(factories, start_method="forkserver")
-        if config.train.vec_env == "subproc"
-        else DummyVecEnv(factories)
-    )
-    p = config.ppo
     if resume:
+        torch.set_num_threads(config.train.torch_threads)
+        vec = make_vec_env(robot, config, seed)
         model = sb3.PPO.load(checkpoint, env=vec, device="cpu")
     else:
-        model = sb3.PPO(
-            "MlpPolicy",
-            vec,
-            n_steps=p.n_steps,
-            batch_size=p.batch_size,
-            n_epochs=p.n_epochs,
-            learning_rate=p.learning_rate,
-            gamma=p.gamma,
-            gae_lambda=p.gae_lambda,
-            clip_range=p.clip_range,
-            ent_coef=p.ent_coef,
-            max_grad_norm=p.max_grad_norm,
-            policy_kwargs={"net_arch": list(p.net_arch), "log_std_init": p.log_std_init},
-            seed=seed,
-            device="cpu",
-            verbose=0,
-        )
+        model = new_model(robot, config, seed)
         if config.train.warm_start == "openloop":
             _warm_start(model, robot, config, seed, out)
+        init = config.train.init_policy_path()
+        if init is not None:
+            _load_parameters(model, init)
     callback = _Progress(out, robot, config, progress)
     remaining = max(config.train.total_timesteps - model.num_timesteps, 0)
     try:
         model.learn(remaining, callback=callback, reset_num_timesteps=not resume)
     finally:
         model.save(checkpoint)
-        vec.close()
+        model.get_env().close()
         callback.close()
     return callback.summary()
+
+
+def make_vec_env(robot: str, config: TrainConfig, seed: int) -> Any:
+    """The vectorised env ``[train] vec_env`` names, ``[ppo] n_envs`` copies seeded from
+    ``seed``."""
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    from studio.vecenv import BlockVecEnv
+
+    factories = [_make_env(robot, config.env, seed * 1000 + i) for i in range(config.ppo.n_envs)]
+    settings = config.train
+    if settings.vec_env == "blocks":
+        return BlockVecEnv(factories, shares=settings.vec_blocks)
+    if settings.vec_env == "subproc":
+        return SubprocVecEnv(factories, start_method="forkserver")
+    return DummyVecEnv(factories)
+
+
+def new_model(robot: str, config: TrainConfig, seed: int) -> Any:
+    """A fresh SB3 PPO over :func:`make_vec_env` with the ``[ppo]`` settings (torch on
+    ``[train] torch_threads`` threads)."""
+    sb3 = require("stable_baselines3")
+    require("torch").set_num_threads(config.train.torch_threads)
+    p = config.ppo
+    return sb3.PPO(
+        "MlpPolicy",
+        make_vec_env(robot, config, seed),
+        n_steps=p.n_steps,
+        batch_size=p.batch_size,
+        n_epochs=p.n_epochs,
+        learning_rate=p.learning_rate,
+        gamma=p.gamma,
+        gae_lambda=p.gae_lambda,
+        clip_range=p.clip_range,
+        ent_coef=p.ent_coef,
+        max_grad_norm=p.max_grad_norm,
+        policy_kwargs={"net_arch": list(p.net_arch), "log_std_init": p.log_std_init},
+        seed=seed,
+        device="cpu",
+        verbose=0,
+    )
+
+
+def _load_parameters(model: Any, path: Path) -> None:
+    """The policy network of the saved model at ``path`` into ``model``.
+
+    Raises FileNotFoundError, or ValueError if it does not fit: other observation or action
+    spaces (joint count, residual phase inputs) or another network.  Two robots with the same
+    joint count fit each other's networks: which robot a policy is for is the config's to say.
+    """
+    if not path.is_file():
+        raise FileNotFoundError(f"init_policy {path}: no such file")
+    save_util = require("stable_baselines3.common.save_util")
+    data, _, _ = save_util.load_from_zip_file(path, device="cpu", load_data=True)
+    for space in ("observation_space", "action_space"):
+        theirs, ours = data.get(space), getattr(model, space)
+        if theirs != ours:
+            raise ValueError(
+                f"init_policy {path} does not fit this run: its {space} is "
+                f"{theirs}, this run's {ours}"
+            )
+    try:
+        model.set_parameters(str(path), exact_match=True, device="cpu")
+    except (RuntimeError, ValueError, KeyError) as exc:
+        raise ValueError(f"init_policy {path} does not fit this run's policy: {exc}") from exc
 
 
 def _warm_start(model: Any, robot: str, config: TrainConfig, seed: int, out: Path) -> None:
@@ -257,9 +332,12 @@ class _Progress(BaseCallback):  # type: ignore[misc]
         self.out, self.robot, self.config = out, robot, config
         self.csv_path = out / "learning_curve.csv"
         self.best_speed = -math.inf
+        self.best_divergence = math.inf
         best = out / "best_metrics.json"
         if best.exists():
-            self.best_speed = json.loads(best.read_text())["counting_speed"]
+            kept = json.loads(best.read_text())
+            self.best_speed = kept["counting_speed"]
+            self.best_divergence = kept["lateral_divergence"]
         self.started = time.monotonic()
         self.wall_offset = self._previous_wall()
         self.last_checkpoint = self.started
@@ -317,8 +395,9 @@ class _Progress(BaseCallback):  # type: ignore[misc]
             if new:
                 writer.writeheader()
             writer.writerow(row)
-        if report.passes and report.counting_speed > self.best_speed:
+        if report.passes and self._better(report):
             self.best_speed = report.counting_speed
+            self.best_divergence = report.lateral_divergence
             self.model.save(self.out / "best_policy.zip")
             best = dict(report.as_dict(), timesteps=self.num_timesteps, wall_s=wall)
             (self.out / "best_metrics.json").write_text(json.dumps(best, indent=2) + "\n")
@@ -330,12 +409,31 @@ class _Progress(BaseCallback):  # type: ignore[misc]
             )
         plot_learning_curve(self.csv_path, self.out / "learning_curve.png")
 
+    def _better(self, report: SidewindingReport) -> bool:
+        """Whether a passing evaluation beats the kept one (see the module's docstring)."""
+        return is_better(
+            report.counting_speed,
+            report.lateral_divergence,
+            self.best_speed,
+            self.best_divergence,
+            self.config.train.speed_tie,
+        )
+
     def close(self) -> None:
         if self.bar is not None:
             self.bar.close()
 
     def summary(self) -> dict[str, Any]:
         return {"best_counting_speed": self.best_speed, "out": str(self.out)}
+
+
+def is_better(
+    speed: float, divergence: float, best_speed: float, best_divergence: float, tie: float
+) -> bool:
+    """The best-policy rule: faster wins; within ``tie`` m/s of the best, straighter wins."""
+    if abs(speed - best_speed) <= tie:
+        return divergence < best_divergence
+    return speed > best_speed
 
 
 def plot_learning_curve(csv_path: Path, png_path: Path) -> None:

@@ -2,6 +2,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 from dataclasses import replace
 from pathlib import Path
 
@@ -13,7 +14,14 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 from studio.cli import main
 from studio.envs import LineFollowConfig, LineFollowEnv
-from studio.train import TrainConfig, default_config_path, train
+from studio.train import (
+    CONFIG_DIR,
+    TrainConfig,
+    TrainSettings,
+    default_config_path,
+    is_better,
+    train,
+)
 
 
 @pytest.mark.parametrize("robot", ["eels", "seels"])
@@ -125,3 +133,81 @@ def test_cli_rollout_of_a_trained_policy(
     assert out.exists()
     assert main(["rollout", str(tmp_path / "none.zip"), "--robot", "eels", "--out", str(out)]) == 2
     np.testing.assert_array_equal(np.load(out)["joint_names"][:2], ["twist_00", "bend_00"])
+
+
+def test_best_policy_rule_breaks_speed_ties_by_lateral_divergence() -> None:
+    # Faster wins outside the tie band; inside it, straighter wins; nothing beats itself.
+    assert is_better(0.60, 2.0, -math.inf, math.inf, 0.01)
+    assert is_better(0.70, 2.0, 0.60, 0.4, 0.01)
+    assert not is_better(0.59, 0.1, 0.60, 0.4, 0.0)
+    assert is_better(0.665, 0.5, 0.668, 1.2, 0.01)
+    assert not is_better(0.668, 1.3, 0.665, 1.2, 0.01)
+    assert not is_better(0.668, 1.2, 0.668, 1.2, 0.01)
+
+
+@pytest.mark.parametrize(
+    ("settings", "message"),
+    [
+        ({"vec_env": "threads"}, "vec_env"),
+        ({"vec_blocks": 0}, "vec_blocks"),
+        ({"speed_tie": -0.1}, "speed_tie"),
+        ({"init_policy": "p.zip", "warm_start": "openloop"}, "both set"),
+    ],
+)
+def test_bad_train_settings_are_refused(settings: dict[str, object], message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        TrainSettings(**settings)  # type: ignore[arg-type]
+
+
+def _tiny(config: TrainConfig, **train_settings: object) -> TrainConfig:
+    return replace(
+        config,
+        env=replace(config.env, max_steps=20),
+        ppo=replace(config.ppo, n_envs=2, n_steps=32, batch_size=64, n_epochs=1, net_arch=(16,)),
+        train=replace(
+            config.train, total_timesteps=64, vec_env="blocks", eval_every=10**6, **train_settings
+        ),
+    )
+
+
+def test_a_run_starts_from_init_policy_and_refuses_one_that_does_not_fit(
+    tmp_path: Path,
+) -> None:
+    config = _tiny(TrainConfig.load(default_config_path("seels")))
+    train("seels", tmp_path / "first", config, seed=1, progress=False)
+    saved = tmp_path / "first" / "checkpoint.zip"
+    before = PPO.load(saved, device="cpu").policy.state_dict()
+    # Zero learning rate: the second run's network must still be the first run's.
+    frozen = replace(config.ppo, learning_rate=0.0)
+    second = replace(_tiny(config, init_policy=str(saved)), ppo=frozen)
+    train("seels", tmp_path / "second", second, seed=2, progress=False)
+    after = PPO.load(tmp_path / "second" / "checkpoint.zip", device="cpu").policy.state_dict()
+    for name, value in before.items():
+        np.testing.assert_array_equal(after[name].numpy(), value.numpy(), err_msg=name)
+    # A residual-mode run cannot start from an absolute-set-point network (2 more inputs).
+    residual = TrainConfig.load(CONFIG_DIR / "eels-residual.toml")
+    eels = _tiny(residual, init_policy=str(saved))
+    with pytest.raises(ValueError, match="does not fit"):
+        train("eels", tmp_path / "third", eels, progress=False)
+    missing = _tiny(config, init_policy=str(tmp_path / "none.zip"))
+    with pytest.raises(FileNotFoundError, match="init_policy"):
+        train("seels", tmp_path / "fourth", missing, progress=False)
+
+
+def test_committed_fine_tuning_configs_start_from_committed_zoo_policies() -> None:
+    for name in ("eels-residual-straight", "seels-straight"):
+        config = TrainConfig.load(CONFIG_DIR / f"{name}.toml")
+        path = config.train.init_policy_path()
+        assert path is not None and path.is_file(), name
+        assert config.train.speed_tie > 0
+
+
+def test_blocks_train_the_same_network_as_dummy(tmp_path: Path) -> None:
+    base = _tiny(TrainConfig.load(default_config_path("seels")))
+    weights = []
+    for vec_env in ("dummy", "blocks"):
+        config = replace(base, train=replace(base.train, vec_env=vec_env, total_timesteps=128))
+        train("seels", tmp_path / vec_env, config, seed=3, progress=False)
+        weights.append(PPO.load(tmp_path / vec_env / "checkpoint.zip").policy.state_dict())
+    for name, value in weights[0].items():
+        np.testing.assert_array_equal(weights[1][name].numpy(), value.numpy(), err_msg=name)
