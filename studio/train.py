@@ -12,8 +12,8 @@
   (``studio.warmstart``)
 * ``best_policy.zip`` + ``best_metrics.json``: the best evaluation by counting speed *among
   rollouts that pass the sidewinding metrics* (none is written until one passes).  With
-  ``[train] speed_tie`` > 0, an evaluation within that many m/s of the best counts as a tie and
-  wins it by a smaller lateral divergence: the 20 m goal caps the counting speed at
+  ``[train] speed_tie`` > 0, an evaluation within that many m/s of the fastest passing one counts
+  as a tie and wins it by a smaller lateral divergence: the 20 m goal caps the counting speed at
   goal / episode length, so every policy that reaches the goal ties on speed alone.
 
 ``[train] init_policy`` starts PPO from a saved policy's parameters instead of a random network
@@ -338,6 +338,12 @@ class _Progress(BaseCallback):  # type: ignore[misc]
             kept = json.loads(best.read_text())
             self.best_speed = kept["counting_speed"]
             self.best_divergence = kept["lateral_divergence"]
+        # The fastest passing evaluation so far: the tie band hangs from it (on resume, from
+        # the learning curve), so a chain of ties cannot creep down in speed.
+        self.top_speed = max(
+            [float(r["counting_speed"]) for r in self._rows() if r["passes"] == "True"],
+            default=self.best_speed,
+        )
         self.started = time.monotonic()
         self.wall_offset = self._previous_wall()
         self.last_checkpoint = self.started
@@ -347,10 +353,14 @@ class _Progress(BaseCallback):  # type: ignore[misc]
             tqdm = require("tqdm").tqdm
             self.bar = tqdm(total=config.train.total_timesteps, unit="step", smoothing=0.05)
 
-    def _previous_wall(self) -> float:
+    def _rows(self) -> list[dict[str, str]]:
         if not self.csv_path.exists():
-            return 0.0
-        rows = list(csv.DictReader(self.csv_path.open()))
+            return []
+        with self.csv_path.open(newline="") as handle:
+            return list(csv.DictReader(handle))
+
+    def _previous_wall(self) -> float:
+        rows = self._rows()
         return float(rows[-1]["wall_s"]) if rows else 0.0
 
     def _on_training_start(self) -> None:
@@ -395,7 +405,10 @@ class _Progress(BaseCallback):  # type: ignore[misc]
             if new:
                 writer.writeheader()
             writer.writerow(row)
-        if report.passes and self._better(report):
+        better = report.passes and self._better(report)
+        if report.passes:
+            self.top_speed = max(self.top_speed, report.counting_speed)
+        if better:
             self.best_speed = report.counting_speed
             self.best_divergence = report.lateral_divergence
             self.model.save(self.out / "best_policy.zip")
@@ -416,6 +429,7 @@ class _Progress(BaseCallback):  # type: ignore[misc]
             report.lateral_divergence,
             self.best_speed,
             self.best_divergence,
+            self.top_speed,
             self.config.train.speed_tie,
         )
 
@@ -428,12 +442,25 @@ class _Progress(BaseCallback):  # type: ignore[misc]
 
 
 def is_better(
-    speed: float, divergence: float, best_speed: float, best_divergence: float, tie: float
+    speed: float,
+    divergence: float,
+    best_speed: float,
+    best_divergence: float,
+    top_speed: float,
+    tie: float,
 ) -> bool:
-    """The best-policy rule: faster wins; within ``tie`` m/s of the best, straighter wins."""
-    if abs(speed - best_speed) <= tie:
-        return divergence < best_divergence
-    return speed > best_speed
+    """The best-policy rule for a passing evaluation against the kept one.
+
+    ``top_speed`` is the fastest passing evaluation before this one.  Within ``tie`` m/s of
+    the fastest (this one included) the smaller lateral divergence wins; a kept policy that
+    fell out of that band loses to any evaluation in it; otherwise the faster wins.
+    """
+    low = max(top_speed, speed) - tie
+    if speed < low:
+        return False
+    if best_speed < low:
+        return True
+    return divergence < best_divergence
 
 
 def plot_learning_curve(csv_path: Path, png_path: Path) -> None:

@@ -136,13 +136,18 @@ def test_cli_rollout_of_a_trained_policy(
 
 
 def test_best_policy_rule_breaks_speed_ties_by_lateral_divergence() -> None:
-    # Faster wins outside the tie band; inside it, straighter wins; nothing beats itself.
-    assert is_better(0.60, 2.0, -math.inf, math.inf, 0.01)
-    assert is_better(0.70, 2.0, 0.60, 0.4, 0.01)
-    assert not is_better(0.59, 0.1, 0.60, 0.4, 0.0)
-    assert is_better(0.665, 0.5, 0.668, 1.2, 0.01)
-    assert not is_better(0.668, 1.3, 0.665, 1.2, 0.01)
-    assert not is_better(0.668, 1.2, 0.668, 1.2, 0.01)
+    inf = math.inf
+    # (speed, divergence) against the kept (speed, divergence) and the fastest so far.
+    assert is_better(0.60, 2.0, -inf, inf, -inf, 0.01)  # the first passing one
+    assert is_better(0.70, 2.0, 0.60, 0.4, 0.60, 0.01)  # faster, beyond the band
+    assert not is_better(0.59, 0.1, 0.60, 0.4, 0.60, 0.0)  # no band: slower loses
+    assert is_better(0.665, 0.5, 0.668, 1.2, 0.668, 0.01)  # a tie, straighter
+    assert not is_better(0.668, 1.3, 0.665, 1.2, 0.668, 0.01)  # a tie, less straight
+    assert not is_better(0.668, 1.2, 0.668, 1.2, 0.668, 0.01)  # nothing beats itself
+    # The band hangs from the fastest: ties cannot creep down in speed.
+    assert not is_better(0.657, 0.1, 0.665, 0.5, 0.668, 0.01)
+    # A faster one moves the band past the kept one, which then loses even if straighter.
+    assert is_better(0.69, 0.9, 0.675, 0.5, 0.68, 0.01)
 
 
 @pytest.mark.parametrize(
