@@ -84,7 +84,10 @@ def build_parser() -> argparse.ArgumentParser:
         description=(
             "Train a PPO policy on the line-following task. Settings come from the robot's "
             "committed config (studio/configs/ROBOT.toml) or --config; DIR gets the config, "
-            "checkpoints, the learning curve (CSV + PNG) and the best sidewinding policy."
+            "checkpoints, the learning curve (CSV + PNG) and the best sidewinding policy. "
+            "Fine-tuning stages start from a saved policy ([train] init_policy, e.g. "
+            "studio/configs/seels-straight.toml); [train] vec_env = 'blocks' steps the envs on "
+            "every core with the same numbers as one process."
         ),
     )
     train.add_argument("--robot", required=True, help=f"bundled name ({robots})")
