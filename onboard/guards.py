@@ -195,6 +195,9 @@ def tracking_error_run(
     """
     error = np.abs(measured - commanded)
     over = error > limit
+    worst = float(error.max())
+    if not worst > limit:  # the usual case: every joint within the limit every cycle
+        return np.zeros_like(streak), np.zeros(streak.shape, dtype=bool), worst
     n = over.shape[0]
     index = np.arange(n)[:, None]
     # Streak at cycle k: cycles since the last one within the limit, or the carried streak
@@ -202,7 +205,7 @@ def tracking_error_run(
     last_within = np.maximum.accumulate(np.where(over, -1, index), axis=0)
     streaks: IntArray = np.where(last_within < 0, streak + index + 1, index - last_within)
     lost: BoolArray = np.any(streaks >= cycles, axis=0)
-    return streaks[-1], lost, float(error.max())
+    return streaks[-1], lost, worst
 
 
 def twist_windup(measured: FloatArray, twist_limit: FloatArray) -> BoolArray:
