@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable
 from typing import Any
 
+import cloudpickle
 import numpy as np
 import pytest
 from stable_baselines3.common.monitor import Monitor
@@ -83,6 +85,9 @@ class _Failing(LineFollowEnv):  # type: ignore[misc]
 
 
 def test_an_error_in_a_worker_copy_reaches_the_training_process() -> None:
+    # The worker must rebuild _Failing without importing this file (pytest's own path setup).
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])
+
     def broken() -> Any:
         return Monitor(_Failing("seels", CONFIG))
 
