@@ -1,0 +1,76 @@
+#!/usr/bin/env python3
+"""How far a zoo policy's recorded figures carry off its one deterministic rollout.
+
+Each zoo entry's metrics come from a single rollout: flat ground, µ = 1, the line along the
+start pose.  This rolls each policy out again, ``--seeds`` times, with the ground-and-link
+friction drawn from ``--friction LOW HIGH`` and the start yaw drawn uniformly (the env's
+``friction_range`` / ``randomize_start_yaw``; the line turns with the robot), and prints the
+counting speed, the lateral divergence of each rollout, and how many pass the sidewinding gates
+and the 0.5 m divergence target.
+
+    .venv/bin/python benchmarks/zoo_robustness.py [--entries eels eels-straight ...]
+        [--seeds 5] [--friction 0.8 1.2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+from pathlib import Path
+
+from stable_baselines3 import PPO
+
+from studio.envs import LineFollowConfig, LineFollowEnv
+from studio.rollout import record_rollout, rollout_report
+
+ZOO = Path(__file__).resolve().parents[1] / "studio" / "zoo"
+TARGET_DIVERGENCE = 0.5  # m, the RL issue's limit
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument(
+        "--entries", nargs="+", default=sorted(p.parent.name for p in ZOO.glob("*/policy.zip"))
+    )
+    parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--friction", type=float, nargs=2, default=(0.8, 1.2))
+    args = parser.parse_args()
+    low, high = args.friction
+    print(f"# {args.seeds} rollouts each, friction U({low}, {high}), start yaw U(-π, π)")
+    print("| entry | counting speed, m/s | lateral divergence, m | gates pass | ≤ 0.5 m |")
+    print("|---|---|---|---|---|")
+    for name in args.entries:
+        entry = ZOO / name
+        robot = json.loads((entry / "metrics.json").read_text())["robot"]
+        config = dataclasses.replace(
+            LineFollowConfig.from_toml(entry / "config.toml"),
+            friction_range=(low, high),
+            randomize_start_yaw=True,
+        )
+        model = PPO.load(entry / "policy.zip", device="cpu")
+
+        def policy(obs, model=model):  # type: ignore[no-untyped-def]
+            return model.predict(obs, deterministic=True)[0]
+
+        speeds, lateral, passing = [], [], 0
+        for seed in range(args.seeds):
+            env = LineFollowEnv(robot, config)
+            rollout = record_rollout(env, policy, seed=seed)
+            twist = [i for i, j in enumerate(env.robot.joints) if j.kind == "twist"]
+            report = rollout_report(rollout, twist)
+            speeds.append(report.counting_speed)
+            lateral.append(report.lateral_divergence)
+            passing += report.passes
+        within = sum(d <= TARGET_DIVERGENCE for d in lateral)
+        print(
+            f"| {name} | {min(speeds):.3f}–{max(speeds):.3f} "
+            f"| {' '.join(f'{d:.2f}' for d in lateral)} "
+            f"| {passing}/{args.seeds} | {within}/{args.seeds} |",
+            flush=True,
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
