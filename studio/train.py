@@ -86,7 +86,7 @@ class TrainSettings:
     warm_start_ramp: float = 4.0  # s: demonstrations blend onto the gait from rest
     # Fine-tuning stage: a policy .zip whose parameters PPO starts from ("" = a random network).
     init_policy: str = ""
-    # m/s: evaluations this close to the best counting speed are ranked by lateral divergence.
+    # m/s: passing evaluations this close to the fastest one tie; the straighter wins the tie.
     speed_tie: float = 0.0
 
     def __post_init__(self) -> None:
