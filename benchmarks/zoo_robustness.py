@@ -21,8 +21,8 @@ from pathlib import Path
 
 from stable_baselines3 import PPO
 
-from studio.envs import LineFollowConfig, LineFollowEnv
-from studio.rollout import record_rollout, rollout_report
+from studio.envs import LineFollowConfig
+from studio.train import evaluate
 
 ZOO = Path(__file__).resolve().parents[1] / "studio" / "zoo"
 TARGET_DIVERGENCE = 0.5  # m, the RL issue's limit
@@ -49,19 +49,10 @@ def main() -> int:
             randomize_start_yaw=True,
         )
         model = PPO.load(entry / "policy.zip", device="cpu")
-
-        def policy(obs, model=model):  # type: ignore[no-untyped-def]
-            return model.predict(obs, deterministic=True)[0]
-
-        speeds, lateral, passing = [], [], 0
-        for seed in range(args.seeds):
-            env = LineFollowEnv(robot, config)
-            rollout = record_rollout(env, policy, seed=seed)
-            twist = [i for i, j in enumerate(env.robot.joints) if j.kind == "twist"]
-            report = rollout_report(rollout, twist)
-            speeds.append(report.counting_speed)
-            lateral.append(report.lateral_divergence)
-            passing += report.passes
+        reports = [evaluate(model, robot, config, seed) for seed in range(args.seeds)]
+        speeds = [r.counting_speed for r in reports]
+        lateral = [r.lateral_divergence for r in reports]
+        passing = sum(r.passes for r in reports)
         within = sum(d <= TARGET_DIVERGENCE for d in lateral)
         print(
             f"| {name} | {min(speeds):.3f}–{max(speeds):.3f} "

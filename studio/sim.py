@@ -25,9 +25,7 @@ from onboard.guards import (
     Envelope,
     envelope_guard,
     rate_limit_ramp,
-    setpoint_guards,
     setpoint_guards_track,
-    tracking_error,
     tracking_error_run,
 )
 from shared.mjcf import build_mjcf
@@ -196,29 +194,7 @@ class SnakePhysics:
 
         Returns the set-point that was applied.  Raises DivergenceError.
         """
-        setpoint, inside, limited = setpoint_guards(
-            self.setpoint, desired, self.envelope, self.max_rate, self.command_dt
-        )
-        self.guard_counts.envelope += int(inside.clamped.sum())
-        self.guard_counts.rate_limit += int(limited.clamped.sum())
-        self.setpoint = setpoint
-        self.data.ctrl[self._actuator_index] = setpoint
-        mujoco.mj_step(self.model, self.data, nstep=self.substeps_per_command)
-        if self.setpoint_trace is not None:
-            self.setpoint_trace.append(setpoint)
-        self.last_tracking_error = self._watch_tracking(setpoint)
-        self._check_divergence()
-        return setpoint
-
-    def _watch_tracking(self, setpoint: FloatArray) -> float:
-        measured = self.data.qpos[self._qpos_index]
-        self._tracking_streak, lost = tracking_error(
-            measured, setpoint, self.tracking_limit, self._tracking_streak, self.tracking_cycles
-        )
-        if lost.any():
-            self.tracking_fault = True
-        error = np.abs(measured - setpoint)
-        return float(error.max())
+        return self._guarded_cycles(np.asarray(desired, dtype=np.float64)[None])
 
     def hold(self, desired: FloatArray, cycles: int) -> FloatArray:
         """Run ``cycles`` command cycles towards one held target (a policy step).
@@ -246,6 +222,10 @@ class SnakePhysics:
         if cycles < 1:
             raise ValueError(f"cycles must be at least 1, got {cycles}")
         targets = start + (end - start) * (np.arange(1, cycles + 1)[:, None] / cycles)
+        return self._guarded_cycles(targets)
+
+    def _guarded_cycles(self, targets: FloatArray) -> FloatArray:
+        """One command cycle per row of ``targets`` (cycle, joint), each through the guards."""
         # The guards depend only on the previous set-point, so the cycles' set-points come first.
         setpoints, enveloped, limited = setpoint_guards_track(
             self.setpoint, targets, self.envelope, self.max_rate, self.command_dt
