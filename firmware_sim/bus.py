@@ -199,8 +199,9 @@ class FirmwareSim:
         Between physics steps it waits *in* the bus receive, so a frame is handled as soon as
         it arrives (reply latency ≈ the bus's, not a physics step) and the clock is read once
         per wake-up.  When it falls behind it runs the missed steps back to back, up to
-        :data:`MAX_CATCH_UP` steps; beyond that it records the lag in ``behind_s`` and resets
-        the schedule rather than racing.
+        :data:`MAX_CATCH_UP` steps, and handles the frames that have arrived between every two
+        of them, so a reply never waits more than one physics step behind its command; beyond
+        that it records the lag in ``behind_s`` and resets the schedule rather than racing.
         """
         origin = time.monotonic() - self.time
         while not stop.is_set():
@@ -212,7 +213,10 @@ class FirmwareSim:
                     self.behind_s = max(self.behind_s, due - self.time)
                     origin = now - self.time
                     break
-                self._flush_due()
+                if steps:
+                    self.poll()  # frames that came in during the previous step
+                else:
+                    self._flush_due()
                 self.step()
                 steps += 1
                 if callable(on_step):

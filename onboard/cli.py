@@ -21,7 +21,8 @@ from onboard.sdnotify import Notifier
 from onboard.verify import verify_gait_file
 from shared import __version__
 from shared.errors import SnakegaitError
-from shared.robot import bundled_robots, describe, load_robot
+from shared.gaitfile import GaitFile
+from shared.robot import RobotDescription, bundled_robots, describe, load_robot
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -30,7 +31,7 @@ def build_parser() -> argparse.ArgumentParser:
         description=(
             "Run certified, signed snakegait gaits on the robot over SocketCAN. `verify` checks "
             "a gait file the way `run` will before anything reaches the bus; `robot` shows the "
-            "description the daemon drives. The executor (`run`) is still to come."
+            "description the daemon drives; `run` executes a verified gait over CAN."
         ),
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
@@ -124,11 +125,26 @@ def run_gait(args: argparse.Namespace) -> int:
     def on_signal(signum: int, frame: FrameType | None) -> None:
         signals.append(signum)
 
-    signal.signal(signal.SIGTERM, on_signal)
-    signal.signal(signal.SIGINT, on_signal)
+    # Restored on the way out, so a caller running this in its own process (the tests) gets
+    # its Ctrl-C back.
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        return _run_on_bus(args, robot, config, report.gait, signals)
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+
+
+def _run_on_bus(
+    args: argparse.Namespace,
+    robot: RobotDescription,
+    config: ExecutorConfig,
+    gait: GaitFile,
+    signals: list[int],
+) -> int:
     try:
         bus = can.Bus(interface=args.interface, channel=args.channel)
-    except (can.CanError, OSError, ValueError) as exc:
+    except (can.CanError, OSError, ValueError, NotImplementedError) as exc:
         print(
             f"snakegait-onboard: cannot open {args.interface}:{args.channel}: {exc}",
             file=sys.stderr,
@@ -137,22 +153,22 @@ def run_gait(args: argparse.Namespace) -> int:
     log = RunLog(args.log_dir, channel=args.channel) if args.log_dir else None
     systemd = Notifier()
 
-    def on_event(line: str) -> None:
+    def on_event(kind: str, line: str) -> None:
         print(line, flush=True)
         if log is not None:
-            log.event("lifecycle" if "-> " in line else "guard", text=line)
+            log.event(kind, text=line)
 
     pace = _Pace(log, systemd)
     executor = Executor(
         robot,
-        report.gait,
+        gait,
         bus,
         config,
         on_event=on_event,
         frame_sink=log.frame if log is not None else None,
         on_cycle=pace,
     )
-    code = 0
+    code, stopped = 0, "the gait's run is complete"
     try:
         executor.arm()
         systemd.notify("READY=1")
@@ -161,20 +177,22 @@ def run_gait(args: argparse.Namespace) -> int:
             stop=lambda: bool(signals),
             abort=lambda: "second signal: immediate safe stop" if len(signals) > 1 else None,
         )
+        if signals:
+            stopped = f"{signal.Signals(signals[0]).name}: ramped out on request"
     except FaultError as exc:
         if executor.state != State.FAULT:  # failed while arming: still leave the motors safe
             executor.fault(str(exc))
         print(f"snakegait-onboard: FAULT: {exc}", file=sys.stderr, flush=True)
         if log is not None:
             log.event("fault", reason=str(exc))
-        code = 1
+        code, stopped = 1, f"FAULT: {exc}"
     finally:
         systemd.notify("STOPPING=1")
         bus.shutdown()
         s = executor.stats
         summary = (
             f"{s.cycles} cycles, {s.overruns} overruns (worst {s.worst_lateness * 1000:.2f} ms "
-            f"late), {s.clamps} clamps, final state {executor.state.value}"
+            f"late), {s.clamps} clamps, final state {executor.state.value}; stopped: {stopped}"
         )
         print(f"snakegait-onboard: {summary}", flush=True)
         if log is not None:
@@ -185,6 +203,7 @@ def run_gait(args: argparse.Namespace) -> int:
                 overruns=s.overruns,
                 clamps=s.clamps,
                 state=executor.state.value,
+                stopped=stopped,
             )
             log.close()
         systemd.close()

@@ -11,7 +11,13 @@ overrun streak); encode all frames; send.  The loop sleeps to just before the de
 the rest; a late cycle is counted, never made up by bursting.
 
 FAULT sends damping commands (kp 0, the actuator's watchdog kd), then ``FD`` to every node, and
-the run ends with the reason.  Units: rad, rad/s, s.
+the run ends with the reason.  Every exception that leaves the loop (a bus error from
+``bus.send`` as much as a fault check) takes that same safe stop and ends as
+:class:`FaultError`.  Feedback is stale when a node has not answered the commands of
+``stale_cycles`` cycles that were actually sent: a stall of the executor's own process sends
+nothing, so it shows as an overrun (an ``overrun`` event with its lateness), not as silence.
+Events reach ``on_event`` typed: ``(kind, line)`` with kind ``lifecycle``, ``guard`` or
+``loop``.  Units: rad, rad/s, s.
 """
 
 from __future__ import annotations
@@ -129,7 +135,7 @@ class Executor:
     # Lock-step hook: when set, waiting for a deadline is handed to it (a simulator advancing
     # its own time, with ``clock`` reading that time) instead of sleeping.  Tests only.
     wait: Callable[[float], None] | None = None
-    on_event: Callable[[str], None] = lambda line: None
+    on_event: Callable[[str, str], None] = lambda kind, line: None  # (kind, line), see above
     # Every frame sent (received=False) and every reply read (True): (time, id, data, received).
     frame_sink: Callable[[float, int, bytes, bool], None] | None = None
     on_cycle: Callable[[Executor], None] | None = None  # after each cycle's frames are sent
@@ -172,11 +178,11 @@ class Executor:
 
     # --- bus ---------------------------------------------------------------------------------
 
-    def _event(self, text: str) -> None:
-        self.on_event(f"{self.clock():.6f} {self.state.value}: {text}")
+    def _event(self, kind: str, text: str) -> None:
+        self.on_event(kind, f"{self.clock():.6f} {self.state.value}: {text}")
 
     def _transition(self, state: State, why: str) -> None:
-        self._event(f"-> {state.value} ({why})")
+        self._event("lifecycle", f"-> {state.value} ({why})")
         self.state = state
 
     def _send_all(self, frames: npt.NDArray[np.uint8] | list[bytes]) -> None:
@@ -224,9 +230,19 @@ class Executor:
     # --- lifecycle ---------------------------------------------------------------------------
 
     def arm(self) -> None:
-        """Zero-gain commands, then FC to each node; wait until every node has answered."""
+        """Zero-gain commands, then FC to each node; wait until every node has answered.
+        Raises FaultError (the caller takes the safe stop) when a node stays silent or the bus
+        fails."""
         if self.state != State.IDLE:
             raise RuntimeError(f"arm from {self.state.value}, not IDLE")
+        try:
+            self._arm()
+        except FaultError:
+            raise
+        except Exception as exc:
+            raise FaultError(f"arming: {_describe(exc)}") from exc
+
+    def _arm(self) -> None:
         self._send_all(self.encoder.encode(0.0, 0.0, 0.0, 0.0, 0.0))
         self._send_special(ENTER_MOTOR_MODE)
         heard = np.zeros(self.robot.n_joints, dtype=bool)
@@ -300,7 +316,7 @@ class Executor:
         if clamped:
             self.stats.clamps += clamped
             for line in inside.events(self.robot.joint_names, target):
-                self._event(line)
+                self._event("guard", line)
         np.clip(rate, -self.max_rate, self.max_rate, out=rate)
         return self.encoder.encode(self.command, rate, self.kp, self.kd, 0.0)
 
@@ -363,6 +379,10 @@ class Executor:
         except FaultError as exc:
             self.fault(str(exc))
             raise
+        except Exception as exc:  # a bus error, or any bug: the same safe stop, then say why
+            reason = _describe(exc)
+            self.fault(reason)
+            raise FaultError(reason) from exc
         finally:
             gc.enable()
             gc.unfreeze()
@@ -390,6 +410,7 @@ class Executor:
         self.stats.overruns += 1
         self.stats.worst_lateness = max(self.stats.worst_lateness, lateness)
         self._late_streak += 1
+        self._event("loop", f"overrun: {lateness * 1000:.2f} ms late, schedule restarted")
         if self._late_streak >= self.config.overrun_streak:
             raise FaultError(f"{self._late_streak} cycles in a row overran")
         return False
@@ -403,12 +424,39 @@ class Executor:
         sleep_then_spin(deadline, self.config.period_spin, self.clock)
 
     def _safe_stop(self) -> None:
-        """Zero gains with damping (kp 0, the actuators' watchdog kd), then FD to every node."""
-        self._send_all(self.encoder.encode(self.measured, 0.0, 0.0, self.damping_kd, 0.0))
-        self._send_special(EXIT_MOTOR_MODE)
+        """Zero gains with damping (kp 0, the actuators' watchdog kd), then FD to every node.
+
+        Best effort, frame by frame: a frame the bus refuses does not keep the others from
+        being sent (a node that misses its frames damps on its own watchdog)."""
+        frames = [*self.encoder.encode(self.measured, 0.0, 0.0, self.damping_kd, 0.0)]
+        failed: list[str] = []
+        for batch in (frames, [EXIT_MOTOR_MODE] * self.robot.n_joints):
+            for joint, (message, frame) in enumerate(zip(self._messages, batch, strict=True)):
+                try:
+                    self._send_one(message, frame)
+                except Exception as exc:
+                    failed.append(f"{self.robot.joints[joint].name}: {_describe(exc)}")
+        if failed:
+            self._event(
+                "lifecycle",
+                f"safe stop: {len(failed)} frames not sent (the nodes' watchdogs damp): "
+                f"{failed[0]}",
+            )
+
+    def _send_one(self, message: can.Message, frame: npt.NDArray[np.uint8] | bytes) -> None:
+        message.data = bytearray(frame)
+        self.bus.send(message)
+        if self.frame_sink is not None:
+            self.frame_sink(time.time(), message.arbitration_id, bytes(message.data), False)
 
     def fault(self, reason: str) -> None:
         """Go to FAULT now: damping commands, then FD to every node."""
         self.fault_reason = reason
         self._transition(State.FAULT, reason)
         self._safe_stop()
+
+
+def _describe(exc: BaseException) -> str:
+    """``Type: message`` of an unexpected exception, for the fault record."""
+    text = str(exc)
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__

@@ -5,9 +5,9 @@
    openloop``, and the last fallback): the first whose distillation certifies is used, and the
    demo says which;
 2. distill (fit → certify → sign) with a demo key generated into the output folder;
-3. firmware_sim with the MuJoCo plant, and ``snakegait-onboard run`` on the signed gait — on
-   SocketCAN ``vcan0`` as two processes when it exists, else on python-can's ``virtual`` bus in
-   this process (fwsim in a thread);
+3. firmware_sim with the MuJoCo plant in a process of its own, and ``snakegait-onboard run`` on
+   the signed gait in another — on SocketCAN ``vcan0`` when the kernel has it, else on the
+   ``unixcan`` python-can interface (shared/unixcan.py) between the two processes;
 4. the bus run measured from firmware_sim's ground truth with the same function as the studio's
    replay (``studio.replay.line_coordinates``), and the two compared.
 
@@ -25,19 +25,15 @@ import shutil
 import socket
 import subprocess
 import sys
-import threading
 import time
 import uuid
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import can
 import numpy as np
 
-from firmware_sim.bus import FirmwareSim
-from firmware_sim.plants.mujoco_plant import MujocoPlant, TelemetryWriter
-from onboard.cli import main as onboard_main
+from firmware_sim.process import FirmwareProcess, FirmwareProcessError
 from shared.errors import SnakegaitError
 from shared.gaitfile import GaitFile, save_gait
 from shared.gaitsig import sign_gait
@@ -129,30 +125,53 @@ class BusRun:
     onboard_exit: int
     telemetry: Path
     logs: Path
+    firmware_pid: int
+    interrupted: bool = False
 
 
-def _run_virtual(
-    robot: RobotDescription, gait: Path, keys: Path, out: Path, duration: float
-) -> BusRun:
+def bus_choice() -> tuple[str, str, str]:
+    """``(interface, channel, description)`` of the bus the demo runs on: kernel ``vcan0``
+    where it exists, else python-can's ``unixcan`` between processes (shared/unixcan.py)."""
+    if vcan_available():
+        return "socketcan", VCAN, f"socketcan {VCAN}"
+    channel = f"@snakegait-demo-{uuid.uuid4().hex[:12]}"
+    return "unixcan", channel, f"unixcan {channel} (Unix socket between processes)"
 
-    channel = f"snakegait-demo-{uuid.uuid4()}"
-    bus = can.Bus(interface="virtual", channel=channel)
-    plant = MujocoPlant(robot)
-    sim = FirmwareSim(robot, bus, plant, physics_dt=plant.timestep)
+
+def _run_bus(robot: RobotDescription, gait: Path, keys: Path, out: Path, duration: float) -> BusRun:
+    """firmware_sim (MuJoCo plant) in a process of its own, then ``snakegait-onboard run`` in
+    another; firmware_sim is always ended, whatever happened.  A Ctrl-C reaches the executor,
+    which ramps out; the demo waits for it, then ends firmware_sim."""
+    interface, channel, description = bus_choice()
     telemetry_path = out / "telemetry.jsonl"
-    stop = threading.Event()
-    with TelemetryWriter(telemetry_path) as writer:
-        thread = threading.Thread(
-            target=sim.run_realtime, args=(stop, lambda s: writer.maybe_write(s.plant))
+    firmware_args = ["--robot", robot.name, "--plant", "mujoco", "--interface", interface]
+    firmware_args += ["--channel", channel, "--telemetry", str(telemetry_path)]
+    firmware = FirmwareProcess(firmware_args, log=out / "fwsim.log")
+    try:
+        firmware.start()
+    except FirmwareProcessError as exc:
+        raise DemoError(str(exc)) from exc
+    interrupted = False
+    try:
+        _say(f"firmware_sim runs in its own process (pid {firmware.pid}) on {description}")
+        onboard = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "onboard",
+                *_onboard_args(robot, gait, keys, out, duration, interface, channel),
+            ]
         )
-        thread.start()
-        try:
-            code = onboard_main(_onboard_args(robot, gait, keys, out, duration, "virtual", channel))
-        finally:
-            stop.set()
-            thread.join(timeout=10)
-            bus.shutdown()
-    return BusRun("virtual (one process)", code, telemetry_path, out / "onboard")
+        while True:
+            try:
+                code = onboard.wait()
+                break
+            except KeyboardInterrupt:
+                interrupted = True  # the executor got the same SIGINT: it is ramping out
+                _say("interrupted: waiting for the executor's ramp-out (again: immediate stop)")
+    finally:
+        firmware.stop()
+    return BusRun(description, code, telemetry_path, out / "onboard", firmware.pid, interrupted)
 
 
 def _onboard_args(
@@ -180,47 +199,6 @@ def _onboard_args(
         "--log-dir",
         str(out / "onboard"),
     ]
-
-
-def _run_vcan(
-    robot: RobotDescription, gait: Path, keys: Path, out: Path, duration: float
-) -> BusRun:
-    telemetry_path = out / "telemetry.jsonl"
-    bindir = Path(sys.executable).parent
-    fwsim_cmd = [
-        str(bindir / "snakegait-fwsim"),
-        "--robot",
-        robot.name,
-        "--plant",
-        "mujoco",
-        "--interface",
-        "socketcan",
-        "--channel",
-        VCAN,
-        "--telemetry",
-        str(telemetry_path),
-    ]
-    with (out / "fwsim.log").open("w") as log:
-        fwsim = subprocess.Popen(fwsim_cmd, stdout=subprocess.PIPE, stderr=log, text=True)
-        try:
-            assert fwsim.stdout is not None
-            ready = fwsim.stdout.readline()
-            if "ready" not in ready:
-                raise DemoError(f"firmware_sim did not start: {ready.strip() or 'no output'}")
-            onboard = subprocess.run(
-                [
-                    str(bindir / "snakegait-onboard"),
-                    *_onboard_args(robot, gait, keys, out, duration, "socketcan", VCAN),
-                ],
-                check=False,
-            )
-        finally:
-            fwsim.terminate()
-            rest, _ = fwsim.communicate(timeout=10)
-            log.write(ready + rest)
-    return BusRun(
-        f"socketcan {VCAN} (two processes)", onboard.returncode, telemetry_path, out / "onboard"
-    )
 
 
 def bus_metrics(telemetry: Path, robot: RobotDescription, run_start: float) -> dict[str, float]:
@@ -292,8 +270,10 @@ def main_demo(args: argparse.Namespace) -> int:
     signature = sign_gait(gait_path, key)
     _say(f"signed {gait_path} -> {signature}")
 
-    runner = _run_vcan if vcan_available() else _run_virtual
-    bus_run = runner(robot, gait_path, trusted, out, duration)
+    bus_run = _run_bus(robot, gait_path, trusted, out, duration)
+    if bus_run.interrupted:
+        _say(f"interrupted: the executor exited {bus_run.onboard_exit}; logs in {out}")
+        return 130
     events = _events(bus_run.logs)
     summary_event = next((e for e in reversed(events) if e.get("kind") == "summary"), {})
     faults = [e.get("reason", "") for e in events if e.get("kind") == "fault"]
@@ -307,6 +287,7 @@ def main_demo(args: argparse.Namespace) -> int:
         "robot": robot.name,
         "source": source,
         "bus": bus_run.interface,
+        "firmware_sim": f"own process (pid {bus_run.firmware_pid})",
         "gait": gait.gait_id,
         "bus_run": bus,
         "replay": replay.model_dump() if replay else None,
@@ -348,7 +329,8 @@ def _print_table(s: dict[str, Any], out: Path, has_replay: bool) -> None:
     ]
     width = max(len(r[0]) for r in rows)
     print()
-    print(f"snakegait demo: {s['robot']}, gait {s['gait']} from {s['source']}, bus {s['bus']}")
+    print(f"snakegait demo: {s['robot']}, gait {s['gait']} from {s['source']}")
+    print(f"  bus: {s['bus']}; firmware_sim in its {s['firmware_sim']}")
     for name, a, b in rows:
         print(f"  {name:<{width}}  {a:>18}  {b:>14}")
     print(f"  bus / replay distance: {s['distance_ratio']:.3f} (goal ≥ 0.95)")

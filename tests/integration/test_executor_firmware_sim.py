@@ -51,7 +51,7 @@ class Rig:
             self.gait,
             host,
             config,
-            on_event=self.events.append,
+            on_event=lambda kind, line: self.events.append(line),
             clock=lambda: self.sim.time,
             wait=self.sim.advance_to,
         )
