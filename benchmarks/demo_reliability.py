@@ -46,7 +46,7 @@ def _one_run(out: Path, robot: str, duration: float | None, log: Path) -> dict[s
         return row
     summary = json.loads(summary_path.read_text())
     events = [json.loads(line) for line in (out / "onboard" / "events.jsonl").open()]
-    worst = max((e["worst_late_ms"] for e in events if e.get("kind") == "loop"), default=0.0)
+    worst = max((e.get("worst_late_ms", 0.0) for e in events), default=0.0)
     row.update(
         bus=summary["bus"].split(" ")[0],
         faults=summary["faults"],

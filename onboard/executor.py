@@ -17,7 +17,7 @@ the run ends with the reason.  Every exception that leaves the loop (a bus error
 ``stale_cycles`` cycles that were actually sent: a stall of the executor's own process sends
 nothing, so it shows as an overrun (an ``overrun`` event with its lateness), not as silence.
 Events reach ``on_event`` typed: ``(kind, line)`` with kind ``lifecycle``, ``guard`` or
-``loop``.  Units: rad, rad/s, s.
+``overrun``.  Units: rad, rad/s, s.
 """
 
 from __future__ import annotations
@@ -410,7 +410,7 @@ class Executor:
         self.stats.overruns += 1
         self.stats.worst_lateness = max(self.stats.worst_lateness, lateness)
         self._late_streak += 1
-        self._event("loop", f"overrun: {lateness * 1000:.2f} ms late, schedule restarted")
+        self._event("overrun", f"overrun: {lateness * 1000:.2f} ms late, schedule restarted")
         if self._late_streak >= self.config.overrun_streak:
             raise FaultError(f"{self._late_streak} cycles in a row overran")
         return False

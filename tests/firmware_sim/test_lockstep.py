@@ -105,3 +105,55 @@ def test_hard_stops_stall_the_joint() -> None:
     for _ in range(10):
         plant.step(np.full(robot.n_joints, -150.0), 0.001)
     assert np.all(plant.position < upper)  # and it can leave the stop again
+
+
+class _SlowPlant(IdealPlant):
+    """An ideal plant that takes 3 ms of wall time per 1 ms physics step, so that the real-time
+    loop is always catching up; at its ``send_at``-th step the host sends a command (a frame
+    that arrives in the middle of a catch-up), and each step records how many replies the host
+    has by then."""
+
+    def __init__(self, robot, host: can.BusABC, send_at: int) -> None:  # type: ignore[no-untyped-def]
+        super().__init__(robot)
+        self.host, self.send_at, self.steps = host, send_at, 0
+        self.replies_at_step: list[int] = []
+        self.received: list[can.Message] = []
+
+    def step(self, torque, dt: float) -> None:  # type: ignore[no-untyped-def]
+        import time  # noqa: PLC0415
+
+        time.sleep(0.003)
+        super().step(torque, dt)
+        self.steps += 1
+        self.received += _replies(self.host)
+        self.replies_at_step.append(len(self.received))
+        if self.steps == self.send_at:
+            self.host.send(
+                can.Message(arbitration_id=1, data=ENTER_MOTOR_MODE, is_extended_id=False)
+            )
+
+
+def test_a_frame_arriving_during_a_catch_up_is_answered_within_one_physics_step(buses) -> None:  # type: ignore[no-untyped-def]
+    import threading  # noqa: PLC0415
+
+    host, firmware = buses
+    robot = load_robot("eels")
+    plant = _SlowPlant(robot, host, send_at=20)
+    sim = FirmwareSim(robot, firmware, plant, physics_dt=0.001)
+    stop = threading.Event()
+    thread = threading.Thread(target=sim.run_realtime, args=(stop, lambda s: None))
+    thread.start()
+    try:
+        deadline = 200
+        while plant.steps < 40 and deadline:
+            stop.wait(0.01)
+            deadline -= 1
+    finally:
+        stop.set()
+        thread.join(timeout=5)
+    assert plant.steps >= 40
+    assert sim.behind_s > 0.01  # it was catching up the whole time
+    # Sent at the end of step 20; read by the loop before step 21; so the host holds the
+    # reply by the end of step 21 (counted in steps, not in wall time: lock-step by design).
+    assert plant.replies_at_step[19] == 0
+    assert plant.replies_at_step[20] == 1, plant.replies_at_step[18:25]

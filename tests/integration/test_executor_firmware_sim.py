@@ -229,3 +229,67 @@ def test_stop_request_ramps_out(rig_for) -> None:  # type: ignore[no-untyped-def
     assert rig.executor.state == State.IDLE
     assert any("-> RAMP_OUT (stop requested)" in e for e in rig.events)
     assert rig.sim.time - start < 2.5  # ramp-in 0.5 s, 1 s, then the 0.5 s ramp-out
+
+
+def test_a_stall_of_the_executor_is_an_overrun_not_stale_feedback(rig_for) -> None:  # type: ignore[no-untyped-def]
+    # The whole process stops for 150 ms between two cycles (as this project's VMs do now and
+    # then): the simulator's time runs on, but no command was sent in between, so no node
+    # owes a reply for it.  The run goes on; the stall shows as one overrun, with its lateness.
+    rig = rig_for()
+    stalled: list[float] = []
+
+    def wait(deadline: float) -> None:
+        if rig.executor.state == State.RUNNING and not stalled:
+            stalled.append(rig.sim.time)
+            deadline += 0.15
+        rig.sim.advance_to(deadline)
+
+    rig.executor.wait = wait
+    rig.executor.arm()
+    rig.executor.run(duration=1.5)
+    assert rig.executor.state == State.IDLE
+    assert stalled
+    assert rig.executor.stats.overruns == 1
+    assert rig.executor.stats.worst_lateness == pytest.approx(0.15, abs=0.011)
+    overruns = [e for e in rig.events if "overrun:" in e]
+    assert len(overruns) == 1 and "ms late" in overruns[0]
+    assert not any("stale" in e for e in rig.events)
+
+
+class _RefusingBus(can.BusABC):
+    """A bus whose send fails ``refusals`` times from the ``after``-th frame on (ENOBUFS)."""
+
+    def __init__(self, inner: can.BusABC, after: int, refusals: int) -> None:
+        self.inner, self.after, self.refusals, self.sent = inner, after, refusals, 0
+        super().__init__(channel=None)
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        self.sent += 1
+        if self.sent > self.after and self.refusals > 0:
+            self.refusals -= 1
+            raise can.CanOperationError("Failed to transmit: No buffer space available", 105)
+        self.inner.send(msg, timeout)
+
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        return self.inner.recv(timeout), False
+
+
+def test_a_bus_error_on_send_takes_the_safe_stop_and_says_why(rig_for) -> None:  # type: ignore[no-untyped-def]
+    rig = rig_for()
+    rig.executor.bus = _RefusingBus(rig.executor.bus, after=20 * 120, refusals=1)
+    rig.executor.arm()
+    with pytest.raises(FaultError, match="CanOperationError: Failed to transmit"):
+        rig.executor.run(duration=3.0)
+    assert rig.executor.state == State.FAULT
+    assert "No buffer space" in (rig.executor.fault_reason or "")
+    _ended_safely(rig)  # damping and FD went out all the same
+
+
+def test_a_bus_that_refuses_the_safe_stop_too_still_ends_in_fault(rig_for) -> None:  # type: ignore[no-untyped-def]
+    rig = rig_for()
+    rig.executor.bus = _RefusingBus(rig.executor.bus, after=20 * 120, refusals=10_000)
+    rig.executor.arm()
+    with pytest.raises(FaultError, match="CanOperationError"):
+        rig.executor.run(duration=3.0)
+    assert rig.executor.state == State.FAULT
+    assert any("safe stop: 40 frames not sent" in e for e in rig.events)
