@@ -1,52 +1,52 @@
-"""`snakegait-onboard run` in one process against firmware_sim on a virtual bus: logs and exit."""
+"""`snakegait-onboard run` in this process against firmware_sim in a process of its own, over the
+``unixcan`` interface (real sockets between real processes): logs, exit codes, a lost bus.
+
+Wall-clock runs: each asserts counts with a wide margin (see the README's timing-test table)."""
 
 from __future__ import annotations
 
 import json
 import os
+import signal
 import threading
 import uuid
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-import can
 import pytest
 
-from firmware_sim.bus import FirmwareSim
-from firmware_sim.plants import IdealPlant
+from firmware_sim.process import FirmwareProcess
 from onboard.cli import apply_realtime_options, main
 from shared.gaitsig import sign_gait
 from shared.minisign import generate_key, write_key_pair
-from shared.robot import load_robot
 
 from ..onboard.test_verify import certify_by_hand
 
 
 @pytest.fixture
-def firmware():  # type: ignore[no-untyped-def]
-    channel = f"run-{uuid.uuid4()}"
-    robot = load_robot("eels")
-    bus = can.Bus(interface="virtual", channel=channel)
-    sim = FirmwareSim(robot, bus, IdealPlant(robot))
-    stop = threading.Event()
-    thread = threading.Thread(target=sim.run_realtime, args=(stop,))
-    thread.start()
-    yield channel
-    stop.set()
-    thread.join(timeout=5)
-    bus.shutdown()
+def firmware(tmp_path: Path) -> Iterator[tuple[FirmwareProcess, str]]:
+    """firmware_sim (ideal plant) in its own process, and the channel it carries."""
+    channel = f"@run-{uuid.uuid4().hex}"
+    process = FirmwareProcess(
+        ["--robot", "eels", "--plant", "ideal", "--interface", "unixcan", "--channel", channel],
+        log=tmp_path / "fwsim.log",
+    )
+    with process:
+        yield process, channel
 
 
-def test_run_writes_candump_and_event_logs(  # type: ignore[no-untyped-def]
-    firmware, tmp_path: Path, example_gait_dict: dict[str, Any], capsys
-) -> None:
+def _signed_gait(tmp_path: Path, gait_dict: dict[str, Any]) -> Path:
     key = generate_key()
     write_key_pair(key, tmp_path / "keys", "k")
     gait = tmp_path / "gait.json"
-    gait.write_text(json.dumps(certify_by_hand(dict(example_gait_dict, ramp_in=0.3, ramp_out=0.3))))
+    gait.write_text(json.dumps(certify_by_hand(dict(gait_dict, ramp_in=0.3, ramp_out=0.3))))
     sign_gait(gait, key)
-    logs = tmp_path / "logs"
-    code = main(
+    return gait
+
+
+def _run(tmp_path: Path, gait: Path, channel: str, seconds: float) -> int:
+    return main(
         [
             "run",
             str(gait),
@@ -55,19 +55,33 @@ def test_run_writes_candump_and_event_logs(  # type: ignore[no-untyped-def]
             "--robot",
             "eels",
             "--interface",
-            "virtual",
+            "unixcan",
             "--channel",
-            firmware,
+            channel,
             "--duration",
-            "1.2",
+            str(seconds),
             "--log-dir",
-            str(logs),
+            str(tmp_path / "logs"),
         ]
     )
+
+
+def test_run_writes_candump_and_event_logs(
+    firmware: tuple[FirmwareProcess, str],
+    tmp_path: Path,
+    example_gait_dict: dict[str, Any],
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    gait = _signed_gait(tmp_path, example_gait_dict)
+    logs = tmp_path / "logs"
+    previous = signal.getsignal(signal.SIGINT)
+    code = _run(tmp_path, gait, firmware[1], 1.2)
+    assert signal.getsignal(signal.SIGINT) is previous  # handed back: Ctrl-C works again
     out = capsys.readouterr().out
     assert code == 0, out
     assert "real-time options: none" in out
     assert "final state IDLE" in out
+    assert "stopped: the gait's run is complete" in out
     candump = (logs / "can.log").read_text().splitlines()
     # candump -L lines: "(timestamp) channel ID#DATA" and python-can's T/R direction
     assert all(line.startswith("(") and "#" in line for line in candump)
@@ -92,3 +106,29 @@ def test_realtime_options_are_reported() -> None:
     finally:
         os.sched_setaffinity(0, before)
     assert apply_realtime_options(None, None, False)[0].startswith("real-time options: none")
+
+
+def test_a_firmware_process_that_dies_mid_run_is_a_fault_with_its_reason(
+    firmware: tuple[FirmwareProcess, str],
+    tmp_path: Path,
+    example_gait_dict: dict[str, Any],
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    # firmware_sim carries the channel; killing it leaves the executor bus-off: the run must
+    # take the safe stop (whatever of it the bus still takes), exit 1 and say why.
+    gait = _signed_gait(tmp_path, example_gait_dict)
+    process, channel = firmware
+    killer = threading.Timer(1.0, os.kill, (process.pid, signal.SIGKILL))
+    killer.start()
+    try:
+        code = _run(tmp_path, gait, channel, 30.0)
+    finally:
+        killer.cancel()
+    captured = capsys.readouterr()
+    assert code == 1, captured.out
+    assert "FAULT: CanOperationError" in captured.err
+    assert "bus off" in captured.err
+    assert "Traceback" not in captured.err
+    events = [json.loads(line) for line in (tmp_path / "logs" / "events.jsonl").open()]
+    assert [e["kind"] for e in events][-2:] == ["fault", "summary"]
+    assert events[-1]["state"] == "FAULT" and "bus off" in events[-1]["stopped"]
