@@ -159,3 +159,20 @@ def sidewinding_report(
         max_abs_twist=float(twist),
         steps=len(centre_of_mass),
     )
+
+
+def power_share_below(trajectories: FloatArray, dt: float, cutoff_hz: float) -> float:
+    """Share of the joints' oscillation power below ``cutoff_hz`` (``trajectories`` (time,
+    joint) sampled every ``dt`` s; each joint detrended and Hann-windowed, joints weighted by
+    their power).  A gait a few sines can carry has nearly all of it low; a vibration, little."""
+    if trajectories.shape[0] < 4:
+        return float("nan")
+    x = trajectories - trajectories.mean(axis=0)
+    window = np.hanning(x.shape[0])[:, None]
+    power = np.abs(np.fft.rfft(x * window, axis=0)) ** 2
+    frequency = np.fft.rfftfreq(x.shape[0], dt)
+    power[0] = 0.0
+    total = float(power.sum())
+    if total == 0.0:
+        return 1.0
+    return float(power[frequency < cutoff_hz].sum() / total)

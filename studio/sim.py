@@ -65,6 +65,9 @@ class SnakePhysics:
     robot: RobotDescription
     command_rate_hz: float = 100.0
     friction: float | None = None  # overrides the description's µ (domain randomisation)
+    # s per MuJoCo step; None: the robot description's (the truth).  Training may take a
+    # coarser one (studio.envs.LineFollowConfig.physics_dt); nothing that certifies does.
+    timestep: float | None = None
     model: object = field(init=False)
     data: object = field(init=False)
     guard_counts: GuardCounts = field(init=False, default_factory=GuardCounts)
@@ -81,7 +84,10 @@ class SnakePhysics:
     def __post_init__(self) -> None:
         self.model = mujoco.MjModel.from_xml_string(build_mjcf(self.robot, "position"))
         self.data = mujoco.MjData(self.model)
-        timestep = self.robot.physics.timestep
+        timestep = self.robot.physics.timestep if self.timestep is None else self.timestep
+        if not timestep > 0:
+            raise ValueError(f"physics timestep must be positive, got {timestep}")
+        self.model.opt.timestep = timestep
         substeps = round(1.0 / (self.command_rate_hz * timestep))
         if substeps < 1 or abs(substeps * timestep * self.command_rate_hz - 1.0) > 1e-9:
             raise ValueError(

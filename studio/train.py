@@ -88,6 +88,12 @@ class TrainSettings:
     init_policy: str = ""
     # m/s: passing evaluations this close to the fastest one tie; the straighter wins the tie.
     speed_tie: float = 0.0
+    # "speed": keep the fastest passing evaluation (speed_tie above); "distilled": keep the
+    # one whose certified distilled gait does best (studio.evaluation): every evaluation then
+    # distils its rollout (fourier, distil_k harmonics), certifies and replays it.
+    select_on: str = "speed"
+    distil_k: int = 4
+    eval_draws: int = 0  # extra rollouts with friction and start yaw drawn (distilled mode)
 
     def __post_init__(self) -> None:
         if self.warm_start not in ("none", "openloop"):
@@ -98,6 +104,10 @@ class TrainSettings:
             raise ValueError(f"vec_blocks must be at least 1, got {self.vec_blocks!r}")
         if self.init_policy and self.warm_start != "none":
             raise ValueError("init_policy and warm_start both set: a run starts from one of them")
+        if self.select_on not in ("speed", "distilled"):
+            raise ValueError(f"select_on is 'speed' or 'distilled', got {self.select_on!r}")
+        if self.distil_k < 1 or self.eval_draws < 0:
+            raise ValueError("distil_k must be ≥ 1 and eval_draws ≥ 0")
         if not self.speed_tie >= 0.0:
             raise ValueError(f"speed_tie must be >= 0 m/s, got {self.speed_tie!r}")
 
@@ -193,6 +203,16 @@ CSV_FIELDS = (
     "lateral_divergence",
     "max_abs_twist",
     "steps",
+    # select_on = "distilled" only (studio.evaluation.Evaluation.row):
+    "clamp_share",
+    "power_below_2hz",
+    "draws_pass",
+    "worst_divergence",
+    "worst_distance",
+    "distilled_certified",
+    "distilled_distance",
+    "distilled_ratio",
+    "distilled_divergence",
 )
 
 
@@ -333,11 +353,14 @@ class _Progress(BaseCallback):  # type: ignore[misc]
         self.csv_path = out / "learning_curve.csv"
         self.best_speed = -math.inf
         self.best_divergence = math.inf
+        self.best_score: tuple[bool, bool, float] | None = None
         best = out / "best_metrics.json"
         if best.exists():
             kept = json.loads(best.read_text())
             self.best_speed = kept["counting_speed"]
             self.best_divergence = kept["lateral_divergence"]
+            if "score" in kept:
+                self.best_score = tuple(kept["score"])  # type: ignore[assignment]
         # The fastest passing evaluation so far: the tie band hangs from it (on resume, from
         # the learning curve), so a chain of ties cannot creep down in speed.
         self.top_speed = max(
@@ -385,7 +408,22 @@ class _Progress(BaseCallback):  # type: ignore[misc]
         return float(np.mean([i["r"] for i in infos])) if infos else float("nan")
 
     def _evaluate(self) -> None:
-        report = evaluate(self.model, self.robot, self.config.env, self.config.train.eval_seed)
+        t = self.config.train
+        evaluation = None
+        if t.select_on == "distilled":
+            from studio.evaluation import evaluate_policy
+
+            evaluation = evaluate_policy(
+                lambda obs: self.model.predict(obs, deterministic=True)[0],
+                self.robot,
+                self.config.env,
+                seed=t.eval_seed,
+                draws=t.eval_draws,
+                distil_k=t.distil_k,
+            )
+            report = evaluation.report
+        else:
+            report = evaluate(self.model, self.robot, self.config.env, t.eval_seed)
         wall = self.wall_offset + time.monotonic() - self.started
         row = {
             "timesteps": self.num_timesteps,
@@ -399,13 +437,20 @@ class _Progress(BaseCallback):  # type: ignore[misc]
                 if k in CSV_FIELDS
             }
         )
+        if evaluation is not None:
+            row.update(evaluation.row())
         new = not self.csv_path.exists()
         with self.csv_path.open("a", newline="") as handle:
             writer = csv.DictWriter(handle, fieldnames=CSV_FIELDS)
             if new:
                 writer.writeheader()
             writer.writerow(row)
-        better = report.passes and self._better(report)
+        if evaluation is not None:
+            from studio.evaluation import distilled_better
+
+            better = distilled_better(evaluation, self.best_score)
+        else:
+            better = report.passes and self._better(report)
         if report.passes:
             self.top_speed = max(self.top_speed, report.counting_speed)
         if better:
@@ -413,6 +458,9 @@ class _Progress(BaseCallback):  # type: ignore[misc]
             self.best_divergence = report.lateral_divergence
             self.model.save(self.out / "best_policy.zip")
             best = dict(report.as_dict(), timesteps=self.num_timesteps, wall_s=wall)
+            if evaluation is not None:
+                self.best_score = evaluation.score()
+                best.update(evaluation.row(), score=list(self.best_score))
             (self.out / "best_metrics.json").write_text(json.dumps(best, indent=2) + "\n")
         if self.bar is not None:
             self.bar.set_postfix(

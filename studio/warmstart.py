@@ -43,6 +43,12 @@ def open_loop_actions(env: LineFollowEnv, ramp_in: float, offset: float = 0.0) -
     ``ramp_in`` s as the onboard ramp-in does (no start-up jump)."""
     steps = env.config.policy_dt * np.arange(1, env.config.max_steps + 1)
     setpoints = ramped_open_loop(env.robot, steps, ramp_in, offset)
+    alpha = env.config.filter_alpha
+    if alpha < 1.0 and env.config.action_mode == "absolute":
+        # The action low-pass lags what it is given: give it the target whose filtered value
+        # is the gait (the filter inverted, from rest), so the executed set-points are the gait.
+        before = np.vstack([np.zeros((1, setpoints.shape[1])), setpoints[:-1]])
+        setpoints = (setpoints - (1.0 - alpha) * before) / alpha
     return np.asarray(np.clip(setpoints / env.action_range, -1.0, 1.0))
 
 

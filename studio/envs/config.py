@@ -41,6 +41,26 @@ class LineFollowConfig:
     residual_range: float = 0.3  # rad reached by action ±1 in residual mode
     base_ramp: float = 4.0  # s
 
+    # --- smoothness a formula can follow (0 / false = off: the paper's formulation as is) ---------
+    # First-order low-pass on the set-point target, cutoff Hz: u_t = u_{t-1} + α (target - u_{t-1}),
+    # α = 1 - exp(-2π f_c Δt).  A vibration above the cutoff is attenuated before any guard sees it.
+    action_filter_hz: float = 0.0
+    # The set-point's change over one policy step bounded by rate_share × the joint's set-point
+    # rate limit × Δt before the guards (with the linear hold: every command cycle's rate inside
+    # that share), so a change the rate-limit guard would clamp cannot be commanded at all.
+    rate_bound: bool = False
+    rate_share: float = 0.9
+    # legged_gym's action_rate / Isaac Lab's action_rate_l2: -c12 mean((a_t - a_{t-1})²) on the
+    # normalised actions; and a set-point acceleration penalty, -c13 mean((u_t - 2u_{t-1} +
+    # u_{t-2})²) on the executed set-points / action range (dof_acc's role, on what is commanded).
+    c12_action_rate: float = 0.0
+    c13_setpoint_acc: float = 0.0
+
+    # --- training physics ------------------------------------------------------------------
+    # s per MuJoCo step for training (0: the robot description's, the truth).  Certification,
+    # replay, evaluation and the demo always run at the description's step.
+    physics_dt: float = 0.0
+
     # --- reward (paper eq. 5-6) ------------------------------------------------------------
     progress_weight: float = 1.0  # per (m/s) of progress towards G_end
     c1_safety: float = 0.1  # C1: weight of exp(-d²/C2)
@@ -91,6 +111,10 @@ class LineFollowConfig:
             raise ValueError(f"setpoint_hold is 'zero' or 'linear', got {self.setpoint_hold!r}")
         if self.heading_axis not in (0, 1, 2):
             raise ValueError("heading_axis is 0, 1 or 2")
+        if self.action_filter_hz < 0 or not 0 < self.rate_share <= 1:
+            raise ValueError("action_filter_hz must be ≥ 0 Hz and rate_share within (0, 1]")
+        if self.c12_action_rate < 0 or self.c13_setpoint_acc < 0 or self.physics_dt < 0:
+            raise ValueError("c12_action_rate, c13_setpoint_acc and physics_dt must be ≥ 0")
         if self.corridor <= 0 or self.goal_distance <= 0 or self.max_steps < 1:
             raise ValueError("corridor, goal_distance and max_steps must be positive")
 
@@ -98,6 +122,18 @@ class LineFollowConfig:
     def policy_dt(self) -> float:
         """Seconds per env step."""
         return 1.0 / self.policy_rate_hz
+
+    @property
+    def filter_alpha(self) -> float:
+        """The low-pass's gain per policy step (1: no filter)."""
+        if self.action_filter_hz <= 0:
+            return 1.0
+        return 1.0 - math.exp(-2 * math.pi * self.action_filter_hz * self.policy_dt)
+
+    @property
+    def shapes_setpoints(self) -> bool:
+        """Whether the executed set-point is a state of its own (filter or rate bound on)."""
+        return self.action_filter_hz > 0 or self.rate_bound
 
     @property
     def commands_per_step(self) -> int:

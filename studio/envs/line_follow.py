@@ -78,7 +78,11 @@ class LineFollowEnv(gym.Env):  # type: ignore[misc]
         super().__init__()
         self.robot = robot if isinstance(robot, RobotDescription) else load_robot(robot)
         self.config = config or LineFollowConfig()
-        self.physics = SnakePhysics(self.robot, command_rate_hz=self.config.command_rate_hz)
+        self.physics = SnakePhysics(
+            self.robot,
+            command_rate_hz=self.config.command_rate_hz,
+            timestep=self.config.physics_dt or None,
+        )
         joints = self.robot.joints
         self.action_range = np.array(
             [
@@ -92,8 +96,17 @@ class LineFollowEnv(gym.Env):  # type: ignore[misc]
         self.torque_limits = self.robot.torque_limits()
         c = self.config
         self._shaping = bool(
-            c.c6_contact or c.c7_height or c.c8_roll or c.c9_torque or c.c10_tracking or c.c11_clamp
+            c.c6_contact
+            or c.c7_height
+            or c.c8_roll
+            or c.c9_torque
+            or c.c10_tracking
+            or c.c11_clamp
+            or c.c12_action_rate
+            or c.c13_setpoint_acc
         )
+        # The most a set-point may move in one policy step under ``rate_bound``, rad.
+        self.step_bound = c.rate_share * self.rate_limits * c.policy_dt
         n = self.robot.n_joints
         limit = self.config.observation_clip
         self._base = self._base_setpoints() if c.action_mode == "residual" else None
@@ -113,11 +126,19 @@ class LineFollowEnv(gym.Env):  # type: ignore[misc]
         return ramped_open_loop(self.robot, c.policy_dt * np.arange(c.max_steps + 1), c.base_ramp)
 
     def _desired(self, a: FloatArray) -> FloatArray:
-        """The joint set-points (rad) the next step aims at for the clipped action ``a``."""
+        """The joint set-points (rad) the next step aims at for the clipped action ``a``:
+        the action's target, through the low-pass and the rate bound when they are on."""
         if self._base is None:
-            return np.asarray(a * self.action_range)
-        row = min(self._steps + 1, len(self._base) - 1)
-        return np.asarray(self._base[row] + a * self.config.residual_range)
+            target = np.asarray(a * self.action_range)
+        else:
+            row = min(self._steps + 1, len(self._base) - 1)
+            target = np.asarray(self._base[row] + a * self.config.residual_range)
+        return shape_setpoint(
+            self._previous_desired, target, self.config.filter_alpha, self._step_bound()
+        )
+
+    def _step_bound(self) -> FloatArray | None:
+        return self.step_bound if self.config.rate_bound else None
 
     # --- task geometry ---------------------------------------------------------------------
 
@@ -143,7 +164,11 @@ class LineFollowEnv(gym.Env):  # type: ignore[misc]
                 [self._p / c.goal_distance, self._d / c.corridor],
                 self.physics.joint_positions() / self.action_range,
                 [self._psi / (math.pi / 2), self._psi_rate / c.psi_rate_scale],
-                self._previous_action,
+                # With a filter or rate bound the executed set-point is a state of its own:
+                # the policy sees it (normalised) where it would see its previous action.
+                self._previous_desired / self.action_range
+                if c.shapes_setpoints
+                else self._previous_action,
                 self.physics.joint_velocities() / self.rate_limits,
                 self._phase(),
             ]
@@ -169,7 +194,9 @@ class LineFollowEnv(gym.Env):  # type: ignore[misc]
     def _clamps(self) -> int:
         return self.physics.guard_counts.envelope + self.physics.guard_counts.rate_limit
 
-    def _shaping_terms(self, previous_axes: FloatArray | None, clamped: int) -> dict[str, float]:
+    def _shaping_terms(
+        self, previous_axes: FloatArray | None, clamped: int, a: FloatArray, desired: FloatArray
+    ) -> dict[str, float]:
         """The optional terms that keep a learned gait a real sidewinder (all ≤ 0)."""
         c, physics = self.config, self.physics
         terms: dict[str, float] = {}
@@ -192,6 +219,14 @@ class LineFollowEnv(gym.Env):  # type: ignore[misc]
         if c.c11_clamp:
             share = clamped / (c.commands_per_step * self.robot.n_joints)
             terms["clamp"] = -c.c11_clamp * share
+        if c.c12_action_rate:
+            terms["action_rate"] = -c.c12_action_rate * action_rate_cost(a, self._previous_action)
+        if c.c13_setpoint_acc:
+            terms["setpoint_acc"] = -c.c13_setpoint_acc * setpoint_acc_cost(
+                desired / self.action_range,
+                self._previous_desired / self.action_range,
+                self._before_previous_desired / self.action_range,
+            )
         return terms
 
     # --- gymnasium API ---------------------------------------------------------------------
@@ -219,6 +254,7 @@ class LineFollowEnv(gym.Env):  # type: ignore[misc]
         self._psi_rate = 0.0
         self._previous_action = np.zeros(self.robot.n_joints)
         self._previous_desired = np.zeros(self.robot.n_joints)
+        self._before_previous_desired = np.zeros(self.robot.n_joints)
         self._steps = 0
         self.last_desired = np.zeros(self.robot.n_joints)
         self._last_observation = self._observation()
@@ -253,12 +289,15 @@ class LineFollowEnv(gym.Env):  # type: ignore[misc]
             "heading": c.c4_heading * math.exp(-(self._psi**2) / c.c5_heading_width),
         }
         if self._shaping:
-            terms.update(self._shaping_terms(previous_axes, self._clamps() - clamps_before))
+            terms.update(
+                self._shaping_terms(previous_axes, self._clamps() - clamps_before, a, desired)
+            )
         tracking_fault = c.terminate_on_tracking_fault and self.physics.tracking_fault
         if c.tracking_fault_penalty:
             terms["tracking_fault"] = -c.tracking_fault_penalty if tracking_fault else 0.0
         reward = float(sum(terms.values()))
         self._previous_action = a
+        self._before_previous_desired = self._previous_desired
         self._previous_desired = desired
         reached = self._p <= 0.0
         left_corridor = self._d > c.corridor
@@ -280,3 +319,27 @@ class LineFollowEnv(gym.Env):  # type: ignore[misc]
         else:
             self._last_observation = self._observation()
         return self._last_observation, reward, terminated, truncated, info
+
+
+def shape_setpoint(
+    previous: FloatArray, target: FloatArray, alpha: float, step_bound: FloatArray | None
+) -> FloatArray:
+    """The set-point a policy step executes (rad): ``target`` through a first-order low-pass of
+    gain ``alpha`` per step (1: none) from ``previous``, then its change bounded by
+    ``step_bound`` rad per joint (None: unbounded)."""
+    shaped = previous + alpha * (target - previous) if alpha < 1.0 else target
+    if step_bound is not None:
+        shaped = previous + np.clip(shaped - previous, -step_bound, step_bound)
+    return np.asarray(shaped)
+
+
+def action_rate_cost(a: FloatArray, previous: FloatArray) -> float:
+    """mean((a_t - a_{t-1})²) over the joints (legged_gym's ``action_rate``, per joint)."""
+    delta = a - previous
+    return float(delta @ delta) / delta.size
+
+
+def setpoint_acc_cost(u: FloatArray, previous: FloatArray, before: FloatArray) -> float:
+    """mean((u_t - 2u_{t-1} + u_{t-2})²) over the joints: the set-point's second difference."""
+    second = u - 2.0 * previous + before
+    return float(second @ second) / second.size

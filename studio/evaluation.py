@@ -1,0 +1,130 @@
+"""One training evaluation: the policy's deterministic rollouts, and the gait it distils into.
+
+The product of the studio is a certified formula, so an evaluation scores what that formula does
+(``[train] select_on = "distilled"``): the nominal rollout (the description's own physics step,
+whatever step training used) is distilled (fourier, K harmonics of one fundamental), certified
+and replayed by :mod:`studio.pipeline`; ``eval_draws`` more rollouts draw friction µ ∈ U(0.8,
+1.2) and the start yaw, and the policy is judged on the *worst* of them (a gait that only keeps
+the line on one draw is no gait).  The smoothness figures of issue 15 are recorded too: the share
+of guard-clamped joint-cycles, and the share of the set-points' power below 2 Hz.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from typing import Any
+
+from studio.envs import LineFollowConfig, LineFollowEnv
+from studio.metrics import SidewindingReport, power_share_below
+from studio.pipeline import distil
+from studio.rollout import Rollout, record_rollout, rollout_report
+
+LOW_POWER_HZ = 2.0
+DRAW_FRICTION = (0.8, 1.2)
+TARGET_DIVERGENCE = 0.5  # m: the lateral divergence a kept policy aims to stay within
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    report: SidewindingReport  # the nominal rollout's
+    clamp_share: float  # guard-clamped joint-cycles / all joint-cycles, nominal rollout
+    power_below_2hz: float  # share of the set-points' power below 2 Hz, nominal rollout
+    draws_pass: bool  # every draw passes the sidewinding gates
+    worst_divergence: float  # m, the largest lateral divergence over the nominal run and draws
+    worst_distance: float  # m, the shortest distance along the line over them
+    distilled_certified: bool
+    distilled_distance: float  # m along the line, the certified replay (nan if none)
+    distilled_ratio: float  # replayed distance / the nominal rollout's distance
+    distilled_divergence: float  # m, the replay's lateral divergence
+
+    def row(self) -> dict[str, Any]:
+        """The columns this evaluation adds to the learning curve."""
+        return {
+            "clamp_share": round(self.clamp_share, 4),
+            "power_below_2hz": round(self.power_below_2hz, 4),
+            "draws_pass": self.draws_pass,
+            "worst_divergence": round(self.worst_divergence, 4),
+            "worst_distance": round(self.worst_distance, 3),
+            "distilled_certified": self.distilled_certified,
+            "distilled_distance": round(self.distilled_distance, 3),
+            "distilled_ratio": round(self.distilled_ratio, 4),
+            "distilled_divergence": round(self.distilled_divergence, 4),
+        }
+
+    def score(self) -> tuple[bool, bool, float]:
+        """What ``select_on = "distilled"`` maximises, in order: a certified gait that keeps
+        the target divergence (replay and every policy draw), then the replayed distance."""
+        keeps = (
+            self.distilled_divergence <= TARGET_DIVERGENCE
+            and self.worst_divergence <= TARGET_DIVERGENCE
+        )
+        distance = self.distilled_distance if self.distilled_certified else -math.inf
+        return self.distilled_certified, keeps, distance
+
+
+def distilled_better(new: Evaluation, kept: tuple[bool, bool, float] | None) -> bool:
+    """The selection rule on the product: a policy whose own rollout fails the sidewinding
+    gates, or whose gait does not certify, never wins; otherwise the higher
+    :meth:`Evaluation.score` does (``kept``: the kept one's score; a tie keeps the kept)."""
+    if not new.report.passes or not new.distilled_certified:
+        return False
+    return kept is None or new.score() > tuple(kept)
+
+
+def _clamp_share(env: LineFollowEnv, rollout: Rollout) -> float:
+    cycles = rollout.setpoint.shape[0] * env.robot.n_joints
+    counts = env.physics.guard_counts
+    return (counts.envelope + counts.rate_limit) / cycles if cycles else math.nan
+
+
+def evaluate_policy(
+    act: Callable[[Any], Any],
+    robot: str,
+    config: LineFollowConfig,
+    *,
+    seed: int,
+    draws: int = 0,
+    distil_k: int = 4,
+) -> Evaluation:
+    """Evaluate the policy ``act`` (observation → action); see the module docstring."""
+    exact = replace(config, physics_dt=0.0)
+    env = LineFollowEnv(robot, exact)
+    rollout = record_rollout(env, act, seed=seed)
+    twist = [i for i, j in enumerate(env.robot.joints) if j.kind == "twist"]
+    report = rollout_report(rollout, twist)
+    clamps = _clamp_share(env, rollout)
+    low = power_share_below(rollout.setpoint, env.physics.command_dt, LOW_POWER_HZ)
+    worst_divergence, worst_distance, draws_pass = (
+        report.lateral_divergence,
+        report.distance,
+        True,
+    )
+    drawn = replace(exact, friction_range=DRAW_FRICTION, randomize_start_yaw=True)
+    for draw in range(draws):
+        r = rollout_report(
+            record_rollout(LineFollowEnv(robot, drawn), act, seed=seed + 1 + draw), twist
+        )
+        worst_divergence = max(worst_divergence, r.lateral_divergence)
+        worst_distance = min(worst_distance, r.distance)
+        draws_pass = draws_pass and r.passes
+    certified, distance, ratio, divergence = False, math.nan, math.nan, math.nan
+    if report.distance > 0.5 and rollout.steps > 40:
+        result = distil(rollout, env.robot, k=distil_k, harmonic=True)
+        if result.certification.passed and result.certification.metrics is not None:
+            m = result.certification.metrics
+            certified, distance, divergence = True, m.distance, m.lateral_divergence
+            ratio = m.distance / report.distance
+    return Evaluation(
+        report=report,
+        clamp_share=clamps,
+        power_below_2hz=low,
+        draws_pass=draws_pass,
+        worst_divergence=worst_divergence,
+        worst_distance=worst_distance,
+        distilled_certified=certified,
+        distilled_distance=distance,
+        distilled_ratio=ratio,
+        distilled_divergence=divergence,
+    )
