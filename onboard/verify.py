@@ -2,7 +2,8 @@
 
 The order matters and is the contract (``snakegait-onboard verify`` and the start of ``run``):
 
-1. size: a gait file is small; anything over :data:`MAX_GAIT_BYTES` is refused unread;
+1. read once: a gait file is small; it is read in one open, at most :data:`MAX_GAIT_BYTES`
+   + 1 bytes, and anything longer is refused; every step below works on those bytes;
 2. signature: ``GAIT.minisig`` verifies against a trusted key in the key directory (key id
    selects it; global signature; the trusted comment names this gait id, robot, schema);
 3. schema: the file parses under the gait schema;
@@ -67,14 +68,8 @@ def verify_gait_file(
     """Run every check above; raises VerifyError (one line) on the first that fails."""
     path = Path(path)
     try:
-        size = path.stat().st_size
-    except OSError as exc:
-        raise VerifyError(f"{path}: cannot read gait file: {exc.strerror}") from exc
-    if size > MAX_GAIT_BYTES:
-        raise VerifyError(f"{path}: {size} bytes; a gait file is at most {MAX_GAIT_BYTES}")
-    try:
         keys = load_trusted_keys(keys_dir)
-        verified = verify_gait(path, keys, robot)
+        verified = verify_gait(path, keys, robot, max_bytes=MAX_GAIT_BYTES)
     except (SignatureError, GaitFileError) as exc:
         raise VerifyError(str(exc)) from exc
     gait = verified.gait

@@ -2,9 +2,10 @@
 
 The studio signs ``gait.json`` into ``gait.json.minisig`` with the trusted comment
 ``snakegait gait_id=<id> robot=<name> schema_version=<n>``; stock ``minisign -V`` shows it.  The
-robot verifies the signature against its trusted keys, *then* parses the file, and refuses a file
-whose contents disagree with what the signer vouched for — so a validly signed gait for one robot
-cannot be renamed into another's.
+robot reads the file *once*, verifies the signature over those bytes against its trusted keys,
+*then* parses the same bytes (what runs is exactly what was signed, even if the file changes on
+disk meanwhile), and refuses a file whose contents disagree with what the signer vouched for —
+so a validly signed gait for one robot cannot be renamed into another's.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from pathlib import Path
 
 from shared.errors import GaitFileError, SignatureError
 from shared.gaitfile import GaitFile, check_gait_for_robot, parse_gait
-from shared.minisign import PublicKey, SecretKey, Verified, sign_file, verify_file
+from shared.minisign import PublicKey, SecretKey, Verified, sign_file, signature_path, verify
 from shared.robot import RobotDescription
 
 COMMENT_PREFIX = "snakegait"
@@ -53,19 +54,54 @@ class VerifiedGait:
     signature: Verified
 
 
+def read_once(path: Path, max_bytes: int | None = None) -> bytes:
+    """The file's bytes from one open; raises GaitFileError when it cannot be read or holds
+    more than ``max_bytes`` (then only ``max_bytes + 1`` are ever read)."""
+    try:
+        with path.open("rb") as handle:
+            data = handle.read() if max_bytes is None else handle.read(max_bytes + 1)
+    except OSError as exc:
+        raise GaitFileError(f"{path}: cannot read gait file: {exc.strerror or exc}") from exc
+    if max_bytes is not None and len(data) > max_bytes:
+        raise GaitFileError(f"{path}: over {max_bytes} bytes; a gait file is at most that")
+    return data
+
+
 def verify_gait(
     path: str | Path,
     keys: dict[bytes, PublicKey] | PublicKey,
     robot: RobotDescription,
+    max_bytes: int | None = None,
 ) -> VerifiedGait:
-    """Signature first, then schema, then the trusted comment, then the robot it names.
+    """Read once, then signature, schema, the trusted comment and the robot it names, all
+    over the bytes read.
 
     Raises SignatureError (missing, untrusted or altered signature; comment disagrees with the
-    file) or GaitFileError (schema violation; wrong robot, description hash or joints).
+    file) or GaitFileError (unreadable or over ``max_bytes``; schema violation; wrong robot,
+    description hash or joints).
     """
     path = Path(path)
-    verified = verify_file(path, keys)
-    gait = parse_gait(path.read_bytes(), source=str(path))
+    data = read_once(path, max_bytes)
+    sig_path = signature_path(path)
+    try:
+        signature_text = sig_path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SignatureError(f"cannot read the signature {sig_path}: {exc}") from exc
+    return verify_gait_bytes(data, signature_text, keys, robot, source=str(path))
+
+
+def verify_gait_bytes(
+    data: bytes,
+    signature_text: str,
+    keys: dict[bytes, PublicKey] | PublicKey,
+    robot: RobotDescription,
+    source: str = "<gait>",
+) -> VerifiedGait:
+    """:func:`verify_gait` on bytes already read (the signature checked over ``data`` itself,
+    then ``data`` parsed)."""
+    path = source
+    verified = verify(data, signature_text, keys, source=f"{source}.minisig")
+    gait = parse_gait(data, source=source)
     vouched = parse_trusted_comment(verified.trusted_comment)
     actual = {
         "gait_id": gait.gait_id,
