@@ -4,12 +4,16 @@
 a timeout) for its ready line, copies everything it prints to a log, and always ends it: SIGTERM,
 then SIGKILL if it has not exited within :data:`STOP_TIMEOUT`.  It runs in a session of its own,
 so a Ctrl-C at the terminal reaches the executor (which ramps out) but not the simulated
-actuators it is still talking to; the owner ends them afterwards.  Used by the demo, the tests
-and the benchmarks.
+actuators it is still talking to; the owner ends them afterwards.  ``nice`` < 0 (a niceness)
+asks the kernel to favour it (allowed as root): simulated actuators stand in for hardware, which
+never stalls because the workstation is busy; where it is refused the process runs at the
+default priority and :attr:`FirmwareProcess.niceness` says so.  Used by the demo, the tests and
+the benchmarks.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import selectors
 import signal
@@ -28,6 +32,18 @@ READY_TIMEOUT = 60.0  # s: a cold start imports mujoco and compiles the model
 STOP_TIMEOUT = 10.0  # s after SIGTERM before SIGKILL
 
 
+def _renice(pid: int, nice: int) -> int | None:
+    """Set the niceness of the just-started ``pid`` (its threads, all started later, inherit
+    it); returns the niceness it has, or None if it cannot be read."""
+    if nice:
+        with contextlib.suppress(OSError):
+            os.setpriority(os.PRIO_PROCESS, pid, nice)
+    try:
+        return os.getpriority(os.PRIO_PROCESS, pid)
+    except OSError:
+        return None
+
+
 class FirmwareProcessError(SnakegaitError):
     """firmware_sim did not start (the message carries the end of what it printed)."""
 
@@ -40,10 +56,13 @@ class FirmwareProcess:
         args: Sequence[str],
         log: Path | None = None,
         ready_timeout: float = READY_TIMEOUT,
+        nice: int = 0,
     ) -> None:
         self.args = [sys.executable, "-m", "firmware_sim", *args]
         self.log_path = log
         self.ready_timeout = ready_timeout
+        self.nice = nice
+        self.niceness: int | None = None  # what the kernel granted, once started
         self.lines: list[str] = []  # everything it printed, stdout and stderr, in order
         self.returncode: int | None = None
         self._process: subprocess.Popen[bytes] | None = None
@@ -69,6 +88,7 @@ class FirmwareProcess:
             stdin=subprocess.DEVNULL,
             start_new_session=True,
         )
+        self.niceness = _renice(self._process.pid, self.nice)
         pipe = self._process.stdout
         if pipe is None:  # pragma: no cover - Popen with PIPE always has one
             raise FirmwareProcessError("firmware_sim has no output pipe")

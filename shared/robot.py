@@ -22,13 +22,21 @@ from typing import Annotated, Literal, Self
 
 import numpy as np
 import numpy.typing as npt
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from shared.errors import RobotDescriptionError, one_line
 
 ROBOTS_DIR = Path(__file__).resolve().parent / "robots"
 DESCRIPTION_SCHEMA_VERSION = 1
 CHAIN_AXIS = (1.0, 0.0, 0.0)
+MAX_NODE_ID = 0xFF  # an MIT reply names its node in one byte
 
 FloatArray = npt.NDArray[np.float64]
 _CONFIG = ConfigDict(frozen=True, extra="forbid", strict=True, allow_inf_nan=False)
@@ -122,8 +130,20 @@ class Joint(BaseModel):
     position_limit: tuple[float, float]  # rad, hard stops (lower, upper)
     velocity_limit: Positive  # rad/s, set-point rate limit the guards enforce
     torque_limit: Positive  # N·m, actuator saturation
-    can_id: Annotated[int, Field(ge=1, le=0x7FF)]  # standard 11-bit ID of its actuator
+    # Its actuator's standard CAN ID.  An MIT reply names its node in one byte, so 1..255
+    # (an 11-bit ID above that could be commanded but its replies never matched).
+    can_id: Annotated[int, Field(ge=1)]
     actuator: Identifier  # key into RobotDescription.actuators
+
+    @field_validator("can_id")
+    @classmethod
+    def _one_byte_id(cls, value: int) -> int:
+        if value > MAX_NODE_ID:
+            raise ValueError(
+                f"CAN ID {value} ({value:#x}) is over {MAX_NODE_ID}: an MIT actuator's reply "
+                "carries its node ID in one byte"
+            )
+        return value
 
     @model_validator(mode="after")
     def _geometry(self) -> Self:

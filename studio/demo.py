@@ -49,6 +49,9 @@ from studio.sim import SnakePhysics
 
 ZOO = Path(__file__).resolve().parent / "zoo"
 VCAN = "vcan0"
+# The simulated actuators stand in for hardware, which a busy workstation never slows: favour
+# them where the kernel allows it (as root); elsewhere they run at the default priority.
+FIRMWARE_NICE = -10
 DEMO_KEY_NOTE = (
     "DEMO KEY made by `snakegait-studio demo`: its secret half is in this folder, unprotected.\n"
     "Never put its public key among a robot's trusted keys.\n"
@@ -125,7 +128,7 @@ class BusRun:
     onboard_exit: int
     telemetry: Path
     logs: Path
-    firmware_pid: int
+    firmware: str  # how firmware_sim ran: its own process, pid and niceness
     interrupted: bool = False
 
 
@@ -146,14 +149,17 @@ def _run_bus(robot: RobotDescription, gait: Path, keys: Path, out: Path, duratio
     telemetry_path = out / "telemetry.jsonl"
     firmware_args = ["--robot", robot.name, "--plant", "mujoco", "--interface", interface]
     firmware_args += ["--channel", channel, "--telemetry", str(telemetry_path)]
-    firmware = FirmwareProcess(firmware_args, log=out / "fwsim.log")
+    firmware = FirmwareProcess(firmware_args, log=out / "fwsim.log", nice=FIRMWARE_NICE)
     try:
         firmware.start()
     except FirmwareProcessError as exc:
         raise DemoError(str(exc)) from exc
     interrupted = False
     try:
-        _say(f"firmware_sim runs in its own process (pid {firmware.pid}) on {description}")
+        _say(
+            f"firmware_sim runs in its own process (pid {firmware.pid}, nice "
+            f"{firmware.niceness}) on {description}"
+        )
         onboard = subprocess.Popen(
             [
                 sys.executable,
@@ -171,7 +177,14 @@ def _run_bus(robot: RobotDescription, gait: Path, keys: Path, out: Path, duratio
                 _say("interrupted: waiting for the executor's ramp-out (again: immediate stop)")
     finally:
         firmware.stop()
-    return BusRun(description, code, telemetry_path, out / "onboard", firmware.pid, interrupted)
+    return BusRun(
+        description,
+        code,
+        telemetry_path,
+        out / "onboard",
+        f"own process (pid {firmware.pid}, nice {firmware.niceness})",
+        interrupted,
+    )
 
 
 def _onboard_args(
@@ -287,7 +300,7 @@ def main_demo(args: argparse.Namespace) -> int:
         "robot": robot.name,
         "source": source,
         "bus": bus_run.interface,
-        "firmware_sim": f"own process (pid {bus_run.firmware_pid})",
+        "firmware_sim": bus_run.firmware,
         "gait": gait.gait_id,
         "bus_run": bus,
         "replay": replay.model_dump() if replay else None,

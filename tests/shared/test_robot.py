@@ -107,6 +107,7 @@ def _edit(old: str, new: str, count: int = 1) -> str:
         ("mass = 10.0", "mass = nan", "links.mass"),
         ("count = 11", "count = 12", "assemblies"),
         ("can_id = 2\n", "can_id = 1\n", "CAN IDs repeat"),
+        ("can_id = 2\n", "can_id = 256\n", "CAN ID 256 .0x100. is over 255: an MIT actuator"),
         ('name = "bend_00"', 'name = "twist_00"', "joint names repeat"),
         ("axis = [1.0, 0.0, 0.0]", "axis = [0.0, 1.0, 0.0]", "twist joint"),
         ("axis = [0.0, 1.0, 0.0]", "axis = [1.0, 0.0, 0.0]", "perpendicular"),
@@ -168,3 +169,28 @@ def test_describe_lists_every_joint() -> None:
     assert description_hash(robot) in table
     for joint in robot.joints:
         assert joint.name in table
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["snakegait-onboard", "robot", "{path}"],
+        ["snakegait-fwsim", "--robot", "{path}", "--interface", "virtual", "--channel", "x"],
+        ["snakegait-studio", "robot", "{path}"],
+    ],
+)
+def test_every_cli_refuses_a_node_id_over_one_byte_with_exit_2(
+    argv: list[str], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from firmware_sim.cli import main as fwsim  # noqa: PLC0415
+    from onboard.cli import main as onboard  # noqa: PLC0415
+    from studio.cli import main as studio  # noqa: PLC0415
+
+    path = tmp_path / "wide.toml"
+    path.write_text(_edit("can_id = 2\n", "can_id = 300\n"))
+    main = {"snakegait-onboard": onboard, "snakegait-fwsim": fwsim, "snakegait-studio": studio}
+    code = main[argv[0]]([a.format(path=path) for a in argv[1:]])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "CAN ID 300" in err and "one byte" in err
+    assert err.count("\n") == 1
