@@ -3,23 +3,49 @@
 ``--log-dir DIR`` gets ``can.log`` (every frame sent and received, candump format via
 python-can's rotating logger, so ``candump``/``canplayer``/cantools read it) and
 ``events.jsonl`` (lifecycle changes, clamps, faults, overruns, per-second loop statistics).  Both
-rotate at ``max_bytes`` (``can.log`` by python-can's naming, ``events.jsonl`` to ``.1`` …
-``.N``).  The hot path only puts a small tuple on a queue; a full queue drops (and counts) rather
-than blocks.
+rotate at ``max_bytes`` (``can.log`` by python-can's naming, ``can_<time>_#NNN.log``;
+``events.jsonl`` to ``.1`` … ``.N``) and keep ``backups`` old segments each, so a log directory
+holds at most ``2 × (backups + 1) × max_bytes``.  :func:`can_log_segments` lists the CAN log's
+segments oldest first and :func:`read_can_log` reads them all in order with python-can's own
+candump reader.  The hot path only puts a small tuple on a queue; a full queue drops (and counts)
+rather than blocks.
 """
 
 from __future__ import annotations
 
 import json
 import queue
+import re
 import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import can
 
 _STOP = object()
+_SEGMENT = re.compile(r"^can_.*_#(\d+)\.log$")
+
+
+def can_log_segments(directory: str | Path) -> list[Path]:
+    """The CAN log's files in ``directory``, oldest first: the rotated segments by their
+    rollover number, then the current ``can.log`` (if any)."""
+    directory = Path(directory)
+    rotated = sorted(
+        (int(match.group(1)), path)
+        for path in directory.glob("can_*_#*.log")
+        if (match := _SEGMENT.match(path.name))
+    )
+    current = directory / "can.log"
+    return [path for _, path in rotated] + ([current] if current.exists() else [])
+
+
+def read_can_log(directory: str | Path) -> Iterator[can.Message]:
+    """Every frame of the CAN log in ``directory``, all segments in order (python-can's
+    :class:`can.CanutilsLogReader`; ``is_rx`` from the candump direction, T or R)."""
+    for path in can_log_segments(directory):
+        yield from can.CanutilsLogReader(path)
 
 
 class RunLog:
@@ -37,6 +63,7 @@ class RunLog:
         self.max_bytes = max_bytes
         self.backups = backups
         self.dropped = 0
+        self._rollovers = 0
         self._queue: queue.Queue[Any] = queue.Queue(maxsize=queue_size)
         self._can = can.SizedRotatingLogger(
             base_filename=str(self.directory / "can.log"), max_bytes=max_bytes
@@ -79,11 +106,20 @@ class RunLog:
                         channel=self.channel,
                     )
                 )
+                if self._can.rollover_count != self._rollovers:
+                    self._rollovers = self._can.rollover_count
+                    self._prune_can_log()
             else:
                 _, wall, kind, fields = item
                 self._events.write(json.dumps({"time": wall, "kind": kind, **fields}) + "\n")
                 self._events.flush()
                 self._rotate_events()
+
+    def _prune_can_log(self) -> None:
+        """Keep the newest ``backups`` rotated CAN log segments; delete the older ones."""
+        rotated = can_log_segments(self.directory)[:-1]  # the current can.log last
+        for old in rotated[: max(0, len(rotated) - self.backups)]:
+            old.unlink(missing_ok=True)
 
     def _rotate_events(self) -> None:
         if self._events.tell() < self.max_bytes:

@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from firmware_sim.process import FirmwareProcess, FirmwareProcessError
+from onboard.logs import read_can_log
 from shared.errors import SnakegaitError
 from shared.gaitfile import GaitFile, save_gait
 from shared.gaitsig import sign_gait
@@ -292,9 +293,7 @@ def main_demo(args: argparse.Namespace) -> int:
     faults = [e.get("reason", "") for e in events if e.get("kind") == "fault"]
     replay = gait.certificate.replay if gait.certificate else None
     bus = bus_metrics(bus_run.telemetry, robot, run_start=0.0)
-    frames_sent = sum(
-        1 for line in (bus_run.logs / "can.log").read_text().splitlines() if line.endswith(" T")
-    )
+    frames_sent = sum(1 for message in read_can_log(bus_run.logs) if not message.is_rx)
     ratio = bus["distance"] / replay.distance if replay and replay.distance else float("nan")
     summary = {
         "robot": robot.name,

@@ -32,6 +32,7 @@ import numpy.typing as npt
 import rerun as rr
 import rerun.blueprint as rrb
 
+from onboard.logs import read_can_log
 from shared.gaitfile import load_gait
 from shared.mit import MitRanges, decode_commands, decode_replies
 from shared.robot import RobotDescription, load_robot
@@ -107,29 +108,19 @@ def _from_rollout(path: Path) -> RunData:
     )
 
 
-def parse_candump(path: Path) -> tuple[FloatArray, npt.NDArray[np.int64], list[bytes]]:
-    """(timestamps s, CAN IDs, payloads) of a candump ``-L`` log (python-can's Logger format).
-
-    Lines that are not frames (a last line cut short by a kill, say) are skipped."""
+def can_frames(logs: Path) -> tuple[FloatArray, npt.NDArray[np.int64], list[bytes]]:
+    """(timestamps s, CAN IDs, payloads) of every segment of the onboard CAN log in ``logs``,
+    oldest first (:func:`onboard.logs.read_can_log`, python-can's candump reader)."""
     stamps, ids, payloads = [], [], []
-    with path.open(encoding="ascii", errors="replace") as handle:
-        for line in handle:
-            parts = line.split()
-            if len(parts) < 3 or "#" not in parts[2]:
-                continue
-            can_id, data = parts[2].split("#", 1)
-            try:
-                frame = (float(parts[0][1:-1]), int(can_id, 16), bytes.fromhex(data))
-            except ValueError:
-                continue
-            stamps.append(frame[0])
-            ids.append(frame[1])
-            payloads.append(frame[2])
+    for message in read_can_log(logs):
+        stamps.append(message.timestamp)
+        ids.append(message.arbitration_id)
+        payloads.append(bytes(message.data))
     return np.array(stamps), np.array(ids, dtype=np.int64), payloads
 
 
 def _from_onboard_log(logs: Path, robot: RobotDescription) -> RunData:
-    stamps, ids, payloads = parse_candump(logs / "can.log")
+    stamps, ids, payloads = can_frames(logs)
     if stamps.size == 0:
         raise ValueError(f"{logs / 'can.log'}: no frames")
     ranges = MitRanges.for_robot(robot)

@@ -5,6 +5,7 @@ The bus monitor, attached to its own bus handle, is the referee of what went on 
 
 from __future__ import annotations
 
+import copy
 import json
 import uuid
 from typing import Any
@@ -46,15 +47,20 @@ class Rig:
             ROBOT, firmware_bus, IdealPlant(ROBOT), faults=injector, taps=[self.monitor]
         )
         self.events: list[str] = []
+        self.kinds: list[str] = []  # the kind of each event, in step with ``events``
         self.executor = Executor(
             ROBOT,
             self.gait,
             host,
             config,
-            on_event=lambda kind, line: self.events.append(line),
+            on_event=self._event,
             clock=lambda: self.sim.time,
             wait=self.sim.advance_to,
         )
+
+    def _event(self, kind: str, line: str) -> None:
+        self.kinds.append(kind)
+        self.events.append(line)
 
     def close(self) -> None:
         self.sim.advance(0.01)  # let the last frames reach the simulator (and the monitor)
@@ -293,3 +299,27 @@ def test_a_bus_that_refuses_the_safe_stop_too_still_ends_in_fault(rig_for) -> No
         rig.executor.run(duration=3.0)
     assert rig.executor.state == State.FAULT
     assert any("safe stop: 40 frames not sent" in e for e in rig.events)
+
+
+def test_clamps_reach_the_sink_as_guard_events_and_transitions_as_lifecycle(  # type: ignore[no-untyped-def]
+    rig_for, example_gait_dict
+) -> None:
+    # An (uncertified) gait whose bend_00 sits beyond its stop: the envelope guard clamps it
+    # every cycle, and says so as a ``guard`` event (a clamp line contains "->", so a
+    # classifier of strings had filed it as a lifecycle event).
+    form = copy.deepcopy(example_gait_dict["form"])
+    form["joints"][1]["offset"] = 3.0
+    rig = rig_for(form=form)
+    rig.executor.arm()
+    rig.executor.run(duration=0.3)
+    guard = [e for e, k in zip(rig.events, rig.kinds, strict=True) if k == "guard"]
+    assert guard and all("envelope" in e and "bend_00" in e and "->" in e for e in guard)
+    lifecycle = [e for e, k in zip(rig.events, rig.kinds, strict=True) if k == "lifecycle"]
+    assert [e.split("-> ")[1].split(" ")[0] for e in lifecycle] == [
+        "ARMED",
+        "RAMP_IN",
+        "RUNNING",
+        "RAMP_OUT",
+        "IDLE",
+    ]
+    assert set(rig.kinds) <= {"lifecycle", "guard", "overrun"}
