@@ -33,7 +33,10 @@ def main() -> int:
     parser.add_argument("--policy", type=Path, action="append", default=[])
     parser.add_argument("--robot", default="eels", help="robot of the --policy runs")
     args = parser.parse_args()
-    base = LineFollowConfig(setpoint_hold="linear", max_steps=args.steps, goal_distance=1000.0)
+    # No corridor and no goal: the distance of the whole 600 steps, not of a cut-short episode.
+    base = LineFollowConfig(
+        setpoint_hold="linear", max_steps=args.steps, goal_distance=1000.0, corridor=1000.0
+    )
     cases: list[tuple[str, str, Path | None]] = [
         ("eels", "hand-made", None),
         ("seels", "hand-made", None),
