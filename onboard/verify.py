@@ -5,7 +5,9 @@ The order matters and is the contract (``snakegait-onboard verify`` and the star
 1. read once: a gait file is small; it is read in one open, at most :data:`MAX_GAIT_BYTES`
    + 1 bytes, and anything longer is refused; every step below works on those bytes;
 2. signature: ``GAIT.minisig`` verifies against a trusted key in the key directory (key id
-   selects it; global signature; the trusted comment names this gait id, robot, schema);
+   selects it, never one listed in the directory's ``revoked`` file; a directory or key file
+   others may write is refused; global signature; the trusted comment names this gait id,
+   robot, schema);
 3. schema: the file parses under the gait schema;
 4. robot: its robot name and description hash match the description the daemon drives;
 5. certificate: present, and its claimed bounds are no smaller than the bounds re-derived here
@@ -27,7 +29,7 @@ from shared.errors import GaitFileError, SignatureError, SnakegaitError
 from shared.gaiteval import AnalyticBounds, GaitCoefficients, analytic_bounds, coefficients
 from shared.gaitfile import Certificate, GaitFile
 from shared.gaitsig import verify_gait
-from shared.minisign import Verified, load_trusted_keys
+from shared.minisign import Verified, load_revoked, load_trusted_keys
 from shared.robot import RobotDescription
 
 MAX_GAIT_BYTES = 1024 * 1024  # a K = 256, 20-joint gait is ~1 MB of JSON at most
@@ -69,7 +71,8 @@ def verify_gait_file(
     path = Path(path)
     try:
         keys = load_trusted_keys(keys_dir)
-        verified = verify_gait(path, keys, robot, max_bytes=MAX_GAIT_BYTES)
+        revoked = load_revoked(keys_dir)
+        verified = verify_gait(path, keys, robot, MAX_GAIT_BYTES, revoked)
     except (SignatureError, GaitFileError) as exc:
         raise VerifyError(str(exc)) from exc
     gait = verified.gait

@@ -72,6 +72,7 @@ def verify_gait(
     keys: dict[bytes, PublicKey] | PublicKey,
     robot: RobotDescription,
     max_bytes: int | None = None,
+    revoked: frozenset[bytes] = frozenset(),
 ) -> VerifiedGait:
     """Read once, then signature, schema, the trusted comment and the robot it names, all
     over the bytes read.
@@ -87,7 +88,7 @@ def verify_gait(
         signature_text = sig_path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise SignatureError(f"cannot read the signature {sig_path}: {exc}") from exc
-    return verify_gait_bytes(data, signature_text, keys, robot, source=str(path))
+    return verify_gait_bytes(data, signature_text, keys, robot, str(path), revoked)
 
 
 def verify_gait_bytes(
@@ -96,11 +97,12 @@ def verify_gait_bytes(
     keys: dict[bytes, PublicKey] | PublicKey,
     robot: RobotDescription,
     source: str = "<gait>",
+    revoked: frozenset[bytes] = frozenset(),
 ) -> VerifiedGait:
     """:func:`verify_gait` on bytes already read (the signature checked over ``data`` itself,
     then ``data`` parsed)."""
     path = source
-    verified = verify(data, signature_text, keys, source=f"{source}.minisig")
+    verified = verify(data, signature_text, keys, f"{source}.minisig", revoked)
     gait = parse_gait(data, source=source)
     vouched = parse_trusted_comment(verified.trusted_comment)
     actual = {

@@ -22,6 +22,7 @@ import hashlib
 import hmac
 import os
 import secrets
+import stat
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -186,7 +187,19 @@ def write_key_pair(key: SecretKey, directory: str | Path, name: str) -> tuple[Pa
 
 
 def load_secret_key(path: str | Path) -> SecretKey:
+    """The secret key at ``path``; raises SignatureError when it is unreadable, malformed, or
+    open to group or others (any of the mode's 0o077 bits): a key others can read is no secret,
+    so it is refused before it is read, as ssh refuses such a key."""
     path = Path(path)
+    try:
+        mode = path.stat().st_mode
+    except OSError as exc:
+        raise SignatureError(f"{path}: cannot read secret key: {exc}") from exc
+    if mode & 0o077:
+        raise SignatureError(
+            f"{path}: secret key is open to group or others (mode {stat.S_IMODE(mode):04o}); "
+            f"make it private with: chmod 600 {path}"
+        )
     try:
         text = path.read_text(encoding="ascii")
     except (OSError, UnicodeDecodeError) as exc:
@@ -203,20 +216,63 @@ def load_public_key(path: str | Path) -> PublicKey:
     return PublicKey.from_text(text, source=str(path))
 
 
+REVOKED_FILE = "revoked"
+
+
+def load_revoked(directory: str | Path) -> frozenset[bytes]:
+    """Key ids listed in ``DIRECTORY/revoked`` (one per line as minisign prints them, 16 hex
+    digits; ``#`` starts a comment); none when the file is absent.  Raises SignatureError on a
+    line that is not a key id."""
+    path = Path(directory) / REVOKED_FILE
+    if not path.exists():
+        return frozenset()
+    try:
+        lines = path.read_text(encoding="ascii").splitlines()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SignatureError(f"{path}: cannot read the revoked-key list: {exc}") from exc
+    revoked = set()
+    for number, line in enumerate(lines, 1):
+        word = line.split("#", 1)[0].strip()
+        if not word:
+            continue
+        if len(word) != 2 * KEY_ID_BYTES or any(c not in "0123456789abcdefABCDEF" for c in word):
+            raise SignatureError(f"{path}:{number}: {word!r} is not a key id (16 hex digits)")
+        revoked.add(int(word, 16).to_bytes(KEY_ID_BYTES, "little"))
+    return frozenset(revoked)
+
+
 def load_trusted_keys(directory: str | Path) -> dict[bytes, PublicKey]:
-    """Every ``*.pub`` in a directory, by key id; raises on an unreadable key or a repeated id."""
+    """Every ``*.pub`` in a directory, by key id, less the ids in its ``revoked`` list.
+
+    Raises SignatureError on a directory (or key file) that others may write — anyone could
+    then add a key of their own — an unreadable key, a repeated id, or no key left."""
     directory = Path(directory)
     if not directory.is_dir():
         raise SignatureError(f"{directory}: trusted-key directory does not exist")
+    _refuse_writable_by_others(directory, "trusted-key directory")
+    revoked = load_revoked(directory)
     keys: dict[bytes, PublicKey] = {}
     for path in sorted(directory.glob("*.pub")):
+        _refuse_writable_by_others(path, "trusted key")
         key = load_public_key(path)
+        if key.key_id in revoked:
+            continue
         if key.key_id in keys:
             raise SignatureError(f"{path}: key id {key.key_id_hex} is already trusted")
         keys[key.key_id] = key
     if not keys:
-        raise SignatureError(f"{directory}: no trusted public keys (*.pub) in it")
+        what = " that are not revoked" if revoked else ""
+        raise SignatureError(f"{directory}: no trusted public keys (*.pub){what} in it")
     return keys
+
+
+def _refuse_writable_by_others(path: Path, what: str) -> None:
+    mode = path.stat().st_mode
+    if mode & stat.S_IWOTH:
+        raise SignatureError(
+            f"{path}: {what} is writable by others (mode {stat.S_IMODE(mode):04o}); "
+            f"fix it with: chmod o-w {path}"
+        )
 
 
 def sign(
@@ -252,8 +308,10 @@ def verify(
     signature_text: str,
     keys: Mapping[bytes, PublicKey] | PublicKey,
     source: str = "<signature>",
+    revoked: frozenset[bytes] = frozenset(),
 ) -> Verified:
-    """Check a ``.minisig`` against trusted keys (the key id selects one); raises SignatureError."""
+    """Check a ``.minisig`` against trusted keys (the key id selects one, never a ``revoked``
+    one); raises SignatureError."""
     lines = signature_text.splitlines()
     if len(lines) < 4 or not lines[0].startswith("untrusted comment:"):
         raise SignatureError(f"{source}: not a minisign signature (need 4 lines)")
@@ -267,6 +325,8 @@ def verify(
         raise SignatureError(f"{source}: legacy (non-prehashed) signature refused; sign with ED")
     if algorithm != PREHASHED_SIG_ALG:
         raise SignatureError(f"{source}: unknown signature algorithm {algorithm!r}")
+    if key_id in revoked:
+        raise SignatureError(f"{source}: signed by key {key_id_hex(key_id)}, which is revoked")
     trusted = {keys.key_id: keys} if isinstance(keys, PublicKey) else keys
     public = trusted.get(key_id)
     if public is None:

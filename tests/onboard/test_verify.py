@@ -13,7 +13,7 @@ from onboard.cli import main
 from shared.gaiteval import analytic_bounds, coefficients
 from shared.gaitfile import parse_gait
 from shared.gaitsig import sign_gait
-from shared.minisign import generate_key, sign, signature_path, write_key_pair
+from shared.minisign import generate_key, load_public_key, sign, signature_path, write_key_pair
 
 
 def certify_by_hand(data: dict[str, Any]) -> dict[str, Any]:
@@ -201,3 +201,21 @@ def test_wrong_amplitude_for_seels_is_refused_too(gait_dict_for, tmp_path, capsy
     assert code == 2
     assert "pitch_01 may reach" in err
     assert "position envelope" in err
+
+
+def test_keys_an_attacker_could_touch_or_a_revoked_key_are_refused_with_exit_2(  # type: ignore[no-untyped-def]
+    signed, example_gait_dict, capsys
+) -> None:
+    write, keys = signed
+    gait = write(certify_by_hand(example_gait_dict))
+    keys.chmod(0o777)
+    code, _, err = run(capsys, gait, keys)
+    assert code == 2 and "writable by others" in err and err.count("\n") == 1
+    keys.chmod(0o755)
+    signer = load_public_key(keys / "studio.pub")
+    (keys / "revoked").write_text(f"{signer.key_id_hex}\n")
+    other = generate_key()
+    write_key_pair(other, keys, "other")
+    (keys / "other.key").unlink()
+    code, _, err = run(capsys, gait, keys)
+    assert code == 2 and f"{signer.key_id_hex}, which is revoked" in err

@@ -17,6 +17,7 @@ from shared.minisign import (
     SecretKey,
     generate_key,
     load_public_key,
+    load_revoked,
     load_secret_key,
     load_trusted_keys,
     sign,
@@ -279,3 +280,47 @@ def test_public_key_text_round_trip() -> None:
     assert PublicKey.from_text(public.to_text()) == public
     with pytest.raises(SignatureError, match="not a minisign public key"):
         PublicKey.from_text("hello")
+
+
+def test_a_secret_key_open_to_group_or_others_is_refused(tmp_path: Path) -> None:
+    key = generate_key()
+    secret, _ = write_key_pair(key, tmp_path, "k")
+    assert load_secret_key(secret).key_id == key.key_id  # 0600: fine
+    for mode in (0o640, 0o604, 0o660, 0o602):
+        secret.chmod(mode)
+        with pytest.raises(SignatureError, match=f"mode {mode:04o}.*chmod 600"):
+            load_secret_key(secret)
+
+
+def test_a_trusted_key_directory_or_key_writable_by_others_is_refused(tmp_path: Path) -> None:
+    key = generate_key()
+    _, public = write_key_pair(key, tmp_path / "trusted", "k")
+    assert set(load_trusted_keys(tmp_path / "trusted")) == {key.key_id}
+    (tmp_path / "trusted").chmod(0o757)
+    with pytest.raises(SignatureError, match="trusted-key directory is writable by others"):
+        load_trusted_keys(tmp_path / "trusted")
+    (tmp_path / "trusted").chmod(0o755)
+    public.chmod(0o646)
+    with pytest.raises(SignatureError, match=r"k\.pub: trusted key is writable by others"):
+        load_trusted_keys(tmp_path / "trusted")
+
+
+def test_revoked_keys_are_not_trusted_and_say_so(tmp_path: Path) -> None:
+    kept, revoked = generate_key(), generate_key()
+    write_key_pair(kept, tmp_path / "trusted", "kept")
+    write_key_pair(revoked, tmp_path / "trusted", "old")
+    (tmp_path / "trusted" / "revoked").write_text(
+        f"# lost with the old laptop\n{revoked.key_id_hex}  # 2026-12-01\n\n"
+    )
+    assert load_revoked(tmp_path / "trusted") == {revoked.key_id}
+    keys = load_trusted_keys(tmp_path / "trusted")
+    assert set(keys) == {kept.key_id}
+    signature = sign(DATA, revoked, "c")
+    with pytest.raises(SignatureError, match=f"key {revoked.key_id_hex}, which is revoked"):
+        verify(DATA, signature, keys, revoked=load_revoked(tmp_path / "trusted"))
+    (tmp_path / "trusted" / "revoked").write_text(f"{kept.key_id_hex}\n{revoked.key_id_hex}\n")
+    with pytest.raises(SignatureError, match=r"no trusted public keys .* not revoked"):
+        load_trusted_keys(tmp_path / "trusted")
+    (tmp_path / "trusted" / "revoked").write_text("not-a-key-id\n")
+    with pytest.raises(SignatureError, match=r"revoked:1: 'not-a-key-id' is not a key id"):
+        load_revoked(tmp_path / "trusted")
