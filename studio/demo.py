@@ -40,9 +40,8 @@ from shared.gaitfile import GaitFile, save_gait
 from shared.gaitsig import sign_gait
 from shared.minisign import generate_key, write_key_pair
 from shared.robot import RobotDescription, load_robot
-from studio.certify import certify
-from studio.distill import fit_rollout, gait_from_fit
 from studio.gait_cli import certification_summary, fit_summary
+from studio.pipeline import distil, gait_id
 from studio.replay import line_coordinates, link_centre
 from studio.rollout import file_hash, load_rollout, record_rollout, save_rollout
 from studio.rollout_cli import policy_in_env
@@ -97,30 +96,27 @@ def _rollout(robot: RobotDescription, policy: str, out: Path) -> Path:
 
 
 def _distill(
-    robot: RobotDescription,
-    rollout_path: Path,
-    args: argparse.Namespace,
-    duration: float,
+    robot: RobotDescription, rollout_path: Path, args: argparse.Namespace, duration: float
 ) -> tuple[GaitFile, str] | str:
     """A certified gait and the text of its summary, or the reasons it was refused."""
-    rollout = load_rollout(rollout_path)
-    fit, summary = fit_rollout(rollout, robot, args.form, args.k, args.harmonic)
-    k_text = f"-k{args.k}" if args.form == "fourier" else ""
-    gait = gait_from_fit(
-        fit,
-        summary,
+    name = gait_id(robot, args.form, args.k, args.harmonic).replace(
+        robot.name, f"{robot.name}-demo", 1
+    )
+    result = distil(
+        load_rollout(rollout_path),
         robot,
-        f"{robot.name}-demo-{args.form}{k_text}",
-        duration,
-        rollout,
+        form=args.form,
+        k=args.k,
+        harmonic=args.harmonic,
+        duration=duration,
+        name=name,
         rollout_hash=file_hash(rollout_path),
     )
-    _say(fit_summary(gait, summary))
-    result = certify(gait, robot, replay_duration=duration)
-    print(certification_summary(result), flush=True)
-    if not result.passed:
-        return "; ".join(result.reasons[:3])
-    return result.gait, fit_summary(gait, summary)
+    _say(fit_summary(result.gait, result.summary))
+    print(certification_summary(result.certification), flush=True)
+    if not result.certification.passed:
+        return "; ".join(result.certification.reasons[:3])
+    return result.gait, fit_summary(result.gait, result.summary)
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,8 @@ from shared.minisign import SecretKey, generate_key, key_id_hex, load_secret_key
 from shared.robot import RobotDescription, load_robot
 from studio.certify import Certification, certify
 from studio.distill import FitSummary, fit_rollout, gait_from_fit
-from studio.rollout import file_hash, load_rollout
+from studio.pipeline import distil, gait_id
+from studio.rollout import Rollout, file_hash, load_rollout
 
 
 class DistillError(SnakegaitError):
@@ -113,20 +114,23 @@ def _duration(text: str | None, default: float) -> float | Literal["periodic"]:
     return value
 
 
+def _rollout_for(path: Path, robot: RobotDescription) -> Rollout:
+    rollout = load_rollout(path)
+    if rollout.meta.get("robot") != robot.name:
+        raise ValueError(f"{path} is a {rollout.meta.get('robot')} rollout, not {robot.name}")
+    return rollout
+
+
 def make_gait(args: argparse.Namespace, robot: RobotDescription) -> tuple[GaitFile, FitSummary]:
+    """``fit``: the uncertified gait of the rollout (the pipeline's fit, without certifying)."""
     if args.form == "fourier" and not 1 <= args.k <= 256:
         raise ValueError(f"-k is 1..256, got {args.k}")
-    rollout = load_rollout(args.rollout)
-    if rollout.meta.get("robot") != robot.name:
-        raise ValueError(
-            f"{args.rollout} is a {rollout.meta.get('robot')} rollout, not {robot.name}"
-        )
+    rollout = _rollout_for(args.rollout, robot)
     fit, summary = fit_rollout(rollout, robot, args.form, args.k, args.harmonic, args.signal)
-    k_text = f"-k{args.k}" + ("h" if args.harmonic else "") if args.form == "fourier" else ""
-    gait_id = args.gait_id or f"{robot.name}-{args.form}{k_text}"
+    name = args.gait_id or gait_id(robot, args.form, args.k, args.harmonic)
     duration = _duration(args.duration, float(rollout.meta.get("episode_duration", 30.0)))
     gait = gait_from_fit(
-        fit, summary, robot, gait_id, duration, rollout, rollout_hash=file_hash(args.rollout)
+        fit, summary, robot, name, duration, rollout, rollout_hash=file_hash(args.rollout)
     )
     return gait, summary
 
@@ -212,12 +216,29 @@ def main_gait(args: argparse.Namespace) -> int:
     elif args.command == "distill":
         robot = load_robot(args.robot)
         key = _load_key(args.key)
-        gait, summary = make_gait(args, robot)
-        print(fit_summary(gait, summary))
-        result = _certify_or_raise(gait, robot, None)
-        save_gait(result.gait, args.out)
+        if args.form == "fourier" and not 1 <= args.k <= 256:
+            raise ValueError(f"-k is 1..256, got {args.k}")
+        rollout = _rollout_for(args.rollout, robot)
+        distilled = distil(
+            rollout,
+            robot,
+            form=args.form,
+            k=args.k,
+            harmonic=args.harmonic,
+            signal=args.signal,
+            duration=_duration(args.duration, float(rollout.meta.get("episode_duration", 30.0))),
+            name=args.gait_id,
+            rollout_hash=file_hash(args.rollout),
+        )
+        result = distilled.certification
+        print(fit_summary(distilled.gait, distilled.summary))
+        print(certification_summary(result))
+        if not result.passed:
+            reasons = "; ".join(result.reasons[:3])
+            raise DistillError(f"{distilled.gait.gait_id} not certified: {reasons}")
+        save_gait(distilled.gait, args.out)
         signature = sign_gait(args.out, key)
-        print(distill_summary(result.gait, summary, robot, key, signature))
+        print(distill_summary(distilled.gait, distilled.summary, robot, key, signature))
     return 0
 
 
