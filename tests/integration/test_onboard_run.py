@@ -115,7 +115,10 @@ def test_a_firmware_process_that_dies_mid_run_is_a_fault_with_its_reason(
     capsys: pytest.CaptureFixture[str],
 ) -> None:
     # firmware_sim carries the channel; killing it leaves the executor bus-off: the run must
-    # take the safe stop (whatever of it the bus still takes), exit 1 and say why.
+    # take the safe stop (whatever of it the bus still takes), exit 1 and say why.  Which
+    # check sees it first depends on how long the kernel takes to tear the dead process down
+    # (its memory goes before its sockets close): bus-off, or the nodes' silence for the
+    # stale-feedback limit (5 cycles).  Either is the fault of a lost bus; both are accepted.
     gait = _signed_gait(tmp_path, example_gait_dict)
     process, channel = firmware
     killer = threading.Timer(1.0, os.kill, (process.pid, signal.SIGKILL))
@@ -126,9 +129,11 @@ def test_a_firmware_process_that_dies_mid_run_is_a_fault_with_its_reason(
         killer.cancel()
     captured = capsys.readouterr()
     assert code == 1, captured.out
-    assert "FAULT: CanOperationError" in captured.err
-    assert "bus off" in captured.err
+    lost_bus = "FAULT: CanOperationError" in captured.err and "bus off" in captured.err
+    silent = "FAULT: stale feedback from" in captured.err
+    assert lost_bus or silent, captured.err
     assert "Traceback" not in captured.err
     events = [json.loads(line) for line in (tmp_path / "logs" / "events.jsonl").open()]
     assert [e["kind"] for e in events][-2:] == ["fault", "summary"]
-    assert events[-1]["state"] == "FAULT" and "bus off" in events[-1]["stopped"]
+    assert events[-1]["state"] == "FAULT"
+    assert ("bus off" if lost_bus else "stale feedback") in events[-1]["stopped"]
