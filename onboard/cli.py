@@ -20,7 +20,7 @@ from onboard.logs import RunLog
 from onboard.sdnotify import Notifier
 from onboard.verify import verify_gait_file
 from shared import __version__
-from shared.errors import SnakegaitError
+from shared.errors import SnakegaitError, printable
 from shared.gaitfile import GaitFile
 from shared.robot import RobotDescription, bundled_robots, describe, load_robot
 
@@ -107,7 +107,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         elif args.command == "run":
             return run_gait(args)
     except SnakegaitError as exc:
-        print(f"snakegait-onboard: {exc}", file=sys.stderr)
+        print(f"snakegait-onboard: {printable(str(exc))}", file=sys.stderr)  # always one line
         return 2
     return 0
 

@@ -28,9 +28,18 @@ class MitCodecError(SnakegaitError, ValueError):
     """A value cannot be encoded in, or bytes cannot be decoded from, an MIT actuator frame."""
 
 
+def printable(text: str) -> str:
+    """``text`` with every control or non-printable character escaped (``\\n``, ``\\x91``): a
+    field name or value from a hostile file must not break an error message's one line."""
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode() for c in text)
+
+
 def one_line(source: str, error: ValidationError) -> str:
-    """``source: field.path: reason`` for the first error of a pydantic validation (one line)."""
+    """``source: field.path: reason`` for the first error of a pydantic validation (one line,
+    whatever the file's field names hold)."""
     first = error.errors()[0]
-    location = ".".join(str(part) for part in first["loc"]) or "(top level)"
+    location = ".".join(printable(str(part)) for part in first["loc"]) or "(top level)"
     more = f" (and {error.error_count() - 1} more)" if error.error_count() > 1 else ""
-    return f"{source}: {location}: {first['msg']}{more}"
+    return f"{printable(source)}: {location}: {printable(first['msg'])}{more}"
