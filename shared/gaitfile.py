@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import tempfile
 from pathlib import Path
@@ -39,6 +40,11 @@ Positive = Annotated[float, Field(gt=0.0)]
 JointName = Annotated[str, Field(pattern=r"^[a-z][a-z0-9_]{0,31}$")]
 Sha256 = Annotated[str, Field(pattern=r"^sha256:[0-9a-f]{64}$")]
 GaitId = Annotated[str, Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")]
+# An angle within one turn either way.  Any phase has an equal one there, and a huge one is not
+# harmless: sin(2πft + δ) with δ = 1e16 loses its fractional part to rounding, and the sampled
+# set-points jump about at random although every bound (which assumes exact arithmetic) holds
+# (found by benchmarks/fuzz_gait.py).
+Angle = Annotated[float, Field(ge=-2 * math.pi, le=2 * math.pi)]
 
 
 class FourierComponent(BaseModel):
@@ -48,7 +54,7 @@ class FourierComponent(BaseModel):
 
     amplitude: NonNegative  # rad
     frequency_hz: NonNegative  # Hz (0 is allowed: a constant A sin δ)
-    phase: float  # rad
+    phase: Angle  # rad
 
 
 class FourierJoint(BaseModel):
@@ -74,7 +80,7 @@ class SerpentoidJoint(BaseModel):
     joint: JointName
     amplitude: NonNegative  # rad, A_n
     offset: float  # rad, β_n
-    phase: float  # rad, δ_n
+    phase: Angle  # rad, δ_n
 
 
 class SerpentoidForm(BaseModel):
@@ -84,7 +90,7 @@ class SerpentoidForm(BaseModel):
 
     kind: Literal["serpentoid"]
     omega_t: NonNegative  # rad/s, temporal frequency ω_t
-    omega_s: float  # rad per joint index, spatial frequency ω_s
+    omega_s: Angle  # rad per joint index, spatial frequency ω_s
     joints: Annotated[tuple[SerpentoidJoint, ...], Field(min_length=1)]
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import math
 import os
 from pathlib import Path
 from types import ModuleType
@@ -62,7 +63,11 @@ def _example_gait_dict(robot_name: str = "eels", k: int = 2) -> dict[str, object
     joints = []
     for n, joint in enumerate(robot.joints):
         components = [
-            {"amplitude": 0.3 / (c + 1), "frequency_hz": 0.5 * (c + 1), "phase": 0.7 * n + c}
+            {
+                "amplitude": 0.3 / (c + 1),
+                "frequency_hz": 0.5 * (c + 1),
+                "phase": (0.7 * n + c) % (2 * math.pi),  # a phase within one turn
+            }
             for c in range(k)
         ]
         joints.append({"joint": joint.name, "offset": 0.01 * n, "components": components})

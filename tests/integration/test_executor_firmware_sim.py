@@ -279,13 +279,17 @@ class _RefusingBus(can.BusABC):
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
         return self.inner.recv(timeout), False
 
+    def shutdown(self) -> None:  # the rig shuts the inner bus down
+        super().shutdown()
+
 
 def test_a_bus_error_on_send_takes_the_safe_stop_and_says_why(rig_for) -> None:  # type: ignore[no-untyped-def]
     rig = rig_for()
-    rig.executor.bus = _RefusingBus(rig.executor.bus, after=20 * 120, refusals=1)
+    rig.executor.bus = refusing = _RefusingBus(rig.executor.bus, after=20 * 120, refusals=1)
     rig.executor.arm()
     with pytest.raises(FaultError, match="CanOperationError: Failed to transmit"):
         rig.executor.run(duration=3.0)
+    refusing.shutdown()
     assert rig.executor.state == State.FAULT
     assert "No buffer space" in (rig.executor.fault_reason or "")
     _ended_safely(rig)  # damping and FD went out all the same
@@ -293,10 +297,11 @@ def test_a_bus_error_on_send_takes_the_safe_stop_and_says_why(rig_for) -> None: 
 
 def test_a_bus_that_refuses_the_safe_stop_too_still_ends_in_fault(rig_for) -> None:  # type: ignore[no-untyped-def]
     rig = rig_for()
-    rig.executor.bus = _RefusingBus(rig.executor.bus, after=20 * 120, refusals=10_000)
+    rig.executor.bus = refusing = _RefusingBus(rig.executor.bus, after=20 * 120, refusals=10_000)
     rig.executor.arm()
     with pytest.raises(FaultError, match="CanOperationError"):
         rig.executor.run(duration=3.0)
+    refusing.shutdown()
     assert rig.executor.state == State.FAULT
     assert any("safe stop: 40 frames not sent" in e for e in rig.events)
 

@@ -99,6 +99,9 @@ def _set(data: dict[str, Any], path: str, value: Any) -> dict[str, Any]:
         ("robot.description_hash", "md5:abc", "description_hash"),
         ("form.kind", "spline", "form"),
         ("form.joints.1.joint", "twist_00", "joint names repeat"),
+        # A phase is an angle within one turn either way: a huge one rounds sin() to noise.
+        ("form.joints.3.components.1.phase", -1.2e16, "phase"),
+        ("form.joints.3.components.1.phase", 6.3, "phase"),
     ],
 )
 def test_invalid_values_name_the_field(
@@ -213,3 +216,12 @@ def test_unreadable_file(tmp_path: Path) -> None:
     broken.write_text("{")
     with pytest.raises(GaitFileError, match=r"broken\.json"):
         load_gait(broken)
+
+
+def test_a_field_name_with_control_characters_stays_on_one_line(
+    example_gait_dict: dict[str, Any],
+) -> None:
+    data = dict(example_gait_dict, **{"evil\nname\x91": 1})
+    with pytest.raises(GaitFileError) as caught:
+        parse_gait(_text(data), source="g.json")
+    assert "\n" not in str(caught.value) and "evil\\nname\\x91" in str(caught.value)
