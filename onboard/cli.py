@@ -16,6 +16,7 @@ import can
 import numpy as np
 
 from onboard.executor import Executor, ExecutorConfig, FaultError, State
+from onboard.faultrecord import RunRecord
 from onboard.logs import RunLog
 from onboard.sdnotify import Notifier
 from onboard.verify import verify_gait_file
@@ -76,7 +77,18 @@ def build_parser() -> argparse.ArgumentParser:
     span = run.add_mutually_exclusive_group()
     span.add_argument("--duration", type=float, help="seconds of RUNNING (default: the gait's)")
     span.add_argument("--cycles", type=int, help="control cycles of RUNNING instead of seconds")
-    run.add_argument("--log-dir", type=Path, help="can.log (candump) and events.jsonl, rotated")
+    run.add_argument(
+        "--log-dir",
+        type=Path,
+        help="can.log (candump) and events.jsonl, rotated; and last-run.json, the record that "
+        "keeps a run after a FAULT (or a killed run) from arming until acknowledged",
+    )
+    run.add_argument(
+        "--acknowledge-fault",
+        action="store_true",
+        help="the previous run's FAULT (or unfinished run) in --log-dir has been inspected: "
+        "move its record aside and arm",
+    )
     run.add_argument("--rt-priority", type=int, metavar="N", help="SCHED_FIFO priority 1-99")
     run.add_argument("--cpu", type=int, metavar="K", help="pin the process to CPU K")
     run.add_argument("--mlock", action="store_true", help="lock all memory (mlockall)")
@@ -118,6 +130,9 @@ def run_gait(args: argparse.Namespace) -> int:
     config = ExecutorConfig(rate_hz=args.rate_hz, spin=args.spin_us * 1e-6)
     report = verify_gait_file(args.gait, args.keys, robot)  # before the bus is even opened
     print(report.summary().splitlines()[0], flush=True)
+    record = RunRecord(args.log_dir) if args.log_dir else None
+    if record is not None and (line := record.check(args.acknowledge_fault)) is not None:
+        print(f"snakegait-onboard: {line}", flush=True)
     for line in apply_realtime_options(args.rt_priority, args.cpu, args.mlock):
         print(f"snakegait-onboard: {line}", flush=True)
     signals: list[int] = []
@@ -129,7 +144,7 @@ def run_gait(args: argparse.Namespace) -> int:
     # its Ctrl-C back.
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGTERM, signal.SIGINT)}
     try:
-        return _run_on_bus(args, robot, config, report.gait, signals)
+        return _run_on_bus(args, robot, config, report.gait, signals, record)
     finally:
         for signum, handler in previous.items():
             signal.signal(signum, handler)
@@ -141,6 +156,7 @@ def _run_on_bus(
     config: ExecutorConfig,
     gait: GaitFile,
     signals: list[int],
+    record: RunRecord | None,
 ) -> int:
     try:
         bus = can.Bus(interface=args.interface, channel=args.channel)
@@ -169,6 +185,8 @@ def _run_on_bus(
         on_cycle=pace,
     )
     code, stopped = 0, "the gait's run is complete"
+    if record is not None:
+        record.running()  # until this run ends cleanly, a restart must be acknowledged
     try:
         executor.arm()
         systemd.notify("READY=1")
@@ -186,6 +204,11 @@ def _run_on_bus(
         if log is not None:
             log.event("fault", reason=str(exc))
         code, stopped = 1, f"FAULT: {exc}"
+        if record is not None:
+            record.fault(str(exc))
+    else:
+        if record is not None:
+            record.clean()
     finally:
         systemd.notify("STOPPING=1")
         bus.shutdown()
