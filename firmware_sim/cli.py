@@ -8,6 +8,7 @@ import signal
 import socket
 import sys
 import threading
+from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path
 from types import FrameType
@@ -141,6 +142,12 @@ def _print_summary(robot: RobotDescription, sim: FirmwareSim) -> None:
                 f"{n.malformed} malformed frames; last event: {last}",
                 flush=True,
             )
+    modes = Counter(node.mode.value for node in sim.nodes)
+    print(
+        "snakegait-fwsim: final modes: "
+        + ", ".join(f"{mode} ×{count}" for mode, count in sorted(modes.items())),
+        flush=True,
+    )
     c = sim.counters
     print(
         f"snakegait-fwsim: stopped at t={sim.time:.3f} s: {c.frames} frames in, "
