@@ -5,7 +5,8 @@
 For each K and fourier mode (and the serpentoid once) it fits the rollout's guarded set-points
 (``studio.distill``), replays the gait closed-loop for the rollout's own duration
 (``studio.replay``: executor schedule, onboard guards) and prints the distance along the line
-against the rollout's, with whether the gait would certify and the fit's wall time.
+against the rollout's, with whether the gait would certify and the wall time of fit + certify
+(``studio.pipeline.distil``, the path every distillation takes).
 """
 
 from __future__ import annotations
@@ -15,8 +16,7 @@ import time
 from pathlib import Path
 
 from shared.robot import load_robot
-from studio.certify import certify
-from studio.distill import fit_rollout, gait_from_fit
+from studio.pipeline import distil
 from studio.rollout import load_rollout
 
 
@@ -33,7 +33,8 @@ def main() -> None:
     end = rollout.meta["end"]
     print(f"{args.rollout}: {robot.name}, {reference:.2f} m in {duration:.1f} s ({end})")
     print(
-        f"{'form':<22} {'K':>3} {'rms rad':>8} {'fit s':>6} {'replay m':>9} {'ratio':>6}  certified"
+        f"{'form':<22} {'K':>3} {'rms rad':>8} {'wall s':>6} {'replay m':>9} {'ratio':>6}"
+        "  certified"
     )
     cases = []
     for mode in args.modes:
@@ -41,10 +42,11 @@ def main() -> None:
     cases.append(("serpentoid", 1, False))  # last: its curve_fit is the slowest
     for form, k, harmonic in cases:
         started = time.perf_counter()
-        fit, summary = fit_rollout(rollout, robot, form, k, harmonic)  # type: ignore[arg-type]
-        fit_s = time.perf_counter() - started
-        gait = gait_from_fit(fit, summary, robot, "bench", duration)
-        result = certify(gait, robot, replay_duration=duration)
+        distilled = distil(
+            rollout, robot, form=form, k=k, harmonic=harmonic, duration=duration, name="bench"
+        )
+        fit_s = time.perf_counter() - started  # fit, certification and replay together
+        summary, result = distilled.summary, distilled.certification
         replay = result.replay
         distance = replay.metrics().distance if replay is not None else float("nan")
         why = (

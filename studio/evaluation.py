@@ -111,7 +111,12 @@ def evaluate_policy(
         draws_pass = draws_pass and r.passes
     certified, distance, ratio, divergence = False, math.nan, math.nan, math.nan
     if report.distance > 0.5 and rollout.steps > 40:
-        result = distil(rollout, env.robot, k=distil_k, harmonic=True)
+        # Replayed for the rollout's own duration (as benchmarks/fit_distance.py), so the
+        # ratio compares like with like when the rollout ended early.
+        span = float(rollout.time[-1])
+        result = distil(
+            rollout, env.robot, k=distil_k, harmonic=True, duration=span, replay_duration=span
+        )
         if result.certification.passed and result.certification.metrics is not None:
             m = result.certification.metrics
             certified, distance, divergence = True, m.distance, m.lateral_divergence
