@@ -90,7 +90,9 @@ def build_parser() -> argparse.ArgumentParser:
             "every core with the same numbers as one process."
         ),
     )
-    train.add_argument("--robot", required=True, help=f"bundled name ({robots})")
+    train.add_argument(
+        "--robot", help=f"bundled name ({robots}); with --resume, default: the run's own"
+    )
     train.add_argument("--config", type=Path, help="TOML with [env], [ppo], [train] tables")
     train.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     group = train.add_mutually_exclusive_group(required=True)
@@ -160,6 +162,8 @@ def _train(args: argparse.Namespace) -> int:
     from studio.train import main_train
 
     out = args.resume or args.out
+    if args.robot is None and args.resume is None:
+        raise SystemExit("snakegait-studio train: --robot is needed for a new run (--out)")
     return main_train(
         args.robot, out, args.config, args.seed, args.resume is not None, args.total_timesteps
     )

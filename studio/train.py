@@ -537,14 +537,27 @@ def plot_learning_curve(csv_path: Path, png_path: Path) -> None:
     plt.close(fig)
 
 
+def run_robot(out: Path) -> str:
+    """The robot a run in ``out`` was started for (from its ``command.txt``)."""
+    try:
+        words = shlex.split((out / "command.txt").read_text().splitlines()[0])
+        return words[words.index("--robot") + 1]
+    except (OSError, IndexError, ValueError) as exc:
+        raise ValueError(
+            f"{out}: cannot tell the run's robot from command.txt; pass --robot"
+        ) from exc
+
+
 def main_train(
-    robot: str,
+    robot: str | None,
     out: Path,
     config_path: Path | None,
     seed: int,
     resume: bool,
     total_timesteps: int | None,
 ) -> int:
+    if robot is None:
+        robot = run_robot(out)
     if resume:
         config = TrainConfig.load(out / "config.toml")
     else:

@@ -216,3 +216,15 @@ def test_blocks_train_the_same_network_as_dummy(tmp_path: Path) -> None:
         weights.append(PPO.load(tmp_path / vec_env / "checkpoint.zip").policy.state_dict())
     for name, value in weights[0].items():
         np.testing.assert_array_equal(weights[1][name].numpy(), value.numpy(), err_msg=name)
+
+
+def test_a_run_knows_its_robot_for_resume(tmp_path: Path) -> None:
+    from studio.train import run_robot  # noqa: PLC0415
+
+    (tmp_path / "command.txt").write_text(
+        "snakegait-studio train --robot seels --config c.toml --out run\nseed 1\n"
+    )
+    assert run_robot(tmp_path) == "seels"
+    (tmp_path / "command.txt").write_text("snakegait-studio train --out run\n")
+    with pytest.raises(ValueError, match="pass --robot"):
+        run_robot(tmp_path)
