@@ -25,6 +25,9 @@ class LineFollowConfig:
     heading_axis: int = 1  # chassis axis that should lie along the line (1: sidewinding)
     line_yaw_offset: float = math.pi / 2  # rad: line direction relative to the initial body axis
     corridor: float = 2.0  # m: d_t beyond this terminates the episode
+    # Observe d_t signed (+ left of the line) instead of as a distance: with a distance alone
+    # the policy cannot tell which way to steer back (reward and termination are unchanged).
+    signed_lateral: bool = False
 
     # --- actions ---------------------------------------------------------------------------
     bend_action_range: float = 1.4  # rad reached by action ±1 on a bend joint

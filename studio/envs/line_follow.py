@@ -152,7 +152,8 @@ class LineFollowEnv(gym.Env):  # type: ignore[misc]
         ox, oy = float(origin[0]) - self._start_x, float(origin[1]) - self._start_y
         ux, uy = self._dir_x, self._dir_y
         along = ox * ux + oy * uy
-        across = abs(oy * ux - ox * uy)
+        self._side = oy * ux - ox * uy  # signed: + left of the line, m
+        across = abs(self._side)
         ax, ay = float(axes[self.config.heading_axis][0]), float(axes[self.config.heading_axis][1])
         psi = _wrap_half_turn(math.atan2(ux * ay - uy * ax, ux * ax + uy * ay))
         return self.config.goal_distance - along, across, psi
@@ -161,7 +162,7 @@ class LineFollowEnv(gym.Env):  # type: ignore[misc]
         c = self.config
         obs = np.concatenate(
             [
-                [self._p / c.goal_distance, self._d / c.corridor],
+                [self._p / c.goal_distance, self._lateral() / c.corridor],
                 self.physics.joint_positions() / self.action_range,
                 [self._psi / (math.pi / 2), self._psi_rate / c.psi_rate_scale],
                 # With a filter or rate bound the executed set-point is a state of its own:
@@ -174,6 +175,11 @@ class LineFollowEnv(gym.Env):  # type: ignore[misc]
             ]
         )
         return np.clip(obs, -c.observation_clip, c.observation_clip).astype(np.float32)
+
+    def _lateral(self) -> float:
+        """d_t as observed: the distance from the line, or with ``signed_lateral`` the signed
+        offset (+ left of the line), so the policy knows which way to steer."""
+        return self._side if self.config.signed_lateral else self._d
 
     def _phase(self) -> list[float]:
         if self._base is None:

@@ -189,3 +189,31 @@ def test_the_selection_rule_keeps_the_best_certified_gait_in_the_corridor() -> N
     assert not distilled_better(strays, good.score())
     # A tie keeps the kept one.
     assert not distilled_better(_evaluation(), good.score())
+
+
+def test_the_signed_lateral_offset_tells_the_side_and_nothing_else_changes() -> None:
+    obs = {}
+    for signed in (False, True):
+        env = LineFollowEnv("eels", LineFollowConfig(signed_lateral=signed, line_yaw_offset=0.3))
+        env.reset(seed=0)
+        for _ in range(30):
+            o, reward, *_ = env.step(np.full(env.robot.n_joints, 0.2))
+        obs[signed] = (o, reward, env._d)
+    (plain, r0, d0), (signed_obs, r1, d1) = obs[False], obs[True]
+    assert d0 == d1 > 0 and r0 == r1  # the same motion, the same reward
+    assert plain[1] == pytest.approx(d0 / 2.0, abs=1e-6)
+    assert abs(signed_obs[1]) == pytest.approx(plain[1], abs=1e-6)
+    assert np.array_equal(np.delete(plain, 1), np.delete(signed_obs, 1))
+
+
+@pytest.mark.parametrize(("shift", "sign"), [(0.5, 1.0), (-0.5, -1.0)])
+def test_the_signed_lateral_offset_is_positive_left_of_the_line(shift: float, sign: float) -> None:
+    import mujoco  # noqa: PLC0415
+
+    env = LineFollowEnv("eels", LineFollowConfig(signed_lateral=True, line_yaw_offset=0.0))
+    env.reset(seed=0)
+    env.physics.data.qpos[1] += shift  # the line runs along +x: +y is its left
+    mujoco.mj_forward(env.physics.model, env.physics.data)
+    env._p, env._d, env._psi = env._measure()
+    assert env._lateral() == pytest.approx(sign * 0.5, abs=1e-6)
+    assert env._d == pytest.approx(0.5, abs=1e-6)
