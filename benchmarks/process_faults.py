@@ -38,8 +38,9 @@ from shared.robot import description_hash, load_robot
 STATES = ("IDLE", "ARMED", "RAMP_IN", "RUNNING", "RAMP_OUT")
 
 
-def _gait(work: Path) -> tuple[Path, Path]:
-    """A small certified EELS gait (a sine per joint), signed by a key trusted in ``work``."""
+def _gait(work: Path, duration: float | str = 1.0) -> tuple[Path, Path]:
+    """A small certified EELS gait (a sine per joint; ``duration`` s of RUNNING, or
+    ``"periodic"``), signed by a key trusted in ``work``."""
     robot = load_robot("eels")
     joints = [
         {
@@ -54,7 +55,7 @@ def _gait(work: Path) -> tuple[Path, Path]:
         "gait_id": "kill-test",
         "robot": {"name": robot.name, "description_hash": description_hash(robot)},
         "form": {"kind": "fourier", "joints": joints},
-        "duration": 1.0,
+        "duration": duration,
         "ramp_in": 0.5,
         "ramp_out": 0.5,
         "provenance": {"created_at": "2026-12-15T00:00:00Z", "code_version": "bench"},

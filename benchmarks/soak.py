@@ -1,0 +1,124 @@
+"""Soak: the onboard daemon at 100 Hz against firmware_sim in its own process, for a long time.
+
+    .venv/bin/python benchmarks/soak.py --minutes 60 [--log-dir DIR]
+
+firmware_sim (ideal plant, niceness −10 where allowed) and ``snakegait-onboard run`` of a
+periodic certified gait (a sine per joint) meet on a ``unixcan`` channel.  Every minute the
+script prints the daemon's resident memory (VmRSS), the size of its log directory, and from the
+daemon's own per-second ``loop`` events: the minute's overruns and the worst p50 / p99 / max
+period error.  At the end: the RSS growth after the first minute (goal ≤ 1 MB), the largest
+log directory seen (bounded by the rotation: 2 × (backups + 1) × max_bytes), and how the run
+ended.  Ctrl-C ends it early with the table so far.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+import uuid
+from pathlib import Path
+
+from firmware_sim.process import FirmwareProcess
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from process_faults import _gait
+
+
+def _rss_kib(pid: int) -> int | None:
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1])
+    except OSError:
+        return None
+    return None
+
+
+def _size_mib(directory: Path) -> float:
+    return sum(p.stat().st_size for p in directory.rglob("*") if p.is_file()) / 2**20
+
+
+def _loop_events(path: Path, seen: int) -> tuple[list[dict[str, float]], int]:
+    if not path.exists():
+        return [], seen
+    lines = path.read_text().splitlines()
+    events = [json.loads(line) for line in lines[seen:] if line.strip()]
+    return [e for e in events if e.get("kind") == "loop"], len(lines)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--minutes", type=float, default=60.0)
+    parser.add_argument("--log-dir", type=Path, help="the daemon's --log-dir (default: a temp)")
+    args = parser.parse_args()
+    work = Path(tempfile.mkdtemp(prefix="soak-"))
+    logs = args.log_dir or work / "logs"
+    gait, keys = _gait(work, duration="periodic")
+    channel = f"@soak-{uuid.uuid4().hex[:12]}"
+    firmware = FirmwareProcess(
+        ["--robot", "eels", "--plant", "ideal", "--interface", "unixcan", "--channel", channel],
+        nice=-10,
+    )
+    firmware.start()
+    command = [sys.executable, "-m", "onboard", "run", str(gait), "--keys", str(keys)]
+    command += ["--robot", "eels", "--interface", "unixcan", "--channel", channel]
+    command += ["--duration", str(args.minutes * 60), "--log-dir", str(logs)]
+    onboard = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    print(
+        f"soak: {args.minutes:g} min at 100 Hz; firmware_sim pid {firmware.pid} (nice "
+        f"{firmware.niceness}), onboard pid {onboard.pid}; logs in {logs}",
+        flush=True,
+    )
+    print(
+        f"{'min':>4} {'RSS MiB':>8} {'logs MiB':>9} {'overruns':>8} "
+        f"{'p50 µs':>7} {'p99 µs':>7} {'max µs':>8}",
+        flush=True,
+    )
+    rss: list[int] = []
+    largest_logs, seen, minute = 0.0, 0, 0
+    started = time.monotonic()
+    try:
+        while onboard.poll() is None:
+            time.sleep(max(0.0, started + 60 * (minute + 1) - time.monotonic()))
+            minute += 1
+            if onboard.poll() is not None:
+                break
+            kib = _rss_kib(onboard.pid)
+            rss.append(kib or 0)
+            size = _size_mib(logs)
+            largest_logs = max(largest_logs, size)
+            loops, seen = _loop_events(logs / "events.jsonl", seen)
+            overruns = sum(int(e["overruns"]) for e in loops)
+            p50 = max((e["period_error_p50_us"] for e in loops), default=float("nan"))
+            p99 = max((e["period_error_p99_us"] for e in loops), default=float("nan"))
+            worst = max((e["period_error_max_us"] for e in loops), default=float("nan"))
+            print(
+                f"{minute:>4} {(kib or 0) / 1024:>8.1f} {size:>9.1f} {overruns:>8} "
+                f"{p50:>7.1f} {p99:>7.1f} {worst:>8.1f}",
+                flush=True,
+            )
+    except KeyboardInterrupt:
+        onboard.terminate()
+    finally:
+        if onboard.poll() is None:
+            onboard.terminate()
+        _, err = onboard.communicate(timeout=60)
+        firmware.stop()
+    growth = (max(rss[1:]) - rss[0]) / 1024 if len(rss) > 1 else float("nan")
+    print(
+        f"RSS growth after the first minute: {growth:+.2f} MiB (goal ≤ 1 MiB); largest log "
+        f"directory {largest_logs:.1f} MiB; onboard exit {onboard.returncode}"
+        + (f": {err.decode().strip().splitlines()[-1]}" if err.strip() else "")
+    )
+    if args.log_dir is None:
+        shutil.rmtree(work, ignore_errors=True)
+    return 0 if onboard.returncode == 0 and growth <= 1.0 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
