@@ -109,6 +109,8 @@ def main() -> int:
             onboard.terminate()
         _, err = onboard.communicate(timeout=60)
         firmware.stop()
+    for line in firmware.lines[-3:]:
+        print(line)
     growth = (max(rss[1:]) - rss[0]) / 1024 if len(rss) > 1 else float("nan")
     print(
         f"RSS growth after the first minute: {growth:+.2f} MiB (goal ≤ 1 MiB); largest log "

@@ -14,8 +14,10 @@ FAULT sends damping commands (kp 0, the actuator's watchdog kd), then ``FD`` to 
 the run ends with the reason.  Every exception that leaves the loop (a bus error from
 ``bus.send`` as much as a fault check) takes that same safe stop and ends as
 :class:`FaultError`.  Feedback is stale when a node has not answered the commands of
-``stale_cycles`` cycles that were actually sent: a stall of the executor's own process sends
-nothing, so it shows as an overrun (an ``overrun`` event with its lateness), not as silence.
+``stale_cycles`` cycles that were actually sent and that it had time to answer (``reply_grace``
+of a period): a stall of the executor's own process sends nothing, and the late cycles right
+after it drain before the nodes could answer, so a stall shows as overruns (``overrun`` events
+with their lateness), not as silence.
 Events reach ``on_event`` typed: ``(kind, line)`` with kind ``lifecycle``, ``guard`` or
 ``overrun``.  Units: rad, rad/s, s.
 """
@@ -79,6 +81,10 @@ class ExecutorConfig:
     rate_hz: float = 100.0
     arm_timeout: float = 1.0  # s to hear every node after FC
     stale_cycles: int = 5  # a node silent this many cycles is a fault
+    # Share of the period after a send before its replies are owed: a late loop that drains
+    # right after sending (an overrun restarts the schedule at once) has given the nodes no
+    # time, and that cycle's silence is not counted (see feedback_freshness).
+    reply_grace: float = 0.5
     tracking_error_limit: float = 0.5  # rad between command and measurement, sustained
     tracking_error_cycles: int = 10
     overrun_streak: int = 5  # consecutive late cycles that fault
@@ -98,6 +104,10 @@ class ExecutorConfig:
             raise ExecutorConfigError(f"spin must be ≥ 0 s, got {self.spin}")
         if not 0.0 <= self.spin_share <= 1.0:
             raise ExecutorConfigError(f"spin_share must be within [0, 1], got {self.spin_share}")
+        if not 0.0 <= self.reply_grace < self.stale_cycles:
+            raise ExecutorConfigError(
+                f"reply_grace must be within [0, stale_cycles) periods, got {self.reply_grace}"
+            )
         if self.start_history < 2:
             raise ExecutorConfigError(f"start_history must be ≥ 2, got {self.start_history}")
 
@@ -168,6 +178,7 @@ class Executor:
         twist = np.array([j.kind == "twist" for j in self.robot.joints])
         self.twist_limit = np.where(twist, 2 * np.pi - self.robot.safety.twist_margin, np.inf)
         self._reply_rows = np.zeros((n, 6), dtype=np.uint8)
+        self._sent_at = -math.inf  # clock s of the last cycle's commands
         self.fault_reason: str | None = None
         self._late_streak = 0
         self.cycle_starts = np.zeros(self.config.start_history)  # monotonic s, a ring
@@ -276,8 +287,9 @@ class Executor:
 
     def _checks(self, heard: npt.NDArray[np.bool_]) -> None:
         names = self.robot.joint_names
+        owed = self.clock() - self._sent_at >= self.config.reply_grace * self.dt
         self.silent_cycles, stale = feedback_freshness(
-            self.silent_cycles, heard, self.config.stale_cycles
+            self.silent_cycles, heard, self.config.stale_cycles, owed
         )
         if stale.any():
             silent = ", ".join(names[i] for i in np.flatnonzero(stale))
@@ -325,6 +337,7 @@ class Executor:
         if phase != State.ARMED:
             self._checks(heard)
         self._send_all(self.compute(t_ramp, t_gait, phase))
+        self._sent_at = self.clock()
 
     def run(
         self,

@@ -168,10 +168,15 @@ IntArray = npt.NDArray[np.int64]
 
 
 def feedback_freshness(
-    silent_cycles: IntArray, heard: BoolArray, limit: int
+    silent_cycles: IntArray, heard: BoolArray, limit: int, owed: bool = True
 ) -> tuple[IntArray, BoolArray]:
-    """Cycles each node has been silent (0 when heard this cycle), and which reached ``limit``."""
-    silent = np.where(heard, 0, silent_cycles + 1)
+    """Cycles each node has been silent (0 when heard this cycle), and which reached ``limit``.
+
+    ``owed``: whether the nodes have had time to answer the last commands sent.  A cycle in
+    which they had not (the loop ran late and drained right after sending) is not counted as
+    silence: a node is stale for missing replies it owed, not for a loop that did not wait.
+    """
+    silent = np.where(heard, 0, silent_cycles + (1 if owed else 0))
     return silent, silent >= limit
 
 

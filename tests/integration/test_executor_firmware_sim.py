@@ -328,3 +328,32 @@ def test_clamps_reach_the_sink_as_guard_events_and_transitions_as_lifecycle(  # 
         "IDLE",
     ]
     assert set(rig.kinds) <= {"lifecycle", "guard", "overrun"}
+
+
+def test_late_cycles_that_drain_right_after_sending_are_not_counted_as_silence(rig_for) -> None:  # type: ignore[no-untyped-def]
+    # Eight cycles in a row are preempted *before* their send (their compute "takes" 15 ms):
+    # each ends late, the schedule restarts at once, and the next cycle drains right after the
+    # last send, before any node could answer (in lock-step, not at all: the simulator only
+    # runs in waits).  Counted as silence, eight such cycles made a stale-feedback FAULT of
+    # nodes that answered everything they had time to; they are overruns, and the run goes on.
+    rig = rig_for(config=ExecutorConfig(overrun_streak=100))
+    skew = [0.0]
+    late = {"left": 0}
+    rig.executor.clock = lambda: rig.sim.time + skew[0]
+    rig.executor.wait = lambda deadline: rig.sim.advance_to(deadline - skew[0])
+    compute = rig.executor.compute
+
+    def slow_compute(t_ramp: float, t_gait: float, phase: State):  # type: ignore[no-untyped-def]
+        if phase == State.RUNNING and late["left"] == 0 and not hasattr(slow_compute, "done"):
+            late["left"], slow_compute.done = 8, True  # type: ignore[attr-defined]
+        if late["left"]:
+            late["left"] -= 1
+            skew[0] += 0.015
+        return compute(t_ramp, t_gait, phase)
+
+    rig.executor.compute = slow_compute  # type: ignore[method-assign]
+    rig.executor.arm()
+    rig.executor.run(duration=1.0)
+    assert rig.executor.state == State.IDLE
+    assert rig.executor.stats.overruns >= 8
+    assert not any("stale" in e for e in rig.events)

@@ -110,6 +110,11 @@ def test_fault_guards() -> None:
     assert silent.tolist() == [0, 4, 4] and not stale.any()
     silent, stale = feedback_freshness(silent, np.array([True, True, False]), 5)
     assert stale.tolist() == [False, False, True]
+    # A cycle whose replies were not yet owed counts no silence, but a reply still resets it.
+    silent, stale = feedback_freshness(
+        np.array([0, 4, 4]), np.array([False, True, False]), 5, owed=False
+    )
+    assert silent.tolist() == [0, 0, 4] and not stale.any()
 
     streak = np.zeros(2, dtype=np.int64)
     for _ in range(9):
