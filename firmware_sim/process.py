@@ -34,10 +34,16 @@ STOP_TIMEOUT = 10.0  # s after SIGTERM before SIGKILL
 
 def _renice(pid: int, nice: int) -> int | None:
     """Set the niceness of the just-started ``pid`` (its threads, all started later, inherit
-    it); returns the niceness it has, or None if it cannot be read."""
+    it); returns the niceness it has, or None if it cannot be read.
+
+    It leads a session of its own, and with the kernel's autogroup scheduling a session's
+    processes share one group's CPU: a process's niceness then only counts inside its group.
+    So the group's niceness is set too (``/proc/PID/autogroup``; its group holds it alone)."""
     if nice:
         with contextlib.suppress(OSError):
             os.setpriority(os.PRIO_PROCESS, pid, nice)
+        with contextlib.suppress(OSError):
+            Path(f"/proc/{pid}/autogroup").write_text(f"{nice}\n")
     try:
         return os.getpriority(os.PRIO_PROCESS, pid)
     except OSError:
