@@ -54,14 +54,15 @@ class Evaluation:
         }
 
     def score(self) -> tuple[bool, bool, float]:
-        """What ``select_on = "distilled"`` maximises, in order: a certified gait that keeps
-        the target divergence (replay and every policy draw), then the replayed distance."""
-        keeps = (
-            self.distilled_divergence <= TARGET_DIVERGENCE
-            and self.worst_divergence <= TARGET_DIVERGENCE
-        )
-        distance = self.distilled_distance if self.distilled_certified else -math.inf
-        return self.distilled_certified, keeps, distance
+        """What ``select_on = "distilled"`` maximises, in order: a certified gait; one that
+        keeps the target divergence (its replay and every policy draw); then, among those
+        that keep it, the replayed distance, and among those that do not, the smaller of the
+        two divergences' larger (a gait that strays less is the better product)."""
+        worst = max(self.distilled_divergence, self.worst_divergence)
+        keeps = worst <= TARGET_DIVERGENCE
+        if not self.distilled_certified:
+            return False, False, -math.inf
+        return True, keeps, self.distilled_distance if keeps else -worst
 
 
 def distilled_better(new: Evaluation, kept: tuple[bool, bool, float] | None) -> bool:

@@ -187,6 +187,10 @@ def test_the_selection_rule_keeps_the_best_certified_gait_in_the_corridor() -> N
     assert distilled_better(good, strays.score())
     assert distilled_better(good, strays_on_a_draw.score())
     assert not distilled_better(strays, good.score())
+    # Among gaits that stray, the one that strays less wins, however far either goes.
+    strays_less = _evaluation(distilled_distance=10.0, distilled_divergence=0.7)
+    assert distilled_better(strays_less, strays.score())
+    assert not distilled_better(strays, strays_less.score())
     # A tie keeps the kept one.
     assert not distilled_better(_evaluation(), good.score())
 
