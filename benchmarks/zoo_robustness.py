@@ -38,8 +38,11 @@ def main() -> int:
     args = parser.parse_args()
     low, high = args.friction
     print(f"# {args.seeds} rollouts each, friction U({low}, {high}), start yaw U(-π, π)")
-    print("| entry | counting speed, m/s | lateral divergence, m | gates pass | ≤ 0.5 m |")
-    print("|---|---|---|---|---|")
+    print(
+        "| entry | counting speed, m/s | distance, m | lateral divergence, m | gates pass "
+        "| ≤ 0.5 m |"
+    )
+    print("|---|---|---|---|---|---|")
     for name in args.entries:
         entry = ZOO / name
         robot = json.loads((entry / "metrics.json").read_text())["robot"]
@@ -47,6 +50,7 @@ def main() -> int:
             LineFollowConfig.from_toml(entry / "config.toml"),
             friction_range=(low, high),
             randomize_start_yaw=True,
+            physics_dt=0.0,  # the description's step, whatever step training used
         )
         model = PPO.load(entry / "policy.zip", device="cpu")
         reports = [evaluate(model, robot, config, seed) for seed in range(args.seeds)]
@@ -56,6 +60,7 @@ def main() -> int:
         within = sum(d <= TARGET_DIVERGENCE for d in lateral)
         print(
             f"| {name} | {min(speeds):.3f}–{max(speeds):.3f} "
+            f"| {min(r.distance for r in reports):.2f}–{max(r.distance for r in reports):.2f} "
             f"| {' '.join(f'{d:.2f}' for d in lateral)} "
             f"| {passing}/{args.seeds} | {within}/{args.seeds} |",
             flush=True,

@@ -18,10 +18,14 @@ from studio.warmstart import open_loop_policy
 
 
 def _env_config(policy: Path, explicit: Path | None) -> LineFollowConfig:
+    """The env a policy ran in (``explicit``, else its run's ``config.toml``), at the robot
+    description's own physics step: a coarser training step is for training only."""
     if explicit is not None:
-        return LineFollowConfig.from_toml(explicit)
-    beside = policy.parent / "config.toml"
-    return LineFollowConfig.from_toml(beside) if beside.exists() else LineFollowConfig()
+        config = LineFollowConfig.from_toml(explicit)
+    else:
+        beside = policy.parent / "config.toml"
+        config = LineFollowConfig.from_toml(beside) if beside.exists() else LineFollowConfig()
+    return replace(config, physics_dt=0.0)
 
 
 OPENLOOP = "openloop"  # the policy argument that names the hand-made gait

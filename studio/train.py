@@ -181,8 +181,9 @@ def _make_env(robot: str, config: LineFollowConfig, seed: int):  # type: ignore[
 
 
 def evaluate(model: Any, robot: str, config: LineFollowConfig, seed: int) -> SidewindingReport:
-    """Sidewinding metrics of the deterministic rollout of ``model``."""
-    env = LineFollowEnv(robot, config)
+    """Sidewinding metrics of the deterministic rollout of ``model``, at the robot
+    description's physics step (whatever step training used)."""
+    env = LineFollowEnv(robot, replace(config, physics_dt=0.0))
     rollout = record_rollout(env, lambda obs: model.predict(obs, deterministic=True)[0], seed=seed)
     twist = [i for i, j in enumerate(env.robot.joints) if j.kind == "twist"]
     return rollout_report(rollout, twist)
