@@ -63,10 +63,12 @@ class DemoError(SnakegaitError):
 
 
 def default_sources(robot: RobotDescription) -> list[str]:
-    """What the demo distils, in order, until one certifies: the committed policy of the paper's
-    formulation (``zoo/ROBOT``), the committed residual-action policy (``zoo/ROBOT-residual``),
-    then the hand-made gait."""
-    policies = [ZOO / robot.name / "policy.zip", ZOO / f"{robot.name}-residual" / "policy.zip"]
+    """What the demo distils, in order, until one certifies: the committed policies of the
+    paper's formulation — trained for motion a formula can carry (``zoo/ROBOT-smooth``), then
+    the first one (``zoo/ROBOT``) — the committed residual-action policy
+    (``zoo/ROBOT-residual``), then the hand-made gait."""
+    names = (f"{robot.name}-smooth", robot.name, f"{robot.name}-residual")
+    policies = [ZOO / name / "policy.zip" for name in names]
     return [str(p) for p in policies if p.exists()] + ["openloop"]
 
 

@@ -45,11 +45,13 @@ def test_demo_refuses_a_used_output_folder(tmp_path: Path, capsys) -> None:  # t
     assert (tmp_path / "x").read_text() == "keep me"
 
 
-def test_default_sources_try_the_paper_policy_then_the_residual_one() -> None:
+def test_default_sources_try_the_paper_policies_then_the_residual_one() -> None:
     sources = default_sources(load_robot("eels"))
     assert sources[-1] == "openloop"
     committed = [Path(s) for s in sources[:-1]]
     assert [p.parent.name for p in committed] == [
-        name for name in ("eels", "eels-residual") if (ZOO / name / "policy.zip").exists()
+        name
+        for name in ("eels-smooth", "eels", "eels-residual")
+        if (ZOO / name / "policy.zip").exists()
     ]
     assert all(p.exists() for p in committed)
