@@ -55,6 +55,12 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--minutes", type=float, default=60.0)
     parser.add_argument("--log-dir", type=Path, help="the daemon's --log-dir (default: a temp)")
+    parser.add_argument(
+        "--cpu",
+        type=int,
+        help="pin firmware_sim and the daemon to this CPU: a stall of that CPU then stops the "
+        "simulated actuators with the executor, as a stall of a whole machine would",
+    )
     args = parser.parse_args()
     work = Path(tempfile.mkdtemp(prefix="soak-"))
     logs = args.log_dir or work / "logs"
@@ -63,11 +69,14 @@ def main() -> int:
     firmware = FirmwareProcess(
         ["--robot", "eels", "--plant", "ideal", "--interface", "unixcan", "--channel", channel],
         nice=-10,
+        cpus=None if args.cpu is None else {args.cpu},
     )
     firmware.start()
     command = [sys.executable, "-m", "onboard", "run", str(gait), "--keys", str(keys)]
     command += ["--robot", "eels", "--interface", "unixcan", "--channel", channel]
     command += ["--duration", str(args.minutes * 60), "--log-dir", str(logs)]
+    if args.cpu is not None:
+        command += ["--cpu", str(args.cpu)]
     onboard = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     print(
         f"soak: {args.minutes:g} min at 100 Hz; firmware_sim pid {firmware.pid} (nice "

@@ -63,11 +63,13 @@ class FirmwareProcess:
         log: Path | None = None,
         ready_timeout: float = READY_TIMEOUT,
         nice: int = 0,
+        cpus: set[int] | None = None,
     ) -> None:
         self.args = [sys.executable, "-m", "firmware_sim", *args]
         self.log_path = log
         self.ready_timeout = ready_timeout
         self.nice = nice
+        self.cpus = cpus  # pinned to these CPUs (None: wherever the kernel likes)
         self.niceness: int | None = None  # what the kernel granted, once started
         self.lines: list[str] = []  # everything it printed, stdout and stderr, in order
         self.returncode: int | None = None
@@ -95,6 +97,8 @@ class FirmwareProcess:
             start_new_session=True,
         )
         self.niceness = _renice(self._process.pid, self.nice)
+        if self.cpus is not None:  # before it starts its threads, which inherit it
+            os.sched_setaffinity(self._process.pid, self.cpus)
         pipe = self._process.stdout
         if pipe is None:  # pragma: no cover - Popen with PIPE always has one
             raise FirmwareProcessError("firmware_sim has no output pipe")
