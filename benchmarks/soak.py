@@ -51,6 +51,18 @@ def _loop_events(path: Path, seen: int) -> tuple[list[dict[str, float]], int]:
     return [e for e in events if e.get("kind") == "loop"], len(lines)
 
 
+def _print_minute(minute: int, kib: int, size: float, loops: list[dict[str, float]]) -> None:
+    overruns = sum(int(e["overruns"]) for e in loops)
+    p50 = max((e["period_error_p50_us"] for e in loops), default=float("nan"))
+    p99 = max((e["period_error_p99_us"] for e in loops), default=float("nan"))
+    worst = max((e["period_error_max_us"] for e in loops), default=float("nan"))
+    print(
+        f"{minute:>4} {kib / 1024:>8.1f} {size:>9.1f} {overruns:>8} "
+        f"{p50:>7.1f} {p99:>7.1f} {worst:>8.1f}",
+        flush=True,
+    )
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--minutes", type=float, default=60.0)
@@ -97,20 +109,12 @@ def main() -> int:
             minute += 1
             if onboard.poll() is not None:
                 break
-            kib = _rss_kib(onboard.pid)
-            rss.append(kib or 0)
+            kib = _rss_kib(onboard.pid) or 0
+            rss.append(kib)
             size = _size_mib(logs)
             largest_logs = max(largest_logs, size)
             loops, seen = _loop_events(logs / "events.jsonl", seen)
-            overruns = sum(int(e["overruns"]) for e in loops)
-            p50 = max((e["period_error_p50_us"] for e in loops), default=float("nan"))
-            p99 = max((e["period_error_p99_us"] for e in loops), default=float("nan"))
-            worst = max((e["period_error_max_us"] for e in loops), default=float("nan"))
-            print(
-                f"{minute:>4} {(kib or 0) / 1024:>8.1f} {size:>9.1f} {overruns:>8} "
-                f"{p50:>7.1f} {p99:>7.1f} {worst:>8.1f}",
-                flush=True,
-            )
+            _print_minute(minute, kib, size, loops)
     except KeyboardInterrupt:
         onboard.terminate()
     finally:
