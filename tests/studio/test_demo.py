@@ -50,8 +50,6 @@ def test_default_sources_try_the_paper_policies_then_the_residual_one() -> None:
     assert sources[-1] == "openloop"
     committed = [Path(s) for s in sources[:-1]]
     assert [p.parent.name for p in committed] == [
-        name
-        for name in ("eels-smooth", "eels", "eels-residual")
-        if (ZOO / name / "policy.zip").exists()
+        name for name in ("eels", "eels-residual") if (ZOO / name / "policy.zip").exists()
     ]
     assert all(p.exists() for p in committed)
