@@ -176,19 +176,18 @@ def test_describe_lists_every_joint() -> None:
     [
         ["snakegait-onboard", "robot", "{path}"],
         ["snakegait-fwsim", "--robot", "{path}", "--interface", "virtual", "--channel", "x"],
-        ["snakegait-studio", "robot", "{path}"],
     ],
 )
 def test_every_cli_refuses_a_node_id_over_one_byte_with_exit_2(
     argv: list[str], tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
+    # (the studio's CLI refuses it too: tests/studio/test_cli.py; it needs the studio extra)
     from firmware_sim.cli import main as fwsim  # noqa: PLC0415
     from onboard.cli import main as onboard  # noqa: PLC0415
-    from studio.cli import main as studio  # noqa: PLC0415
 
     path = tmp_path / "wide.toml"
     path.write_text(_edit("can_id = 2\n", "can_id = 300\n"))
-    main = {"snakegait-onboard": onboard, "snakegait-fwsim": fwsim, "snakegait-studio": studio}
+    main = {"snakegait-onboard": onboard, "snakegait-fwsim": fwsim}
     code = main[argv[0]]([a.format(path=path) for a in argv[1:]])
     assert code == 2
     err = capsys.readouterr().err

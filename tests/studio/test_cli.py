@@ -39,3 +39,17 @@ def test_version() -> None:
     )
     assert result.returncode == 0
     assert result.stdout.startswith("snakegait-studio ")
+
+
+def test_the_studio_refuses_a_node_id_over_one_byte_with_exit_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from shared.robot import ROBOTS_DIR  # noqa: PLC0415
+
+    path = tmp_path / "wide.toml"
+    path.write_text(
+        (ROBOTS_DIR / "eels.toml").read_text().replace("can_id = 2\n", "can_id = 300\n", 1)
+    )
+    assert main(["robot", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "CAN ID 300" in err and "one byte" in err and err.count("\n") == 1
