@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import socket
 import sys
@@ -60,6 +61,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--duration", type=float, help="stop by itself after this many simulated seconds"
+    )
+    parser.add_argument(
+        "--stop-with-parent",
+        action="store_true",
+        help="stop when the process that started this one goes away (however it ended: a "
+        "killed demo or test leaves no simulated actuators running)",
     )
     parser.add_argument(
         "--physics-hz",
@@ -204,8 +211,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"{args.interface}:{args.channel}, plant {args.plant} at {1 / dt:.0f} Hz",
             flush=True,
         )
+        parent = os.getppid()
         while runner.is_alive():
             runner.join(timeout=0.2)
+            if args.stop_with_parent and os.getppid() != parent:
+                print("snakegait-fwsim: the parent process has gone: stopping", flush=True)
+                stop.set()
     finally:
         stop.set()
         if monitor_file is not None:

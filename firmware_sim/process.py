@@ -65,7 +65,8 @@ class FirmwareProcess:
         nice: int = 0,
         cpus: set[int] | None = None,
     ) -> None:
-        self.args = [sys.executable, "-m", "firmware_sim", *args]
+        # It stops by itself if its owner dies without ending it (SIGKILL, a killed test).
+        self.args = [sys.executable, "-m", "firmware_sim", "--stop-with-parent", *args]
         self.log_path = log
         self.ready_timeout = ready_timeout
         self.nice = nice
