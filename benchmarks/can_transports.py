@@ -38,7 +38,7 @@ import sys, can
 bus = can.Bus(interface=sys.argv[1], channel=sys.argv[2])
 print("ready", flush=True)
 while True:
-    msg = bus.recv(timeout=30)
+    msg = bus.recv(timeout=5)
     if msg is None or msg.arbitration_id == 0x7FF:
         break
     if msg.arbitration_id == 0x7FE:
@@ -56,7 +56,7 @@ def _peer_thread(interface: str, channel: str) -> threading.Thread:
         bus = can.Bus(interface=interface, channel=channel)
         ready.set()
         while True:
-            msg = bus.recv(timeout=30)
+            msg = bus.recv(timeout=5)
             if msg is None or msg.arbitration_id == 0x7FF:
                 break
             if msg.arbitration_id == 0x7FE:
@@ -135,7 +135,13 @@ def measure(interface: str, cycles: int) -> dict[str, float]:
     try:
         trips, lost = _cycles(bus, messages, cycles)
         rate = _burst(bus)
-        bus.send(can.Message(arbitration_id=0x7FF, data=b"", is_extended_id=False))
+        time.sleep(0.5)  # let the peer drain the burst
+        for _ in range(10):  # UDP may drop a frame: say stop more than once
+            try:
+                bus.send(can.Message(arbitration_id=0x7FF, data=b"", is_extended_id=False))
+            except can.CanOperationError:
+                break  # unixcan: the peer carried the channel and has stopped (bus-off)
+            time.sleep(0.01)
     finally:
         if process is not None:
             process.wait(timeout=30)
@@ -174,9 +180,14 @@ def main() -> int:
     parser.add_argument("--cycles", type=int, default=500, help="100 Hz cycles per round")
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--load", action="store_true", help="busy loop pinned to the last core")
+    parser.add_argument(
+        "--udp",
+        action="store_true",
+        help="also udp_multicast (in this session's runs its round trips stalled: see README)",
+    )
     args = parser.parse_args()
     _in_private_netns()
-    transports = ["unixcan", "udp_multicast", "virtual"]
+    transports = ["unixcan", "udp_multicast", "virtual"] if args.udp else ["unixcan", "virtual"]
     why_not: dict[str, str] = {}
     if os.environ.get("SNAKEGAIT_BENCH_NETNS") != "1":
         why_not["udp_multicast"] = "not run: needs root and unshare for a private network namespace"
@@ -196,6 +207,7 @@ def main() -> int:
             for transport in transports:
                 if transport not in why_not:
                     results[transport].append(measure(transport, args.cycles))
+                    print(f"  {transport}: round done", file=sys.stderr, flush=True)
     finally:
         if load is not None:
             load.kill()
