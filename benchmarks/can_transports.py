@@ -136,7 +136,7 @@ def measure(interface: str, cycles: int) -> dict[str, float]:
         trips, lost = _cycles(bus, messages, cycles)
         rate = _burst(bus)
         time.sleep(0.5)  # let the peer drain the burst
-        for _ in range(10):  # UDP may drop a frame: say stop more than once
+        for _ in range(10):  # a datagram may be dropped: say stop more than once
             try:
                 bus.send(can.Message(arbitration_id=0x7FF, data=b"", is_extended_id=False))
             except can.CanOperationError:
