@@ -61,6 +61,34 @@ KINDS = (
 LATENCY_CYCLES = 3
 
 
+def with_bound_certificate(data: dict[str, Any]) -> dict[str, Any]:
+    """``data`` (a gait as JSON data) with a certificate of its own analytic bounds: what the
+    onboard verifier accepts from a gait inside the robot's limits (no replay was run: its
+    figures are placeholders)."""
+    names = [j["joint"] for j in data["form"]["joints"]]
+    b = analytic_bounds(coefficients(parse_gait(json.dumps(data))))
+    bounds = zip(names, b.max_abs_position, b.max_abs_velocity, b.max_abs_acceleration, strict=True)
+    replay = ("distance", "speed", "lateral_divergence", "peak_torque", "max_tracking_error")
+    certificate = {
+        "certified_at": "2026-12-15T00:00:00Z",
+        "code_version": "bench",
+        "bounds": [
+            {
+                "joint": joint,
+                "max_abs_position": float(p),
+                "max_abs_velocity": float(v),
+                "max_abs_acceleration": float(a),
+            }
+            for joint, p, v, a in bounds
+        ],
+        "checks": [
+            {"name": "p", "passed": True, "value": 0.0, "limit": 1.0, "margin": 1.0, "unit": "-"}
+        ],
+        "replay": {"duration": 1.0, **dict.fromkeys(replay, 0.0), "guard_clamps": 0},
+    }
+    return {**data, "certificate": certificate}
+
+
 def random_gait(robot: RobotDescription, rng: np.random.Generator) -> dict[str, Any]:
     """A gait inside the envelope and 90 % of the rate limit, certified by its bounds."""
     lower, upper = Envelope.for_robot(robot).lower, Envelope.for_robot(robot).upper
@@ -99,35 +127,7 @@ def random_gait(robot: RobotDescription, rng: np.random.Generator) -> dict[str, 
         "ramp_out": float(rng.uniform(0.3, 0.6)),
         "provenance": {"created_at": "2026-12-15T00:00:00Z", "code_version": "property"},
     }
-    b = analytic_bounds(coefficients(parse_gait(json.dumps(data))))
-    data["certificate"] = {
-        "certified_at": "2026-12-15T00:00:00Z",
-        "code_version": "property",
-        "bounds": [
-            {
-                "joint": j["joint"],
-                "max_abs_position": float(p),
-                "max_abs_velocity": float(v),
-                "max_abs_acceleration": float(a),
-            }
-            for j, p, v, a in zip(
-                joints, b.max_abs_position, b.max_abs_velocity, b.max_abs_acceleration, strict=True
-            )
-        ],
-        "checks": [
-            {"name": "p", "passed": True, "value": 0.0, "limit": 1.0, "margin": 1.0, "unit": "-"}
-        ],
-        "replay": {
-            "duration": 1.0,
-            "distance": 0.0,
-            "speed": 0.0,
-            "lateral_divergence": 0.0,
-            "peak_torque": 0.0,
-            "max_tracking_error": 0.0,
-            "guard_clamps": 0,
-        },
-    }
-    return data
+    return with_bound_certificate(data)
 
 
 def random_fault(robot: RobotDescription, rng: np.random.Generator, kind: str) -> str:

@@ -28,9 +28,9 @@ import uuid
 from collections import Counter
 from pathlib import Path
 
+from fault_properties import with_bound_certificate  # this folder's, beside this script
+
 from firmware_sim.process import FirmwareProcess
-from shared.gaiteval import analytic_bounds, coefficients
-from shared.gaitfile import parse_gait
 from shared.gaitsig import sign_gait
 from shared.minisign import generate_key, write_key_pair
 from shared.robot import description_hash, load_robot
@@ -60,45 +60,7 @@ def _gait(work: Path, duration: float | str = 1.0) -> tuple[Path, Path]:
         "ramp_out": 0.5,
         "provenance": {"created_at": "2026-12-15T00:00:00Z", "code_version": "bench"},
     }
-    bounds = analytic_bounds(coefficients(parse_gait(json.dumps(data))))
-    data["certificate"] = {
-        "certified_at": "2026-12-15T00:00:00Z",
-        "code_version": "bench",
-        "bounds": [
-            {
-                "joint": j["joint"],
-                "max_abs_position": float(p),
-                "max_abs_velocity": float(v),
-                "max_abs_acceleration": float(a),
-            }
-            for j, p, v, a in zip(
-                joints,
-                bounds.max_abs_position,
-                bounds.max_abs_velocity,
-                bounds.max_abs_acceleration,
-                strict=True,
-            )
-        ],
-        "checks": [
-            {
-                "name": "bench",
-                "passed": True,
-                "value": 0.0,
-                "limit": 1.0,
-                "margin": 1.0,
-                "unit": "-",
-            }
-        ],
-        "replay": {
-            "duration": 2.0,
-            "distance": 0.0,
-            "speed": 0.0,
-            "lateral_divergence": 0.0,
-            "peak_torque": 0.0,
-            "max_tracking_error": 0.0,
-            "guard_clamps": 0,
-        },
-    }
+    data = with_bound_certificate(data)
     key = generate_key()
     write_key_pair(key, work / "keys", "bench")
     (work / "keys" / "bench.key").unlink()

@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib.util
 import math
 import os
+import sys
 from pathlib import Path
 from types import ModuleType
 
@@ -20,17 +21,20 @@ VCAN_HOWTO = (
 )
 
 
-def _load_vcan_harness() -> ModuleType:
-    """tools/vcan/run.py (stdlib only): the one place that decides whether vcan is here."""
-    spec = importlib.util.spec_from_file_location("vcan_harness", REPO / "tools/vcan/run.py")
+def load_script(name: str, relative: str) -> ModuleType:
+    """A script of the repository (tools/, benchmarks/: not packages) as module ``name``;
+    registered in sys.modules, which its dataclasses need.  Raises ImportError if missing."""
+    spec = importlib.util.spec_from_file_location(name, REPO / relative)
     if spec is None or spec.loader is None:
-        raise ImportError("tools/vcan/run.py is missing")
+        raise ImportError(f"{relative} is missing")
     module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
     spec.loader.exec_module(module)
     return module
 
 
-VCAN_HARNESS = _load_vcan_harness()
+# tools/vcan/run.py (stdlib only): the one place that decides whether vcan is here.
+VCAN_HARNESS = load_script("vcan_harness", "tools/vcan/run.py")
 
 
 def _vcan(channel: str) -> str:

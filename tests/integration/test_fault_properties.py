@@ -3,28 +3,11 @@ share of benchmarks/fault_properties.py (which runs 1,000)."""
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-from types import ModuleType
-
 import pytest
 
-REPO = Path(__file__).resolve().parents[2]
+from ..conftest import load_script
 
-
-def _scenarios() -> ModuleType:
-    path = REPO / "benchmarks/fault_properties.py"
-    spec = importlib.util.spec_from_file_location("fault_properties", path)
-    if spec is None or spec.loader is None:
-        raise ImportError(f"{path} is missing")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # its dataclasses look their module up there
-    spec.loader.exec_module(module)
-    return module
-
-
-PROPERTIES = _scenarios()
+PROPERTIES = load_script("fault_properties", "benchmarks/fault_properties.py")
 
 
 @pytest.mark.parametrize("seed", range(2 * len(PROPERTIES.KINDS)))

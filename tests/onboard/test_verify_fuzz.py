@@ -4,10 +4,8 @@ fuzzing found, kept as regression tests: each is refused with exit 2 and one lin
 from __future__ import annotations
 
 import contextlib
-import importlib.util
 import json
 from pathlib import Path
-from types import ModuleType
 
 import pytest
 
@@ -17,26 +15,19 @@ from shared.gaitfile import parse_gait
 from shared.gaitsig import trusted_comment_for
 from shared.minisign import generate_key, sign, write_key_pair
 
+from ..conftest import load_script
+
 pytest.importorskip("hypothesis")
 
 REPO = Path(__file__).resolve().parents[2]
 FOUND = Path(__file__).resolve().parent / "fuzz_found"
 
 
-def _fuzz_module() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("fuzz_gait", REPO / "benchmarks/fuzz_gait.py")
-    if spec is None or spec.loader is None:
-        raise ImportError("benchmarks/fuzz_gait.py is missing")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 @pytest.mark.skipif(
     not (REPO / "benchmarks/fuzz_gait.py").exists(), reason="needs the source tree's benchmarks"
 )
 def test_a_short_fuzz_run_finds_no_crash_hang_or_forgery(tmp_path: Path) -> None:
-    fuzz = _fuzz_module()
+    fuzz = load_script("fuzz_gait", "benchmarks/fuzz_gait.py")
     harness = fuzz.fuzz(400, seed=1, work=tmp_path)
     assert sum(harness.counts.values()) == 400
     assert fuzz.findings(harness) == 0, harness.found[:3]
