@@ -43,7 +43,7 @@ from firmware_sim.monitor import BusMonitor
 from firmware_sim.plants import IdealPlant
 from onboard.executor import Executor, ExecutorConfig, FaultError, State
 from onboard.guards import Envelope
-from shared.gaiteval import analytic_bounds, coefficients
+from shared.gaiteval import coefficients, gait_bounds
 from shared.gaitfile import parse_gait
 from shared.robot import RobotDescription, description_hash, load_robot
 
@@ -66,7 +66,7 @@ def with_bound_certificate(data: dict[str, Any]) -> dict[str, Any]:
     onboard verifier accepts from a gait inside the robot's limits (no replay was run: its
     figures are placeholders)."""
     names = [j["joint"] for j in data["form"]["joints"]]
-    b = analytic_bounds(coefficients(parse_gait(json.dumps(data))))
+    b = gait_bounds(coefficients(parse_gait(json.dumps(data))))
     bounds = zip(names, b.max_abs_position, b.max_abs_velocity, b.max_abs_acceleration, strict=True)
     replay = ("distance", "speed", "lateral_divergence", "peak_torque", "max_tracking_error")
     certificate = {

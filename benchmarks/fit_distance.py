@@ -25,6 +25,14 @@ def main() -> None:
     parser.add_argument("rollout", type=Path)
     parser.add_argument("--k", type=int, nargs="+", default=list(range(1, 17)))
     parser.add_argument("--modes", nargs="+", default=["harmonic", "independent"])
+    parser.add_argument(
+        "--projection",
+        nargs="+",
+        choices=["scale", "constrained"],
+        default=["scale"],
+        help="how a fit is made certifiable (studio.distill.project); several: side by side",
+    )
+    parser.add_argument("--no-serpentoid", action="store_true")
     args = parser.parse_args()
     rollout = load_rollout(args.rollout)
     robot = load_robot(str(rollout.meta["robot"]))
@@ -33,22 +41,32 @@ def main() -> None:
     end = rollout.meta["end"]
     print(f"{args.rollout}: {robot.name}, {reference:.2f} m in {duration:.1f} s ({end})")
     print(
-        f"{'form':<22} {'K':>3} {'rms rad':>8} {'wall s':>6} {'replay m':>9} {'ratio':>6}"
+        f"{'form':<22} {'K':>3} {'project':>11} {'rms rad':>8} {'wall s':>6} {'replay m':>9} {'ratio':>6} {'lat m':>6}"
         "  certified"
     )
     cases = []
     for mode in args.modes:
-        cases += [("fourier", k, mode == "harmonic") for k in args.k]
-    cases.append(("serpentoid", 1, False))  # last: its curve_fit is the slowest
-    for form, k, harmonic in cases:
+        cases += [("fourier", k, mode == "harmonic", p) for k in args.k for p in args.projection]
+    if not args.no_serpentoid:
+        cases.append(("serpentoid", 1, False, "scale"))  # last: its curve_fit is the slowest
+    for form, k, harmonic, projection in cases:
         started = time.perf_counter()
         distilled = distil(
-            rollout, robot, form=form, k=k, harmonic=harmonic, duration=duration, name="bench"
+            rollout,
+            robot,
+            form=form,
+            k=k,
+            harmonic=harmonic,
+            duration=duration,
+            name="bench",
+            projection=projection,
         )
         fit_s = time.perf_counter() - started  # fit, certification and replay together
         summary, result = distilled.summary, distilled.certification
         replay = result.replay
-        distance = replay.metrics().distance if replay is not None else float("nan")
+        metrics = replay.metrics() if replay is not None else None
+        distance = metrics.distance if metrics is not None else float("nan")
+        lateral = metrics.lateral_divergence if metrics is not None else float("nan")
         why = (
             "yes"
             if result.passed
@@ -56,8 +74,8 @@ def main() -> None:
         )
         name = f"{form} {'harmonic' if harmonic else 'independent'}" if form == "fourier" else form
         print(
-            f"{name:<22} {k:>3} {summary.residual_rms.mean():>8.4f} {fit_s:>6.1f} "
-            f"{distance:>9.2f} {distance / reference:>6.3f}  {why}",
+            f"{name:<22} {k:>3} {projection:>11} {summary.residual_rms.mean():>8.4f} {fit_s:>6.1f} "
+            f"{distance:>9.2f} {distance / reference:>6.3f} {lateral:>6.2f}  {why}",
             flush=True,
         )
 

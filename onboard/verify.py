@@ -11,7 +11,8 @@ The order matters and is the contract (``snakegait-onboard verify`` and the star
 3. schema: the file parses under the gait schema;
 4. robot: its robot name and description hash match the description the daemon drives;
 5. certificate: present, and its claimed bounds are no smaller than the bounds re-derived here
-   from the coefficients with the shared analytic bounds;
+   from the coefficients with the shared proved bounds (``shared.gaiteval.gait_bounds``: the
+   analytic ones, tightened by sampling one period when the gait has an exact period);
 6. limits: the re-derived bounds fit inside the robot's envelope (limits less margins; twist
    within ±(2π − margin)) and the set-point rate limit.
 
@@ -23,10 +24,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
 from shared.errors import GaitFileError, SignatureError, SnakegaitError
-from shared.gaiteval import AnalyticBounds, GaitCoefficients, analytic_bounds, coefficients
+from shared.gaiteval import GaitBounds, GaitCoefficients, coefficients, gait_bounds
 from shared.gaitfile import Certificate, GaitFile
 from shared.gaitsig import verify_gait
 from shared.minisign import Verified, load_revoked, load_trusted_keys
@@ -44,7 +43,7 @@ class VerifyError(SnakegaitError):
 class VerifiedGaitReport:
     gait: GaitFile
     signature: Verified
-    bounds: AnalyticBounds
+    bounds: GaitBounds
 
     def summary(self) -> str:
         form = self.gait.form.kind
@@ -80,13 +79,13 @@ def verify_gait_file(
     if certificate is None:
         raise VerifyError(f"{path}: not certified (no certificate); run snakegait-studio certify")
     c = coefficients(gait)
-    derived = analytic_bounds(c)
+    derived = gait_bounds(c)
     _check_claims(path, certificate, derived)
     _check_limits(path, c, robot, derived)
     return VerifiedGaitReport(gait=gait, signature=verified.signature, bounds=derived)
 
 
-def _check_claims(path: Path, certificate: Certificate, derived: AnalyticBounds) -> None:
+def _check_claims(path: Path, certificate: Certificate, derived: GaitBounds) -> None:
     for index, claim in enumerate(certificate.bounds):
         pairs = (
             ("max_abs_position", claim.max_abs_position, derived.max_abs_position[index]),
@@ -106,10 +105,9 @@ def _check_claims(path: Path, certificate: Certificate, derived: AnalyticBounds)
 
 
 def _check_limits(
-    path: Path, c: GaitCoefficients, robot: RobotDescription, derived: AnalyticBounds
+    path: Path, c: GaitCoefficients, robot: RobotDescription, derived: GaitBounds
 ) -> None:
-    reach = np.abs(c.amplitude).sum(axis=1)
-    lowest, highest = c.offset - reach, c.offset + reach
+    lowest, highest = derived.lowest, derived.highest
     lower, upper = robot.safe_position_limits()
     rates = robot.velocity_limits()
     for index, joint in enumerate(robot.joints):

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from fractions import Fraction
 
 import numpy as np
 import numpy.typing as npt
@@ -202,24 +203,125 @@ def accelerations(c: GaitCoefficients, t: float | FloatArray) -> FloatArray:
 
 
 @dataclass(frozen=True)
-class AnalyticBounds:
-    """Bounds on |φ|, |φ̇|, |φ̈| over all t, per joint (rad, rad/s, rad/s²), shape (joint,).
+class GaitBounds:
+    """Proved bounds over all t, per joint, shape (joint,): the position range
+    [``lowest``, ``highest``] (rad), |φ| (rad), |φ̇| (rad/s) and |φ̈| (rad/s²).
 
-    From the triangle inequality: |φ| ≤ |β| + Σ|A|, |φ̇| ≤ Σ|A|·2πf, |φ̈| ≤ Σ|A|(2πf)².  They hold
-    for every t, so a gait inside the limits by these bounds cannot leave them at any time.
+    ``period`` is the gait's exact period (s) when the bounds were tightened by sampling one
+    period (:func:`gait_bounds`), else None (the triangle-inequality bounds alone).
     """
 
+    lowest: FloatArray
+    highest: FloatArray
     max_abs_position: FloatArray
     max_abs_velocity: FloatArray
     max_abs_acceleration: FloatArray
+    period: float | None = None
 
 
-def analytic_bounds(c: GaitCoefficients) -> AnalyticBounds:
-    """The proved per-joint bounds of a gait (see :class:`AnalyticBounds`)."""
+AnalyticBounds = GaitBounds  # the name certificates were described with before tightening
+
+
+def analytic_bounds(c: GaitCoefficients) -> GaitBounds:
+    """The triangle-inequality bounds: |φ − β| ≤ Σ|A|, |φ̇| ≤ Σ|A|·2πf, |φ̈| ≤ Σ|A|(2πf)².
+
+    They hold for every t, so a gait inside the limits by these bounds cannot leave them at any
+    time; for one sine they are exact, and for K sines they add every peak as if all met."""
     amplitude = np.abs(c.amplitude)
     omega = c.angular_frequency
-    return AnalyticBounds(
-        max_abs_position=np.abs(c.offset) + amplitude.sum(axis=1),
+    reach = amplitude.sum(axis=1)
+    return GaitBounds(
+        lowest=c.offset - reach,
+        highest=c.offset + reach,
+        max_abs_position=np.abs(c.offset) + reach,
         max_abs_velocity=(amplitude * omega).sum(axis=1),
         max_abs_acceleration=(amplitude * omega**2).sum(axis=1),
+    )
+
+
+MAX_SAMPLED_PERIOD = 120.0  # s: longer periods keep the analytic bounds
+SAMPLE_STEP = 1e-3  # s between the samples of one period (at most)
+MAX_PERIOD_SAMPLES = 1 << 17
+_ROUNDING = 1e-9  # relative: covers the rounding of the sampled sums (≈1e-15 each)
+
+
+def common_period(c: GaitCoefficients, max_period: float = MAX_SAMPLED_PERIOD) -> float | None:
+    """The exact period of the gait (s), or None when it has none up to ``max_period``.
+
+    Every float is a dyadic rational, so the frequencies of the moving sines have an exact
+    greatest common divisor g (computed here in integers) and the gait repeats exactly every
+    1/g s.  A gait whose frequencies are harmonics n·f0 of a short float f0 (as the studio's
+    fits write them) has period 1/f0 / gcd(n); frequencies with no short common period (or
+    none moving) give None."""
+    moving = c.frequency_hz[(c.amplitude != 0.0) & (c.frequency_hz != 0.0)]
+    if moving.size == 0:
+        return None
+    ratios = [Fraction(abs(float(f))) for f in np.unique(np.abs(moving))]
+    denominator = math.lcm(*(r.denominator for r in ratios))
+    divisor = math.gcd(*(r.numerator * (denominator // r.denominator) for r in ratios))
+    period = Fraction(denominator, divisor)
+    return float(period) if period <= max_period else None
+
+
+def _sampled_extrema(
+    c: GaitCoefficients, period: float, samples: int
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """(min φ, max φ, max |φ̇|, max |φ̈|) over ``samples`` instants k·period/samples."""
+    n = c.n_joints
+    low, high = np.full(n, np.inf), np.full(n, -np.inf)
+    speed, accel = np.zeros(n), np.zeros(n)
+    chunk = max(1, 4_000_000 // max(1, c.amplitude.size))  # bounded memory
+    for start in range(0, samples, chunk):
+        t = np.arange(start, min(samples, start + chunk), dtype=np.float64) * (period / samples)
+        theta = c.angular_frequency[None, :, :] * t[:, None, None] + c.phase
+        sin, cos = np.sin(theta), np.cos(theta)
+        phi = c.offset + np.einsum("tjk,jk->tj", sin, c.amplitude)
+        low, high = np.minimum(low, phi.min(axis=0)), np.maximum(high, phi.max(axis=0))
+        velocity = np.einsum("tjk,jk->tj", cos, c.amplitude_rate)
+        speed = np.maximum(speed, np.abs(velocity).max(axis=0))
+        acceleration = np.einsum("tjk,jk->tj", sin, c.amplitude * c.angular_frequency**2)
+        accel = np.maximum(accel, np.abs(acceleration).max(axis=0))
+    return low, high, speed, accel
+
+
+def gait_bounds(c: GaitCoefficients, step: float = SAMPLE_STEP) -> GaitBounds:
+    """The proved bounds, as tight as one period's samples make them.
+
+    For a gait with an exact period P (:func:`common_period`), sample one period at N instants
+    h = P/N ≤ ``step`` apart.  Every t is within h/2 of a sample (modulo P), so a function g
+    with |g'| ≤ D satisfies |g(t)| ≤ max over the samples + D·h/2.  Acceleration uses the
+    analytic jerk bound Σ|A|(2πf)³ as D, velocity the acceleration bound just proved, position
+    the velocity bound; each result is the smaller of that and the analytic bound, so it is
+    never looser than :func:`analytic_bounds`, and for K harmonics whose peaks do not meet it is
+    close to the true maximum (which the analytic sum overstates).  Without a period: the
+    analytic bounds."""
+    if not (math.isfinite(step) and step > 0.0):
+        raise ValueError(f"step must be a positive number of seconds, got {step}")
+    analytic = analytic_bounds(c)
+    period = common_period(c)
+    if period is None:
+        return analytic
+    samples = min(MAX_PERIOD_SAMPLES, max(16, math.ceil(period / step)))
+    half = 0.5 * period / samples * (1.0 + 1e-9)  # the largest distance to a sample
+    low, high, speed, accel = _sampled_extrema(c, period, samples)
+    amplitude = np.abs(c.amplitude)
+    jerk = (amplitude * c.angular_frequency**3).sum(axis=1)
+    slack = _ROUNDING * (np.abs(c.offset) + amplitude.sum(axis=1) + 1.0)
+    acceleration = np.minimum(
+        analytic.max_abs_acceleration,
+        accel + jerk * half + _ROUNDING * (analytic.max_abs_acceleration + 1.0),
+    )
+    velocity = np.minimum(
+        analytic.max_abs_velocity,
+        speed + acceleration * half + _ROUNDING * (analytic.max_abs_velocity + 1.0),
+    )
+    lowest = np.maximum(analytic.lowest, low - velocity * half - slack)
+    highest = np.minimum(analytic.highest, high + velocity * half + slack)
+    return GaitBounds(
+        lowest=lowest,
+        highest=highest,
+        max_abs_position=np.maximum(np.abs(lowest), np.abs(highest)),
+        max_abs_velocity=velocity,
+        max_abs_acceleration=acceleration,
+        period=period,
     )

@@ -2,18 +2,20 @@
 
 Checks, each stored in the certificate with its value, limit and margin:
 
-1. **Analytic bounds** (``shared.gaiteval.analytic_bounds``, true for every t), per joint:
-   * position: ``[β − Σ|A|, β + Σ|A|]`` inside the robot's limits less ``position_margin``; a
+1. **Proved bounds** (``shared.gaiteval.gait_bounds``, true for every t), per joint: the
+   analytic ones (``[β − Σ|A|, β + Σ|A|]``, ``Σ|A|·2πf``, ``Σ|A|(2πf)²``), tightened for a gait
+   with an exact period by sampling one period and adding the next derivative's bound × h/2:
+   * position: the range inside the robot's limits less ``position_margin``; a
      twist joint inside ±(2π − ``twist_margin``), so windup is impossible by construction;
-   * velocity: ``Σ|A|·2πf`` within the set-point rate limit;
-   * acceleration: ``Σ|A|(2πf)²`` within what the PD can impose on the smallest inertia it drives
+   * velocity: within the set-point rate limit;
+   * acceleration: within what the PD can impose on the smallest inertia it drives
      — one link about the joint plus the rotor, ``I = m(L/2)² + m(3r² + L²)/12 + armature`` — with
      at most half the executor's tracking-error limit ``e`` of position error and within the
      torque limit: ``a_max = min(kp · e/2, τ_max) / I``.  This only refuses motions no PD could
      follow;
      the replay below measures the real tracking error.
 2. **Dense sampling** at 1 kHz over the whole duration (or 60 s when periodic): the sampled
-   maxima never exceed the analytic bounds (a check of the arithmetic, not of the robot).
+   maxima never exceed the proved bounds (a check of the arithmetic, not of the robot).
 3. **Closed-loop replay** in MuJoCo with the executor's schedule and the onboard guards
    (``studio.replay``): no divergence, **zero guard clamps** (a gait that only passes because
    the guards clamp it is not certified), the tracking error the executor's own guard watches
@@ -24,6 +26,7 @@ Checks, each stored in the certificate with its value, limit and margin:
 
 from __future__ import annotations
 
+import datetime as _dt
 import math
 from dataclasses import dataclass
 
@@ -31,7 +34,7 @@ import numpy as np
 
 from onboard.executor import ExecutorConfig
 from shared import __version__
-from shared.gaiteval import accelerations, analytic_bounds, coefficients, evaluate
+from shared.gaiteval import accelerations, coefficients, evaluate, gait_bounds
 from shared.gaitfile import (
     Certificate,
     CheckResult,
@@ -43,7 +46,6 @@ from shared.gaitfile import (
     parse_gait,
 )
 from shared.robot import RobotDescription
-from studio.distill import now_utc
 from studio.replay import Replay, replay_gait
 
 SAMPLE_RATE_HZ = 1000.0
@@ -66,6 +68,10 @@ class Certification:
     @property
     def reasons(self) -> list[str]:
         return [f"{c.name}: {c.detail}" for c in self.checks if not c.passed]
+
+
+def now_utc() -> str:
+    return _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
 
 
 def acceleration_limits(robot: RobotDescription) -> np.ndarray:
@@ -98,15 +104,14 @@ def _check(
 
 def bound_checks(gait: GaitFile, robot: RobotDescription) -> list[CheckResult]:
     c = coefficients(gait)
-    b = analytic_bounds(c)
-    reach = np.abs(c.amplitude).sum(axis=1)
+    b = gait_bounds(c)
     lower, upper = robot.safe_position_limits()
     rates = robot.velocity_limits()
     accel = acceleration_limits(robot)
     s = robot.safety
     checks = []
     for j, joint in enumerate(robot.joints):
-        low, high = c.offset[j] - reach[j], c.offset[j] + reach[j]
+        low, high = b.lowest[j], b.highest[j]
         # How far past the envelope the reach goes on the worse side (≤ 0 when inside).
         excess = max(lower[j] - low, high - upper[j])
         twist = joint.kind == "twist"
@@ -147,9 +152,9 @@ def bound_checks(gait: GaitFile, robot: RobotDescription) -> list[CheckResult]:
 
 
 def sampled_check(gait: GaitFile) -> CheckResult:
-    """Dense samples against the analytic bounds; value is the worst sampled/bound ratio."""
+    """Dense samples against the proved bounds; value is the worst sampled/bound ratio."""
     c = coefficients(gait)
-    b = analytic_bounds(c)
+    b = gait_bounds(c)
     span = gait.duration if isinstance(gait.duration, float) else PERIODIC_SAMPLE_SPAN
     t = np.arange(0.0, span + 1e-12, 1.0 / SAMPLE_RATE_HZ)
     worst = 0.0
@@ -157,6 +162,8 @@ def sampled_check(gait: GaitFile) -> CheckResult:
         chunk = t[start : start + 20_000]
         p, v = evaluate(c, chunk)
         a = accelerations(c, chunk)
+        outside = np.maximum(b.lowest - p.min(axis=0), p.max(axis=0) - b.highest)
+        worst = max(worst, 2.0 if np.any(outside > 1e-9) else 0.0)
         for sampled, bound in (
             (p, b.max_abs_position),
             (v, b.max_abs_velocity),
@@ -251,7 +258,7 @@ def certify(
     metrics = replay.metrics() if replay.time.size > 1 else None
     if metrics is None or not all(c.passed for c in checks):
         return Certification(gait, tuple(checks), replay, metrics)
-    b = analytic_bounds(coefficients(gait))
+    b = gait_bounds(coefficients(gait))
     certificate = Certificate(
         certified_at=now_utc(),
         code_version=__version__,

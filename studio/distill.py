@@ -3,9 +3,11 @@
 * The fitted signal is the rollout's guarded set-points at the command rate (``setpoint``, what
   the actuators were told), or ``commanded`` / ``position`` (measured) on request.
 * The start-up transient is dropped (:func:`studio.fit.periodic_start`).
-* Each joint's amplitudes are scaled down where needed to keep the velocity bound within 90 % of
-  the set-point rate limit and the reach inside the envelope (:func:`project`; the file's
-  provenance says which joints and by how much).
+* A fourier fit's frequencies are moved onto one grid (:func:`commensurate`), so the gait has
+  an exact period and its proved bounds are tight (``shared.gaiteval.gait_bounds``).
+* A joint whose fit would exceed 90 % of the set-point rate or acceleration limit, or leave the
+  envelope, is re-fitted to the data by least squares under those limits (:func:`project`);
+  only what that still misses is scaled down.  The file's provenance names those joints.
 * The time origin moves to the instant of one period whose pose is closest to the zero pose
   (smallest largest |φ_n|), so the ramp-in from rest has the least to cover; the ramp times are
   the shortest that keep the blend under the set-point rate limit with 20 % to spare
@@ -14,7 +16,6 @@
 
 from __future__ import annotations
 
-import datetime as _dt
 import math
 from dataclasses import dataclass
 from typing import Literal
@@ -24,7 +25,7 @@ import numpy.typing as npt
 
 from onboard.schedule import RampWindows, ramp_duration
 from shared import __version__
-from shared.gaiteval import GaitCoefficients, analytic_bounds, positions
+from shared.gaiteval import GaitCoefficients, analytic_bounds, gait_bounds, positions
 from shared.gaitfile import (
     FourierComponent,
     FourierForm,
@@ -37,8 +38,12 @@ from shared.gaitfile import (
     SerpentoidJoint,
 )
 from shared.robot import RobotDescription, description_hash
+from studio.certify import acceleration_limits, now_utc
+from studio.extras import require
 from studio.fit import (
+    TWO_PI,
     Fit,
+    _fit_at,
     fit_fourier,
     fit_serpentoid,
     fundamental_frequency,
@@ -48,11 +53,15 @@ from studio.fit import (
 from studio.rollout import Rollout
 
 FloatArray = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
 Form = Literal["fourier", "serpentoid"]
 Signal = Literal["setpoint", "commanded", "position"]
+Projection = Literal["scale", "constrained"]
 RATE_HEADROOM = 0.9  # gaits and ramps use at most this share of the set-point rate limit
 ENVELOPE_HEADROOM = 0.02  # rad kept inside the certified envelope by a projected gait
 MIN_RAMP = 1.0  # s
+FREQUENCY_QUANTUM = 2.0**-24  # Hz: frequencies are multiples of a grid step that is one of this
+CONSTRAINT_STEP = 2e-3  # s between the instants where :func:`project` imposes the limits
 
 
 @dataclass(frozen=True)
@@ -65,11 +74,8 @@ class FitSummary:
     transient: float  # s dropped from the start of the rollout
     fitted_span: float  # s of rollout fitted
     residual_rms: FloatArray  # (joint,) rad, of the projected gait against the data
-    scale: FloatArray  # (joint,) amplitude scale of :func:`project` (1: untouched)
-
-
-def now_utc() -> str:
-    return _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+    scale: FloatArray  # (joint,) uniform amplitude scale of :func:`project`'s fallback (1: none)
+    constrained: BoolArray  # (joint,) re-fitted under the limits by :func:`project`
 
 
 def trajectory(rollout: Rollout, signal: Signal) -> tuple[FloatArray, FloatArray]:
@@ -93,7 +99,7 @@ def best_origin(c: GaitCoefficients, period: float, samples: int = 400) -> float
 def ramps(c: GaitCoefficients, robot: RobotDescription) -> tuple[float, float]:
     """(ramp_in, ramp_out) s: from the zero pose onto φ(0), and from anywhere on the gait to
     zero, under the set-point rate limit (see :mod:`onboard.schedule`)."""
-    bounds = analytic_bounds(c)
+    bounds = gait_bounds(c)
     limit = robot.velocity_limits()
     start = np.abs(positions(c, 0.0))
     windows = RampWindows.for_kinds([j.kind for j in robot.joints])
@@ -104,31 +110,228 @@ def ramps(c: GaitCoefficients, robot: RobotDescription) -> tuple[float, float]:
     return max(MIN_RAMP, math.ceil(ramp_in * 10) / 10), max(MIN_RAMP, math.ceil(ramp_out * 10) / 10)
 
 
-def project(c: GaitCoefficients, robot: RobotDescription) -> tuple[GaitCoefficients, FloatArray]:
-    """The fit made certifiable: each joint's sines scaled (never grown) so that its velocity
-    bound stays within ``RATE_HEADROOM`` of the rate limit and its reach inside the certified
-    envelope; the offset is clipped into the envelope first.  Returns (coefficients, scale per
-    joint).  An RL policy often drives set-points at the rate limit, which a sum of sines can
-    only approach from inside."""
-    lower, upper = robot.safe_position_limits()
-    lower, upper = lower + ENVELOPE_HEADROOM, upper - ENVELOPE_HEADROOM
+def scale_into_limits(
+    c: GaitCoefficients, robot: RobotDescription
+) -> tuple[GaitCoefficients, FloatArray]:
+    """The fit made certifiable by uniform down-scaling: the offset clipped into the envelope,
+    then each joint's sines scaled (never grown) so that its proved velocity and acceleration
+    bounds (``shared.gaiteval.gait_bounds``, which scale with the amplitudes) stay within
+    ``RATE_HEADROOM`` of the limits and its range inside the envelope.  Returns (coefficients,
+    scale per joint).  The wave keeps its shape and phase relations, only smaller."""
+    lower, upper = _envelope(robot)
     offset = np.clip(c.offset, lower, upper)
-    bounds = analytic_bounds(c)
-    reach = np.abs(c.amplitude).sum(axis=1)
-    room = np.minimum(offset - lower, upper - offset)
+    clipped = GaitCoefficients(offset, c.amplitude, c.frequency_hz, c.phase)
+    bounds = gait_bounds(clipped)
+    above, below = bounds.highest - offset, offset - bounds.lowest
     rate = RATE_HEADROOM * robot.velocity_limits()
+    accel = RATE_HEADROOM * acceleration_limits(robot)
     with np.errstate(divide="ignore", invalid="ignore"):
         scale = np.minimum.reduce(
             [
                 np.ones_like(offset),
                 np.where(bounds.max_abs_velocity > rate, rate / bounds.max_abs_velocity, 1.0),
-                np.where(reach > room, room / reach, 1.0),
+                np.where(
+                    bounds.max_abs_acceleration > accel, accel / bounds.max_abs_acceleration, 1.0
+                ),
+                np.where(above > upper - offset, (upper - offset) / above, 1.0),
+                np.where(below > offset - lower, (offset - lower) / below, 1.0),
             ]
         )
+    scale = np.where(scale < 1.0, scale * (1.0 - 1e-9), 1.0)  # the bounds' rounding
     return (
         GaitCoefficients(offset, c.amplitude * scale[:, None], c.frequency_hz, c.phase),
         scale,
     )
+
+
+def _envelope(robot: RobotDescription) -> tuple[FloatArray, FloatArray]:
+    lower, upper = robot.safe_position_limits()
+    return lower + ENVELOPE_HEADROOM, upper - ENVELOPE_HEADROOM
+
+
+def commensurate(fit: Fit, t: FloatArray, q: FloatArray, f0: float, periods: int = 1) -> Fit:
+    """The fit with every frequency moved to the nearest multiple of one grid step Δ ≈ f0 /
+    ``periods`` (Δ itself a multiple of 2⁻²⁴ Hz), then its offsets, amplitudes and phases
+    re-fitted by linear least squares to (t, q).  Such a gait has an exact period of at most
+    1/Δ, so its proved bounds can be tightened by sampling that period
+    (``shared.gaiteval.gait_bounds``).  A harmonic fit uses ``periods`` = 1 (its frequencies
+    are already multiples of f0); an independent fit uses the whole periods in its data, the
+    grid of the paper's FFT bins."""
+    if not (math.isfinite(f0) and f0 > 0.0) or periods < 1:
+        raise ValueError(f"need f0 > 0 and periods ≥ 1, got {f0} and {periods}")
+    step = max(FREQUENCY_QUANTUM, round(f0 / periods / FREQUENCY_QUANTUM) * FREQUENCY_QUANTUM)
+    c = fit.coefficients
+    frequencies = []
+    for j in range(c.n_joints):
+        moving = c.frequency_hz[j][c.amplitude[j] > 0.0]
+        orders = np.unique(np.maximum(1.0, np.round(moving / step)))
+        frequencies.append(orders * step if orders.size else np.array([step]))
+    width = max(f.size for f in frequencies)
+    padded = [np.pad(f, (0, width - f.size), constant_values=f[-1] + step) for f in frequencies]
+    refit = _fit_at(t, q, padded, fundamental_hz=fit.fundamental_hz)
+    # Columns added only to pad a joint to the common K carry no motion.
+    amplitude = refit.coefficients.amplitude.copy()
+    for j, f in enumerate(frequencies):
+        amplitude[j, f.size :] = 0.0
+    r = refit.coefficients
+    coefficients = GaitCoefficients(r.offset, amplitude, r.frequency_hz, r.phase)
+    residual = q - positions(coefficients, t)
+    return Fit(coefficients, np.sqrt(np.mean(residual**2, axis=0)), fit.fundamental_hz)
+
+
+def _rows(t: FloatArray, frequencies: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Design rows of φ, φ̇, φ̈ in the weights [β, b_k (sin), c_k (cos)] at times ``t``."""
+    omega = TWO_PI * frequencies
+    arg = omega[None, :] * t[:, None]
+    sin, cos = np.sin(arg), np.cos(arg)
+    ones, zeros = np.ones((t.size, 1)), np.zeros((t.size, 1))
+    position = np.concatenate([ones, sin, cos], axis=1)
+    velocity = np.concatenate([zeros, omega * cos, -omega * sin], axis=1)
+    acceleration = np.concatenate([zeros, -(omega**2) * sin, -(omega**2) * cos], axis=1)
+    return position, velocity, acceleration
+
+
+def _constrained_weights(
+    t: FloatArray,
+    y: FloatArray,
+    frequencies: FloatArray,
+    period: float,
+    limits: tuple[float, float, float, float],
+) -> FloatArray:
+    """Least-squares weights of one joint's sines to its data, with φ inside [low, high],
+    |φ̇| ≤ rate and |φ̈| ≤ accel at the samples of one period (cutting planes: only the
+    samples the current solution violates enter the SLSQP problem, until none does)."""
+    optimize = require("scipy.optimize")
+    low, high, rate, accel = limits
+    design = _rows(t, frequencies)[0]
+    gram = design.T @ design / t.size
+    target = design.T @ y / t.size
+    weights = np.linalg.lstsq(design, y, rcond=None)[0]
+    samples = np.arange(max(16, math.ceil(period / CONSTRAINT_STEP))) * (
+        period / max(16, math.ceil(period / CONSTRAINT_STEP))
+    )
+    position, velocity, acceleration = _rows(samples, frequencies)
+    # Each row r with bound u reads r·w ≤ u.
+    rows = np.concatenate([position, -position, velocity, -velocity, acceleration, -acceleration])
+    upper = np.concatenate(
+        [
+            np.full(samples.size, high),
+            np.full(samples.size, -low),
+            np.full(4 * samples.size, 0.0),
+        ]
+    )
+    upper[2 * samples.size : 4 * samples.size] = rate
+    upper[4 * samples.size :] = accel
+    active = np.zeros(rows.shape[0], dtype=bool)
+    for _ in range(30):
+        violated = rows @ weights > upper + 1e-12
+        if not violated.any():
+            return weights
+        active |= violated
+        a, u = rows[active], upper[active]
+        result = optimize.minimize(
+            lambda w: float(w @ gram @ w - 2.0 * target @ w),
+            weights,
+            jac=lambda w: 2.0 * (gram @ w - target),
+            method="SLSQP",
+            constraints=[
+                {
+                    "type": "ineq",
+                    "fun": lambda w, a=a, u=u: u - a @ w,
+                    "jac": lambda w, a=a: -a,
+                }
+            ],
+            options={"maxiter": 300, "ftol": 1e-12},
+        )
+        weights = result.x
+    return weights
+
+
+def project(
+    c: GaitCoefficients,
+    robot: RobotDescription,
+    t: FloatArray,
+    q: FloatArray,
+    method: Projection = "scale",
+) -> tuple[GaitCoefficients, FloatArray, BoolArray]:
+    """The fit made certifiable: ``scale`` (default) by :func:`scale_into_limits` alone;
+    ``constrained`` by least squares under the limits first, then scaling what that misses.
+
+    ``constrained`` keeps the most of the fit in joint space, but measured on the committed
+    policies it replays *less* distance than scaling (README, "Distillation"): it flattens each
+    offending joint's peaks on its own and so bends the travelling wave, where scaling keeps
+    the wave's shape and phase relations.
+
+    Joints whose proved bounds (``shared.gaiteval.gait_bounds``) already keep the set-point
+    rate and acceleration within ``RATE_HEADROOM`` of their limits and the range inside the
+    envelope less ``ENVELOPE_HEADROOM`` are untouched.  Any other joint is re-fitted to the data
+    (t, q) by least squares *subject to* those limits at the samples of one period (spaced
+    ``CONSTRAINT_STEP``), each tightened by the next derivative's bound × half that spacing, so
+    that the sampled constraints imply the limits between samples too.  Whatever still misses a
+    limit (a gait without a short exact period, a solver that gave up) is scaled down
+    uniformly (:func:`scale_into_limits`).  Returns (coefficients, uniform scale per joint,
+    which joints the constrained fit changed)."""
+    if method not in ("scale", "constrained"):
+        raise ValueError(f"projection is scale or constrained, got {method!r}")
+    lower, upper = _envelope(robot)
+    rate = RATE_HEADROOM * robot.velocity_limits()
+    accel = RATE_HEADROOM * acceleration_limits(robot)
+    bounds = gait_bounds(c)
+    period = bounds.period if method == "constrained" else None
+    offending = (
+        (bounds.max_abs_velocity > rate)
+        | (bounds.max_abs_acceleration > accel)
+        | (bounds.lowest < lower)
+        | (bounds.highest > upper)
+    )
+    offset, amplitude, phase = c.offset.copy(), c.amplitude.copy(), c.phase.copy()
+    changed = np.zeros(c.n_joints, dtype=bool)
+    if period is not None:
+        analytic = analytic_bounds(c)
+        omega = c.angular_frequency
+        jerk = (np.abs(c.amplitude) * omega**3).sum(axis=1)
+        half = 0.5 * CONSTRAINT_STEP
+        for j in np.flatnonzero(offending):
+            moving = c.amplitude[j] > 0.0
+            frequencies = c.frequency_hz[j][moving]
+            # Margins for between the samples, from the unconstrained fit's bounds (a projected
+            # fit that grew past them is caught by the final check below).
+            v_margin = 2.0 * analytic.max_abs_velocity[j] * half
+            limits = (
+                lower[j] + v_margin,
+                upper[j] - v_margin,
+                rate[j] - 2.0 * analytic.max_abs_acceleration[j] * half,
+                accel[j] - 2.0 * jerk[j] * half,
+            )
+            if limits[0] >= limits[1] or limits[2] <= 0.0 or limits[3] <= 0.0:
+                continue
+            weights = _constrained_weights(t, q[:, j], frequencies, period, limits)
+            k = frequencies.size
+            offset[j] = weights[0]
+            amplitude[j] = 0.0
+            amplitude[j, np.flatnonzero(moving)] = np.hypot(weights[1 : 1 + k], weights[1 + k :])
+            phase[j, np.flatnonzero(moving)] = np.arctan2(weights[1 + k :], weights[1 : 1 + k])
+            changed[j] = True
+    projected = GaitCoefficients(offset, amplitude, c.frequency_hz, phase)
+    after = gait_bounds(projected)
+    still = (
+        (after.max_abs_velocity > rate)
+        | (after.max_abs_acceleration > accel)
+        | (after.lowest < lower)
+        | (after.highest > upper)
+    )
+    scale = np.ones(c.n_joints)
+    if still.any():
+        scaled, scale_all = scale_into_limits(projected, robot)
+        keep = ~still
+        scale = np.where(keep, 1.0, scale_all)
+        projected = GaitCoefficients(
+            np.where(keep, projected.offset, scaled.offset),
+            np.where(keep[:, None], projected.amplitude, scaled.amplitude),
+            projected.frequency_hz,
+            projected.phase,
+        )
+    return projected, scale, changed
 
 
 def fit_rollout(
@@ -138,6 +341,7 @@ def fit_rollout(
     k: int = 8,
     harmonic: bool = False,
     signal: Signal = "setpoint",
+    projection: Projection = "scale",
 ) -> tuple[Fit, FitSummary]:
     """Fit the rollout's periodic part; the fit's time origin is already moved (see module)."""
     if list(rollout.joint_names) != list(robot.joint_names):
@@ -150,9 +354,11 @@ def fit_rollout(
         fit, k = fit_serpentoid(t_fit, q_fit, f0=f0), 1
     elif form == "fourier":
         fit = fit_fourier(t_fit, q_fit, k, harmonic=harmonic, f0=f0)
+        periods = 1 if harmonic else max(1, int((t_fit[-1] - t_fit[0]) * f0))
+        fit = commensurate(fit, t_fit, q_fit, fit.fundamental_hz if harmonic else f0, periods)
     else:
         raise ValueError(f"form is fourier or serpentoid, got {form!r}")
-    coefficients, scale = project(fit.coefficients, robot)
+    coefficients, scale, constrained = project(fit.coefficients, robot, t_fit, q_fit, projection)
     residual = q_fit - positions(coefficients, t_fit)
     fit = Fit(coefficients, np.sqrt(np.mean(residual**2, axis=0)), fit.fundamental_hz, fit.omega_s)
     # Start the gait where the periodic part began, then at that period's pose nearest zero.
@@ -168,6 +374,7 @@ def fit_rollout(
         fitted_span=float(t_fit[-1] - t_fit[0]),
         residual_rms=fit.residual_rms,
         scale=scale,
+        constrained=constrained,
     )
     return fit, summary
 
@@ -228,6 +435,11 @@ def gait_from_fit(
         f"f0 {summary.fundamental_hz:.4f} Hz; "
         f"{summary.transient:.2f} s start-up transient dropped, {summary.fitted_span:.2f} s fitted"
     )
+    constrained = [n for n, x in zip(names, summary.constrained, strict=True) if x]
+    if constrained:
+        note += "; re-fitted under the rate, acceleration and envelope limits: " + ", ".join(
+            constrained
+        )
     scaled = [f"{n} ×{s:.3f}" for n, s in zip(names, summary.scale, strict=True) if s < 1.0]
     if scaled:
         note += "; amplitudes scaled to stay certifiable: " + ", ".join(scaled)

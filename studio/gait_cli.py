@@ -13,7 +13,7 @@ from typing import Literal
 import numpy as np
 
 from shared.errors import SnakegaitError
-from shared.gaiteval import analytic_bounds, coefficients
+from shared.gaiteval import coefficients, gait_bounds
 from shared.gaitfile import GaitFile, load_gait, save_gait
 from shared.gaitsig import sign_gait
 from shared.minisign import SecretKey, generate_key, key_id_hex, load_secret_key, write_key_pair
@@ -154,7 +154,7 @@ def certification_summary(result: Certification) -> str:
     failed = [c for c in result.checks if not c.passed]
     lines = [f"certify: {len(result.checks) - len(failed)}/{len(result.checks)} checks pass"]
     gait = result.gait
-    b = analytic_bounds(coefficients(gait))
+    b = gait_bounds(coefficients(gait))
     lines.append(
         f"  bounds: max |φ| {b.max_abs_position.max():.3f} rad, max |φ̇| "
         f"{b.max_abs_velocity.max():.3f} rad/s, max |φ̈| {b.max_abs_acceleration.max():.2f} rad/s²"
@@ -250,7 +250,7 @@ def distill_summary(
     signature: Path,
 ) -> str:
     """The one-screen summary ``distill`` prints."""
-    b = analytic_bounds(coefficients(gait))
+    b = gait_bounds(coefficients(gait))
     twist = np.array([j.kind == "twist" for j in robot.joints])
     twist_text = f" (twist {b.max_abs_position[twist].max():.3f}, stop ±2π)" if twist.any() else ""
     m = gait.certificate.replay if gait.certificate else None

@@ -13,7 +13,7 @@ from typing import Literal
 from shared.gaitfile import GaitFile
 from shared.robot import RobotDescription
 from studio.certify import Certification, certify
-from studio.distill import FitSummary, Form, Signal, fit_rollout, gait_from_fit
+from studio.distill import FitSummary, Form, Projection, Signal, fit_rollout, gait_from_fit
 from studio.rollout import Rollout
 
 
@@ -43,6 +43,7 @@ def distil(
     replay_duration: float | None = None,
     name: str | None = None,
     rollout_hash: str | None = None,
+    projection: Projection = "scale",
 ) -> Distilled:
     """Fit ``rollout`` and certify the gait.  ``duration`` (s of RUNNING, or ``"periodic"``)
     defaults to the rollout's episode; the replay runs ``replay_duration`` s (default: the
@@ -52,7 +53,7 @@ def distil(
         raise ValueError(f"K is 1..256, got {k}")
     episode = float(rollout.meta.get("episode_duration", 30.0))
     span = episode if duration is None else duration
-    fit, summary = fit_rollout(rollout, robot, form, k, harmonic, signal)
+    fit, summary = fit_rollout(rollout, robot, form, k, harmonic, signal, projection)
     gait = gait_from_fit(
         fit,
         summary,

@@ -13,7 +13,9 @@ from shared.gaiteval import (
     accelerations,
     analytic_bounds,
     coefficients,
+    common_period,
     evaluate,
+    gait_bounds,
     positions,
     velocities,
 )
@@ -175,3 +177,41 @@ def test_gait_clock_refuses_bad_input() -> None:
         GaitClock(c, 0.01, resync_every=0)
     with pytest.raises(ValueError, match="NaN"):
         GaitClock(c, 0.01)(float("nan"))
+
+
+def test_common_period_is_exact_or_none() -> None:
+    f0 = 12345 * 2.0**-16
+    harmonic = GaitCoefficients(
+        np.zeros(2),
+        np.array([[0.3, 0.1], [0.2, 0.0]]),
+        np.array([[2 * f0, 4 * f0], [6 * f0, math.pi]]),  # a zero amplitude does not count
+        np.zeros((2, 2)),
+    )
+    assert common_period(harmonic) == pytest.approx(1.0 / (2 * f0), rel=1e-15)
+    unrelated = GaitCoefficients(
+        np.zeros(1), np.array([[0.3, 0.1]]), np.array([[0.7, math.pi / 3]]), np.zeros((1, 2))
+    )
+    assert common_period(unrelated) is None  # no period up to MAX_SAMPLED_PERIOD
+    still = GaitCoefficients(np.ones(1), np.zeros((1, 1)), np.ones((1, 1)), np.zeros((1, 1)))
+    assert common_period(still) is None
+
+
+def test_gait_bounds_tighten_a_sum_of_harmonics_and_equal_one_sine() -> None:
+    f0 = 2.0**-1  # 0.5 Hz
+    # Two harmonics whose velocity peaks never meet: the analytic sum overstates by ~1.5×.
+    c = GaitCoefficients(
+        np.array([0.1]),
+        np.array([[1.0, 0.5]]),
+        np.array([[f0, 3 * f0]]),
+        np.array([[0.0, math.pi]]),
+    )
+    t = np.linspace(0.0, 2.0, 200_001)
+    true_speed = float(np.abs(velocities(c, t)).max())
+    tight, analytic = gait_bounds(c), analytic_bounds(c)
+    assert tight.period == 2.0
+    assert true_speed <= tight.max_abs_velocity[0] <= 1.01 * true_speed
+    assert analytic.max_abs_velocity[0] > 1.2 * true_speed
+    one = GaitCoefficients(np.zeros(1), np.array([[0.7]]), np.array([[f0]]), np.zeros((1, 1)))
+    np.testing.assert_allclose(gait_bounds(one).max_abs_velocity, 0.7 * 2 * math.pi * f0)
+    with pytest.raises(ValueError, match="step"):
+        gait_bounds(c, step=0.0)
