@@ -41,8 +41,8 @@ def main() -> None:
     end = rollout.meta["end"]
     print(f"{args.rollout}: {robot.name}, {reference:.2f} m in {duration:.1f} s ({end})")
     print(
-        f"{'form':<22} {'K':>3} {'project':>11} {'rms rad':>8} {'wall s':>6} {'replay m':>9} {'ratio':>6} {'lat m':>6}"
-        "  certified"
+        f"{'form':<22} {'K':>3} {'project':>11} {'rms rad':>8} {'wall s':>6} {'replay m':>9} "
+        f"{'ratio':>6} {'lat m':>6}  certified"
     )
     cases = []
     for mode in args.modes:

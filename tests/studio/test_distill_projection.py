@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from shared.gaiteval import gait_bounds, positions
+from shared.gaiteval import GaitCoefficients, gait_bounds, positions
 from shared.robot import load_robot
+from studio.certify import acceleration_limits
 from studio.distill import (
     ENVELOPE_HEADROOM,
     RATE_HEADROOM,
@@ -37,9 +38,7 @@ def _too_fast(seed: int) -> tuple[np.ndarray, np.ndarray]:
     return t, q
 
 
-def _within_limits(coefficients) -> None:  # type: ignore[no-untyped-def]
-    from studio.certify import acceleration_limits
-
+def _within_limits(coefficients: GaitCoefficients) -> None:
     b = gait_bounds(coefficients)
     lower, upper = ROBOT.safe_position_limits()
     assert np.all(b.max_abs_velocity <= RATE_HEADROOM * ROBOT.velocity_limits() + 1e-12)
