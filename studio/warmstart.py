@@ -47,7 +47,13 @@ def open_loop_actions(env: LineFollowEnv, ramp_in: float, offset: float = 0.0) -
     if alpha < 1.0 and env.config.action_mode == "absolute":
         # The action low-pass lags what it is given: give it the target whose filtered value
         # is the gait (the filter inverted, from rest), so the executed set-points are the gait.
-        before = np.vstack([np.zeros((1, setpoints.shape[1])), setpoints[:-1]])
+        # A clock policy's label must be one per phase: invert against the gait itself.
+        first = (
+            ramped_open_loop(env.robot, steps[:1] - env.config.policy_dt, ramp_in, offset)
+            if env.config.observation == "clock"
+            else np.zeros((1, setpoints.shape[1]))
+        )
+        before = np.vstack([first, setpoints[:-1]])
         setpoints = (setpoints - (1.0 - alpha) * before) / alpha
     return np.asarray(np.clip(setpoints / env.action_range, -1.0, 1.0))
 
@@ -74,13 +80,24 @@ def collect_demonstrations(
     ramp_in: float = 2.0,
 ) -> Demonstrations:
     """``episodes`` noisy open-loop episodes of the env; labels are the noise-free actions,
-    blended in from the zero pose over ``ramp_in`` s (``onboard.schedule.smoothstep``)."""
+    blended in from the zero pose over ``ramp_in`` s (``onboard.schedule.smoothstep``).  With
+    the clock observation every episode starts at phase 0 with no blend (see the code)."""
     env = LineFollowEnv(robot, config)
     rng = np.random.default_rng(seed)
+    clock = config.observation == "clock"
+    if clock and abs(config.clock_hz - FREQUENCY_HZ) > 1e-12:
+        raise ValueError(
+            f"the open-loop warm start needs clock_hz = the hand-made gait's {FREQUENCY_HZ} Hz "
+            f"(got {config.clock_hz}): its labels must be a function of the clock's phase"
+        )
+    if clock:
+        # A policy of the phase alone: the gait from phase 0, with no ramp in the labels (one
+        # phase cannot have two); the env blends the clock policy's set-points in from rest.
+        ramp_in = 0.0
     period = 1.0 / FREQUENCY_HZ  # each episode starts at a random phase of the gait
     observations, actions, returns = [], [], []
     for episode in range(episodes):
-        offset = float(rng.uniform(0.0, period)) if episode else 0.0
+        offset = float(rng.uniform(0.0, period)) if episode and not clock else 0.0
         labels = open_loop_actions(env, ramp_in, offset)
         obs, _ = env.reset(seed=seed + episode)
         rewards = []

@@ -42,7 +42,7 @@ class LineFollowConfig:
     # ``residual_range`` rad, and the observation gains the base gait's phase (sin, cos).
     action_mode: str = "absolute"
     residual_range: float = 0.3  # rad reached by action ±1 in residual mode
-    base_ramp: float = 4.0  # s
+    base_ramp: float = 4.0  # s; with the clock observation, the blend of its set-points from rest
 
     # --- smoothness a formula can follow (0 / false = off: the paper's formulation as is) ---------
     # First-order low-pass on the set-point target, cutoff Hz: u_t = u_{t-1} + α (target - u_{t-1}),
@@ -92,6 +92,15 @@ class LineFollowConfig:
     # without it a policy whose steps earn less than nothing learns to fault at once.
     tracking_fault_penalty: float = 0.0
 
+    # --- observation -----------------------------------------------------------------------
+    # "state": the paper's (eq. 7, the table in ``studio.envs.line_follow``).  "clock": only
+    # sin, cos of a clock at ``clock_hz`` that starts at 0 on reset.  The policy is then a
+    # function of the phase alone, so its motion is periodic by construction, at harmonics of
+    # clock_hz: a gait, which the fit carries whole (issue 15).  It cannot steer by feedback,
+    # so only a gait that is straight by itself keeps to the line.  Actions stay set-points.
+    observation: str = "state"
+    clock_hz: float = 0.5
+
     # --- observation scales ----------------------------------------------------------------
     psi_rate_scale: float = 2.0  # rad/s that maps to 1
     observation_clip: float = 10.0
@@ -110,6 +119,10 @@ class LineFollowConfig:
             raise ValueError(f"action_mode is 'absolute' or 'residual', got {self.action_mode!r}")
         if not (self.residual_range > 0 and self.base_ramp >= 0):
             raise ValueError("residual_range must be positive and base_ramp not negative")
+        if self.observation not in ("state", "clock"):
+            raise ValueError(f"observation is 'state' or 'clock', got {self.observation!r}")
+        if not self.clock_hz > 0:
+            raise ValueError(f"clock_hz must be positive, got {self.clock_hz}")
         if self.setpoint_hold not in ("zero", "linear"):
             raise ValueError(f"setpoint_hold is 'zero' or 'linear', got {self.setpoint_hold!r}")
         if self.heading_axis not in (0, 1, 2):

@@ -22,6 +22,9 @@ a_{t-1}               J           the previous action, already in [-1, 1]
 sin, cos of phase     2           residual mode only: the hand-made base gait's phase
 ====================  ==========  ===========================================================
 
+With ``observation = "clock"`` (an option) the observation is only sin, cos of 2π·clock_hz·t
+(t from 0 at reset): the policy is a function of the phase, its motion a periodic gait.
+
 Action: (J,) in [-1, 1]; joint set-point = action × range (bend ``bend_action_range``, twist
 ``twist_action_range``), held over the step's command cycles (``setpoint_hold``: constant, the
 paper's zero-order hold, or a linear sweep from the previous step's set-point).  With
@@ -46,6 +49,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from onboard.schedule import RampWindows, smoothstep
 from shared.robot import RobotDescription, load_robot
 from studio.chassis import ChassisFrame, roll_increment, virtual_chassis
 from studio.envs.config import LineFollowConfig
@@ -110,10 +114,10 @@ class LineFollowEnv(gym.Env):  # type: ignore[misc]
         n = self.robot.n_joints
         limit = self.config.observation_clip
         self._base = self._base_setpoints() if c.action_mode == "residual" else None
+        self._blend = self._clock_blend() if c.observation == "clock" else None
         extra = 2 if self._base is not None else 0
-        self.observation_space = spaces.Box(
-            -limit, limit, shape=(4 + 3 * n + extra,), dtype=np.float32
-        )
+        size = 2 if c.observation == "clock" else 4 + 3 * n + extra
+        self.observation_space = spaces.Box(-limit, limit, shape=(size,), dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float32)
         self._frame: ChassisFrame | None = None
         self._previous_action = np.zeros(n)
@@ -125,11 +129,25 @@ class LineFollowEnv(gym.Env):  # type: ignore[misc]
         c = self.config
         return ramped_open_loop(self.robot, c.policy_dt * np.arange(c.max_steps + 1), c.base_ramp)
 
+    def _clock_blend(self) -> FloatArray:
+        """Clock observation: the share of the policy's set-point target reached at the end of
+        every step, (step, joint), rising from 0 over ``base_ramp`` s with the onboard ramp-in's
+        staged schedule: a policy of the phase alone starts mid-gait, and the robot's executor
+        would ramp it in from rest just so."""
+        c = self.config
+        windows = RampWindows.for_kinds([j.kind for j in self.robot.joints])
+        times = c.policy_dt * np.arange(c.max_steps + 1)
+        return np.array(
+            [smoothstep(t, c.base_ramp, windows.in_begin, windows.in_end)[0] for t in times]
+        )
+
     def _desired(self, a: FloatArray) -> FloatArray:
         """The joint set-points (rad) the next step aims at for the clipped action ``a``:
         the action's target, through the low-pass and the rate bound when they are on."""
         if self._base is None:
             target = np.asarray(a * self.action_range)
+            if self._blend is not None:
+                target = target * self._blend[min(self._steps + 1, len(self._blend) - 1)]
         else:
             row = min(self._steps + 1, len(self._base) - 1)
             target = np.asarray(self._base[row] + a * self.config.residual_range)
@@ -160,6 +178,9 @@ class LineFollowEnv(gym.Env):  # type: ignore[misc]
 
     def _observation(self) -> npt.NDArray[np.float32]:
         c = self.config
+        if c.observation == "clock":
+            angle = 2 * math.pi * c.clock_hz * self._steps * c.policy_dt
+            return np.array([math.sin(angle), math.cos(angle)], dtype=np.float32)
         obs = np.concatenate(
             [
                 [self._p / c.goal_distance, self._lateral() / c.corridor],

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from stable_baselines3 import PPO
@@ -107,3 +109,37 @@ def test_behaviour_cloning_fits_the_open_loop_gait() -> None:
     assert np.isnan(before["actor_mse"])
     variance = float(demos.actions.var(axis=0).mean())
     assert after["actor_mse"] < 0.2 * variance  # the clone explains most of the motion
+
+
+def test_clock_observation_is_the_phase_alone_and_its_setpoints_ramp_in() -> None:
+    config = LineFollowConfig(max_steps=80, observation="clock", clock_hz=0.5, base_ramp=2.0)
+    env = LineFollowEnv("seels", config)
+    obs, _ = env.reset(seed=0)
+    assert env.observation_space.shape == (2,)
+    np.testing.assert_allclose(obs, [0.0, 1.0], atol=1e-7)
+    action = np.full(env.action_space.shape, 0.5, dtype=np.float32)
+    desired = []
+    for step in range(1, 61):
+        obs, *_ = env.step(action)
+        angle = 2 * np.pi * 0.5 * step * config.policy_dt
+        np.testing.assert_allclose(obs, [np.sin(angle), np.cos(angle)], atol=1e-6)
+        desired.append(env._previous_desired.copy())
+    target = 0.5 * env.action_range
+    # Blended in from rest over base_ramp (2 s = 40 steps), never past the target, then held.
+    assert np.all(np.abs(desired[0]) < np.abs(target))
+    np.testing.assert_allclose(desired[45], target, atol=1e-12)
+    assert all(np.all(np.abs(d) <= np.abs(target) + 1e-12) for d in desired)
+
+
+def test_clock_warm_start_labels_are_one_per_phase() -> None:
+    config = LineFollowConfig(max_steps=100, corridor=50.0, observation="clock", clock_hz=0.5)
+    demos = collect_demonstrations("seels", config, episodes=2, noise=0.05, gamma=0.99)
+    # Both episodes start at phase 0: the same observation has the same label.
+    np.testing.assert_allclose(demos.observations[:100], demos.observations[100:200])
+    np.testing.assert_allclose(demos.actions[:100], demos.actions[100:200])
+    # One period (2 s = 40 steps) later the phase and the label repeat.
+    np.testing.assert_allclose(demos.actions[10:50], demos.actions[50:90], atol=1e-9)
+    with pytest.raises(ValueError, match="clock_hz"):
+        collect_demonstrations("seels", replace(config, clock_hz=0.7), 1, 0.05, 0.99)
+    with pytest.raises(ValueError, match="observation"):
+        LineFollowConfig(observation="camera")
