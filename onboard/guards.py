@@ -184,7 +184,9 @@ def tracking_error(
     measured: FloatArray, commanded: FloatArray, limit: float, streak: IntArray, cycles: int
 ) -> tuple[IntArray, BoolArray]:
     """Consecutive cycles each joint has been more than ``limit`` rad from its command, and
-    which have been so for ``cycles`` cycles (a transient is not a fault)."""
+    which have been so for ``cycles`` (≥ 1) cycles (a transient is not a fault)."""
+    if cycles < 1:
+        raise ValueError(f"cycles must be at least 1, got {cycles}")
     over = np.abs(measured - commanded) > limit
     streak = np.where(over, streak + 1, 0)
     return streak, streak >= cycles
@@ -198,6 +200,8 @@ def tracking_error_run(
 
     Equal to calling :func:`tracking_error` cycle by cycle, in a few vectorised operations.
     """
+    if cycles < 1:
+        raise ValueError(f"cycles must be at least 1, got {cycles}")
     error = np.abs(measured - commanded)
     over = error > limit
     worst = float(error.max())

@@ -14,6 +14,7 @@ from onboard.guards import (
     reply_plausible,
     setpoint_guards,
     tracking_error,
+    tracking_error_run,
     twist_windup,
 )
 from shared.robot import load_robot
@@ -129,3 +130,14 @@ def test_fault_guards() -> None:
     assert twist_windup(np.array([6.1, 100.0]), limit).tolist() == [True, False]
     lower, upper = np.full(2, -1.7), np.full(2, 1.7)
     assert reply_plausible(np.array([0.3, 2.0]), lower, upper).tolist() == [True, False]
+
+
+def test_tracking_error_refuses_a_streak_length_below_one() -> None:
+    """With cycles = 0 a joint within its limit would count as lost by one function and not by
+    the other (found by mutation testing): both refuse it."""
+    zeros = np.zeros(2)
+    streak = np.zeros(2, dtype=np.int64)
+    with pytest.raises(ValueError, match="cycles must be at least 1, got 0"):
+        tracking_error(zeros, zeros, 0.1, streak, 0)
+    with pytest.raises(ValueError, match="cycles must be at least 1, got 0"):
+        tracking_error_run(np.zeros((3, 2)), np.zeros((3, 2)), 0.1, streak, 0)
