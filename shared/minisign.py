@@ -56,8 +56,18 @@ def _b64decode(line: str, what: str, source: str) -> bytes:
         raise SignatureError(f"{source}: {what} is not valid base64") from exc
 
 
+def _lines(text: str) -> list[str]:
+    """Lines as minisign writes and reads them: split at "\n" only (a trailing "\r" dropped).
+    ``str.splitlines`` would also split at form feeds, "\x1c" and the like, which a trusted
+    comment may hold: a signature we wrote, or minisign did, would then not verify."""
+    parts = text.split("\n")
+    if parts and parts[-1] == "":
+        parts.pop()
+    return [part.removesuffix("\r") for part in parts]
+
+
 def _two_lines(text: str, what: str, source: str) -> str:
-    lines = text.splitlines()
+    lines = _lines(text)
     if len(lines) < 2 or not lines[0].startswith("untrusted comment:"):
         raise SignatureError(f"{source}: not a minisign {what} (no 'untrusted comment:' line)")
     return lines[1]
@@ -312,7 +322,7 @@ def verify(
 ) -> Verified:
     """Check a ``.minisig`` against trusted keys (the key id selects one, never a ``revoked``
     one); raises SignatureError."""
-    lines = signature_text.splitlines()
+    lines = _lines(signature_text)
     if len(lines) < 4 or not lines[0].startswith("untrusted comment:"):
         raise SignatureError(f"{source}: not a minisign signature (need 4 lines)")
     if not lines[2].startswith("trusted comment: "):

@@ -324,3 +324,27 @@ def test_revoked_keys_are_not_trusted_and_say_so(tmp_path: Path) -> None:
     (tmp_path / "trusted" / "revoked").write_text("not-a-key-id\n")
     with pytest.raises(SignatureError, match=r"revoked:1: 'not-a-key-id' is not a key id"):
         load_revoked(tmp_path / "trusted")
+
+
+@pytest.mark.parametrize("odd", ["\x0c", "\x0b", "\x1c", "\x85", "\u2028"])
+def test_a_trusted_comment_with_a_line_break_python_knows_still_verifies(odd: str) -> None:
+    """Lines are split at "\\n" only, as minisign does: str.splitlines would break a comment
+    holding a form feed or "\\u2028" and refuse a signature we wrote (found by mutation
+    testing's review); CRLF files still read."""
+    key = generate_key()
+    text = sign(DATA, key, f"made{odd}here")
+    assert verify(DATA, text, key.public).trusted_comment == f"made{odd}here"
+    assert verify(DATA, text.replace("\n", "\r\n"), key.public).trusted_comment == (
+        f"made{odd}here"
+    )
+
+
+@pytest.mark.minisign
+def test_minisign_accepts_a_comment_with_a_form_feed(minisign_bin: str, tmp_path: Path) -> None:
+    key = generate_key()
+    _, public_path = write_key_pair(key, tmp_path, "k")
+    data_path = tmp_path / "gait.json"
+    data_path.write_bytes(DATA)
+    sign_file(data_path, key, "form\x0cfeed")
+    assert _minisign_verifies(minisign_bin, data_path, public_path, signature_path(data_path))
+    assert verify_file(data_path, key.public).trusted_comment == "form\x0cfeed"
