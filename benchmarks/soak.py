@@ -1,9 +1,11 @@
 """Soak: the onboard daemon at 100 Hz against firmware_sim in its own process, for a long time.
 
-    .venv/bin/python benchmarks/soak.py --minutes 60 [--log-dir DIR]
+    .venv/bin/python benchmarks/soak.py --minutes 60 [--cpu K] [--rt-priority N] [--log-dir DIR]
 
 firmware_sim (ideal plant, niceness −10 where allowed) and ``snakegait-onboard run`` of a
-periodic certified gait (a sine per joint) meet on a ``unixcan`` channel.  Every minute the
+periodic certified gait (a sine per joint) meet on a ``unixcan`` channel.  The daemon runs as
+``onboard/systemd/`` deploys it: ``--rt-priority 50 --mlock`` (where the kernel allows them; the
+daemon says what it got), firmware_sim at SCHED_FIFO one below.  Every minute the
 script prints the daemon's resident memory (VmRSS), the size of its log directory, and from the
 daemon's own per-second ``loop`` events: the minute's overruns and the worst p50 / p99 / max
 period error.  At the end: the RSS growth after the first minute (goal ≤ 1 MB), the largest
@@ -63,7 +65,18 @@ def _print_minute(minute: int, kib: int, size: float, loops: list[dict[str, floa
     )
 
 
-def main() -> int:
+def _realtime(pid: int, priority: int) -> str:
+    """Every thread of ``pid`` to SCHED_FIFO ``priority`` where allowed; what it got, in words."""
+    if priority < 1:
+        return "normal scheduling"
+    chrt = ["chrt", "--all-tasks", "--fifo", "--pid", str(priority), str(pid)]
+    done = subprocess.run(chrt, check=False, capture_output=True, text=True)
+    if done.returncode != 0:
+        return f"normal scheduling ({done.stderr.strip() or 'chrt failed'})"
+    return f"SCHED_FIFO {priority}"
+
+
+def _arguments() -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--minutes", type=float, default=60.0)
     parser.add_argument("--log-dir", type=Path, help="the daemon's --log-dir (default: a temp)")
@@ -73,7 +86,22 @@ def main() -> int:
         help="pin firmware_sim and the daemon to this CPU: a stall of that CPU then stops the "
         "simulated actuators with the executor, as a stall of a whole machine would",
     )
-    args = parser.parse_args()
+    parser.add_argument(
+        "--rt-priority",
+        type=int,
+        default=50,
+        help="the daemon's SCHED_FIFO priority, as onboard/systemd/ runs it (default 50; 0: "
+        "normal scheduling); firmware_sim, the stand-in for the actuators' own hardware, gets "
+        "one less where allowed",
+    )
+    parser.add_argument(
+        "--no-mlock", action="store_true", help="do not lock the daemon's memory (the unit does)"
+    )
+    return parser.parse_args()
+
+
+def main() -> int:
+    args = _arguments()
     work = Path(tempfile.mkdtemp(prefix="soak-"))
     logs = args.log_dir or work / "logs"
     gait, keys = _gait(work, duration="periodic")
@@ -84,15 +112,22 @@ def main() -> int:
         cpus=None if args.cpu is None else {args.cpu},
     )
     firmware.start()
+    firmware_policy = _realtime(firmware.pid, args.rt_priority - 1)
     command = [sys.executable, "-m", "onboard", "run", str(gait), "--keys", str(keys)]
     command += ["--robot", "eels", "--interface", "unixcan", "--channel", channel]
     command += ["--duration", str(args.minutes * 60), "--log-dir", str(logs)]
     if args.cpu is not None:
         command += ["--cpu", str(args.cpu)]
+    if args.rt_priority > 0:
+        command += ["--rt-priority", str(args.rt_priority)]
+    if not args.no_mlock:
+        command += ["--mlock"]
     onboard = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     print(
         f"soak: {args.minutes:g} min at 100 Hz; firmware_sim pid {firmware.pid} (nice "
-        f"{firmware.niceness}), onboard pid {onboard.pid}; logs in {logs}",
+        f"{firmware.niceness}, {firmware_policy}), onboard pid {onboard.pid} "
+        f"({' '.join(command[command.index('--duration') + 4 :]) or 'no real-time options'}); "
+        f"logs in {logs}",
         flush=True,
     )
     print(
