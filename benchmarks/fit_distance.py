@@ -28,7 +28,7 @@ def main() -> None:
     parser.add_argument(
         "--projection",
         nargs="+",
-        choices=["scale", "constrained"],
+        choices=["scale", "lowpass", "constrained"],
         default=["scale"],
         help="how a fit is made certifiable (studio.distill.project); several: side by side",
     )

@@ -56,7 +56,7 @@ FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
 Form = Literal["fourier", "serpentoid"]
 Signal = Literal["setpoint", "commanded", "position"]
-Projection = Literal["scale", "constrained"]
+Projection = Literal["scale", "lowpass", "constrained"]
 RATE_HEADROOM = 0.9  # gaits and ramps use at most this share of the set-point rate limit
 ENVELOPE_HEADROOM = 0.02  # rad kept inside the certified envelope by a projected gait
 MIN_RAMP = 1.0  # s
@@ -142,6 +142,45 @@ def scale_into_limits(
         GaitCoefficients(offset, c.amplitude * scale[:, None], c.frequency_hz, c.phase),
         scale,
     )
+
+
+def roll_off_into_limits(c: GaitCoefficients, robot: RobotDescription) -> GaitCoefficients:
+    """Each joint whose proved bounds miss a limit keeps its sines below a cutoff f_c and has
+    every faster one scaled by (f_c / f)²: a second-order low-pass, with f_c the highest
+    (bisection on a log scale, 40 steps) that keeps the rate and acceleration within
+    ``RATE_HEADROOM`` of the limits.  The slow wave that carries the motion stays whole; the
+    harmonics that cost rate and acceleration go first.  What the roll-off cannot fix (a joint
+    whose slowest sine alone is too fast or too far) is left to :func:`scale_into_limits`."""
+    rate = RATE_HEADROOM * robot.velocity_limits()
+    accel = RATE_HEADROOM * acceleration_limits(robot)
+    amplitude = c.amplitude.copy()
+
+    def rolled(j: int, cutoff: float) -> FloatArray:
+        f = c.frequency_hz[j]
+        with np.errstate(divide="ignore"):
+            gain = np.where(f > cutoff, (cutoff / np.maximum(f, 1e-300)) ** 2, 1.0)
+        return np.asarray(c.amplitude[j] * gain)
+
+    def fits(j: int, row: FloatArray) -> bool:
+        one = GaitCoefficients(
+            c.offset[j : j + 1], row[None, :], c.frequency_hz[j : j + 1], c.phase[j : j + 1]
+        )
+        b = gait_bounds(one)
+        return bool(b.max_abs_velocity[0] <= rate[j] and b.max_abs_acceleration[0] <= accel[j])
+
+    for j in range(c.n_joints):
+        moving = c.frequency_hz[j][c.amplitude[j] > 0.0]
+        if moving.size < 2 or fits(j, c.amplitude[j]):
+            continue
+        low, high = float(moving.min()), float(moving.max())
+        if not fits(j, rolled(j, low)):
+            amplitude[j] = rolled(j, low)
+            continue
+        for _ in range(40):
+            middle = math.sqrt(low * high)
+            low, high = (middle, high) if fits(j, rolled(j, middle)) else (low, middle)
+        amplitude[j] = rolled(j, low)
+    return GaitCoefficients(c.offset, amplitude, c.frequency_hz, c.phase)
 
 
 def _envelope(robot: RobotDescription) -> tuple[FloatArray, FloatArray]:
@@ -271,8 +310,10 @@ def project(
     limit (a gait without a short exact period, a solver that gave up) is scaled down
     uniformly (:func:`scale_into_limits`).  Returns (coefficients, uniform scale per joint,
     which joints the constrained fit changed)."""
-    if method not in ("scale", "constrained"):
-        raise ValueError(f"projection is scale or constrained, got {method!r}")
+    if method not in ("scale", "lowpass", "constrained"):
+        raise ValueError(f"projection is scale, lowpass or constrained, got {method!r}")
+    if method == "lowpass":
+        c = roll_off_into_limits(c, robot)
     lower, upper = _envelope(robot)
     rate = RATE_HEADROOM * robot.velocity_limits()
     accel = RATE_HEADROOM * acceleration_limits(robot)
