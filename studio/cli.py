@@ -50,7 +50,8 @@ def build_parser() -> argparse.ArgumentParser:
         description=(
             "Design snake-robot gaits: learn one with PPO in MuJoCo (train, rollout), distil it "
             "into a small formula (fit), prove it safe (certify), sign it (keygen, sign), or all "
-            "three at once (distill). `demo` runs the whole path and executes the signed gait "
+            "three at once (distill); improve a gait by direct search in the certified space "
+            "(search). `demo` runs the whole path and executes the signed gait "
             "over CAN with the onboard daemon against simulated actuators; `view` writes any "
             "run as a rerun recording."
         ),
@@ -203,6 +204,7 @@ HANDLERS = {
     "keygen": _gait,
     "sign": _gait,
     "distill": _gait,
+    "search": _gait,
     "demo": _demo,
     "view": _view,
 }

@@ -7,6 +7,8 @@ was, and ``distill`` writes its gait (and signature) only once the gait is certi
 from __future__ import annotations
 
 import argparse
+import sys
+import time
 from pathlib import Path
 from typing import Literal
 
@@ -22,6 +24,7 @@ from studio.certify import Certification, certify
 from studio.distill import FitSummary, fit_rollout, gait_from_fit
 from studio.pipeline import distil, gait_id
 from studio.rollout import Rollout, file_hash, load_rollout
+from studio.search import SearchSettings, search
 
 
 class DistillError(SnakegaitError):
@@ -101,6 +104,29 @@ def add_commands(commands: argparse._SubParsersAction, robots: str) -> None:  # 
     fit_options(distill)
     distill.add_argument("--robot", required=True, help=f"bundled name ({robots}) or .toml")
     distill.add_argument("--key", type=Path, required=True, help="secret key from `keygen`")
+
+    search = commands.add_parser(
+        "search",
+        help="improve a gait by CMA-ES in the certified space (writes a certified gait)",
+        description=(
+            "Direct search from GAIT (e.g. a distilled one): CMA-ES moves each joint's offset and "
+            "amplitude scale, every candidate kept inside the certified bounds and scored by its "
+            "closed-loop replay (distance along the line, less a cost for lateral divergence "
+            "beyond --lateral-limit). The best is certified and written to --out; sign it with "
+            "`sign`. A budget of 300 replays of 30 s takes about 15-40 min on one core."
+        ),
+    )
+    search.add_argument("gait", type=Path, help="starting gait file (.json)")
+    search.add_argument("--robot", required=True, help=f"bundled name ({robots}) or .toml")
+    search.add_argument("--budget", type=int, default=300, help="replays (default 300)")
+    search.add_argument(
+        "--duration", type=float, default=30.0, help="s of gait per replay (default 30)"
+    )
+    search.add_argument(
+        "--lateral-limit", type=float, default=0.5, help="m of divergence free of cost (0.5)"
+    )
+    search.add_argument("--seed", type=int, default=0)
+    search.add_argument("--out", type=Path, required=True, help="gait file to write (.json)")
 
 
 def _duration(text: str | None, default: float) -> float | Literal["periodic"]:
@@ -239,7 +265,43 @@ def main_gait(args: argparse.Namespace) -> int:
         save_gait(distilled.gait, args.out)
         signature = sign_gait(args.out, key)
         print(distill_summary(distilled.gait, distilled.summary, robot, key, signature))
+    elif args.command == "search":
+        _search(args)
     return 0
+
+
+def _search(args: argparse.Namespace) -> None:
+    robot = load_robot(args.robot)
+    if args.out.exists():
+        raise FileExistsError(f"{args.out} exists; give a new --out")
+    settings = SearchSettings(
+        budget=args.budget,
+        duration=args.duration,
+        lateral_limit=args.lateral_limit,
+        seed=args.seed,
+    )
+    started = time.monotonic()
+
+    def progress(evaluations: int, best: float) -> None:
+        print(
+            f"search: {evaluations}/{settings.budget} replays, best score {best:.2f} m, "
+            f"{time.monotonic() - started:.0f} s",
+            file=sys.stderr,
+            flush=True,
+        )
+
+    result = search(load_gait(args.gait), robot, settings, progress)
+    print(
+        f"start: {result.start.distance:.2f} m along the line, lateral {result.start.lateral:.2f}"
+        f" m{'' if result.start.certifiable else ' (would not certify)'}\n"
+        f"best:  {result.best.distance:.2f} m, lateral {result.best.lateral:.2f} m after "
+        f"{result.evaluations} replays in {result.wall_s:.0f} s"
+    )
+    if not result.certification.passed:
+        reasons = "; ".join(result.certification.reasons[:3])
+        raise DistillError(f"the best candidate did not certify: {reasons}")
+    save_gait(result.gait, args.out)
+    print(f"wrote {args.out} (certified; sign it with `snakegait-studio sign`)")
 
 
 def distill_summary(

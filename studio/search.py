@@ -1,0 +1,208 @@
+"""Direct search in the certified space: CMA-ES over a gait's coefficients (issue 16).
+
+The obvious reviewer's question of the method — is RL needed, or only a good start? — and a way
+to close the distillation gap: start from a gait (the distilled RL gait, a tuned serpentoid, the
+hand-made one) and let CMA-ES (the ``cma`` package) move it, judged only by what certification
+judges — the closed-loop replay through the onboard guards (``studio.replay``).
+
+Search space, 2J numbers for J joints: each joint's offset β_j (in units of ``offset_step``
+rad) and the logarithm of a scale on its amplitudes.  Frequencies and phases stay, so the wave
+keeps its timing; offsets steer a sidewinder and amplitude balance sets its straightness and
+speed.  Every candidate is first made certifiable by its bounds (``studio.distill
+.scale_into_limits``: offsets into the envelope, amplitudes within the rate and acceleration
+limits), so the search never leaves the certified space.
+
+Score of a candidate (higher is better), from its replay of ``duration`` s:
+distance along the line − ``lateral_weight`` × max(0, lateral divergence − ``lateral_limit``),
+and ``FAILED`` when the replay diverged, a guard clamped, or the tracking error the executor
+watches went past what certification allows.  The best candidate is certified in full at the
+end (:func:`studio.certify.certify`), so what comes out is a certified gait or a refusal.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from shared.gaiteval import GaitCoefficients, coefficients
+from shared.gaitfile import (
+    FourierComponent,
+    FourierForm,
+    FourierJoint,
+    GaitFile,
+    Provenance,
+)
+from shared.robot import RobotDescription
+from studio.certify import Certification, certify, replay_checks
+from studio.distill import ramps, scale_into_limits
+from studio.extras import require
+from studio.replay import replay_gait
+
+FloatArray = npt.NDArray[np.float64]
+FAILED = -1e3  # score of a candidate whose replay would not certify
+
+
+@dataclass(frozen=True)
+class SearchSettings:
+    budget: int = 300  # replays
+    sigma: float = 0.5  # CMA-ES initial step, in the units below
+    offset_step: float = 0.05  # rad of offset per unit of x
+    scale_step: float = 0.1  # log amplitude scale per unit of x
+    duration: float = 30.0  # s of gait replayed per candidate
+    lateral_limit: float = 0.5  # m of lateral divergence that cost nothing
+    lateral_weight: float = 10.0  # m of distance lost per m beyond the limit
+    popsize: int | None = None  # default: CMA-ES's 4 + 3 ln(2J)
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.budget < 1 or self.duration <= 0 or self.sigma <= 0:
+            raise ValueError("budget, duration and sigma must be positive")
+        if self.offset_step <= 0 or self.scale_step <= 0 or self.lateral_weight < 0:
+            raise ValueError("offset_step and scale_step must be positive, lateral_weight ≥ 0")
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    score: float
+    distance: float  # m along the line
+    lateral: float  # m, largest
+    certifiable: bool  # the replay passed certification's replay checks
+
+
+@dataclass(frozen=True)
+class SearchResult:
+    gait: GaitFile  # certified when ``certification.passed``
+    certification: Certification
+    start: Evaluation
+    best: Evaluation
+    evaluations: int
+    wall_s: float
+    history: list[tuple[int, float]] = field(default_factory=list)  # (evaluations, best score)
+
+
+def candidate(c: GaitCoefficients, x: FloatArray, settings: SearchSettings) -> GaitCoefficients:
+    """The coefficients at search point ``x`` (2J,), before projection into the limits."""
+    n = c.n_joints
+    if x.shape != (2 * n,):
+        raise ValueError(f"search point must be ({2 * n},), got {x.shape}")
+    offset = c.offset + settings.offset_step * x[:n]
+    scale = np.exp(settings.scale_step * x[n:])
+    return GaitCoefficients(offset, c.amplitude * scale[:, None], c.frequency_hz, c.phase)
+
+
+def gait_with(
+    gait: GaitFile, c: GaitCoefficients, robot: RobotDescription, gait_id: str, note: str
+) -> GaitFile:
+    """An uncertified fourier gait file of ``c``, otherwise like ``gait`` (duration, robot)."""
+    form = FourierForm(
+        kind="fourier",
+        joints=tuple(
+            FourierJoint(
+                joint=name,
+                offset=float(c.offset[j]),
+                components=tuple(
+                    FourierComponent(
+                        amplitude=float(c.amplitude[j, i]),
+                        frequency_hz=float(c.frequency_hz[j, i]),
+                        phase=float(c.phase[j, i]),
+                    )
+                    for i in np.argsort(-c.amplitude[j])
+                    if c.amplitude[j, i] > 0.0
+                ),
+            )
+            for j, name in enumerate(robot.joint_names)
+        ),
+    )
+    ramp_in, ramp_out = ramps(c, robot)
+    provenance = gait.provenance.model_copy(update={"note": note, "fit_residuals": ()})
+    return gait.model_copy(
+        update={
+            "gait_id": gait_id,
+            "form": form,
+            "ramp_in": ramp_in,
+            "ramp_out": ramp_out,
+            "certificate": None,
+            "provenance": Provenance.model_validate(provenance.model_dump()),
+        }
+    )
+
+
+def evaluate_gait(gait: GaitFile, robot: RobotDescription, settings: SearchSettings) -> Evaluation:
+    """Replay ``gait`` for ``settings.duration`` s and score it (see the module text)."""
+    replay = replay_gait(gait, robot, duration=settings.duration)
+    if replay.time.size < 2:
+        return Evaluation(FAILED, 0.0, math.inf, False)
+    metrics = replay.metrics()
+    passed = all(check.passed for check in replay_checks(replay, robot))
+    excess = max(0.0, metrics.lateral_divergence - settings.lateral_limit)
+    score = metrics.distance - settings.lateral_weight * excess
+    return Evaluation(
+        score if passed else FAILED, metrics.distance, metrics.lateral_divergence, passed
+    )
+
+
+def search(
+    gait: GaitFile,
+    robot: RobotDescription,
+    settings: SearchSettings | None = None,
+    progress: Callable[[int, float], None] | None = None,
+) -> SearchResult:
+    """CMA-ES from ``gait`` (see the module text); ``progress(evaluations, best score)`` after
+    each generation.  Raises ValueError on a gait for another robot."""
+    settings = settings or SearchSettings()
+    if gait.robot.name != robot.name or [j.joint for j in gait.form.joints] != list(
+        robot.joint_names
+    ):
+        raise ValueError(f"gait {gait.gait_id!r} is not for {robot.name} in its joint order")
+    cma = require("cma")
+    started = time.perf_counter()
+    c0 = coefficients(gait)
+    n = c0.n_joints
+    base_id = gait.gait_id
+
+    def make(x: FloatArray) -> GaitFile:
+        projected, _ = scale_into_limits(candidate(c0, x, settings), robot)
+        note = f"CMA-ES direct search from {base_id} (studio.search)"
+        return gait_with(gait, projected, robot, f"{base_id}-cma", note)
+
+    start = evaluate_gait(make(np.zeros(2 * n)), robot, settings)
+    options = {
+        "seed": settings.seed + 1,  # cma treats 0 as "draw one"
+        "maxfevals": settings.budget,
+        "verbose": -9,
+    }
+    if settings.popsize is not None:
+        options["popsize"] = settings.popsize
+    strategy = cma.CMAEvolutionStrategy(np.zeros(2 * n), settings.sigma, options)
+    best_x, best = np.zeros(2 * n), start
+    evaluations = 1
+    history = [(evaluations, start.score)]
+    while not strategy.stop() and evaluations < settings.budget:
+        points = strategy.ask()
+        points = points[: settings.budget - evaluations]
+        results = [evaluate_gait(make(np.asarray(x)), robot, settings) for x in points]
+        evaluations += len(points)
+        for x, result in zip(points, results, strict=True):
+            if result.score > best.score:
+                best_x, best = np.asarray(x, dtype=np.float64), result
+        if len(points) == strategy.popsize:
+            strategy.tell(points, [-r.score for r in results])
+        history.append((evaluations, best.score))
+        if progress is not None:
+            progress(evaluations, best.score)
+    chosen = make(best_x)
+    result = certify(chosen, robot, replay_duration=settings.duration)
+    return SearchResult(
+        gait=result.gait,
+        certification=result,
+        start=start,
+        best=best,
+        evaluations=evaluations,
+        wall_s=time.perf_counter() - started,
+        history=history,
+    )

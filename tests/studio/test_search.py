@@ -1,0 +1,88 @@
+"""CMA-ES direct search in the certified space (studio.search), on real replays."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from shared.gaiteval import GaitCoefficients, coefficients, gait_bounds
+from shared.gaitfile import load_gait
+from shared.robot import load_robot
+from studio.cli import main
+from studio.distill import scale_into_limits
+from studio.search import SearchSettings, candidate, evaluate_gait, gait_with, search
+
+ROBOT = load_robot("seels")
+
+
+def _detuned(repo: Path):  # type: ignore[no-untyped-def]
+    """The ready SEELS gait with its amplitudes shrunk and its offsets pushed aside."""
+    base = load_gait(repo / "gaits" / "seels-fourier-k4h.json")
+    c = coefficients(base)
+    side = np.linspace(-0.1, 0.1, c.n_joints)
+    worse = GaitCoefficients(c.offset + side, 0.6 * c.amplitude, c.frequency_hz, c.phase)
+    return gait_with(base, worse, ROBOT, "seels-detuned", "detuned for a test")
+
+
+def test_search_improves_a_detuned_gait_on_a_small_budget(repo: Path) -> None:
+    start = _detuned(repo)
+    settings = SearchSettings(budget=36, duration=6.0, popsize=6, sigma=1.0, scale_step=0.25)
+    result = search(start, ROBOT, settings)
+    assert result.evaluations <= settings.budget
+    assert result.best.score > result.start.score + 0.1  # m along the line, net of the cost
+    assert result.certification.passed and result.gait.certificate is not None
+    assert result.gait.gait_id == "seels-detuned-cma"
+    # What was certified is what was scored: the certificate's replay has the best's distance.
+    assert result.gait.certificate.replay.distance == pytest.approx(result.best.distance)
+    scores = [score for _, score in result.history]
+    assert scores == sorted(scores)  # the best so far never gets worse
+
+
+def test_every_candidate_stays_inside_the_bounds() -> None:
+    c = GaitCoefficients(
+        np.zeros(ROBOT.n_joints),
+        np.full((ROBOT.n_joints, 1), 0.5),
+        np.full((ROBOT.n_joints, 1), 0.5),
+        np.zeros((ROBOT.n_joints, 1)),
+    )
+    settings = SearchSettings()
+    far = candidate(c, np.full(2 * ROBOT.n_joints, 40.0), settings)  # 2 rad aside, ×e⁴ amplitude
+    assert np.all(gait_bounds(far).max_abs_velocity > ROBOT.velocity_limits())
+    projected, _ = scale_into_limits(far, ROBOT)
+    assert np.all(gait_bounds(projected).max_abs_velocity <= ROBOT.velocity_limits())
+    with pytest.raises(ValueError, match="search point"):
+        candidate(c, np.zeros(3), settings)
+
+
+def test_a_gait_of_another_robot_is_refused(repo: Path) -> None:
+    eels = load_gait(repo / "gaits" / "eels-fourier-k4h.json")
+    with pytest.raises(ValueError, match="not for seels"):
+        search(eels, ROBOT, SearchSettings(budget=2, duration=1.0))
+    with pytest.raises(ValueError, match="budget"):
+        SearchSettings(budget=0)
+
+
+def test_lateral_divergence_beyond_the_limit_costs_distance(repo: Path) -> None:
+    start = _detuned(repo)
+    free = evaluate_gait(start, ROBOT, SearchSettings(duration=6.0, lateral_limit=10.0))
+    assert free.certifiable and free.score == pytest.approx(free.distance)
+    costly = evaluate_gait(
+        start, ROBOT, SearchSettings(duration=6.0, lateral_limit=0.0, lateral_weight=10.0)
+    )
+    assert costly.score == pytest.approx(free.distance - 10.0 * free.lateral)
+
+
+def test_search_command_writes_a_certified_gait(
+    repo: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    start = tmp_path / "start.json"
+    start.write_text(_detuned(repo).model_dump_json())
+    out = tmp_path / "better.json"
+    argv = ["search", str(start), "--robot", "seels", "--budget", "8", "--duration", "4"]
+    assert main([*argv, "--out", str(out)]) == 0
+    printed = capsys.readouterr()
+    assert "search: 8/8 replays" in printed.err and "wrote" in printed.out
+    assert load_gait(out).certificate is not None
+    assert main([*argv, "--out", str(out)]) == 2  # never overwrites
