@@ -68,6 +68,14 @@ class MitRanges:
     t: tuple[FloatArray, FloatArray]  # N·m
     i: tuple[FloatArray, FloatArray]  # A
 
+    def __post_init__(self) -> None:
+        for name in ("p", "v", "kp", "kd", "t", "i"):
+            low, high = (np.asarray(end, dtype=np.float64) for end in getattr(self, name))
+            if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high))):
+                raise MitCodecError(f"{name} range holds NaN or inf")
+            if not np.all(low < high):
+                raise MitCodecError(f"{name} range: min must be below max, got {low} .. {high}")
+
     @classmethod
     def from_model(cls, model: ActuatorModel) -> MitRanges:
         def pair(name: str) -> tuple[FloatArray, FloatArray]:
@@ -270,13 +278,27 @@ def decode_commands(frames: npt.ArrayLike | bytes, ranges: MitRanges) -> Command
     return Command(**values)
 
 
+def _actuator_ids(actuator_id: npt.ArrayLike) -> IntArray:
+    """Whole numbers 0..255 (a float with no fraction counts), as int64; anything else (a
+    fraction, NaN, a complex number, an int too large for int64) is refused, never cut."""
+    raw = np.atleast_1d(np.asarray(actuator_id))
+    if raw.dtype.kind in "iu":
+        valid = (raw >= 0) & (raw <= 0xFF)
+    elif raw.dtype.kind == "f":
+        valid = np.isfinite(raw) & (raw == np.round(raw)) & (raw >= 0) & (raw <= 0xFF)
+    else:
+        valid = np.zeros(raw.shape, dtype=bool)
+    if not np.all(valid):
+        raise MitCodecError(f"actuator_id: {raw.tolist()} must be whole numbers 0..255 (one byte)")
+    ids: IntArray = raw.astype(np.int64)
+    return ids
+
+
 def encode_replies(
     actuator_id: npt.ArrayLike, p: ArrayLike, v: ArrayLike, i: ArrayLike, ranges: MitRanges
 ) -> Bytes2D:
     """Reply frames, ``(joint, 6)`` uint8: what the actuator firmware sends."""
-    ids = np.atleast_1d(np.asarray(actuator_id, dtype=np.int64))
-    if np.any((ids < 0) | (ids > 0xFF)):
-        raise MitCodecError(f"actuator_id: {ids.tolist()} must fit one byte (0..255)")
+    ids = _actuator_ids(actuator_id)
     ids, *fields = np.broadcast_arrays(
         ids, *(np.atleast_1d(np.asarray(f, dtype=np.float64)) for f in (p, v, i))
     )

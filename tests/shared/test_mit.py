@@ -203,3 +203,27 @@ def test_wrong_frame_lengths() -> None:
         decode_commands(b"\x00" * 7, ranges)
     with pytest.raises(MitCodecError, match="6 bytes"):
         reply_actuator_id(b"\x01\x02")
+
+
+@pytest.mark.parametrize("bad", [255.7, -0.5, 256, -1, 2**70, float("nan"), 1 + 2j])
+def test_reply_ids_must_be_whole_bytes(bad: object) -> None:
+    """A fractional id is refused, not truncated; an int too big for int64 is refused as a
+    codec error, not an OverflowError (found in mutation testing's review)."""
+    ranges = MitRanges.for_robot(load_robot("eels"))
+    with pytest.raises(MitCodecError, match=r"actuator_id: .* must be whole numbers 0\.\.255"):
+        encode_replies(bad, 0.0, 0.0, 0.0, ranges)
+
+
+def test_integral_float_ids_are_accepted() -> None:
+    ranges = MitRanges.from_model(load_robot("eels").actuator_of(0))
+    frames = encode_replies(np.array([3.0, 255.0]), 0.0, 0.0, 0.0, ranges)
+    assert frames[:, 0].tolist() == [3, 255]
+
+
+def test_ranges_built_directly_are_checked() -> None:
+    good = MitRanges.from_model(load_robot("eels").actuator_of(0))
+    low, high = good.p
+    with pytest.raises(MitCodecError, match="p range: min must be below max"):
+        MitRanges(p=(high, high), v=good.v, kp=good.kp, kd=good.kd, t=good.t, i=good.i)
+    with pytest.raises(MitCodecError, match="kd range holds NaN"):
+        MitRanges(p=good.p, v=good.v, kp=good.kp, kd=(low, np.nan), t=good.t, i=good.i)
