@@ -217,6 +217,7 @@ class GaitBounds:
     max_abs_velocity: FloatArray
     max_abs_acceleration: FloatArray
     period: float | None = None
+    samples: int | None = None  # instants of the period that were sampled (None: not sampled)
 
 
 AnalyticBounds = GaitBounds  # the name certificates were described with before tightening
@@ -288,10 +289,11 @@ def gait_bounds(c: GaitCoefficients, step: float = SAMPLE_STEP) -> GaitBounds:
     """The proved bounds, as tight as one period's samples make them.
 
     For a gait with an exact period P (:func:`common_period`), sample one period at N instants
-    h = P/N ≤ ``step`` apart.  Every t is within h/2 of a sample (modulo P), so a function g
-    with |g'| ≤ D satisfies |g(t)| ≤ max over the samples + D·h/2.  Acceleration uses the
-    analytic jerk bound Σ|A|(2πf)³ as D, velocity the acceleration bound just proved, position
-    the velocity bound; each result is the smaller of that and the analytic bound, so it is
+    h = P/N apart, N = ceil(P / ``step``) but at least 16 and at most ``MAX_PERIOD_SAMPLES``.
+    Every t is within h/2 of a sample (modulo P), so a function g with |g'| ≤ D satisfies
+    |g(t)| ≤ max over the samples + D·h/2.  Acceleration uses the analytic jerk bound
+    Σ|A|(2πf)³ as D, velocity the acceleration bound just proved, position the velocity
+    bound; each result is the smaller of that and the analytic bound, so it is
     never looser than :func:`analytic_bounds`, and for K harmonics whose peaks do not meet it is
     close to the true maximum (which the analytic sum overstates).  Without a period: the
     analytic bounds."""
@@ -324,4 +326,5 @@ def gait_bounds(c: GaitCoefficients, step: float = SAMPLE_STEP) -> GaitBounds:
         max_abs_velocity=velocity,
         max_abs_acceleration=acceleration,
         period=period,
+        samples=samples,
     )
