@@ -1,7 +1,7 @@
 """`snakegait-onboard run` in this process against firmware_sim in a process of its own, over the
 ``unixcan`` interface (real sockets between real processes): logs, exit codes, a lost bus.
 
-Wall-clock runs: each asserts counts with a wide margin (see the README's timing-test table)."""
+Wall-clock runs: each asserts counts with a wide margin (the timing-test table: docs/testing.md)."""
 
 from __future__ import annotations
 
