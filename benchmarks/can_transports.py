@@ -183,7 +183,7 @@ def main() -> int:
     parser.add_argument(
         "--udp",
         action="store_true",
-        help="also udp_multicast (in this session's runs its round trips stalled: see README)",
+        help="also udp_multicast (its round trips stalled here: see docs/transports.md)",
     )
     args = parser.parse_args()
     _in_private_netns()

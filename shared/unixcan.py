@@ -17,7 +17,7 @@ carrier has gone is *bus-off* (:attr:`state` is ``ERROR``; ``send`` and ``recv``
 the socket's send buffer is full, ``send`` waits up to its timeout and then raises, as
 SocketCAN's ENOBUFS does.  Frames: classic and FD, standard and extended IDs, remote and error
 flags.  Why this transport rather than ``udp_multicast`` in a private network namespace:
-``benchmarks/can_transports.py`` and the README.
+``benchmarks/can_transports.py`` and docs/transports.md.
 """
 
 from __future__ import annotations

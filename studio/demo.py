@@ -67,7 +67,7 @@ def default_sources(robot: RobotDescription) -> list[str]:
     formulation (``zoo/ROBOT``), the committed residual-action policy (``zoo/ROBOT-residual``),
     then the hand-made gait.  ``zoo/ROBOT-smooth`` (the paper's formulation trained for a
     formula) is not among them yet: its certified gait runs on the bus to 0.81 of its replay,
-    short of the demo's 0.95 (see the README), so it is an option (``--policy``)."""
+    short of the demo's 0.95 (see docs/studio.md), so it is an option (``--policy``)."""
     names = (robot.name, f"{robot.name}-residual")
     policies = [ZOO / name / "policy.zip" for name in names]
     return [str(p) for p in policies if p.exists()] + ["openloop"]

@@ -297,9 +297,10 @@ def project(
     ``constrained`` by least squares under the limits first, then scaling what that misses.
 
     ``constrained`` keeps the most of the fit in joint space, but measured on the committed
-    policies it replays *less* distance than scaling (README, "Distillation"): it flattens each
-    offending joint's peaks on its own and so bends the travelling wave, where scaling keeps
-    the wave's shape and phase relations.
+    policies it replays *less* distance than scaling (docs/results.md, "Distillation"): it
+    flattens each offending joint's peaks on its own and so bends the travelling wave, where
+    scaling keeps the wave's shape and phase relations.  ``lowpass`` (:func:`roll_off_into_limits`)
+    keeps the slow wave whole and damps the harmonics first.
 
     Joints whose proved bounds (``shared.gaiteval.gait_bounds``) already keep the set-point
     rate and acceleration within ``RATE_HEADROOM`` of their limits and the range inside the
