@@ -19,10 +19,10 @@ from dataclasses import replace
 from pathlib import Path
 
 from studio.envs import LineFollowConfig, LineFollowEnv
+from studio.envs.openloop_policy import open_loop_policy
 from studio.extras import require
 from studio.rollout import record_rollout
 from studio.rollout_cli import _env_config
-from studio.warmstart import open_loop_policy
 
 STEPS_S = (0.002, 0.005, 0.010)
 

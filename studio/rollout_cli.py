@@ -12,9 +12,9 @@ import numpy.typing as npt
 
 from shared.robot import RobotDescription
 from studio.envs import LineFollowConfig, LineFollowEnv
+from studio.envs.openloop_policy import open_loop_policy
 from studio.extras import require
 from studio.rollout import Policy, file_hash, record_rollout, rollout_report, save_rollout
-from studio.warmstart import open_loop_policy
 
 
 def _env_config(policy: Path, explicit: Path | None) -> LineFollowConfig:

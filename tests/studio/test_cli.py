@@ -53,3 +53,14 @@ def test_the_studio_refuses_a_node_id_over_one_byte_with_exit_2(
     assert main(["robot", str(path)]) == 2
     err = capsys.readouterr().err
     assert "CAN ID 300" in err and "one byte" in err and err.count("\n") == 1
+
+
+def test_openloop_rollout_and_demo_start_without_torch() -> None:
+    """`rollout openloop` and the demo's modules import no learning library (torch takes ~2 s
+    to import); only loading a policy .zip does."""
+    code = (
+        "import sys, studio.rollout_cli, studio.demo, studio.envs.openloop_policy\n"
+        "print(sorted(m for m in ('torch', 'stable_baselines3') if m in sys.modules))"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert done.stdout.strip() == "[]"

@@ -1,0 +1,51 @@
+"""The hand-made open-loop gait as actions of the line-following env: a scripted policy.
+
+Used by ``rollout openloop``, the demo's fallback, the warm start's demonstrations and the
+physics-step benchmark.  No learning library is imported here (``studio.warmstart`` needs torch;
+this does not), so those commands start without it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import numpy.typing as npt
+
+from studio.envs.line_follow import LineFollowEnv
+from studio.openloop import ramped_open_loop
+
+FloatArray = npt.NDArray[np.float64]
+
+
+def open_loop_actions(env: LineFollowEnv, ramp_in: float, offset: float = 0.0) -> FloatArray:
+    """The hand-made gait's action for every step of an episode, (step, joint): step i ends at
+    t = i·Δt and commands the gait at ``offset + t``, blended in from the resting pose over
+    ``ramp_in`` s as the onboard ramp-in does (no start-up jump)."""
+    steps = env.config.policy_dt * np.arange(1, env.config.max_steps + 1)
+    setpoints = ramped_open_loop(env.robot, steps, ramp_in, offset)
+    alpha = env.config.filter_alpha
+    if alpha < 1.0 and env.config.action_mode == "absolute":
+        # The action low-pass lags what it is given: give it the target whose filtered value
+        # is the gait (the filter inverted, from rest), so the executed set-points are the gait.
+        # A clock policy's label must be one per phase: invert against the gait itself.
+        first = (
+            ramped_open_loop(env.robot, steps[:1] - env.config.policy_dt, ramp_in, offset)
+            if env.config.observation == "clock"
+            else np.zeros((1, setpoints.shape[1]))
+        )
+        before = np.vstack([first, setpoints[:-1]])
+        setpoints = (setpoints - (1.0 - alpha) * before) / alpha
+    return np.asarray(np.clip(setpoints / env.action_range, -1.0, 1.0))
+
+
+def open_loop_policy(env: LineFollowEnv, ramp_in: float = 4.0) -> Callable[[object], FloatArray]:
+    """The hand-made gait as a policy of ``env``, for one episode from reset
+    (:func:`open_loop_actions` in turn; the last one is held past the episode's length)."""
+    actions, step = open_loop_actions(env, ramp_in), [0]
+
+    def act(observation: object) -> FloatArray:
+        step[0] += 1
+        return actions[min(step[0], len(actions)) - 1]
+
+    return act
