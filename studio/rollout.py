@@ -148,6 +148,11 @@ def record_rollout(
         "episode_duration": c.max_steps * c.policy_dt,
         "end": end,
         "code_version": __version__,
+        # The task's geometry as this episode drew it (a random start yaw turns the line).
+        "line_start": [float(v) for v in env.line_start],
+        "line_direction": [float(v) for v in env.line_direction],
+        "goal_distance": c.goal_distance,
+        "corridor": c.corridor,
     }
     command_dt = physics.command_dt
     return Rollout(

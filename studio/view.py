@@ -88,6 +88,13 @@ def _from_rollout(path: Path) -> RunData:
     robot = load_robot(str(rollout.meta["robot"]))
     config = LineFollowConfig()
     heading = config.line_yaw_offset
+    # The line as the episode drew it; rollouts written before it was recorded: the defaults.
+    meta = rollout.meta
+    direction = np.asarray(
+        meta.get("line_direction", [math.cos(heading), math.sin(heading)]), dtype=np.float64
+    )
+    start = np.asarray(meta.get("line_start", rollout.chassis_origin[0][:2]), dtype=np.float64)
+    goal = float(meta.get("goal_distance", config.goal_distance))
     end = str(rollout.meta.get("end", ""))
     return RunData(
         robot=robot,
@@ -100,9 +107,9 @@ def _from_rollout(path: Path) -> RunData:
         chassis_origin=rollout.chassis_origin,
         chassis_axes=rollout.chassis_axes,
         com=rollout.centre_of_mass,
-        line_start=rollout.chassis_origin[0],
-        line_direction=np.array([math.cos(heading), math.sin(heading)]),
-        goal_distance=config.goal_distance,
+        line_start=start,
+        line_direction=direction,
+        goal_distance=goal,
         events=[(float(rollout.time[-1]), "INFO", f"episode ended: {end}")] if end else [],
         source=f"rollout {path.name}",
     )

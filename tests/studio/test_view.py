@@ -14,8 +14,10 @@ from rerun.chunk import RrdReader
 from shared.mit import MitRanges, encode_commands, encode_replies
 from shared.robot import load_robot
 from studio.cli import main as studio_main
-from studio.rollout import load_rollout
-from studio.view import _hold_last, rerun_command
+from studio.envs import LineFollowConfig, LineFollowEnv
+from studio.envs.openloop_policy import open_loop_policy
+from studio.rollout import load_rollout, record_rollout, save_rollout
+from studio.view import _hold_last, load_run, rerun_command
 
 pytestmark = pytest.mark.usefixtures("quiet_home")
 
@@ -160,3 +162,19 @@ def test_a_cycle_without_a_frame_holds_the_last_value() -> None:
     held = _hold_last(v)
     np.testing.assert_array_equal(held[:, :2], [[2.0, 1.0], [2.0, 1.0], [2.0, 3.0]])
     assert np.isnan(held[:, 2]).all()  # never heard: stays unknown
+
+
+def test_the_line_is_drawn_where_the_episode_drew_it(tmp_path: Path) -> None:
+    """A random start yaw turns the line with the robot: the view takes the rollout's own line
+    (and goal), not the task's defaults."""
+    config = LineFollowConfig(max_steps=10, randomize_start_yaw=True, goal_distance=7.0)
+    env = LineFollowEnv("seels", config)
+    rollout = record_rollout(env, open_loop_policy(env), seed=3)
+    path = tmp_path / "r.npz"
+    save_rollout(rollout, path)
+    run = load_run(path)
+    np.testing.assert_allclose(run.line_direction, env.line_direction)
+    np.testing.assert_allclose(run.line_start[:2], env.line_start[:2])
+    assert run.goal_distance == 7.0
+    default = LineFollowConfig().line_yaw_offset
+    assert not np.allclose(run.line_direction, [np.cos(default), np.sin(default)])
