@@ -13,8 +13,9 @@ The script runs ``mutmut run`` (resumable: an interrupted run goes on where it s
 only reads the last results), then prints per function and per file: mutants, killed, and the
 survivors that are argued equivalent in ``benchmarks/mutation_equivalent_*.toml`` (one file per
 module, each entry with its reason, reviewed like code).  The score is killed / (mutants −
-equivalent).  Exit 1 when a survivor is neither killed nor argued, or the score is under 95 %
-(the goal of issue 17).
+equivalent).  Exit 1 when a survivor is neither killed nor argued, an argued entry names no
+mutant or a killed one (mutmut numbers mutants within a function: an edit moves the names), or
+the score is under 95 % (the goal of issue 17).
 
 A mutant's name is ``module.function__mutmut_N``; ``mutmut show NAME`` prints its diff.
 """
@@ -89,6 +90,9 @@ def main() -> int:
         sys.exit("no mutmut results: run without --no-run first")
     equivalent = load_equivalent()
     stale = sorted(set(equivalent) - set(status))
+    # An argued mutant that a test kills is a stale argument (mutmut numbers mutants within a
+    # function, so an edit can move a name onto another mutant): the entry must go.
+    disproved = sorted(name for name in equivalent if status.get(name) == "killed")
     by_function: dict[str, collections.Counter[str]] = collections.defaultdict(collections.Counter)
     unexplained = []
     for name, state in sorted(status.items()):
@@ -118,10 +122,12 @@ def main() -> int:
     )
     if stale:
         print(f"{len(stale)} equivalence entries name no current mutant:", *stale[:20])
+    if disproved:
+        print(f"{len(disproved)} equivalence entries name a killed mutant:", *disproved[:20])
     if unexplained:
         print(f"{len(unexplained)} survivors neither killed nor argued equivalent:")
         print("\n".join(f"  {line}" for line in unexplained))
-    return 0 if not unexplained and score >= GOAL else 1
+    return 0 if not (unexplained or stale or disproved) and score >= GOAL else 1
 
 
 if __name__ == "__main__":

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from shared.errors import GaitFileError, SignatureError, SnakegaitError
-from shared.gaiteval import GaitBounds, GaitCoefficients, coefficients, gait_bounds
+from shared.gaiteval import GaitBounds, coefficients, gait_bounds
 from shared.gaitfile import Certificate, GaitFile
 from shared.gaitsig import verify_gait
 from shared.minisign import Verified, load_revoked, load_trusted_keys
@@ -81,7 +81,7 @@ def verify_gait_file(
     c = coefficients(gait)
     derived = gait_bounds(c)
     _check_claims(path, certificate, derived)
-    _check_limits(path, c, robot, derived)
+    _check_limits(path, robot, derived)
     return VerifiedGaitReport(gait=gait, signature=verified.signature, bounds=derived)
 
 
@@ -104,9 +104,7 @@ def _check_claims(path: Path, certificate: Certificate, derived: GaitBounds) -> 
                 )
 
 
-def _check_limits(
-    path: Path, c: GaitCoefficients, robot: RobotDescription, derived: GaitBounds
-) -> None:
+def _check_limits(path: Path, robot: RobotDescription, derived: GaitBounds) -> None:
     lowest, highest = derived.lowest, derived.highest
     lower, upper = robot.safe_position_limits()
     rates = robot.velocity_limits()

@@ -16,11 +16,19 @@ from typing import Any
 import numpy as np
 import pytest
 
-from onboard.verify import VerifiedGaitReport, VerifyError, _check_claims, _check_limits
+from onboard.verify import (
+    VerifiedGaitReport,
+    VerifyError,
+    _check_claims,
+    _check_limits,
+    verify_gait_file,
+)
 from shared.gaiteval import GaitCoefficients, gait_bounds
 from shared.gaitfile import Certificate, CheckResult, JointBounds, ReplayMetrics, parse_gait
-from shared.minisign import Verified
+from shared.gaitsig import sign_gait
+from shared.minisign import Verified, generate_key, write_key_pair
 from shared.robot import load_robot
+from tests.onboard.test_verify import certify_by_hand
 
 ROBOT = load_robot("eels")
 PATH = Path("gait.json")
@@ -72,7 +80,7 @@ def test_a_gait_exactly_on_the_envelope_is_accepted(side: str, excess: float) ->
         assert np.all(bounds.lowest == lower - excess)
     else:
         assert np.all(bounds.highest == upper + excess)
-    _check_limits(PATH, c, ROBOT, bounds)  # raises nothing
+    _check_limits(PATH, ROBOT, bounds)  # raises nothing
 
 
 @pytest.mark.parametrize("side", ["lower", "upper"])
@@ -86,7 +94,7 @@ def test_a_gait_a_micro_radian_past_the_envelope_is_refused(side: str) -> None:
     with pytest.raises(
         VerifyError, match=rf"^gait\.json: {name} may reach \[.*\] rad, outside its {what} envelope"
     ):
-        _check_limits(PATH, past, ROBOT, gait_bounds(past))
+        _check_limits(PATH, ROBOT, gait_bounds(past))
 
 
 def test_a_twist_joint_is_named_as_twist() -> None:
@@ -99,14 +107,14 @@ def test_a_twist_joint_is_named_as_twist() -> None:
     c = _one_sine_each(offset, 0.01, 0.5)
     name = ROBOT.joints[first_twist].name
     with pytest.raises(VerifyError, match=rf"{name} may reach .* outside its twist envelope"):
-        _check_limits(PATH, c, ROBOT, gait_bounds(c))
+        _check_limits(PATH, ROBOT, gait_bounds(c))
     first_bend = twist.index(False)
     offset = (lower + upper) / 2
     offset[first_bend] = upper[first_bend] + 0.1
     c = _one_sine_each(offset, 0.01, 0.5)
     name = ROBOT.joints[first_bend].name
     with pytest.raises(VerifyError, match=rf"{name} may reach .* outside its position envelope"):
-        _check_limits(PATH, c, ROBOT, gait_bounds(c))
+        _check_limits(PATH, ROBOT, gait_bounds(c))
 
 
 @pytest.mark.parametrize("excess", [0.0, SLACK])
@@ -122,10 +130,10 @@ def test_a_gait_exactly_at_the_rate_limit_is_accepted(excess: float) -> None:
     )
     bounds = gait_bounds(c)
     assert np.all(bounds.max_abs_velocity == rate + excess)
-    _check_limits(PATH, c, ROBOT, bounds)
+    _check_limits(PATH, ROBOT, bounds)
     fast = GaitCoefficients(c.offset, c.amplitude * (1 + 1e-6), c.frequency_hz, c.phase)
     with pytest.raises(VerifyError, match=r"may move at .* rad/s, over its set-point rate limit"):
-        _check_limits(PATH, fast, ROBOT, gait_bounds(fast))
+        _check_limits(PATH, ROBOT, gait_bounds(fast))
 
 
 def _certificate(bounds: np.ndarray) -> Certificate:
@@ -198,3 +206,29 @@ def test_the_report_lists_every_joint_with_its_bounds(example_gait_dict: dict[st
         [bounds.max_abs_position[0], bounds.max_abs_velocity[0], bounds.max_abs_acceleration[0]],
         abs=1e-4,
     )
+
+
+def test_refusals_of_a_signed_file_name_the_file(
+    tmp_path: Path, example_gait_dict: dict[str, Any]
+) -> None:
+    """verify_gait_file passes the file's path to every check: each refusal starts with it."""
+    key = generate_key()
+    keys = tmp_path / "keys"
+    write_key_pair(key, keys, "k")
+    (keys / "k.key").unlink()
+    data = certify_by_hand(example_gait_dict)
+    under = json.loads(json.dumps(data))
+    under["certificate"]["bounds"][0]["max_abs_velocity"] *= 0.5
+    path = tmp_path / "under.json"
+    path.write_text(json.dumps(under))
+    sign_gait(path, key)
+    with pytest.raises(VerifyError, match=rf"^{path}: certificate\.bounds\.0\.max_abs_velocity"):
+        verify_gait_file(path, keys, ROBOT)
+    wide = json.loads(json.dumps(data))
+    wide["form"]["joints"][1]["offset"] = 1.39
+    wide = certify_by_hand(wide)
+    path = tmp_path / "wide.json"
+    path.write_text(json.dumps(wide))
+    sign_gait(path, key)
+    with pytest.raises(VerifyError, match=rf"^{path}: {ROBOT.joint_names[1]} may reach"):
+        verify_gait_file(path, keys, ROBOT)

@@ -157,17 +157,18 @@ def test_the_velocity_bound_is_the_sampled_peak_plus_the_documented_margin() -> 
 
 def test_the_acceleration_margin_uses_the_jerk_bound() -> None:
     c = _gait(0.0, [(1.0, 0.5, 0.0), (0.5, 1.5, 2.0)])
-    step = 2.0 / 64
+    step = 2.0 / 2000
     b, analytic = gait_bounds(c, step=step), analytic_bounds(c)
-    t = np.arange(64) * (2.0 / 64)
+    t = np.arange(2000) * (2.0 / 2000)
     sampled = float(np.abs(accelerations(c, t)).max())
     jerk = float((c.amplitude * (2 * math.pi * c.frequency_hz) ** 3).sum())
     expected = (
         sampled + jerk * 0.5 * step * (1 + 1e-9) + 1e-9 * (analytic.max_abs_acceleration[0] + 1)
     )
     assert b.max_abs_acceleration[0] == pytest.approx(
-        min(expected, analytic.max_abs_acceleration[0]), abs=1e-9
+        min(expected, analytic.max_abs_acceleration[0]), rel=0, abs=1e-12
     )
+    assert expected < analytic.max_abs_acceleration[0]  # the sampled one was taken
 
 
 def test_a_coarse_step_still_takes_sixteen_samples() -> None:
@@ -192,8 +193,9 @@ def test_every_sample_of_the_period_counts_the_first_included() -> None:
 
 def test_each_joint_gets_its_own_tight_bounds() -> None:
     """A slow joint beside a fast one: each bound is that joint's, not the largest of all."""
-    small = [(0.1, 0.5, 0.0), (0.05, 1.5, 2.0)]
-    big = [(1.0, 0.5, 0.0), (0.5, 1.5, 2.0)]
+    # Phases where the triangle inequality overstates the acceleration by 11 %.
+    small = [(0.1, 0.5, 0.0), (0.05, 1.5, 1.0), (0.02, 2.0, 1.0)]
+    big = [(1.0, 0.5, 0.0), (0.5, 1.5, 1.0), (0.2, 2.0, 1.0)]
     rows = [small, big]
     c = GaitCoefficients(
         np.array([0.5, -0.2]),
@@ -207,8 +209,8 @@ def test_each_joint_gets_its_own_tight_bounds() -> None:
     acc = np.abs(accelerations(c, t)).max(axis=0)
     np.testing.assert_allclose(b.max_abs_velocity, np.abs(phi_dot).max(axis=0), rtol=1e-2)
     np.testing.assert_allclose(b.max_abs_acceleration, acc, rtol=2e-2)
-    np.testing.assert_allclose(b.highest, phi.max(axis=0), atol=5e-3)
-    np.testing.assert_allclose(b.lowest, phi.min(axis=0), atol=5e-3)
+    np.testing.assert_allclose(b.highest, phi.max(axis=0), atol=1e-2)
+    np.testing.assert_allclose(b.lowest, phi.min(axis=0), atol=1e-2)
 
 
 def test_float32_times_are_evaluated_in_float64() -> None:
@@ -291,3 +293,27 @@ def test_coefficients_of_a_form_and_of_a_one_sine_gait() -> None:
     c = coefficients(form)
     assert c.amplitude.shape == (1, 1)  # K = 1: no padded column
     assert c.offset.dtype == np.float64 and c.offset[0] == 1.0
+
+
+def test_the_position_range_is_the_sampled_extreme_plus_the_documented_margin() -> None:
+    """Two joints of different size, each with its top and bottom on samples: the range is
+    the sampled extreme ± (velocity bound × h/2 + 1e-9 × (|β| + Σ|A| + 1)), per joint."""
+    step = 2.0 / 64
+    t = np.arange(64) * step
+    rows = [[(1.0, 0.5, 0.0), (0.5, 1.0, 0.4)], [(0.2, 0.5, 0.0), (0.1, 1.0, 0.4)]]
+    c = GaitCoefficients(
+        np.array([0.3, -0.1]),
+        np.array([[a for a, _, _ in r] for r in rows]),
+        np.array([[f for _, f, _ in r] for r in rows]),
+        np.array([[p for _, _, p in r] for r in rows]),
+    )
+    b = gait_bounds(c, step=step)
+    phi = evaluate(c, t)[0]
+    half = 0.5 * step * (1 + 1e-9)
+    slack = 1e-9 * (np.abs(c.offset) + c.amplitude.sum(axis=1) + 1.0)
+    high = phi.max(axis=0) + b.max_abs_velocity * half + slack
+    low = phi.min(axis=0) - b.max_abs_velocity * half - slack
+    analytic = analytic_bounds(c)
+    np.testing.assert_allclose(b.highest, np.minimum(analytic.highest, high), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(b.lowest, np.maximum(analytic.lowest, low), rtol=0, atol=1e-12)
+    assert np.all(high < analytic.highest) and np.all(low > analytic.lowest)

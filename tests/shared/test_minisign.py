@@ -348,3 +348,11 @@ def test_minisign_accepts_a_comment_with_a_form_feed(minisign_bin: str, tmp_path
     sign_file(data_path, key, "form\x0cfeed")
     assert _minisign_verifies(minisign_bin, data_path, public_path, signature_path(data_path))
     assert verify_file(data_path, key.public).trusted_comment == "form\x0cfeed"
+
+
+def test_a_signature_without_a_final_newline_still_verifies() -> None:
+    """Only an empty last piece (the final newline) is dropped, never the last line itself."""
+    key = generate_key()
+    text = sign(DATA, key, "no newline at the end")
+    assert text.endswith("\n")
+    assert verify(DATA, text.rstrip("\n"), key.public).trusted_comment == "no newline at the end"

@@ -205,7 +205,9 @@ def test_wrong_frame_lengths() -> None:
         reply_actuator_id(b"\x01\x02")
 
 
-@pytest.mark.parametrize("bad", [255.7, -0.5, 256, -1, 2**70, float("nan"), 1 + 2j])
+@pytest.mark.parametrize(
+    "bad", [255.7, 3.5, -0.5, 256, 256.0, -1, -1.0, 2**70, float("nan"), 1 + 2j]
+)
 def test_reply_ids_must_be_whole_bytes(bad: object) -> None:
     """A fractional id is refused, not truncated; an int too big for int64 is refused as a
     codec error, not an OverflowError (found in mutation testing's review)."""
@@ -216,8 +218,8 @@ def test_reply_ids_must_be_whole_bytes(bad: object) -> None:
 
 def test_integral_float_ids_are_accepted() -> None:
     ranges = MitRanges.from_model(load_robot("eels").actuator_of(0))
-    frames = encode_replies(np.array([3.0, 255.0]), 0.0, 0.0, 0.0, ranges)
-    assert frames[:, 0].tolist() == [3, 255]
+    frames = encode_replies(np.array([0.0, 3.0, 255.0]), 0.0, 0.0, 0.0, ranges)
+    assert frames[:, 0].tolist() == [0, 3, 255]
 
 
 def test_ranges_built_directly_are_checked() -> None:
