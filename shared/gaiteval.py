@@ -243,6 +243,9 @@ def analytic_bounds(c: GaitCoefficients) -> GaitBounds:
 MAX_SAMPLED_PERIOD = 120.0  # s: longer periods keep the analytic bounds
 SAMPLE_STEP = 1e-3  # s between the samples of one period (at most)
 MAX_PERIOD_SAMPLES = 1 << 17
+# Sines evaluated (samples × joints × K) at most: the robot's verify stays well under a second
+# for any gait the schema allows; a gait that would need more keeps coarser samples.
+MAX_SAMPLE_WORK = 5_000_000
 _ROUNDING = 1e-9  # relative: covers the rounding of the sampled sums (≈1e-15 each)
 
 
@@ -289,7 +292,8 @@ def gait_bounds(c: GaitCoefficients, step: float = SAMPLE_STEP) -> GaitBounds:
     """The proved bounds, as tight as one period's samples make them.
 
     For a gait with an exact period P (:func:`common_period`), sample one period at N instants
-    h = P/N apart, N = ceil(P / ``step``) but at least 16 and at most ``MAX_PERIOD_SAMPLES``.
+    h = P/N apart, N = ceil(P / ``step``) but at least 16 and at most ``MAX_PERIOD_SAMPLES``
+    and ``MAX_SAMPLE_WORK`` / (joints × K) (fewer than 16 affordable: the analytic bounds).
     Every t is within h/2 of a sample (modulo P), so a function g with |g'| ≤ D satisfies
     |g(t)| ≤ max over the samples + D·h/2.  Acceleration uses the analytic jerk bound
     Σ|A|(2πf)³ as D, velocity the acceleration bound just proved, position the velocity
@@ -303,7 +307,10 @@ def gait_bounds(c: GaitCoefficients, step: float = SAMPLE_STEP) -> GaitBounds:
     period = common_period(c)
     if period is None:
         return analytic
-    samples = min(MAX_PERIOD_SAMPLES, max(16, math.ceil(period / step)))
+    affordable = MAX_SAMPLE_WORK // max(1, c.amplitude.size)
+    samples = min(MAX_PERIOD_SAMPLES, affordable, max(16, math.ceil(period / step)))
+    if samples < 16:
+        return analytic
     half = 0.5 * period / samples * (1.0 + 1e-9)  # the largest distance to a sample
     low, high, speed, accel = _sampled_extrema(c, period, samples)
     amplitude = np.abs(c.amplitude)

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from shared.gaiteval import (
+    MAX_SAMPLE_WORK,
     MAX_SAMPLED_PERIOD,
     GaitClock,
     GaitCoefficients,
@@ -317,3 +318,27 @@ def test_the_position_range_is_the_sampled_extreme_plus_the_documented_margin() 
     np.testing.assert_allclose(b.highest, np.minimum(analytic.highest, high), rtol=0, atol=1e-12)
     np.testing.assert_allclose(b.lowest, np.maximum(analytic.lowest, low), rtol=0, atol=1e-12)
     assert np.all(high < analytic.highest) and np.all(low > analytic.lowest)
+
+
+def test_the_sampling_work_is_bounded() -> None:
+    """A long period with many sines takes fewer samples, never more than MAX_SAMPLE_WORK sines
+    in all, and falls back to the analytic bounds when fewer than 16 are affordable."""
+    f0 = 2.0**-6  # a 64 s period
+    k = 256
+    c = GaitCoefficients(
+        np.zeros(20),
+        np.full((20, k), 1e-3),
+        np.tile(f0 * np.arange(1, k + 1, dtype=np.float64), (20, 1)),
+        np.zeros((20, k)),
+    )
+    b = gait_bounds(c)
+    assert b.samples is not None and b.samples * c.amplitude.size <= MAX_SAMPLE_WORK
+    assert b.samples == MAX_SAMPLE_WORK // c.amplitude.size
+    huge = GaitCoefficients(
+        np.zeros(2000),
+        np.full((2000, k), 1e-3),
+        np.tile(f0 * np.arange(1, k + 1, dtype=np.float64), (2000, 1)),
+        np.zeros((2000, k)),
+    )
+    assert MAX_SAMPLE_WORK // huge.amplitude.size < 16
+    assert gait_bounds(huge).samples is None  # the analytic bounds
