@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from shared.gaiteval import (
+    MAX_PERIOD_SAMPLES,
     MAX_SAMPLE_WORK,
     MAX_SAMPLED_PERIOD,
     GaitClock,
@@ -342,3 +343,5 @@ def test_the_sampling_work_is_bounded() -> None:
     )
     assert MAX_SAMPLE_WORK // huge.amplitude.size < 16
     assert gait_bounds(huge).samples is None  # the analytic bounds
+    one = _gait(0.0, [(0.5, f0, 0.0)])  # 64 s at 0.1 ms would be 640,000 samples
+    assert gait_bounds(one, step=1e-4).samples == MAX_PERIOD_SAMPLES
