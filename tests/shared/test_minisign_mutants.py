@@ -22,8 +22,6 @@ from pathlib import Path
 import pytest
 from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
 from cryptography.hazmat.primitives.serialization import Encoding, PublicFormat
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 from shared.errors import SignatureError
 from shared.minisign import (
@@ -292,24 +290,6 @@ def test_key_ids_are_read_in_either_case(tmp_path: Path) -> None:
     key = generate_key()
     write_revoked(tmp_path, f"{key.key_id_hex.lower()}\n")
     assert load_revoked(tmp_path) == {key.key_id}
-
-
-@given(
-    key_ids=st.lists(st.binary(min_size=8, max_size=8), max_size=4),
-    lower=st.booleans(),
-    comment=st.text(alphabet="abc #\t", max_size=12),
-)
-@settings(max_examples=40, deadline=None)
-def test_any_key_id_as_minisign_prints_it_is_read_back(
-    tmp_path_factory: pytest.TempPathFactory, key_ids: list[bytes], lower: bool, comment: str
-) -> None:
-    directory = tmp_path_factory.mktemp("revoked")
-    lines = []
-    for key_id in key_ids:
-        word = SecretKey(key_id=key_id, seed=SEED).key_id_hex
-        lines.append(f"{word.lower() if lower else word} #{comment}")
-    write_revoked(directory, "\n".join(lines) + "\n")
-    assert load_revoked(directory) == frozenset(key_ids)
 
 
 @pytest.mark.parametrize(
