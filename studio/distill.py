@@ -421,6 +421,30 @@ def fit_rollout(
     return fit, summary
 
 
+def fourier_form(c: GaitCoefficients, names: tuple[str, ...]) -> FourierForm:
+    """The gait file's fourier form of ``c`` (joints ``names`` in order): each joint's sines
+    strongest first, the ones of zero amplitude (padding) left out."""
+    return FourierForm(
+        kind="fourier",
+        joints=tuple(
+            FourierJoint(
+                joint=name,
+                offset=float(c.offset[j]),
+                components=tuple(
+                    FourierComponent(
+                        amplitude=float(c.amplitude[j, i]),
+                        frequency_hz=float(c.frequency_hz[j, i]),
+                        phase=float(c.phase[j, i]),
+                    )
+                    for i in np.argsort(-c.amplitude[j])
+                    if c.amplitude[j, i] > 0.0
+                ),
+            )
+            for j, name in enumerate(names)
+        ),
+    )
+
+
 def gait_from_fit(
     fit: Fit,
     summary: FitSummary,
@@ -445,25 +469,7 @@ def gait_from_fit(
             ),
         )
     else:
-        gait_form = FourierForm(
-            kind="fourier",
-            joints=tuple(
-                FourierJoint(
-                    joint=name,
-                    offset=float(c.offset[j]),
-                    components=tuple(
-                        FourierComponent(
-                            amplitude=float(c.amplitude[j, i]),
-                            frequency_hz=float(c.frequency_hz[j, i]),
-                            phase=float(c.phase[j, i]),
-                        )
-                        for i in np.argsort(-c.amplitude[j])
-                        if c.amplitude[j, i] > 0.0
-                    ),
-                )
-                for j, name in enumerate(names)
-            ),
-        )
+        gait_form = fourier_form(c, names)
     ramp_in, ramp_out = ramps(c, robot)
     meta = rollout.meta if rollout is not None else {}
     mode = "harmonics of one shared fundamental" if summary.harmonic else "independent frequencies"

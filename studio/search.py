@@ -30,16 +30,10 @@ import numpy as np
 import numpy.typing as npt
 
 from shared.gaiteval import GaitCoefficients, coefficients
-from shared.gaitfile import (
-    FourierComponent,
-    FourierForm,
-    FourierJoint,
-    GaitFile,
-    Provenance,
-)
+from shared.gaitfile import GaitFile, Provenance
 from shared.robot import RobotDescription
 from studio.certify import Certification, certify, replay_checks
-from studio.distill import ramps, scale_into_limits
+from studio.distill import fourier_form, ramps, scale_into_limits
 from studio.extras import require
 from studio.replay import replay_gait
 
@@ -99,25 +93,7 @@ def gait_with(
     gait: GaitFile, c: GaitCoefficients, robot: RobotDescription, gait_id: str, note: str
 ) -> GaitFile:
     """An uncertified fourier gait file of ``c``, otherwise like ``gait`` (duration, robot)."""
-    form = FourierForm(
-        kind="fourier",
-        joints=tuple(
-            FourierJoint(
-                joint=name,
-                offset=float(c.offset[j]),
-                components=tuple(
-                    FourierComponent(
-                        amplitude=float(c.amplitude[j, i]),
-                        frequency_hz=float(c.frequency_hz[j, i]),
-                        phase=float(c.phase[j, i]),
-                    )
-                    for i in np.argsort(-c.amplitude[j])
-                    if c.amplitude[j, i] > 0.0
-                ),
-            )
-            for j, name in enumerate(robot.joint_names)
-        ),
-    )
+    form = fourier_form(c, robot.joint_names)
     ramp_in, ramp_out = ramps(c, robot)
     provenance = gait.provenance.model_copy(update={"note": note, "fit_residuals": ()})
     return gait.model_copy(
