@@ -260,7 +260,7 @@ def common_period(c: GaitCoefficients, max_period: float = MAX_SAMPLED_PERIOD) -
     moving = c.frequency_hz[(c.amplitude != 0.0) & (c.frequency_hz != 0.0)]
     if moving.size == 0:
         return None
-    ratios = [Fraction(abs(float(f))) for f in np.unique(np.abs(moving))]
+    ratios = [Fraction(float(f)) for f in np.unique(np.abs(moving))]
     denominator = math.lcm(*(r.denominator for r in ratios))
     divisor = math.gcd(*(r.numerator * (denominator // r.denominator) for r in ratios))
     period = Fraction(denominator, divisor)

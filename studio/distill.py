@@ -25,7 +25,7 @@ import numpy.typing as npt
 
 from onboard.schedule import RampWindows, ramp_duration
 from shared import __version__
-from shared.gaiteval import GaitCoefficients, analytic_bounds, gait_bounds, positions
+from shared.gaiteval import GaitBounds, GaitCoefficients, analytic_bounds, gait_bounds, positions
 from shared.gaitfile import (
     FourierComponent,
     FourierForm,
@@ -246,21 +246,11 @@ def _constrained_weights(
     gram = design.T @ design / t.size
     target = design.T @ y / t.size
     weights = np.linalg.lstsq(design, y, rcond=None)[0]
-    samples = np.arange(max(16, math.ceil(period / CONSTRAINT_STEP))) * (
-        period / max(16, math.ceil(period / CONSTRAINT_STEP))
-    )
-    position, velocity, acceleration = _rows(samples, frequencies)
+    count = max(16, math.ceil(period / CONSTRAINT_STEP))
+    position, velocity, acceleration = _rows(np.arange(count) * (period / count), frequencies)
     # Each row r with bound u reads r·w ≤ u.
     rows = np.concatenate([position, -position, velocity, -velocity, acceleration, -acceleration])
-    upper = np.concatenate(
-        [
-            np.full(samples.size, high),
-            np.full(samples.size, -low),
-            np.full(4 * samples.size, 0.0),
-        ]
-    )
-    upper[2 * samples.size : 4 * samples.size] = rate
-    upper[4 * samples.size :] = accel
+    upper = np.repeat([high, -low, rate, rate, accel, accel], count)
     active = np.zeros(rows.shape[0], dtype=bool)
     for _ in range(30):
         violated = rows @ weights > upper + 1e-12
@@ -284,6 +274,19 @@ def _constrained_weights(
         )
         weights = result.x
     return weights
+
+
+def _outside(
+    b: GaitBounds, lower: FloatArray, upper: FloatArray, rate: FloatArray, accel: FloatArray
+) -> BoolArray:
+    """Joints whose proved bounds miss the rate or acceleration limit or leave the envelope."""
+    result: BoolArray = (
+        (b.max_abs_velocity > rate)
+        | (b.max_abs_acceleration > accel)
+        | (b.lowest < lower)
+        | (b.highest > upper)
+    )
+    return result
 
 
 def project(
@@ -320,12 +323,7 @@ def project(
     accel = RATE_HEADROOM * acceleration_limits(robot)
     bounds = gait_bounds(c)
     period = bounds.period if method == "constrained" else None
-    offending = (
-        (bounds.max_abs_velocity > rate)
-        | (bounds.max_abs_acceleration > accel)
-        | (bounds.lowest < lower)
-        | (bounds.highest > upper)
-    )
+    offending = _outside(bounds, lower, upper, rate, accel)
     offset, amplitude, phase = c.offset.copy(), c.amplitude.copy(), c.phase.copy()
     changed = np.zeros(c.n_joints, dtype=bool)
     if period is not None:
@@ -355,13 +353,7 @@ def project(
             phase[j, np.flatnonzero(moving)] = np.arctan2(weights[1 + k :], weights[1 : 1 + k])
             changed[j] = True
     projected = GaitCoefficients(offset, amplitude, c.frequency_hz, phase)
-    after = gait_bounds(projected)
-    still = (
-        (after.max_abs_velocity > rate)
-        | (after.max_abs_acceleration > accel)
-        | (after.lowest < lower)
-        | (after.highest > upper)
-    )
+    still = _outside(gait_bounds(projected), lower, upper, rate, accel)
     scale = np.ones(c.n_joints)
     if still.any():
         scaled, scale_all = scale_into_limits(projected, robot)

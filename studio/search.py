@@ -30,7 +30,7 @@ import numpy as np
 import numpy.typing as npt
 
 from shared.gaiteval import GaitCoefficients, coefficients
-from shared.gaitfile import GaitFile, Provenance
+from shared.gaitfile import GaitFile
 from shared.robot import RobotDescription
 from studio.certify import Certification, certify, replay_checks
 from studio.distill import fourier_form, ramps, scale_into_limits
@@ -95,7 +95,6 @@ def gait_with(
     """An uncertified fourier gait file of ``c``, otherwise like ``gait`` (duration, robot)."""
     form = fourier_form(c, robot.joint_names)
     ramp_in, ramp_out = ramps(c, robot)
-    provenance = gait.provenance.model_copy(update={"note": note, "fit_residuals": ()})
     return gait.model_copy(
         update={
             "gait_id": gait_id,
@@ -103,7 +102,7 @@ def gait_with(
             "ramp_in": ramp_in,
             "ramp_out": ramp_out,
             "certificate": None,
-            "provenance": Provenance.model_validate(provenance.model_dump()),
+            "provenance": gait.provenance.model_copy(update={"note": note, "fit_residuals": ()}),
         }
     )
 

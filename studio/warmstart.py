@@ -24,17 +24,10 @@ import torch
 
 from shared.robot import RobotDescription
 from studio.envs import LineFollowConfig, LineFollowEnv
-from studio.envs.openloop_policy import open_loop_actions, open_loop_policy
+from studio.envs.openloop_policy import open_loop_actions
 from studio.openloop import FREQUENCY_HZ
 
 FloatArray = npt.NDArray[np.float64]
-__all__ = [
-    "Demonstrations",
-    "clone",
-    "collect_demonstrations",
-    "open_loop_actions",
-    "open_loop_policy",
-]
 
 
 @dataclass(frozen=True)
