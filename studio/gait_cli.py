@@ -24,7 +24,7 @@ from studio.certify import Certification, certify
 from studio.distill import FitSummary, fit_rollout, gait_from_fit
 from studio.pipeline import distil, gait_id
 from studio.rollout import Rollout, file_hash, load_rollout
-from studio.search import SearchSettings, search
+from studio.search import PHASE_STEP, SearchSettings, search
 
 
 class DistillError(SnakegaitError):
@@ -125,6 +125,18 @@ def add_commands(commands: argparse._SubParsersAction, robots: str) -> None:  # 
     search.add_argument(
         "--lateral-limit", type=float, default=0.5, help="m of divergence free of cost (0.5)"
     )
+    search.add_argument(
+        "--lateral-weight",
+        type=float,
+        default=10.0,
+        help="m of distance a m of divergence beyond the limit costs (10)",
+    )
+    search.add_argument(
+        "--phases",
+        action="store_true",
+        help="also shift each joint in time (3J numbers): turns the direction of travel",
+    )
+    search.add_argument("--sigma", type=float, default=0.5, help="CMA-ES initial step (0.5)")
     search.add_argument("--seed", type=int, default=0)
     search.add_argument("--out", type=Path, required=True, help="gait file to write (.json)")
 
@@ -278,6 +290,9 @@ def _search(args: argparse.Namespace) -> None:
         budget=args.budget,
         duration=args.duration,
         lateral_limit=args.lateral_limit,
+        lateral_weight=args.lateral_weight,
+        sigma=args.sigma,
+        phase_step=PHASE_STEP if args.phases else 0.0,
         seed=args.seed,
     )
     started = time.monotonic()

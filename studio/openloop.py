@@ -197,13 +197,24 @@ def open_loop_gait(robot: RobotDescription) -> SetpointFn:
     return serpentoid_sidewinding(robot)
 
 
+def gait_setpoints(gait: GaitFile) -> SetpointFn:
+    """Set-point function of a gait file's formula (the shared evaluator), ramps left out."""
+    c = coefficients(gait)
+    return lambda t: np.atleast_2d(positions(c, np.asarray(t, dtype=np.float64)))
+
+
 def ramped_open_loop(
-    robot: RobotDescription, t: FloatArray, ramp: float, offset: float = 0.0
+    robot: RobotDescription,
+    t: FloatArray,
+    ramp: float,
+    offset: float = 0.0,
+    gait: SetpointFn | None = None,
 ) -> FloatArray:
-    """The hand-made gait at ``offset + t`` (rad, ``(time, joint)``), blended in from the resting
-    pose over the first ``ramp`` s of ``t`` with the onboard ramp-in's staged schedule
-    (``onboard.schedule``): no start-up jump."""
+    """``gait`` (default: the hand-made one) at ``offset + t`` (rad, ``(time, joint)``), blended
+    in from the resting pose over the first ``ramp`` s of ``t`` with the onboard ramp-in's
+    staged schedule (``onboard.schedule``): no start-up jump."""
     times = np.asarray(t, dtype=np.float64)
     windows = RampWindows.for_kinds([j.kind for j in robot.joints])
     blend = np.array([smoothstep(ti, ramp, windows.in_begin, windows.in_end)[0] for ti in times])
-    return np.asarray(blend * open_loop_gait(robot)(offset + times))
+    setpoints = open_loop_gait(robot) if gait is None else gait
+    return np.asarray(blend * setpoints(offset + times))

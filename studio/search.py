@@ -8,7 +8,12 @@ judges — the closed-loop replay through the onboard guards (``studio.replay``)
 Search space, 2J numbers for J joints: each joint's offset β_j (in units of ``offset_step``
 rad) and the logarithm of a scale on its amplitudes.  Frequencies and phases stay, so the wave
 keeps its timing; offsets steer a sidewinder and amplitude balance sets its straightness and
-speed.  Every candidate is first made certifiable by its bounds (``studio.distill
+speed.  With ``phase_step`` > 0 a third block of J numbers shifts each joint's whole signal in
+time by ``phase_step`` rad of its fundamental per unit (every component by its own multiple, so
+the joint's waveform keeps its shape): that moves the wave's spatial phase between joints, which
+sets the direction a sidewinder travels relative to its body.
+
+Every candidate is first made certifiable by its bounds (``studio.distill
 .scale_into_limits``: offsets into the envelope, amplitudes within the rate and acceleration
 limits), so the search never leaves the certified space.
 
@@ -39,6 +44,7 @@ from studio.replay import replay_gait
 
 FloatArray = npt.NDArray[np.float64]
 FAILED = -1e3  # score of a candidate whose replay would not certify
+PHASE_STEP = 0.05  # rad of the fundamental per unit: the CLI's --phases
 
 
 @dataclass(frozen=True)
@@ -52,12 +58,19 @@ class SearchSettings:
     lateral_weight: float = 10.0  # m of distance lost per m beyond the limit
     popsize: int | None = None  # default: CMA-ES's 4 + 3 ln(2J)
     seed: int = 0
+    phase_step: float = 0.0  # rad of the fundamental per unit of x; 0: phases stay (2J numbers)
 
     def __post_init__(self) -> None:
         if self.budget < 1 or self.duration <= 0 or self.sigma <= 0:
             raise ValueError("budget, duration and sigma must be positive")
         if self.offset_step <= 0 or self.scale_step <= 0 or self.lateral_weight < 0:
             raise ValueError("offset_step and scale_step must be positive, lateral_weight ≥ 0")
+        if self.phase_step < 0:
+            raise ValueError(f"phase_step must be ≥ 0, got {self.phase_step}")
+
+    def dimensions(self, n_joints: int) -> int:
+        """Numbers in a search point for ``n_joints`` joints: 2J, or 3J with phase shifts."""
+        return (3 if self.phase_step > 0 else 2) * n_joints
 
 
 @dataclass(frozen=True)
@@ -80,13 +93,22 @@ class SearchResult:
 
 
 def candidate(c: GaitCoefficients, x: FloatArray, settings: SearchSettings) -> GaitCoefficients:
-    """The coefficients at search point ``x`` (2J,), before projection into the limits."""
+    """The coefficients at search point ``x`` (2J or 3J,), before projection into the limits."""
     n = c.n_joints
-    if x.shape != (2 * n,):
-        raise ValueError(f"search point must be ({2 * n},), got {x.shape}")
+    size = settings.dimensions(n)
+    if x.shape != (size,):
+        raise ValueError(f"search point must be ({size},), got {x.shape}")
     offset = c.offset + settings.offset_step * x[:n]
-    scale = np.exp(settings.scale_step * x[n:])
-    return GaitCoefficients(offset, c.amplitude * scale[:, None], c.frequency_hz, c.phase)
+    scale = np.exp(settings.scale_step * x[n : 2 * n])
+    phase = c.phase
+    if settings.phase_step > 0:
+        # A time shift of joint j by τ_j moves each component's phase by 2π f τ_j; τ_j is
+        # phase_step·x_j rad of the gait's lowest frequency.
+        lowest = float(c.frequency_hz[c.amplitude > 0].min(initial=np.inf))
+        if math.isfinite(lowest):
+            shift = settings.phase_step * x[2 * n :] / (2 * math.pi * lowest)
+            phase = np.mod(c.phase + 2 * math.pi * c.frequency_hz * shift[:, None], 2 * math.pi)
+    return GaitCoefficients(offset, c.amplitude * scale[:, None], c.frequency_hz, phase)
 
 
 def gait_with(
@@ -145,7 +167,8 @@ def search(
         note = f"CMA-ES direct search from {base_id} (studio.search)"
         return gait_with(gait, projected, robot, f"{base_id}-cma", note)
 
-    start = evaluate_gait(make(np.zeros(2 * n)), robot, settings)
+    size = settings.dimensions(n)
+    start = evaluate_gait(make(np.zeros(size)), robot, settings)
     options = {
         "seed": settings.seed + 1,  # cma treats 0 as "draw one"
         "maxfevals": settings.budget,
@@ -153,8 +176,8 @@ def search(
     }
     if settings.popsize is not None:
         options["popsize"] = settings.popsize
-    strategy = cma.CMAEvolutionStrategy(np.zeros(2 * n), settings.sigma, options)
-    best_x, best = np.zeros(2 * n), start
+    strategy = cma.CMAEvolutionStrategy(np.zeros(size), settings.sigma, options)
+    best_x, best = np.zeros(size), start
     evaluations = 1
     history = [(evaluations, start.score)]
     while not strategy.stop() and evaluations < settings.budget:

@@ -8,7 +8,7 @@
 * ``checkpoint.zip`` every ``checkpoint_minutes`` (``--resume DIR`` continues from it)
 * ``learning_curve.csv`` and ``learning_curve.png``: timesteps, wall time, training reward,
   and the deterministic evaluation rollout's sidewinding metrics
-* ``warm_start.json``: the behaviour-cloning losses, when ``[train] warm_start = "openloop"``
+* ``warm_start.json``: the behaviour-cloning losses, when ``[train] warm_start`` is set
   (``studio.warmstart``)
 * ``best_policy.zip`` + ``best_metrics.json``: the best evaluation by counting speed *among
   rollouts that pass the sidewinding metrics* (none is written until one passes).  With
@@ -37,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from shared.gaitfile import load_gait
 from shared.robot import load_robot
 from studio.envs import LineFollowConfig, LineFollowEnv
 from studio.extras import require
@@ -77,8 +78,10 @@ class TrainSettings:
     eval_every: int = 50_000  # timesteps
     checkpoint_minutes: float = 5.0
     eval_seed: int = 0
-    # Opt-in curriculum (studio.warmstart): "openloop" clones the hand-made gait before PPO.
+    # Opt-in curriculum (studio.warmstart): "openloop" clones the hand-made gait before PPO,
+    # "gait" the gait file warm_start_gait (relative to the project root, or absolute).
     warm_start: str = "none"
+    warm_start_gait: str = ""
     warm_start_episodes: int = 16
     warm_start_noise: float = 0.1  # std of the noise on executed demonstration actions
     warm_start_epochs: int = 30
@@ -96,8 +99,10 @@ class TrainSettings:
     eval_draws: int = 0  # extra rollouts with friction and start yaw drawn (distilled mode)
 
     def __post_init__(self) -> None:
-        if self.warm_start not in ("none", "openloop"):
-            raise ValueError(f"warm_start is 'none' or 'openloop', got {self.warm_start!r}")
+        if self.warm_start not in ("none", "openloop", "gait"):
+            raise ValueError(f"warm_start is 'none', 'openloop' or 'gait', got {self.warm_start!r}")
+        if (self.warm_start == "gait") != bool(self.warm_start_gait):
+            raise ValueError("warm_start = 'gait' and warm_start_gait go together")
         if self.vec_env not in ("blocks", "subproc", "dummy"):
             raise ValueError(f"vec_env is 'blocks', 'subproc' or 'dummy', got {self.vec_env!r}")
         if self.vec_blocks < 1:
@@ -113,10 +118,18 @@ class TrainSettings:
 
     def init_policy_path(self) -> Path | None:
         """``init_policy`` resolved (relative to the project root), or None when unset."""
-        if not self.init_policy:
-            return None
-        path = Path(self.init_policy)
-        return path if path.is_absolute() else PROJECT_ROOT / path
+        return _project_path(self.init_policy)
+
+    def warm_start_gait_path(self) -> Path | None:
+        """``warm_start_gait`` resolved (relative to the project root), or None when unset."""
+        return _project_path(self.warm_start_gait)
+
+
+def _project_path(text: str) -> Path | None:
+    if not text:
+        return None
+    path = Path(text)
+    return path if path.is_absolute() else PROJECT_ROOT / path
 
 
 @dataclass(frozen=True)
@@ -245,7 +258,7 @@ def train(
         model = sb3.PPO.load(checkpoint, env=vec, device="cpu")
     else:
         model = new_model(robot, config, seed)
-        if config.train.warm_start == "openloop":
+        if config.train.warm_start != "none":
             _warm_start(model, robot, config, seed, out)
         init = config.train.init_policy_path()
         if init is not None:
@@ -331,6 +344,8 @@ def _warm_start(model: Any, robot: str, config: TrainConfig, seed: int, out: Pat
 
     t = config.train
     started = time.monotonic()
+    path = t.warm_start_gait_path()
+    gait = load_gait(path) if path is not None else None
     demos = collect_demonstrations(
         robot,
         replace(config.env, corridor=t.warm_start_corridor),
@@ -339,6 +354,7 @@ def _warm_start(model: Any, robot: str, config: TrainConfig, seed: int, out: Pat
         config.ppo.gamma,
         seed=seed,
         ramp_in=t.warm_start_ramp,
+        gait=gait,
     )
     losses = clone(model, demos, t.warm_start_epochs, seed=seed)
     losses["wall_s"] = round(time.monotonic() - started, 1)

@@ -1,4 +1,4 @@
-"""Warm start for PPO: behaviour cloning of the hand-made open-loop gait, an opt-in curriculum.
+"""Warm start for PPO: behaviour cloning of an open-loop gait, an opt-in curriculum.
 
 The policy keeps the paper's formulation (observation → joint set-points, the same env and
 reward); only its initial weights change.  Demonstrations are collected in the line-following env
@@ -9,7 +9,9 @@ sees and corrects the states its own errors lead to).  The actor's mean is fitte
 by least squares and the critic to the episodes' discounted returns, so PPO starts from a moving
 gait with a value function that knows it.
 
-Selected by ``[train] warm_start = "openloop"`` (default ``"none"``: PPO from scratch).
+Selected by ``[train] warm_start = "openloop"`` (the hand-made gait) or ``"gait"`` (the gait
+file ``warm_start_gait``: a distilled or searched gait, evaluated by the shared evaluator); the
+default ``"none"`` is PPO from scratch.
 """
 
 from __future__ import annotations
@@ -22,10 +24,12 @@ import numpy as np
 import numpy.typing as npt
 import torch
 
+from shared.gaiteval import coefficients, common_period
+from shared.gaitfile import GaitFile
 from shared.robot import RobotDescription
 from studio.envs import LineFollowConfig, LineFollowEnv
 from studio.envs.openloop_policy import open_loop_actions
-from studio.openloop import FREQUENCY_HZ
+from studio.openloop import FREQUENCY_HZ, gait_setpoints
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -45,27 +49,33 @@ def collect_demonstrations(
     gamma: float,
     seed: int = 0,
     ramp_in: float = 2.0,
+    gait: GaitFile | None = None,
 ) -> Demonstrations:
-    """``episodes`` noisy open-loop episodes of the env; labels are the noise-free actions,
-    blended in from the zero pose over ``ramp_in`` s (``onboard.schedule.smoothstep``).  With
-    the clock observation every episode starts at phase 0 with no blend (see the code)."""
+    """``episodes`` noisy open-loop episodes of the env running ``gait`` (default: the hand-made
+    one); labels are the noise-free actions, blended in from the zero pose over ``ramp_in`` s
+    (``onboard.schedule.smoothstep``).  With the clock observation every episode starts at
+    phase 0 with no blend (see the code).  Raises ValueError on a gait of another robot, one
+    with no period, or (clock) one whose period is not the clock's."""
     env = LineFollowEnv(robot, config)
     rng = np.random.default_rng(seed)
     clock = config.observation == "clock"
-    if clock and abs(config.clock_hz - FREQUENCY_HZ) > 1e-12:
+    period = demonstration_period(env.robot, gait)
+    if clock and not _whole_periods(1.0 / config.clock_hz, period):
         raise ValueError(
-            f"the open-loop warm start needs clock_hz = the hand-made gait's {FREQUENCY_HZ} Hz "
-            f"(got {config.clock_hz}): its labels must be a function of the clock's phase"
+            f"the warm start's gait repeats every {period!r} s, and 1/clock_hz (clock_hz = "
+            f"{config.clock_hz!r} Hz) must be a whole number of those: the labels must be a "
+            "function of the clock's phase"
         )
     if clock:
         # A policy of the phase alone: the gait from phase 0, with no ramp in the labels (one
         # phase cannot have two); the env blends the clock policy's set-points in from rest.
         ramp_in = 0.0
-    period = 1.0 / FREQUENCY_HZ  # each episode starts at a random phase of the gait
+    setpoints = None if gait is None else gait_setpoints(gait)
     observations, actions, returns = [], [], []
     for episode in range(episodes):
+        # Each episode starts at a random phase of the gait (the clock's always at phase 0).
         offset = float(rng.uniform(0.0, period)) if episode and not clock else 0.0
-        labels = open_loop_actions(env, ramp_in, offset)
+        labels = open_loop_actions(env, ramp_in, offset, setpoints)
         obs, _ = env.reset(seed=seed + episode)
         rewards = []
         for label in labels:
@@ -84,6 +94,26 @@ def collect_demonstrations(
     return Demonstrations(
         np.asarray(observations, dtype=np.float32), np.asarray(actions), np.asarray(returns)
     )
+
+
+def demonstration_period(robot: RobotDescription, gait: GaitFile | None) -> float:
+    """The period (s) of the demonstrated gait: the hand-made one's, or ``gait``'s exact one.
+    Raises ValueError on a gait for another robot or joint order, or with no period."""
+    if gait is None:
+        return 1.0 / FREQUENCY_HZ
+    if gait.robot.name != robot.name or [j.joint for j in gait.form.joints] != list(
+        robot.joint_names
+    ):
+        raise ValueError(f"warm-start gait {gait.gait_id!r} is not for {robot.name}")
+    period = common_period(coefficients(gait))
+    if period is None:
+        raise ValueError(f"warm-start gait {gait.gait_id!r} has no period to clone")
+    return period
+
+
+def _whole_periods(span: float, period: float) -> bool:
+    ratio = span / period
+    return round(ratio) >= 1 and abs(ratio - round(ratio)) < 1e-9
 
 
 def clone(

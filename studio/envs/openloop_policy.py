@@ -13,24 +13,27 @@ import numpy as np
 import numpy.typing as npt
 
 from studio.envs.line_follow import LineFollowEnv
-from studio.openloop import ramped_open_loop
+from studio.openloop import SetpointFn, ramped_open_loop
 
 FloatArray = npt.NDArray[np.float64]
 
 
-def open_loop_actions(env: LineFollowEnv, ramp_in: float, offset: float = 0.0) -> FloatArray:
-    """The hand-made gait's action for every step of an episode, (step, joint): step i ends at
-    t = i·Δt and commands the gait at ``offset + t``, blended in from the resting pose over
-    ``ramp_in`` s as the onboard ramp-in does (no start-up jump)."""
+def open_loop_actions(
+    env: LineFollowEnv, ramp_in: float, offset: float = 0.0, gait: SetpointFn | None = None
+) -> FloatArray:
+    """The action for every step of an episode that runs ``gait`` (default: the hand-made
+    one), (step, joint): step i ends at t = i·Δt and commands the gait at ``offset + t``,
+    blended in from the resting pose over ``ramp_in`` s as the onboard ramp-in does (no
+    start-up jump)."""
     steps = env.config.policy_dt * np.arange(1, env.config.max_steps + 1)
-    setpoints = ramped_open_loop(env.robot, steps, ramp_in, offset)
+    setpoints = ramped_open_loop(env.robot, steps, ramp_in, offset, gait)
     alpha = env.config.filter_alpha
     if alpha < 1.0 and env.config.action_mode == "absolute":
         # The action low-pass lags what it is given: give it the target whose filtered value
         # is the gait (the filter inverted, from rest), so the executed set-points are the gait.
         # A clock policy's label must be one per phase: invert against the gait itself.
         first = (
-            ramped_open_loop(env.robot, steps[:1] - env.config.policy_dt, ramp_in, offset)
+            ramped_open_loop(env.robot, steps[:1] - env.config.policy_dt, ramp_in, offset, gait)
             if env.config.observation == "clock"
             else np.zeros((1, setpoints.shape[1]))
         )

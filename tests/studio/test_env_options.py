@@ -3,15 +3,20 @@
 from __future__ import annotations
 
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import DummyVecEnv
 
+from shared.gaiteval import GaitCoefficients, coefficients, positions
+from shared.gaitfile import load_gait
+from shared.robot import load_robot
 from studio.envs import LineFollowConfig, LineFollowEnv
 from studio.openloop import FREQUENCY_HZ, open_loop_gait
-from studio.warmstart import clone, collect_demonstrations
+from studio.search import gait_with
+from studio.warmstart import clone, collect_demonstrations, demonstration_period
 
 
 def test_linear_hold_sweeps_from_the_previous_setpoint() -> None:
@@ -143,3 +148,36 @@ def test_clock_warm_start_labels_are_one_per_phase() -> None:
         collect_demonstrations("seels", replace(config, clock_hz=0.7), 1, 0.05, 0.99)
     with pytest.raises(ValueError, match="observation"):
         LineFollowConfig(observation="camera")
+
+
+def _exact_gait(repo: Path, hz: float):  # type: ignore[no-untyped-def]
+    """The ready SEELS gait with its harmonics put exactly on n·hz (so it has a period)."""
+    base = load_gait(repo / "gaits" / "seels-fourier-k4h.json")
+    c = coefficients(base)
+    exact = np.round(c.frequency_hz / 0.5) * hz
+    moved = GaitCoefficients(c.offset, c.amplitude, exact, c.phase)
+    return gait_with(base, moved, load_robot("seels"), "seels-exact", "test gait")
+
+
+def test_warm_start_from_a_gait_file_labels_the_gaits_own_setpoints(repo: Path) -> None:
+    gait = _exact_gait(repo, 0.625)  # not the hand-made gait's 0.5 Hz
+    assert demonstration_period(load_robot("seels"), gait) == pytest.approx(1.6)
+    config = LineFollowConfig(
+        max_steps=70, corridor=50.0, observation="clock", clock_hz=0.625, action_filter_hz=0.0
+    )
+    demos = collect_demonstrations("seels", config, episodes=1, noise=0.0, gamma=0.99, gait=gait)
+    env = LineFollowEnv("seels", config)
+    t = config.policy_dt * np.arange(1, 71)
+    expected = positions(coefficients(gait), t) / env.action_range
+    np.testing.assert_allclose(demos.actions, np.clip(expected, -1.0, 1.0), atol=1e-12)
+    # A clock whose period is not a whole number of the gait's is refused, as is a gait of
+    # another robot and one with no exact period.
+    with pytest.raises(ValueError, match="clock_hz"):
+        collect_demonstrations("seels", replace(config, clock_hz=0.5), 1, 0.0, 0.99, gait=gait)
+    with pytest.raises(ValueError, match="not for eels"):
+        collect_demonstrations("eels", config, 1, 0.0, 0.99, gait=gait)
+    with pytest.raises(ValueError, match="no period"):
+        demonstration_period(load_robot("seels"), load_gait(repo / "gaits/seels-fourier-k4h.json"))
+    # Half the clock's rate is two of the gait's periods: accepted.
+    half = replace(config, clock_hz=0.3125, max_steps=5)
+    assert collect_demonstrations("seels", half, 1, 0.0, 0.99, gait=gait).actions.shape[0] == 5

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from shared.gaiteval import GaitCoefficients, coefficients, gait_bounds
+from shared.gaiteval import GaitCoefficients, coefficients, gait_bounds, positions
 from shared.gaitfile import load_gait
 from shared.robot import load_robot
 from studio.cli import main
@@ -54,6 +54,28 @@ def test_every_candidate_stays_inside_the_bounds() -> None:
     assert np.all(gait_bounds(projected).max_abs_velocity <= ROBOT.velocity_limits())
     with pytest.raises(ValueError, match="search point"):
         candidate(c, np.zeros(3), settings)
+
+
+def test_phase_shifts_move_each_joint_in_time_keeping_its_waveform(repo: Path) -> None:
+    c = coefficients(load_gait(repo / "gaits" / "seels-fourier-k4h.json"))
+    n = c.n_joints
+    settings = SearchSettings(phase_step=0.05)
+    assert settings.dimensions(n) == 3 * n
+    x = np.zeros(3 * n)
+    x[2 * n :] = np.linspace(-20.0, 20.0, n)  # up to ±1 rad of the fundamental
+    shifted = candidate(c, x, settings)
+    lowest = c.frequency_hz[c.amplitude > 0].min()
+    tau = 0.05 * x[2 * n :] / (2 * np.pi * lowest)
+    t = np.linspace(0.0, 7.0, 301)
+    moved = positions(shifted, t)
+    for j in range(n):
+        expected = positions(c, t + tau[j])[:, j]
+        np.testing.assert_allclose(moved[:, j], expected, atol=1e-9)
+    # Without phase_step the point has 2J numbers and phases stay.
+    with pytest.raises(ValueError, match="search point"):
+        candidate(c, x, SearchSettings())
+    with pytest.raises(ValueError, match="phase_step"):
+        SearchSettings(phase_step=-1.0)
 
 
 def test_a_gait_of_another_robot_is_refused(repo: Path) -> None:

@@ -157,6 +157,9 @@ def test_best_policy_rule_breaks_speed_ties_by_lateral_divergence() -> None:
         ({"vec_blocks": 0}, "vec_blocks"),
         ({"speed_tie": -0.1}, "speed_tie"),
         ({"init_policy": "p.zip", "warm_start": "openloop"}, "both set"),
+        ({"warm_start": "gait"}, "go together"),
+        ({"warm_start_gait": "g.json"}, "go together"),
+        ({"warm_start": "file"}, "warm_start is"),
     ],
 )
 def test_bad_train_settings_are_refused(settings: dict[str, object], message: str) -> None:
