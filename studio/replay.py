@@ -13,6 +13,7 @@ ground truth), so both sides are measured by one function.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,7 +24,7 @@ from shared.gaiteval import coefficients, evaluate
 from shared.gaitfile import GaitFile, ReplayMetrics
 from shared.robot import RobotDescription
 from studio.envs.config import LineFollowConfig
-from studio.sim import DivergenceError, SnakePhysics
+from studio.sim import DivergenceError, ModelVariant, SnakePhysics
 
 FloatArray = npt.NDArray[np.float64]
 DEFAULT_DURATION = 30.0  # s of gait replayed when the file says "periodic"
@@ -74,12 +75,22 @@ class Replay:
 
 
 def replay_gait(
-    gait: GaitFile, robot: RobotDescription, duration: float | None = None, rate_hz: float = 100.0
+    gait: GaitFile,
+    robot: RobotDescription,
+    duration: float | None = None,
+    rate_hz: float = 100.0,
+    variant: ModelVariant | None = None,
+    observer: Callable[[SnakePhysics], None] | None = None,
 ) -> Replay:
-    """Ramp-in, ``duration`` s of gait (default: the file's, or 30 s when periodic), ramp-out."""
+    """Ramp-in, ``duration`` s of gait (default: the file's, or 30 s when periodic), ramp-out.
+
+    ``variant``: a perturbed model (``studio.sim.ModelVariant``); None, the description's.
+    ``observer`` is called with the physics once per row of the returned replay (the state
+    before the ramp-in, then after every command cycle), to record what the replay does not.
+    """
     if duration is None:
         duration = gait.duration if isinstance(gait.duration, float) else DEFAULT_DURATION
-    physics = SnakePhysics(robot, command_rate_hz=rate_hz)
+    physics = SnakePhysics(robot, command_rate_hz=rate_hz, variant=variant)
     c = coefficients(gait)
     windows = RampWindows.for_kinds([j.kind for j in robot.joints])
     dt = physics.command_dt
@@ -95,6 +106,8 @@ def replay_gait(
         "tau": [np.zeros(robot.n_joints)],
         "origin": [link_centre(physics.link_positions(), masses)],
     }
+    if observer is not None:
+        observer(physics)
     diverged = None
     for k in range(cycles):
         t = k * dt
@@ -119,6 +132,8 @@ def replay_gait(
         rows["q"].append(physics.joint_positions())
         rows["tau"].append(physics.joint_torques())
         rows["origin"].append(link_centre(physics.link_positions(), masses))
+        if observer is not None:
+            observer(physics)
     counts = physics.guard_counts
     n = robot.n_joints
     return Replay(

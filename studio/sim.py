@@ -15,7 +15,9 @@ episode, they never reset silently.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -50,6 +52,81 @@ class DivergenceError(RuntimeError):
     """The physics blew up; the state is meaningless from here on."""
 
 
+CapsuleKind = Literal["overlap", "link"]
+
+
+@dataclass(frozen=True)
+class ModelVariant:
+    """A model a real robot may differ from the description by (``studio.robustness``).
+
+    ``friction``: absolute µ on every geom, or None for the description's.  ``capsules``:
+    "overlap" (the description's: each capsule's axis is one link long, so its caps reach a
+    radius past both joints and neighbours overlap 2r there) or "link" (each capsule, caps
+    included, exactly one link long: neighbours touch only at the joints).  ``mass_scale``
+    multiplies every link's mass (inertia follows, the shape kept); ``kp_scale`` and
+    ``kd_scale`` the position servos' gains.  The default is the description's model.
+
+    Raises ValueError for an unknown capsule kind, a non-positive µ or scale.
+    """
+
+    name: str = "nominal"
+    friction: float | None = None
+    capsules: CapsuleKind = "overlap"
+    mass_scale: float = 1.0
+    kp_scale: float = 1.0
+    kd_scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not self.name:
+            raise ValueError("a model variant needs a name")
+        if self.friction is not None and not (math.isfinite(self.friction) and self.friction > 0):
+            raise ValueError(
+                f"variant {self.name!r}: friction must be positive, got {self.friction}"
+            )
+        if self.capsules not in ("overlap", "link"):
+            raise ValueError(
+                f"variant {self.name!r}: capsules must be 'overlap' or 'link', "
+                f"got {self.capsules!r}"
+            )
+        for label in ("mass_scale", "kp_scale", "kd_scale"):
+            value = getattr(self, label)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"variant {self.name!r}: {label} must be positive, got {value}")
+
+
+def _compile_model(robot: RobotDescription, variant: ModelVariant | None = None) -> object:
+    """The MuJoCo model of ``robot`` (``shared.mjcf``, position servos), edited by ``variant``'s
+    capsules, masses and gains through ``mujoco.MjSpec`` before compiling (µ is left to the
+    caller: it is a field of the compiled model).  Without a structural change the MJCF text is
+    compiled as it is, so the description's model is exactly what it always was."""
+    xml = build_mjcf(robot, "position")
+    if variant is None or (
+        variant.capsules,
+        variant.mass_scale,
+        variant.kp_scale,
+        variant.kd_scale,
+    ) == ("overlap", 1.0, 1.0, 1.0):
+        return mujoco.MjModel.from_xml_string(xml)
+    spec = mujoco.MjSpec.from_string(xml)
+    length, radius = robot.links.length, robot.links.radius
+    for k in range(robot.links.count):
+        geom = spec.geom(f"link_{k:02d}_geom")
+        if variant.capsules == "link":
+            if not length > 2 * radius:
+                raise ValueError(
+                    f"variant {variant.name!r}: links {length} m long cannot hold a capsule of "
+                    f"radius {radius} m inside them"
+                )
+            geom.fromto = [radius, 0.0, 0.0, length - radius, 0.0, 0.0]
+        geom.mass = geom.mass * variant.mass_scale  # the compiler derives the inertia
+    for actuator in spec.actuators:
+        # A position servo: force = gain·ctrl + bias₁·q + bias₂·q̇ = kp (ctrl − q) − kd q̇.
+        actuator.gainprm[0] *= variant.kp_scale
+        actuator.biasprm[1] *= variant.kp_scale
+        actuator.biasprm[2] *= variant.kd_scale
+    return spec.compile()
+
+
 @dataclass
 class GuardCounts:
     """How often the guards clamped a joint's set-point (joint-cycles)."""
@@ -68,6 +145,9 @@ class SnakePhysics:
     # s per MuJoCo step; None: the robot description's (the truth).  Training may take a
     # coarser one (studio.envs.LineFollowConfig.physics_dt); nothing that certifies does.
     timestep: float | None = None
+    # A perturbed model (studio.robustness); None: the description's.  Its µ, when it gives
+    # one, is the µ (give it here or in ``friction``, not both).
+    variant: ModelVariant | None = None
     model: object = field(init=False)
     data: object = field(init=False)
     guard_counts: GuardCounts = field(init=False, default_factory=GuardCounts)
@@ -82,7 +162,15 @@ class SnakePhysics:
     last_tracking_error: float = field(init=False, default=0.0)
 
     def __post_init__(self) -> None:
-        self.model = mujoco.MjModel.from_xml_string(build_mjcf(self.robot, "position"))
+        friction = self.friction
+        if self.variant is not None and self.variant.friction is not None:
+            if friction is not None:
+                raise ValueError(
+                    f"friction {friction} and variant {self.variant.name!r}'s "
+                    f"{self.variant.friction}: give µ once"
+                )
+            friction = self.variant.friction
+        self.model = _compile_model(self.robot, self.variant)
         self.data = mujoco.MjData(self.model)
         timestep = self.robot.physics.timestep if self.timestep is None else self.timestep
         if not timestep > 0:
@@ -125,14 +213,15 @@ class SnakePhysics:
             ]
         )
         self._link_masses = np.array(m.body_mass[self._link_bodies])
+        self._link_site_ids = self._link_sites
         self._qpos_index = _as_slice(self._qpos_index)
         self._qvel_index = _as_slice(self._qvel_index)
         self._actuator_index = _as_slice(self._actuator_index)
         self._link_sites = _as_slice(self._link_sites)
         self._ground = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "ground")
         self._warning_ids = [int(getattr(mujoco.mjtWarning, w)) for w in _WARNINGS]
-        if self.friction is not None:
-            m.geom_friction[:, 0] = self.friction
+        if friction is not None:
+            m.geom_friction[:, 0] = friction
         self.reset()
 
     # --- state -------------------------------------------------------------------------------
@@ -168,6 +257,20 @@ class SnakePhysics:
     def link_positions(self) -> FloatArray:
         """Centre of every link in the world, m, (link, 3): the virtual chassis's modules."""
         return np.array(self.data.site_xpos[self._link_sites])
+
+    def link_axes(self) -> FloatArray:
+        """Unit long axis (body x, the capsule's axis) of every link in the world, (link, 3)."""
+        return np.array(self.data.xmat[self._link_bodies].reshape(-1, 3, 3)[:, :, 0])
+
+    def link_velocities(self) -> tuple[FloatArray, FloatArray]:
+        """Angular (rad/s) and linear velocity (m/s, of the link's centre) of every link in the
+        world frame, each (link, 3); from the same forward pass as :meth:`link_positions`."""
+        m, d = self.model, self.data
+        velocity = np.empty((self.robot.links.count, 6))
+        site = mujoco.mjtObj.mjOBJ_SITE
+        for k, site_id in enumerate(self._link_site_ids):
+            mujoco.mj_objectVelocity(m, d, site, int(site_id), velocity[k], 0)
+        return velocity[:, :3], velocity[:, 3:]
 
     def link_masses(self) -> FloatArray:
         return self._link_masses
