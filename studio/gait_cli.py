@@ -136,6 +136,15 @@ def add_commands(commands: argparse._SubParsersAction, robots: str) -> None:  # 
         action="store_true",
         help="also shift each joint in time (3J numbers): turns the direction of travel",
     )
+    search.add_argument(
+        "--frictions",
+        type=float,
+        nargs="+",
+        default=(),
+        metavar="MU",
+        help="score each candidate on these ground friction coefficients, keeping the worst "
+        "(e.g. 0.8 1.0 1.2: a gait that holds its line on all); default: the model's own",
+    )
     search.add_argument("--sigma", type=float, default=0.5, help="CMA-ES initial step (0.5)")
     search.add_argument("--seed", type=int, default=0)
     search.add_argument("--out", type=Path, required=True, help="gait file to write (.json)")
@@ -293,6 +302,7 @@ def _search(args: argparse.Namespace) -> None:
         lateral_weight=args.lateral_weight,
         sigma=args.sigma,
         phase_step=PHASE_STEP if args.phases else 0.0,
+        frictions=tuple(args.frictions),
         seed=args.seed,
     )
     started = time.monotonic()

@@ -18,7 +18,9 @@ Every candidate is first made certifiable by its bounds (``studio.distill
 limits), so the search never leaves the certified space.
 
 Score of a candidate (higher is better), from its replay of ``duration`` s:
-distance along the line − ``lateral_weight`` × max(0, lateral divergence − ``lateral_limit``),
+distance along the line − ``lateral_weight`` × max(0, lateral divergence − ``lateral_limit``);
+with ``frictions`` set, the worst of that over one replay per ground friction µ (a gait that
+keeps to the line on one µ may turn off it on another: this asks for one that holds on all),
 and ``FAILED`` when the replay diverged, a guard clamped, or the tracking error the executor
 watches went past what certification allows.  The best candidate is certified in full at the
 end (:func:`studio.certify.certify`), so what comes out is a certified gait or a refusal.
@@ -40,7 +42,8 @@ from shared.robot import RobotDescription
 from studio.certify import Certification, certify, replay_checks
 from studio.distill import fourier_form, ramps, scale_into_limits
 from studio.extras import require
-from studio.replay import replay_gait
+from studio.replay import Replay, replay_gait
+from studio.sim import ModelVariant
 
 FloatArray = npt.NDArray[np.float64]
 FAILED = -1e3  # score of a candidate whose replay would not certify
@@ -59,6 +62,7 @@ class SearchSettings:
     popsize: int | None = None  # default: CMA-ES's 4 + 3 ln(2J)
     seed: int = 0
     phase_step: float = 0.0  # rad of the fundamental per unit of x; 0: phases stay (2J numbers)
+    frictions: tuple[float, ...] = ()  # µ of the replays scored (worst counts); (): the model's
 
     def __post_init__(self) -> None:
         if self.budget < 1 or self.duration <= 0 or self.sigma <= 0:
@@ -67,6 +71,8 @@ class SearchSettings:
             raise ValueError("offset_step and scale_step must be positive, lateral_weight ≥ 0")
         if self.phase_step < 0:
             raise ValueError(f"phase_step must be ≥ 0, got {self.phase_step}")
+        if not all(math.isfinite(mu) and mu > 0 for mu in self.frictions):
+            raise ValueError(f"frictions must be positive, got {self.frictions}")
 
     def dimensions(self, n_joints: int) -> int:
         """Numbers in a search point for ``n_joints`` joints: 2J, or 3J with phase shifts."""
@@ -129,9 +135,7 @@ def gait_with(
     )
 
 
-def evaluate_gait(gait: GaitFile, robot: RobotDescription, settings: SearchSettings) -> Evaluation:
-    """Replay ``gait`` for ``settings.duration`` s and score it (see the module text)."""
-    replay = replay_gait(gait, robot, duration=settings.duration)
+def _score(replay: Replay, robot: RobotDescription, settings: SearchSettings) -> Evaluation:
     if replay.time.size < 2:
         return Evaluation(FAILED, 0.0, math.inf, False)
     metrics = replay.metrics()
@@ -141,6 +145,17 @@ def evaluate_gait(gait: GaitFile, robot: RobotDescription, settings: SearchSetti
     return Evaluation(
         score if passed else FAILED, metrics.distance, metrics.lateral_divergence, passed
     )
+
+
+def evaluate_gait(gait: GaitFile, robot: RobotDescription, settings: SearchSettings) -> Evaluation:
+    """Replay ``gait`` for ``settings.duration`` s and score it (see the module text): on the
+    robot's model, or on each of ``settings.frictions``, keeping the worst."""
+    variants = [ModelVariant(f"µ {mu}", friction=mu) for mu in settings.frictions] or [None]
+    results = [
+        _score(replay_gait(gait, robot, duration=settings.duration, variant=v), robot, settings)
+        for v in variants
+    ]
+    return min(results, key=lambda r: r.score)
 
 
 def search(

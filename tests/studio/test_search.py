@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -108,3 +109,15 @@ def test_search_command_writes_a_certified_gait(
     assert "search: 8/8 replays" in printed.err and "wrote" in printed.out
     assert load_gait(out).certificate is not None
     assert main([*argv, "--out", str(out)]) == 2  # never overwrites
+
+
+def test_with_frictions_a_candidate_scores_its_worst_replay(repo: Path) -> None:
+    start = _detuned(repo)
+    short = SearchSettings(duration=4.0, lateral_limit=10.0)
+    each = [evaluate_gait(start, ROBOT, replace(short, frictions=(mu,))) for mu in (0.6, 1.0, 1.4)]
+    assert len({round(e.distance, 9) for e in each}) == 3  # friction changes the replay
+    worst = evaluate_gait(start, ROBOT, replace(short, frictions=(0.6, 1.0, 1.4)))
+    assert worst.score == min(e.score for e in each)
+    assert evaluate_gait(start, ROBOT, replace(short, frictions=(1.0,))) == each[1]
+    with pytest.raises(ValueError, match="frictions"):
+        SearchSettings(frictions=(0.0,))
