@@ -131,6 +131,24 @@ def build_parser() -> argparse.ArgumentParser:
     view.add_argument("--robot", help="robot of an onboard log directory")
     view.add_argument("--spawn", action="store_true", help="open the rerun viewer on it")
 
+    report = commands.add_parser(
+        "report",
+        help="regenerate the paper's comparison as DIR/REPORT.md with figures (5-10 min)",
+        description=(
+            "Roll out the committed zoo policies, distil them (FFT top-K, harmonic K, LSR), "
+            "run annealed chain fitting, certify and replay every gait beside the committed "
+            "tuned-serpentoid, CMA-ES and hand-made gaits, the K ablation, every certified gait "
+            "on perturbed models (friction, capsule shape, mass, PD gains), and write "
+            "DIR/REPORT.md with PNG figures. Every number is measured by this run or comes from "
+            "an artefact whose SHA-256 the report prints."
+        ),
+    )
+    report.add_argument("--out", type=Path, required=True, help="folder to write (made if new)")
+    report.add_argument(
+        "--quick", action="store_true", help="a reduced configuration (about a minute): a smoke run"
+    )
+    report.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+
     from studio.gait_cli import add_commands
 
     add_commands(commands, robots)
@@ -188,6 +206,14 @@ def _view(args: argparse.Namespace) -> int:
     return main_view(args.run, args.out, args.robot, args.spawn)
 
 
+def _report(args: argparse.Namespace) -> int:
+    from studio.report import main_report
+
+    if (args.out / "REPORT.md").exists():
+        raise FileExistsError(f"{args.out / 'REPORT.md'} exists; give a new --out or remove it")
+    return main_report(args.out, args.quick, args.workers)
+
+
 def _demo(args: argparse.Namespace) -> int:
     from studio.demo import main_demo
 
@@ -205,8 +231,10 @@ HANDLERS = {
     "sign": _gait,
     "distill": _gait,
     "search": _gait,
+    "tune": _gait,
     "demo": _demo,
     "view": _view,
+    "report": _report,
 }
 
 

@@ -25,6 +25,7 @@ from studio.distill import FitSummary, fit_rollout, gait_from_fit
 from studio.pipeline import distil, gait_id
 from studio.rollout import Rollout, file_hash, load_rollout
 from studio.search import PHASE_STEP, SearchSettings, search
+from studio.serpentoid_tune import tune_serpentoid
 
 
 class DistillError(SnakegaitError):
@@ -104,6 +105,30 @@ def add_commands(commands: argparse._SubParsersAction, robots: str) -> None:  # 
     fit_options(distill)
     distill.add_argument("--robot", required=True, help=f"bundled name ({robots}) or .toml")
     distill.add_argument("--key", type=Path, required=True, help="secret key from `keygen`")
+
+    tune = commands.add_parser(
+        "tune",
+        help="tune the serpentoid baseline (paper eq. 1) by CMA-ES (writes a certified gait)",
+        description=(
+            "The classical baseline: eq. 1 (one travelling wave; offsets and amplitudes by joint "
+            "parity, spatial and temporal frequency, the odd joints' phase lag) tuned by CMA-ES "
+            "from the hand-made values, every candidate projected into the certified bounds and "
+            "scored by its closed-loop replay as `search` scores (distance along the line less "
+            "a cost for lateral divergence beyond --lateral-limit). The best is certified and "
+            "written to --out. 200 replays of 30 s take 2-4 min on one core."
+        ),
+    )
+    tune.add_argument("--robot", required=True, help=f"bundled name ({robots}) or .toml")
+    tune.add_argument("--budget", type=int, default=200, help="replays (default 200)")
+    tune.add_argument(
+        "--duration", type=float, default=30.0, help="s of gait per replay (default 30)"
+    )
+    tune.add_argument(
+        "--lateral-limit", type=float, default=0.5, help="m of divergence free of cost (0.5)"
+    )
+    tune.add_argument("--sigma", type=float, default=3.0, help="CMA-ES initial step (3.0)")
+    tune.add_argument("--seed", type=int, default=0)
+    tune.add_argument("--out", type=Path, required=True, help="gait file to write (.json)")
 
     search = commands.add_parser(
         "search",
@@ -288,7 +313,46 @@ def main_gait(args: argparse.Namespace) -> int:
         print(distill_summary(distilled.gait, distilled.summary, robot, key, signature))
     elif args.command == "search":
         _search(args)
+    elif args.command == "tune":
+        _tune(args)
     return 0
+
+
+def _tune(args: argparse.Namespace) -> None:
+    robot = load_robot(args.robot)
+    if args.out.exists():
+        raise FileExistsError(f"{args.out} exists; give a new --out")
+    started = time.monotonic()
+
+    def progress(evaluations: int, best: float) -> None:
+        print(
+            f"tune: {evaluations}/{args.budget} replays, best score {best:.2f} m, "
+            f"{time.monotonic() - started:.0f} s",
+            file=sys.stderr,
+            flush=True,
+        )
+
+    result = tune_serpentoid(
+        robot,
+        budget=args.budget,
+        duration=args.duration,
+        lateral_limit=args.lateral_limit,
+        seed=args.seed,
+        progress=progress,
+        sigma=args.sigma,
+    )
+    print(
+        f"start: {result.start.distance:.2f} m along the line, lateral {result.start.lateral:.2f}"
+        f" m{'' if result.start.certifiable else ' (would not certify)'}\n"
+        f"best:  {result.best.distance:.2f} m, lateral {result.best.lateral:.2f} m after "
+        f"{result.evaluations} replays in {result.wall_s:.0f} s\n"
+        f"parameters: {result.params}"
+    )
+    if not result.certification.passed:
+        reasons = "; ".join(result.certification.reasons[:3])
+        raise DistillError(f"the best candidate did not certify: {reasons}")
+    save_gait(result.gait, args.out)
+    print(f"wrote {args.out} (certified; sign it with `snakegait-studio sign`)")
 
 
 def _search(args: argparse.Namespace) -> None:

@@ -1,0 +1,66 @@
+"""``snakegait-studio report``: the whole comparison on a reduced configuration, for real."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import matplotlib.image
+import pytest
+
+from studio.cli import main
+from studio.report import PROJECT_ROOT, QUICK, ReportSettings, figure_files
+from studio.rollout import file_hash
+
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.slow
+def test_the_quick_report_runs_end_to_end_and_every_figure_is_a_png(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "report"
+    assert main(["report", "--quick", "--out", str(out)]) == 0
+    text = (out / "REPORT.md").read_text()
+    figures = figure_files(out)
+    # Per robot: the K ablation, the joints and the paths; ACF's on EELS; the training curves.
+    names = {f.name for f in figures}
+    for robot in ("eels", "seels"):
+        assert {f"{robot}-k-ablation.png", f"{robot}-joints.png", f"{robot}-paths.png"} <= names
+    assert {"eels-acf.png", "training-curves.png"} <= names
+    for figure in figures:
+        assert figure.read_bytes()[:8] == PNG
+        height, width, _ = matplotlib.image.imread(figure).shape
+        assert height > 100 and width > 100
+    # One row per gait in each robot's table, each with a certification verdict.
+    for case in QUICK.cases:
+        section = text.split(f"## {case.robot}\n", 1)[1]
+        for label in ["RL policy", "RL + FFT", "RL + harmonic", "RL + LSR"] + [
+            label for label, _ in case.gaits
+        ]:
+            assert f"| {label}" in section, label
+    assert "| ACF (6 keyframes) |" in text.split("## seels\n")[0]
+    # Every artefact's hash is the file's, and the robustness tables name every variant.
+    for path, digest in re.findall(r"\| `([^`]+)` \| `(sha256:[0-9a-f]{64})` \|", text):
+        assert file_hash(PROJECT_ROOT / path) == digest
+    for variant in QUICK.variants:
+        assert variant.name in text
+    assert "wrote" in capsys.readouterr().out
+
+
+def test_an_existing_report_is_not_overwritten(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    (tmp_path / "REPORT.md").write_text("keep me\n")
+    assert main(["report", "--quick", "--out", str(tmp_path)]) == 2
+    assert "exists" in capsys.readouterr().err
+    assert (tmp_path / "REPORT.md").read_text() == "keep me\n"
+
+
+def test_settings_are_checked_and_figure_names_are_read_back(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="workers"):
+        ReportSettings(workers=0)
+    with pytest.raises(ValueError, match="no robots"):
+        ReportSettings(cases=())
+    (tmp_path / "REPORT.md").write_text("![a](a.png)\ntext [link](docs.md)\n![b](b.png)\n")
+    assert figure_files(tmp_path) == [tmp_path / "a.png", tmp_path / "b.png"]
