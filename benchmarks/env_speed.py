@@ -19,7 +19,7 @@ import time
 import mujoco
 import numpy as np
 
-from studio.envs import LineFollowConfig, LineFollowEnv
+from studio.task import LineFollowConfig, LineFollowEnv
 
 
 def measure(robot: str, steps: int, seed: int) -> tuple[float, float, int]:

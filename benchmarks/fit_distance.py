@@ -3,10 +3,10 @@
     python benchmarks/fit_distance.py ROLLOUT.npz [--k 1 2 4 8 16] [--modes harmonic independent]
 
 For each K and fourier mode (and the serpentoid once) it fits the rollout's guarded set-points
-(``studio.distill``), replays the gait closed-loop for the rollout's own duration
-(``studio.replay``: executor schedule, onboard guards) and prints the distance along the line
+(``studio.gaits.distill``), replays the gait closed-loop for the rollout's own duration
+(``studio.sim.replay``: executor schedule, onboard guards) and prints the distance along the line
 against the rollout's, with whether the gait would certify and the wall time of fit + certify
-(``studio.pipeline.distil``, the path every distillation takes).
+(``studio.gaits.pipeline.distil``, the path every distillation takes).
 """
 
 from __future__ import annotations
@@ -16,8 +16,8 @@ import time
 from pathlib import Path
 
 from shared.robot import load_robot
-from studio.pipeline import distil
-from studio.rollout import load_rollout
+from studio.gaits.pipeline import distil
+from studio.task.rollout import load_rollout
 
 
 def main() -> None:
@@ -30,7 +30,7 @@ def main() -> None:
         nargs="+",
         choices=["scale", "lowpass", "constrained"],
         default=["scale"],
-        help="how a fit is made certifiable (studio.distill.project); several: side by side",
+        help="how a fit is made certifiable (studio.gaits.distill.project); several: side by side",
     )
     parser.add_argument("--no-serpentoid", action="store_true")
     args = parser.parse_args()

@@ -18,11 +18,11 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from studio.envs import LineFollowConfig, LineFollowEnv
-from studio.envs.openloop_policy import open_loop_policy
 from studio.extras import require
-from studio.rollout import record_rollout
-from studio.rollout_cli import _env_config
+from studio.learn.policy import env_config
+from studio.task import LineFollowConfig, LineFollowEnv
+from studio.task.openloop_policy import open_loop_policy
+from studio.task.rollout import record_rollout
 
 STEPS_S = (0.002, 0.005, 0.010)
 
@@ -56,7 +56,7 @@ def main() -> int:
                 env = LineFollowEnv(robot, config)
                 act = open_loop_policy(env)
             else:
-                settings = replace(_env_config(policy, None), physics_dt=dt, max_steps=args.steps)
+                settings = replace(env_config(policy, None), physics_dt=dt, max_steps=args.steps)
                 env = LineFollowEnv(robot, settings)
                 model = models.setdefault(policy, PPO.load(policy, device="cpu"))
 

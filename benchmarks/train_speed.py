@@ -27,7 +27,7 @@ from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-from studio.train import TrainConfig, new_model  # after the thread setting
+from studio.learn.train import TrainConfig, new_model  # after the thread setting
 
 
 def measure(robot: str, config_path: str, vec_env: str, blocks: int, steps: int) -> dict:

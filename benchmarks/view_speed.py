@@ -3,7 +3,8 @@
     python benchmarks/view_speed.py [--minutes 10] [--rate-hz 100] [--robot eels]
 
 Writes a synthetic onboard log (candump: every joint's MIT command and reply each cycle, a
-travelling-wave gait; an events file), converts it with ``studio.view`` and prints a table.
+travelling-wave gait; an events file), converts it with ``studio.view.recording`` and prints a
+table.
 Targets (the rerun issue): a 10-minute log at 100 Hz in ≤ 30 s, into ≤ 50 MB.
 """
 
@@ -19,7 +20,7 @@ import numpy as np
 
 from shared.mit import MitRanges, encode_commands, encode_replies
 from shared.robot import load_robot
-from studio.view import load_run, write_recording
+from studio.view.recording import load_run, write_recording
 
 
 def write_log(folder: Path, robot_name: str, minutes: float, rate_hz: float) -> int:

@@ -21,8 +21,8 @@ from pathlib import Path
 
 from stable_baselines3 import PPO
 
-from studio.envs import LineFollowConfig
-from studio.train import evaluate
+from studio.learn.train import evaluate
+from studio.task import LineFollowConfig
 
 ZOO = Path(__file__).resolve().parents[1] / "studio" / "zoo"
 TARGET_DIVERGENCE = 0.5  # m, the RL issue's limit

@@ -9,7 +9,7 @@
    the signed gait in another — on SocketCAN ``vcan0`` when the kernel has it, else on the
    ``unixcan`` python-can interface (shared/unixcan.py) between the two processes;
 4. the bus run measured from firmware_sim's ground truth with the same function as the studio's
-   replay (``studio.replay.line_coordinates``), and the two compared.
+   replay (``studio.sim.replay.line_coordinates``), and the two compared.
 
 Everything goes under ``--out``: rollout.npz, gait.json(.minisig), keys/ (the DEMO secret key),
 trusted-keys/ (its public half, what the robot would hold), onboard/ (can.log, events.jsonl),
@@ -40,12 +40,11 @@ from shared.gaitfile import GaitFile, save_gait
 from shared.gaitsig import sign_gait
 from shared.minisign import generate_key, write_key_pair
 from shared.robot import RobotDescription, load_robot
-from studio.gait_cli import certification_summary, fit_summary
-from studio.pipeline import distil, gait_id
-from studio.replay import line_coordinates, link_centre
-from studio.rollout import file_hash, load_rollout, record_rollout, save_rollout
-from studio.rollout_cli import policy_in_env
-from studio.sim import SnakePhysics
+from studio.gaits.pipeline import certification_summary, distil, fit_summary, gait_id
+from studio.learn.policy import policy_in_env
+from studio.sim.physics import SnakePhysics
+from studio.sim.replay import line_coordinates, link_centre
+from studio.task.rollout import file_hash, load_rollout, record_rollout, save_rollout
 
 ZOO = Path(__file__).resolve().parent / "zoo"
 VCAN = "vcan0"

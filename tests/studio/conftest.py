@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from studio.view import rerun_command
+from studio.view.recording import rerun_command
 
 
 @pytest.fixture

@@ -17,7 +17,7 @@ import pytest
 from shared.gaiteval import coefficients
 from shared.gaitfile import check_gait_for_robot, dump_gait, parse_gait
 from shared.robot import load_robot
-from studio.acf import (
+from studio.gaits.acf import (
     ACFResult,
     BackboneWave,
     acf_gait,
@@ -28,9 +28,9 @@ from studio.acf import (
     sidewinding_backbone,
     windup_events,
 )
-from studio.certify import certify
-from studio.kinematics import chain_points
-from studio.openloop import universal_joint_sidewinding
+from studio.gaits.certify import certify
+from studio.sim.kinematics import chain_points
+from studio.task.openloop import universal_joint_sidewinding
 
 EELS = load_robot("eels")
 SEELS = load_robot("seels")

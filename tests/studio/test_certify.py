@@ -1,4 +1,5 @@
-"""studio.certify and the fit → certify → sign commands: what is refused, and what verifies."""
+"""studio.gaits.certify and the fit → certify → sign commands: what is refused, and what
+verifies."""
 
 from __future__ import annotations
 
@@ -14,9 +15,9 @@ import pytest
 from onboard.cli import main as onboard_main
 from shared.gaitfile import GaitFile, load_gait, parse_gait
 from shared.robot import load_robot
-from studio.certify import certify, sustained_tracking_error
-from studio.cli import main as studio_main
-from studio.openloop import serpentoid_sidewinding_gait
+from studio.cli.app import main as studio_main
+from studio.gaits.certify import certify, sustained_tracking_error
+from studio.task.openloop import serpentoid_sidewinding_gait
 
 REPO = Path(__file__).resolve().parents[2]
 

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from shared.robot import load_robot
-from studio.chassis import ChassisFrame, chassis_track, virtual_chassis
-from studio.openloop import run_open_loop, serpentoid_sidewinding
+from studio.sim.chassis import ChassisFrame, chassis_track, virtual_chassis
+from studio.task.openloop import run_open_loop, serpentoid_sidewinding
 
 
 def _rotation(rng: np.random.Generator) -> np.ndarray:

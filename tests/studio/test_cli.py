@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from studio.cli import main
+from studio.cli.app import main
 
 BIN = Path(sys.executable).parent
 
@@ -59,7 +59,7 @@ def test_openloop_rollout_and_demo_start_without_torch() -> None:
     """`rollout openloop` and the demo's modules import no learning library (torch takes ~2 s
     to import); only loading a policy .zip does."""
     code = (
-        "import sys, studio.rollout_cli, studio.demo, studio.envs.openloop_policy\n"
+        "import sys, studio.cli.rollout, studio.demo, studio.task.openloop_policy\n"
         "print(sorted(m for m in ('torch', 'stable_baselines3') if m in sys.modules))"
     )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

@@ -9,7 +9,7 @@ import pytest
 from rerun.chunk import RrdReader
 
 from shared.robot import load_robot
-from studio.cli import main
+from studio.cli.app import main
 from studio.demo import ZOO, default_sources
 
 

@@ -1,4 +1,4 @@
-"""Projection of a fit into the certified limits (studio.distill): never outside them."""
+"""Projection of a fit into the certified limits (studio.gaits.distill): never outside them."""
 
 from __future__ import annotations
 
@@ -7,15 +7,15 @@ import pytest
 
 from shared.gaiteval import GaitCoefficients, gait_bounds, positions
 from shared.robot import load_robot
-from studio.certify import acceleration_limits
-from studio.distill import (
+from studio.gaits.certify import acceleration_limits
+from studio.gaits.distill import (
     ENVELOPE_HEADROOM,
     RATE_HEADROOM,
     commensurate,
     project,
     scale_into_limits,
 )
-from studio.fit import Fit, fit_fourier, fundamental_frequency
+from studio.gaits.fit import Fit, fit_fourier, fundamental_frequency
 
 ROBOT = load_robot("seels")
 

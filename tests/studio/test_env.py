@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from studio.envs import ENV_IDS, LineFollowConfig, LineFollowEnv
+from studio.task import ENV_IDS, LineFollowConfig, LineFollowEnv
 
 
 @pytest.mark.parametrize("robot", ["eels", "seels"])

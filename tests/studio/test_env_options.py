@@ -13,10 +13,10 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 from shared.gaiteval import GaitCoefficients, coefficients, positions
 from shared.gaitfile import load_gait
 from shared.robot import load_robot
-from studio.envs import LineFollowConfig, LineFollowEnv
-from studio.openloop import FREQUENCY_HZ, open_loop_gait
-from studio.search import gait_with
-from studio.warmstart import clone, collect_demonstrations, demonstration_period
+from studio.gaits.search import gait_with
+from studio.learn.warmstart import clone, collect_demonstrations, demonstration_period
+from studio.task import LineFollowConfig, LineFollowEnv
+from studio.task.openloop import FREQUENCY_HZ, open_loop_gait
 
 
 def test_linear_hold_sweeps_from_the_previous_setpoint() -> None:

@@ -1,4 +1,4 @@
-"""studio.fit: known sums of sines and serpentoids are recovered; the transient is found."""
+"""studio.gaits.fit: known sums of sines and serpentoids are recovered; the transient is found."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from shared.gaiteval import positions
-from studio.fit import (
+from studio.gaits.fit import (
     dominant_harmonic,
     fit_fourier,
     fit_serpentoid,

@@ -1,4 +1,4 @@
-"""studio.kinematics against MuJoCo's own link positions."""
+"""studio.sim.kinematics against MuJoCo's own link positions."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from shared.robot import load_robot
-from studio.kinematics import chain_points, link_centres
-from studio.sim import SnakePhysics
+from studio.sim.kinematics import chain_points, link_centres
+from studio.sim.physics import SnakePhysics
 
 
 @pytest.mark.parametrize("name", ["eels", "seels"])

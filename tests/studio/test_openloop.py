@@ -15,8 +15,8 @@ import pytest
 from shared.gaiteval import coefficients, positions
 from shared.gaitfile import dump_gait, parse_gait
 from shared.robot import load_robot
-from studio.metrics import average_speed, travel_angle_deg
-from studio.openloop import (
+from studio.task.metrics import average_speed, travel_angle_deg
+from studio.task.openloop import (
     SidewindingWave,
     run_open_loop,
     serpentoid_sidewinding,

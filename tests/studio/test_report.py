@@ -8,9 +8,9 @@ from pathlib import Path
 import matplotlib.image
 import pytest
 
-from studio.cli import main
-from studio.report import PROJECT_ROOT, QUICK, ReportSettings, figure_files
-from studio.rollout import file_hash
+from studio.cli.app import main
+from studio.task.rollout import file_hash
+from studio.view.report import PROJECT_ROOT, QUICK, ReportSettings, figure_files
 
 PNG = b"\x89PNG\r\n\x1a\n"
 

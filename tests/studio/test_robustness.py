@@ -10,8 +10,7 @@ import pytest
 
 from shared.gaitfile import GaitFile
 from shared.robot import load_robot
-from studio.replay import line_coordinates, replay_gait
-from studio.robustness import (
+from studio.gaits.robustness import (
     STANDARD_VARIANTS,
     VariantResult,
     body_heading,
@@ -23,7 +22,8 @@ from studio.robustness import (
     worst_case,
     wrap_angle,
 )
-from studio.sim import CapsuleKind, ModelVariant, SnakePhysics
+from studio.sim.physics import CapsuleKind, ModelVariant, SnakePhysics
+from studio.sim.replay import line_coordinates, replay_gait
 
 GAITS = Path(__file__).resolve().parents[2] / "gaits"
 SHORT = 3.0  # s of gait per replay: enough for the variants to differ

@@ -6,9 +6,15 @@ import numpy as np
 import pytest
 
 from shared.robot import load_robot
-from studio.envs import LineFollowConfig, LineFollowEnv
-from studio.openloop import serpentoid_sidewinding
-from studio.rollout import file_hash, load_rollout, record_rollout, rollout_report, save_rollout
+from studio.task import LineFollowConfig, LineFollowEnv
+from studio.task.openloop import serpentoid_sidewinding
+from studio.task.rollout import (
+    file_hash,
+    load_rollout,
+    record_rollout,
+    rollout_report,
+    save_rollout,
+)
 
 
 def _open_loop_policy(env: LineFollowEnv):  # type: ignore[no-untyped-def]

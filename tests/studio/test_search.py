@@ -1,4 +1,4 @@
-"""CMA-ES direct search in the certified space (studio.search), on real replays."""
+"""CMA-ES direct search in the certified space (studio.gaits.search), on real replays."""
 
 from __future__ import annotations
 
@@ -11,9 +11,9 @@ import pytest
 from shared.gaiteval import GaitCoefficients, coefficients, gait_bounds, positions
 from shared.gaitfile import load_gait
 from shared.robot import load_robot
-from studio.cli import main
-from studio.distill import scale_into_limits
-from studio.search import SearchSettings, candidate, evaluate_gait, gait_with, search
+from studio.cli.app import main
+from studio.gaits.distill import scale_into_limits
+from studio.gaits.search import SearchSettings, candidate, evaluate_gait, gait_with, search
 
 ROBOT = load_robot("seels")
 

@@ -1,4 +1,4 @@
-"""The tuned eq. 1 serpentoid baseline (studio.serpentoid_tune), on real replays."""
+"""The tuned eq. 1 serpentoid baseline (studio.gaits.serpentoid_tune), on real replays."""
 
 from __future__ import annotations
 
@@ -12,11 +12,10 @@ import pytest
 from shared.gaiteval import coefficients, gait_bounds, positions
 from shared.gaitfile import load_gait
 from shared.robot import load_robot
-from studio.certify import bound_checks
-from studio.cli import main
-from studio.openloop import serpentoid_sidewinding_gait
-from studio.search import FAILED
-from studio.serpentoid_tune import (
+from studio.cli.app import main
+from studio.gaits.certify import bound_checks
+from studio.gaits.search import FAILED
+from studio.gaits.serpentoid_tune import (
     Eq1Parameters,
     eq1_gait,
     eq1_parameters,
@@ -26,6 +25,7 @@ from studio.serpentoid_tune import (
     search_box,
     tune_serpentoid,
 )
+from studio.task.openloop import serpentoid_sidewinding_gait
 
 SEELS = load_robot("seels")
 EELS = load_robot("eels")

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from shared.robot import load_robot
-from studio.sim import DivergenceError, SnakePhysics
+from studio.sim.physics import DivergenceError, SnakePhysics
 
 
 @pytest.fixture

@@ -12,9 +12,8 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from studio.cli import main
-from studio.envs import LineFollowConfig, LineFollowEnv
-from studio.train import (
+from studio.cli.app import main
+from studio.learn.train import (
     CONFIG_DIR,
     TrainConfig,
     TrainSettings,
@@ -22,6 +21,7 @@ from studio.train import (
     is_better,
     train,
 )
+from studio.task import LineFollowConfig, LineFollowEnv
 
 
 @pytest.mark.parametrize("robot", ["eels", "seels"])
@@ -222,7 +222,7 @@ def test_blocks_train_the_same_network_as_dummy(tmp_path: Path) -> None:
 
 
 def test_a_run_knows_its_robot_for_resume(tmp_path: Path) -> None:
-    from studio.train import run_robot  # noqa: PLC0415
+    from studio.learn.train import run_robot  # noqa: PLC0415
 
     (tmp_path / "command.txt").write_text(
         "snakegait-studio train --robot seels --config c.toml --out run\nseed 1\n"

@@ -1,4 +1,4 @@
-"""studio.vecenv.BlockVecEnv: the same numbers as SB3's DummyVecEnv, on worker processes."""
+"""studio.learn.vecenv.BlockVecEnv: the same numbers as SB3's DummyVecEnv, on worker processes."""
 
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ import pytest
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from studio.envs import LineFollowConfig, LineFollowEnv
-from studio.vecenv import BlockVecEnv
+from studio.learn.vecenv import BlockVecEnv
+from studio.task import LineFollowConfig, LineFollowEnv
 
 # Short episodes, so auto-resets happen inside the compared stretch.
 CONFIG = LineFollowConfig(max_steps=7)

@@ -1,4 +1,5 @@
-"""studio.view: recordings of a rollout and of onboard logs, read back with rerun's own reader."""
+"""studio.view.recording: recordings of a rollout and of onboard logs, read back with rerun's own
+reader."""
 
 from __future__ import annotations
 
@@ -13,11 +14,11 @@ from rerun.chunk import RrdReader
 
 from shared.mit import MitRanges, encode_commands, encode_replies
 from shared.robot import load_robot
-from studio.cli import main as studio_main
-from studio.envs import LineFollowConfig, LineFollowEnv
-from studio.envs.openloop_policy import open_loop_policy
-from studio.rollout import load_rollout, record_rollout, save_rollout
-from studio.view import _hold_last, load_run, rerun_command
+from studio.cli.app import main as studio_main
+from studio.task import LineFollowConfig, LineFollowEnv
+from studio.task.openloop_policy import open_loop_policy
+from studio.task.rollout import load_rollout, record_rollout, save_rollout
+from studio.view.recording import _hold_last, load_run, rerun_command
 
 pytestmark = pytest.mark.usefixtures("quiet_home")
 

@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 from stable_baselines3 import PPO
 
-from studio.envs import LineFollowConfig, LineFollowEnv
-from studio.rollout import record_rollout, rollout_report
+from studio.task import LineFollowConfig, LineFollowEnv
+from studio.task.rollout import record_rollout, rollout_report
 
 ZOO = Path(__file__).resolve().parents[2] / "studio" / "zoo"
 ENTRIES = sorted(p for p in ZOO.glob("*") if (p / "policy.zip").exists()) if ZOO.exists() else []

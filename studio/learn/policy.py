@@ -1,9 +1,11 @@
-"""``snakegait-studio rollout``: a trained policy's deterministic rollout and its metrics."""
+"""A policy as a function of its env: a trained PPO ``.zip``, or the hand-made gait.
+
+Used by ``rollout``, the demo and the report; PPO (stable-baselines3, torch) is imported only
+for a ``.zip``, so the hand-made gait runs without the learning libraries.
+"""
 
 from __future__ import annotations
 
-import argparse
-import json
 from dataclasses import replace
 from pathlib import Path
 
@@ -11,13 +13,15 @@ import numpy as np
 import numpy.typing as npt
 
 from shared.robot import RobotDescription
-from studio.envs import LineFollowConfig, LineFollowEnv
-from studio.envs.openloop_policy import open_loop_policy
 from studio.extras import require
-from studio.rollout import Policy, file_hash, record_rollout, rollout_report, save_rollout
+from studio.task import LineFollowConfig, LineFollowEnv
+from studio.task.openloop_policy import open_loop_policy
+from studio.task.rollout import Policy, file_hash
+
+OPENLOOP = "openloop"  # the policy argument that names the hand-made gait
 
 
-def _env_config(policy: Path, explicit: Path | None) -> LineFollowConfig:
+def env_config(policy: Path, explicit: Path | None) -> LineFollowConfig:
     """The env a policy ran in (``explicit``, else its run's ``config.toml``), at the robot
     description's own physics step: a coarser training step is for training only."""
     if explicit is not None:
@@ -26,9 +30,6 @@ def _env_config(policy: Path, explicit: Path | None) -> LineFollowConfig:
         beside = policy.parent / "config.toml"
         config = LineFollowConfig.from_toml(beside) if beside.exists() else LineFollowConfig()
     return replace(config, physics_dt=0.0)
-
-
-OPENLOOP = "openloop"  # the policy argument that names the hand-made gait
 
 
 def openloop_config() -> LineFollowConfig:
@@ -43,7 +44,8 @@ def policy_in_env(
     """The env a policy runs in, the policy as a function, and its hash (None for openloop).
 
     ``policy`` is a PPO ``.zip`` (env settings: ``config``, else the run's ``config.toml``
-    beside it) or :data:`OPENLOOP` (env: ``config``, else :func:`openloop_config`)."""
+    beside it) or :data:`OPENLOOP` (env: ``config``, else :func:`openloop_config`).  Raises
+    FileNotFoundError for a missing policy file."""
     if str(policy) == OPENLOOP:
         settings = LineFollowConfig.from_toml(config) if config else openloop_config()
         env = LineFollowEnv(robot, settings)
@@ -51,31 +53,10 @@ def policy_in_env(
     path = Path(policy)
     if not path.exists():
         raise FileNotFoundError(f"{path}: no such policy file")
-    env = LineFollowEnv(robot, _env_config(path, config))
+    env = LineFollowEnv(robot, env_config(path, config))
     model = require("stable_baselines3").PPO.load(path, device="cpu")
 
     def act(obs: npt.NDArray[np.float32]) -> npt.ArrayLike:
         return model.predict(obs, deterministic=True)[0]  # type: ignore[no-any-return]
 
     return env, act, file_hash(path)
-
-
-def main_rollout(args: argparse.Namespace) -> int:
-    env, act, policy_hash = policy_in_env(args.robot, args.policy, args.config)
-    rollout = record_rollout(env, act, seed=args.seed, steps=args.steps, policy_hash=policy_hash)
-    digest = save_rollout(rollout, args.out)
-    twist = [i for i, j in enumerate(env.robot.joints) if j.kind == "twist"]
-    report = rollout_report(rollout, twist)
-    print(
-        json.dumps(
-            {
-                "rollout": str(args.out),
-                "rollout_hash": digest,
-                "end": rollout.meta["end"],
-                **report.as_dict(),
-                "failures": report.failures,
-            },
-            indent=2,
-        )
-    )
-    return 0

@@ -3,7 +3,7 @@
 The product of the studio is a certified formula, so an evaluation scores what that formula does
 (``[train] select_on = "distilled"``): the nominal rollout (the description's own physics step,
 whatever step training used) is distilled (fourier, K harmonics of one fundamental), certified
-and replayed by :mod:`studio.pipeline`; ``eval_draws`` more rollouts draw friction µ ∈ U(0.8,
+and replayed by :mod:`studio.gaits.pipeline`; ``eval_draws`` more rollouts draw friction µ ∈ U(0.8,
 1.2) and the start yaw, and the policy is judged on the *worst* of them (a gait that only keeps
 the line on one draw is no gait).  The smoothness figures of issue 15 are recorded too: the share
 of guard-clamped joint-cycles, and the share of the set-points' power below 2 Hz.
@@ -16,10 +16,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
 
-from studio.envs import LineFollowConfig, LineFollowEnv
-from studio.metrics import SidewindingReport, power_share_below
-from studio.pipeline import distil
-from studio.rollout import Rollout, record_rollout, rollout_report
+from studio.gaits.pipeline import distil
+from studio.task import LineFollowConfig, LineFollowEnv
+from studio.task.metrics import SidewindingReport, power_share_below
+from studio.task.rollout import Rollout, record_rollout, rollout_report
 
 LOW_POWER_HZ = 2.0
 DRAW_FRICTION = (0.8, 1.2)

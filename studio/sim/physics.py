@@ -57,7 +57,7 @@ CapsuleKind = Literal["overlap", "link"]
 
 @dataclass(frozen=True)
 class ModelVariant:
-    """A model a real robot may differ from the description by (``studio.robustness``).
+    """A model a real robot may differ from the description by (``studio.gaits.robustness``).
 
     ``friction``: absolute µ on every geom, or None for the description's.  ``capsules``:
     "overlap" (the description's: each capsule's axis is one link long, so its caps reach a
@@ -143,9 +143,9 @@ class SnakePhysics:
     command_rate_hz: float = 100.0
     friction: float | None = None  # overrides the description's µ (domain randomisation)
     # s per MuJoCo step; None: the robot description's (the truth).  Training may take a
-    # coarser one (studio.envs.LineFollowConfig.physics_dt); nothing that certifies does.
+    # coarser one (studio.task.LineFollowConfig.physics_dt); nothing that certifies does.
     timestep: float | None = None
-    # A perturbed model (studio.robustness); None: the description's.  Its µ, when it gives
+    # A perturbed model (studio.gaits.robustness); None: the description's.  Its µ, when it gives
     # one, is the µ (give it here or in ``friction``, not both).
     variant: ModelVariant | None = None
     model: object = field(init=False)

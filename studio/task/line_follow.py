@@ -3,7 +3,7 @@
 A heading line runs from G_start (the virtual chassis origin at reset) for ``goal_distance``
 metres in the direction ``line_yaw_offset`` from the robot's initial body axis (default 90°: a
 sidewinder moves broadside).  Each step the policy gives a desired angle for every joint; they go
-through the onboard guards at the command rate into the PD actuators (``studio.sim``).
+through the onboard guards at the command rate into the PD actuators (``studio.sim.physics``).
 
 Observation (eq. 7 plus the joint rates the text mentions), float32, each entry clipped to
 ±``observation_clip``; J joints in robot order:
@@ -51,12 +51,12 @@ import numpy.typing as npt
 
 from onboard.schedule import RampWindows, smoothstep
 from shared.robot import RobotDescription, load_robot
-from studio.chassis import ChassisFrame, roll_increment, virtual_chassis
-from studio.envs.config import LineFollowConfig
 from studio.extras import require
-from studio.openloop import FREQUENCY_HZ as BASE_FREQUENCY_HZ
-from studio.openloop import ramped_open_loop
-from studio.sim import DivergenceError, SnakePhysics
+from studio.sim.chassis import ChassisFrame, roll_increment, virtual_chassis
+from studio.sim.physics import DivergenceError, SnakePhysics
+from studio.task.config import LineFollowConfig
+from studio.task.openloop import FREQUENCY_HZ as BASE_FREQUENCY_HZ
+from studio.task.openloop import ramped_open_loop
 
 gym = require("gymnasium")
 spaces = gym.spaces

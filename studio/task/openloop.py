@@ -26,8 +26,8 @@ from onboard.schedule import RampWindows, smoothstep
 from shared.gaiteval import coefficients, positions
 from shared.gaitfile import GaitFile, Provenance, RobotRef, SerpentoidForm, SerpentoidJoint
 from shared.robot import RobotDescription, description_hash
-from studio.chassis import virtual_chassis
-from studio.sim import SnakePhysics
+from studio.sim.chassis import virtual_chassis
+from studio.sim.physics import SnakePhysics
 
 FloatArray = npt.NDArray[np.float64]
 SetpointFn = Callable[[FloatArray], FloatArray]  # t (time,) -> set-points (time, joint)
@@ -109,7 +109,7 @@ def serpentoid_sidewinding_gait(
         ramp_out=2.0,
         provenance=Provenance(
             created_at="2026-12-13T00:00:00Z",
-            code_version="studio.openloop",
+            code_version="studio.task.openloop",
             note="hand-made serpentoid sidewinder (pitch 0.4, yaw 0.8 rad, 0.5 Hz)",
         ),
     )

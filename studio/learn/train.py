@@ -9,7 +9,7 @@
 * ``learning_curve.csv`` and ``learning_curve.png``: timesteps, wall time, training reward,
   and the deterministic evaluation rollout's sidewinding metrics
 * ``warm_start.json``: the behaviour-cloning losses, when ``[train] warm_start`` is set
-  (``studio.warmstart``)
+  (``studio.learn.warmstart``)
 * ``best_policy.zip`` + ``best_metrics.json``: the best evaluation by counting speed *among
   rollouts that pass the sidewinding metrics* (none is written until one passes).  With
   ``[train] speed_tie`` > 0, an evaluation within that many m/s of the fastest passing one counts
@@ -39,14 +39,14 @@ import numpy as np
 
 from shared.gaitfile import load_gait
 from shared.robot import load_robot
-from studio.envs import LineFollowConfig, LineFollowEnv
 from studio.extras import require
-from studio.metrics import SidewindingReport
-from studio.rollout import record_rollout, rollout_report
+from studio.task import LineFollowConfig, LineFollowEnv
+from studio.task.metrics import SidewindingReport
+from studio.task.rollout import record_rollout, rollout_report
 
 BaseCallback = require("stable_baselines3.common.callbacks").BaseCallback
 
-CONFIG_DIR = Path(__file__).resolve().parent / "configs"
+CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
 PROJECT_ROOT = CONFIG_DIR.parents[1]
 
 
@@ -70,7 +70,7 @@ class PPOSettings:
 class TrainSettings:
     total_timesteps: int = 2_000_000
     # "blocks" (the copies cut into vec_blocks blocks, one in this process and the others in
-    # worker processes: studio.vecenv), "subproc" (one process per copy) or "dummy" (one
+    # worker processes: studio.learn.vecenv), "subproc" (one process per copy) or "dummy" (one
     # after the other in this process).
     vec_env: str = "blocks"
     vec_blocks: int = 2
@@ -78,7 +78,7 @@ class TrainSettings:
     eval_every: int = 50_000  # timesteps
     checkpoint_minutes: float = 5.0
     eval_seed: int = 0
-    # Opt-in curriculum (studio.warmstart): "openloop" clones the hand-made gait before PPO,
+    # Opt-in curriculum (studio.learn.warmstart): "openloop" clones the hand-made gait before PPO,
     # "gait" the gait file warm_start_gait (relative to the project root, or absolute).
     warm_start: str = "none"
     warm_start_gait: str = ""
@@ -92,7 +92,7 @@ class TrainSettings:
     # m/s: passing evaluations this close to the fastest one tie; the straighter wins the tie.
     speed_tie: float = 0.0
     # "speed": keep the fastest passing evaluation (speed_tie above); "distilled": keep the
-    # one whose certified distilled gait does best (studio.evaluation): every evaluation then
+    # one whose certified distilled gait does best (studio.learn.evaluation): every evaluation then
     # distils its rollout (fourier, distil_k harmonics), certifies and replays it.
     select_on: str = "speed"
     distil_k: int = 4
@@ -217,7 +217,7 @@ CSV_FIELDS = (
     "lateral_divergence",
     "max_abs_twist",
     "steps",
-    # select_on = "distilled" only (studio.evaluation.Evaluation.row):
+    # select_on = "distilled" only (studio.learn.evaluation.Evaluation.row):
     "clamp_share",
     "power_below_2hz",
     "draws_pass",
@@ -279,7 +279,7 @@ def make_vec_env(robot: str, config: TrainConfig, seed: int) -> Any:
     ``seed``."""
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
-    from studio.vecenv import BlockVecEnv
+    from studio.learn.vecenv import BlockVecEnv
 
     factories = [_make_env(robot, config.env, seed * 1000 + i) for i in range(config.ppo.n_envs)]
     settings = config.train
@@ -340,7 +340,7 @@ def _load_parameters(model: Any, path: Path) -> None:
 
 
 def _warm_start(model: Any, robot: str, config: TrainConfig, seed: int, out: Path) -> None:
-    from studio.warmstart import clone, collect_demonstrations
+    from studio.learn.warmstart import clone, collect_demonstrations
 
     t = config.train
     started = time.monotonic()
@@ -428,7 +428,7 @@ class _Progress(BaseCallback):  # type: ignore[misc]
         t = self.config.train
         evaluation = None
         if t.select_on == "distilled":
-            from studio.evaluation import evaluate_policy
+            from studio.learn.evaluation import evaluate_policy
 
             evaluation = evaluate_policy(
                 lambda obs: self.model.predict(obs, deterministic=True)[0],
@@ -463,7 +463,7 @@ class _Progress(BaseCallback):  # type: ignore[misc]
                 writer.writeheader()
             writer.writerow(row)
         if evaluation is not None:
-            from studio.evaluation import distilled_better
+            from studio.learn.evaluation import distilled_better
 
             better = distilled_better(evaluation, self.best_score)
         else:

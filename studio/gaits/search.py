@@ -3,7 +3,7 @@
 The obvious reviewer's question of the method — is RL needed, or only a good start? — and a way
 to close the distillation gap: start from a gait (the distilled RL gait, a tuned serpentoid, the
 hand-made one) and let CMA-ES (the ``cma`` package) move it, judged only by what certification
-judges — the closed-loop replay through the onboard guards (``studio.replay``).
+judges — the closed-loop replay through the onboard guards (``studio.sim.replay``).
 
 Search space, 2J numbers for J joints: each joint's offset β_j (in units of ``offset_step``
 rad) and the logarithm of a scale on its amplitudes.  Frequencies and phases stay, so the wave
@@ -13,7 +13,7 @@ time by ``phase_step`` rad of its fundamental per unit (every component by its o
 the joint's waveform keeps its shape): that moves the wave's spatial phase between joints, which
 sets the direction a sidewinder travels relative to its body.
 
-Every candidate is first made certifiable by its bounds (``studio.distill
+Every candidate is first made certifiable by its bounds (``studio.gaits.distill
 .scale_into_limits``: offsets into the envelope, amplitudes within the rate and acceleration
 limits), so the search never leaves the certified space.
 
@@ -23,7 +23,7 @@ with ``frictions`` set, the worst of that over one replay per ground friction µ
 keeps to the line on one µ may turn off it on another: this asks for one that holds on all),
 and ``FAILED`` when the replay diverged, a guard clamped, or the tracking error the executor
 watches went past what certification allows.  The best candidate is certified in full at the
-end (:func:`studio.certify.certify`), so what comes out is a certified gait or a refusal.
+end (:func:`studio.gaits.certify.certify`), so what comes out is a certified gait or a refusal.
 """
 
 from __future__ import annotations
@@ -39,11 +39,11 @@ import numpy.typing as npt
 from shared.gaiteval import GaitCoefficients, coefficients
 from shared.gaitfile import GaitFile
 from shared.robot import RobotDescription
-from studio.certify import Certification, certify, replay_checks
-from studio.distill import fourier_form, ramps, scale_into_limits
 from studio.extras import require
-from studio.replay import Replay, replay_gait
-from studio.sim import ModelVariant
+from studio.gaits.certify import Certification, certify, replay_checks
+from studio.gaits.distill import fourier_form, ramps, scale_into_limits
+from studio.sim.physics import ModelVariant
+from studio.sim.replay import Replay, replay_gait
 
 FloatArray = npt.NDArray[np.float64]
 FAILED = -1e3  # score of a candidate whose replay would not certify
@@ -179,7 +179,7 @@ def search(
 
     def make(x: FloatArray) -> GaitFile:
         projected, _ = scale_into_limits(candidate(c0, x, settings), robot)
-        note = f"CMA-ES direct search from {base_id} (studio.search)"
+        note = f"CMA-ES direct search from {base_id} (studio.gaits.search)"
         return gait_with(gait, projected, robot, f"{base_id}-cma", note)
 
     size = settings.dimensions(n)

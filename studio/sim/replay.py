@@ -1,7 +1,8 @@
 """Closed-loop replay of a gait file in MuJoCo, commanded exactly as the onboard executor does.
 
 The executor's schedule (``onboard.schedule``: ramp-in from the measured pose, the gait, ramp-out
-to zero) at its default rate, through the onboard guards (``studio.sim.SnakePhysics``), into the
+to zero) at its default rate, through the onboard guards (``studio.sim.physics.SnakePhysics``),
+into the
 PD actuators.  The robot starts at rest, straight, heading along world x; the heading line is the
 line-following task's (``LineFollowConfig.line_yaw_offset`` from the body axis, through the
 starting centre of the links), so a replay's distance is comparable with the RL rollout's.
@@ -23,11 +24,13 @@ from onboard.schedule import RampWindows, ramp_in_target, ramp_out_target
 from shared.gaiteval import coefficients, evaluate
 from shared.gaitfile import GaitFile, ReplayMetrics
 from shared.robot import RobotDescription
-from studio.envs.config import LineFollowConfig
-from studio.sim import DivergenceError, ModelVariant, SnakePhysics
+from studio.sim.physics import DivergenceError, ModelVariant, SnakePhysics
 
 FloatArray = npt.NDArray[np.float64]
 DEFAULT_DURATION = 30.0  # s of gait replayed when the file says "periodic"
+# rad: the heading line relative to the robot's initial body axis (a sidewinder moves sideways);
+# the task's default (``studio.task.config.LineFollowConfig.line_yaw_offset``) is this.
+LINE_YAW_OFFSET = math.pi / 2
 
 
 def link_centre(links: FloatArray, masses: FloatArray) -> FloatArray:
@@ -36,7 +39,7 @@ def link_centre(links: FloatArray, masses: FloatArray) -> FloatArray:
 
 
 def line_coordinates(
-    origins: FloatArray, line_yaw_offset: float = LineFollowConfig.line_yaw_offset
+    origins: FloatArray, line_yaw_offset: float = LINE_YAW_OFFSET
 ) -> tuple[FloatArray, FloatArray]:
     """(along, across) of chassis origins (time, 3) relative to the heading line through the
     first one, at ``line_yaw_offset`` from world x (the robot's initial body axis), m."""
@@ -84,7 +87,7 @@ def replay_gait(
 ) -> Replay:
     """Ramp-in, ``duration`` s of gait (default: the file's, or 30 s when periodic), ramp-out.
 
-    ``variant``: a perturbed model (``studio.sim.ModelVariant``); None, the description's.
+    ``variant``: a perturbed model (``studio.sim.physics.ModelVariant``); None, the description's.
     ``observer`` is called with the physics once per row of the returned replay (the state
     before the ramp-in, then after every command cycle), to record what the replay does not.
     """

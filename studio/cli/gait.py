@@ -20,12 +20,13 @@ from shared.gaitfile import GaitFile, load_gait, save_gait
 from shared.gaitsig import sign_gait
 from shared.minisign import SecretKey, generate_key, key_id_hex, load_secret_key, write_key_pair
 from shared.robot import RobotDescription, load_robot
-from studio.certify import Certification, certify
-from studio.distill import FitSummary, fit_rollout, gait_from_fit
-from studio.pipeline import distil, gait_id
-from studio.rollout import Rollout, file_hash, load_rollout
-from studio.search import PHASE_STEP, SearchSettings, search
-from studio.serpentoid_tune import tune_serpentoid
+from studio.cli.args import add_fit
+from studio.gaits.certify import Certification, certify
+from studio.gaits.distill import FitSummary
+from studio.gaits.pipeline import certification_summary, distil, fit_gait, fit_summary
+from studio.gaits.search import PHASE_STEP, SearchSettings, search
+from studio.gaits.serpentoid_tune import tune_serpentoid
+from studio.task.rollout import Rollout, file_hash, load_rollout
 
 
 class DistillError(SnakegaitError):
@@ -33,40 +34,12 @@ class DistillError(SnakegaitError):
 
 
 def add_commands(commands: argparse._SubParsersAction, robots: str) -> None:  # type: ignore[type-arg]
-    def fit_options(p: argparse.ArgumentParser) -> None:
-        p.add_argument("rollout", type=Path, help="rollout file (.npz) from `rollout`")
-        p.add_argument(
-            "--form",
-            choices=("fourier", "serpentoid"),
-            default="fourier",
-            help="fourier: K sines per joint (eq. 8); serpentoid: eq. 9 (default fourier)",
-        )
-        p.add_argument("-k", type=int, default=8, help="sines per joint for fourier (default 8)")
-        p.add_argument(
-            "--harmonic",
-            action="store_true",
-            help="fourier: one fundamental shared by all joints and its harmonics",
-        )
-        p.add_argument(
-            "--signal",
-            choices=("setpoint", "commanded", "position"),
-            default="setpoint",
-            help="what to fit: guarded set-points (default), policy commands, measured angles",
-        )
-        p.add_argument(
-            "--duration",
-            default=None,
-            help="gait duration in s, or `periodic` (default: the rollout's episode duration)",
-        )
-        p.add_argument("--gait-id", help="default: ROBOT-FORM[-kK]")
-        p.add_argument("--out", type=Path, required=True, help="gait file to write (.json)")
-
     fit = commands.add_parser(
         "fit",
         help="fit a gait formula to a rollout (uncertified)",
         description="Distil a rollout's periodic part into a fourier or serpentoid gait file.",
     )
-    fit_options(fit)
+    add_fit(fit)
 
     cert = commands.add_parser(
         "certify",
@@ -102,7 +75,7 @@ def add_commands(commands: argparse._SubParsersAction, robots: str) -> None:  # 
         help="fit, certify and sign in one go",
         description="Fit a rollout, certify the gait for ROBOT, sign it, print a summary.",
     )
-    fit_options(distill)
+    add_fit(distill)
     distill.add_argument("--robot", required=True, help=f"bundled name ({robots}) or .toml")
     distill.add_argument("--key", type=Path, required=True, help="secret key from `keygen`")
 
@@ -195,52 +168,18 @@ def _rollout_for(path: Path, robot: RobotDescription) -> Rollout:
 
 def make_gait(args: argparse.Namespace, robot: RobotDescription) -> tuple[GaitFile, FitSummary]:
     """``fit``: the uncertified gait of the rollout (the pipeline's fit, without certifying)."""
-    if args.form == "fourier" and not 1 <= args.k <= 256:
-        raise ValueError(f"-k is 1..256, got {args.k}")
     rollout = _rollout_for(args.rollout, robot)
-    fit, summary = fit_rollout(rollout, robot, args.form, args.k, args.harmonic, args.signal)
-    name = args.gait_id or gait_id(robot, args.form, args.k, args.harmonic)
-    duration = _duration(args.duration, float(rollout.meta.get("episode_duration", 30.0)))
-    gait = gait_from_fit(
-        fit, summary, robot, name, duration, rollout, rollout_hash=file_hash(args.rollout)
+    return fit_gait(
+        rollout,
+        robot,
+        form=args.form,
+        k=args.k,
+        harmonic=args.harmonic,
+        signal=args.signal,
+        duration=_duration(args.duration, float(rollout.meta.get("episode_duration", 30.0))),
+        name=args.gait_id,
+        rollout_hash=file_hash(args.rollout),
     )
-    return gait, summary
-
-
-def fit_summary(gait: GaitFile, summary: FitSummary) -> str:
-    rms = summary.residual_rms
-    return (
-        f"fit: {gait.gait_id}: {summary.form}, K={summary.k}"
-        + (" (harmonics of one fundamental)" if summary.harmonic else "")
-        + f", f0 {summary.fundamental_hz:.4f} Hz, transient {summary.transient:.2f} s dropped, "
-        f"residual RMS mean {rms.mean():.4f} rad / worst {rms.max():.4f} rad"
-        + (
-            f"; {int((summary.scale < 1).sum())} joints' amplitudes scaled to stay certifiable"
-            if (summary.scale < 1).any()
-            else ""
-        )
-    )
-
-
-def certification_summary(result: Certification) -> str:
-    failed = [c for c in result.checks if not c.passed]
-    lines = [f"certify: {len(result.checks) - len(failed)}/{len(result.checks)} checks pass"]
-    gait = result.gait
-    b = gait_bounds(coefficients(gait))
-    lines.append(
-        f"  bounds: max |φ| {b.max_abs_position.max():.3f} rad, max |φ̇| "
-        f"{b.max_abs_velocity.max():.3f} rad/s, max |φ̈| {b.max_abs_acceleration.max():.2f} rad/s²"
-    )
-    m = result.metrics
-    if m is not None:
-        lines.append(
-            f"  replay: {m.duration:.1f} s, distance {m.distance:.2f} m, speed {m.speed:.3f} m/s, "
-            f"lateral divergence {m.lateral_divergence:.2f} m, "
-            f"peak torque {m.peak_torque:.1f} N·m, "
-            f"max tracking error {m.max_tracking_error:.3f} rad, clamps {m.guard_clamps}"
-        )
-    lines.extend(f"  REFUSED {c.name}: {c.detail}" for c in failed)
-    return "\n".join(lines)
 
 
 def _certify_or_raise(
@@ -288,8 +227,6 @@ def main_gait(args: argparse.Namespace) -> int:
     elif args.command == "distill":
         robot = load_robot(args.robot)
         key = _load_key(args.key)
-        if args.form == "fourier" and not 1 <= args.k <= 256:
-            raise ValueError(f"-k is 1..256, got {args.k}")
         rollout = _rollout_for(args.rollout, robot)
         distilled = distil(
             rollout,

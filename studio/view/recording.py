@@ -2,7 +2,8 @@
 
 RUN is one of
 
-* a studio rollout (``.npz``, ``studio.rollout``): joints, base pose, virtual chassis, centre of
+* a studio rollout (``.npz``, ``studio.task.rollout``): joints, base pose, virtual chassis, centre
+of
   mass, the line task;
 * an onboard log directory (``can.log`` in candump format + ``events.jsonl``): commanded angles
   from the MIT commands, measured angles and torques from the replies, lifecycle / clamp / fault
@@ -11,7 +12,7 @@ RUN is one of
   firmware_sim's ground truth (``telemetry.jsonl``), aligned to the bus by the measured angles.
 
 Entities: ``world/body`` (line strip through the joints, forward kinematics of the measured angles,
-``studio.kinematics``), ``world/links`` (link centres), ``world/chassis`` (axes as arrows),
+``studio.sim.kinematics``), ``world/links`` (link centres), ``world/chassis`` (axes as arrows),
 ``world/line`` and ``world/goal``, ``world/com_path``; ``joints/<bend|twist>/commanded``,
 ``.../measured`` and ``.../torque`` (one ``Scalars`` entity of all joints of a kind, sent with
 ``send_columns``); ``events`` (``TextLog``).  Timelines ``t`` (duration, s) and ``cycle``.  The
@@ -36,10 +37,10 @@ from onboard.logs import read_can_log
 from shared.gaitfile import load_gait
 from shared.mit import MitRanges, decode_commands, decode_replies
 from shared.robot import RobotDescription, load_robot
-from studio.chassis import virtual_chassis
-from studio.envs.config import LineFollowConfig
-from studio.kinematics import chain_points, link_centres
-from studio.rollout import load_rollout
+from studio.sim.chassis import virtual_chassis
+from studio.sim.kinematics import chain_points, link_centres
+from studio.task.config import LineFollowConfig
+from studio.task.rollout import load_rollout
 
 FloatArray = npt.NDArray[np.float64]
 BODY_RATE_HZ = 25.0  # 3-D body samples per second (the plots keep every cycle)

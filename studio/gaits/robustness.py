@@ -3,8 +3,8 @@
 A certified gait is certified on the description's model; the robot on the ground has another
 friction, other masses, servos tuned a little differently, and a body whose modules are not the
 overlapping capsules of ``shared.mjcf``.  :func:`replay_variants` replays one gait file through
-``studio.replay.replay_gait`` (the executor's schedule and guards) once per
-:class:`~studio.sim.ModelVariant` and reports what moved: distance along the heading line,
+``studio.sim.replay.replay_gait`` (the executor's schedule and guards) once per
+:class:`~studio.sim.physics.ModelVariant` and reports what moved: distance along the heading line,
 lateral divergence, the body's heading change, whether the run completed, and how much of the
 motion was the smooth capsules rolling rather than the gait pushing (a gait that only works by
 rolling its capsules will not work on a robot whose modules do not roll).
@@ -24,9 +24,9 @@ import numpy.typing as npt
 
 from shared.gaitfile import GaitFile
 from shared.robot import RobotDescription
-from studio.chassis import virtual_chassis
-from studio.replay import line_coordinates, replay_gait
-from studio.sim import ModelVariant, SnakePhysics
+from studio.sim.chassis import virtual_chassis
+from studio.sim.physics import ModelVariant, SnakePhysics
+from studio.sim.replay import line_coordinates, replay_gait
 
 FloatArray = npt.NDArray[np.float64]
 _UP = np.array([0.0, 0.0, 1.0])
@@ -47,7 +47,7 @@ STANDARD_VARIANTS: tuple[ModelVariant, ...] = (
 class VariantResult:
     """One gait replayed on one model variant.
 
-    ``distance``: m along the heading line (``studio.replay.line_coordinates``) at the end.
+    ``distance``: m along the heading line (``studio.sim.replay.line_coordinates``) at the end.
     ``lateral_max``: m, the largest |offset| from that line; ``lateral_final``: m, the offset at
     the end, positive to the left of the line.  ``heading_change``: rad, the body heading at the
     end minus at the start, wrapped to (−π, π] (see :func:`body_heading`).  ``rolling_share``:
@@ -89,7 +89,7 @@ def wrap_angle(angle: float) -> float:
 def body_heading(points: FloatArray, masses: FloatArray | None = None) -> float:
     """Heading of a body with module positions ``points`` (module, 3), m: the yaw about world +z
     (counter-clockwise from world x, rad) of the virtual chassis's axis 0, the long axis pointing
-    from the tail module towards the head (``studio.chassis``'s first-frame convention, so a
+    from the tail module towards the head (``studio.sim.chassis``'s first-frame convention, so a
     heading does not depend on what the body did before), projected onto the ground.
 
     Raises ValueError where that axis is vertical.

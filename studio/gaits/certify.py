@@ -17,7 +17,7 @@ Checks, each stored in the certificate with its value, limit and margin:
 2. **Dense sampling** at 1 kHz over the whole duration (or 60 s when periodic): the sampled
    maxima never exceed the proved bounds (a check of the arithmetic, not of the robot).
 3. **Closed-loop replay** in MuJoCo with the executor's schedule and the onboard guards
-   (``studio.replay``): no divergence, **zero guard clamps** (a gait that only passes because
+   (``studio.sim.replay``): no divergence, **zero guard clamps** (a gait that only passes because
    the guards clamp it is not certified), the tracking error the executor's own guard watches
    (held for its cycle count) within 80 % of the executor's fault limit, the measured twist
    within the windup margin.  Distance, speed, lateral divergence, peak torque,
@@ -46,7 +46,7 @@ from shared.gaitfile import (
     parse_gait,
 )
 from shared.robot import RobotDescription
-from studio.replay import Replay, replay_gait
+from studio.sim.replay import Replay, replay_gait
 
 SAMPLE_RATE_HZ = 1000.0
 TRACKING_SHARE = 0.8  # of the executor's tracking-error fault limit a replay may use

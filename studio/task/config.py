@@ -12,6 +12,8 @@ from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
+from studio.sim.replay import LINE_YAW_OFFSET
+
 
 @dataclass(frozen=True)
 class LineFollowConfig:
@@ -23,7 +25,7 @@ class LineFollowConfig:
     # --- task ------------------------------------------------------------------------------
     goal_distance: float = 20.0  # m from G_start to G_end along the line
     heading_axis: int = 1  # chassis axis that should lie along the line (1: sidewinding)
-    line_yaw_offset: float = math.pi / 2  # rad: line direction relative to the initial body axis
+    line_yaw_offset: float = LINE_YAW_OFFSET  # rad: line direction from the initial body axis
     corridor: float = 2.0  # m: d_t beyond this terminates the episode
     # Observe d_t signed (+ left of the line) instead of as a distance: with a distance alone
     # the policy cannot tell which way to steer back (reward and termination are unchanged).
@@ -38,7 +40,7 @@ class LineFollowConfig:
     setpoint_hold: str = "zero"
     # "absolute": the paper's formulation, the action is the joint set-points.  "residual" (a
     # structured option, reported apart): the set-points are the robot's hand-made sidewinder
-    # (``studio.openloop``, blended in from rest over ``base_ramp`` s) plus action ×
+    # (``studio.task.openloop``, blended in from rest over ``base_ramp`` s) plus action ×
     # ``residual_range`` rad, and the observation gains the base gait's phase (sin, cos).
     action_mode: str = "absolute"
     residual_range: float = 0.3  # rad reached by action ±1 in residual mode
@@ -93,7 +95,7 @@ class LineFollowConfig:
     tracking_fault_penalty: float = 0.0
 
     # --- observation -----------------------------------------------------------------------
-    # "state": the paper's (eq. 7, the table in ``studio.envs.line_follow``).  "clock": only
+    # "state": the paper's (eq. 7, the table in ``studio.task.line_follow``).  "clock": only
     # sin, cos of a clock at ``clock_hz`` that starts at 0 on reset.  The policy is then a
     # function of the phase alone, so its motion is periodic by construction, at harmonics of
     # clock_hz: a gait, which the fit carries whole (issue 15).  It cannot steer by feedback,

@@ -2,7 +2,8 @@
 
 The policy keeps the paper's formulation (observation → joint set-points, the same env and
 reward); only its initial weights change.  Demonstrations are collected in the line-following env
-itself: each episode drives the robot with the open-loop gait (``studio.openloop``) from a random
+itself: each episode drives the robot with the open-loop gait (``studio.task.openloop``) from a
+random
 phase, ramped in from rest like the onboard ramp-in, with Gaussian noise added to the *executed*
 action while the label stays the clean gait action (DART-style noise injection, so the clone
 sees and corrects the states its own errors lead to).  The actor's mean is fitted to the labels
@@ -27,9 +28,9 @@ import torch
 from shared.gaiteval import coefficients, common_period
 from shared.gaitfile import GaitFile
 from shared.robot import RobotDescription
-from studio.envs import LineFollowConfig, LineFollowEnv
-from studio.envs.openloop_policy import open_loop_actions
-from studio.openloop import FREQUENCY_HZ, gait_setpoints
+from studio.task import LineFollowConfig, LineFollowEnv
+from studio.task.openloop import FREQUENCY_HZ, gait_setpoints
+from studio.task.openloop_policy import open_loop_actions
 
 FloatArray = npt.NDArray[np.float64]
 

@@ -17,9 +17,11 @@ of :func:`search_box` (offsets and amplitudes within the joint envelope, amplitu
 0.1–1.5 Hz, ω_s and δ in [−π, π]).  Every candidate is **projected** into the certified
 limits before it is replayed (:func:`project_into_limits`: offsets into the envelope, then each
 parity's amplitude scaled down until the proved rate, acceleration and envelope bounds hold, as
-``studio.distill.scale_into_limits`` does for any gait); a candidate whose projection still fails
-``studio.certify.bound_checks`` is scored ``FAILED`` without a replay.  The score is
-``studio.search.evaluate_gait``'s (distance along the line − weight × lateral excess, ``FAILED``
+``studio.gaits.distill.scale_into_limits`` does for any gait); a candidate whose projection still
+fails
+``studio.gaits.certify.bound_checks`` is scored ``FAILED`` without a replay.  The score is
+``studio.gaits.search.evaluate_gait``'s (distance along the line − weight × lateral excess,
+``FAILED``
 when the replay would not certify), so the baseline and the direct search answer to one
 objective.  CMA-ES only ranks: it is told ``FAILED`` + distance for a failed replay (every
 failure below every pass, failures ordered by how far they went), so a generation of failures
@@ -30,7 +32,8 @@ gives it a direction instead of a flat landscape; the scores reported are evalua
 spatial frequency, and the sign is the wave's direction along the chain — half the gaits,
 the mirror images that travel the other way, would be out of reach with ω_s ≥ 0.
 
-The best candidate is certified in full at the end (:func:`studio.certify.certify`): what comes
+The best candidate is certified in full at the end (:func:`studio.gaits.certify.certify`): what
+comes
 out is a certified gait or a refusal with its reasons.
 """
 
@@ -48,17 +51,17 @@ from shared import __version__
 from shared.gaiteval import coefficients
 from shared.gaitfile import GaitFile, Provenance, RobotRef, SerpentoidForm, SerpentoidJoint
 from shared.robot import RobotDescription, description_hash
-from studio.certify import Certification, acceleration_limits, bound_checks, certify, now_utc
-from studio.distill import ENVELOPE_HEADROOM, ramps, scale_into_limits
 from studio.extras import require
-from studio.openloop import (
+from studio.gaits.certify import Certification, acceleration_limits, bound_checks, certify, now_utc
+from studio.gaits.distill import ENVELOPE_HEADROOM, ramps, scale_into_limits
+from studio.gaits.search import FAILED, Evaluation, SearchSettings, evaluate_gait
+from studio.task.openloop import (
     FREQUENCY_HZ,
     PHASE_PER_ASSEMBLY,
     PITCH_AMPLITUDE,
     YAW_AMPLITUDE,
     YAW_LEAD,
 )
-from studio.search import FAILED, Evaluation, SearchSettings, evaluate_gait
 
 FloatArray = npt.NDArray[np.float64]
 TWO_PI = 2.0 * math.pi
@@ -100,7 +103,8 @@ class Eq1Parameters:
 
 
 def hand_made_parameters(robot: RobotDescription) -> Eq1Parameters:
-    """The hand-made serpentoid sidewinder (``studio.openloop``: pitch 0.4, yaw 0.8 rad, 0.5 Hz,
+    """The hand-made serpentoid sidewinder (``studio.task.openloop``: pitch 0.4, yaw 0.8 rad, 0.5
+    Hz,
     2π/5 rad per assembly, yaw leading by π/2) as eq. 1.  On SEELS it is that gait exactly; on
     EELS the same numbers drive twist (even) and bend (odd), and fail the replay's tracking
     check there (measured: 0.49 rad sustained against 0.40 allowed).  Raises ValueError unless
@@ -177,7 +181,7 @@ def eq1_gait(
     note: str | None = None,
 ) -> GaitFile:
     """An uncertified, periodic gait file of :func:`eq1_form` (``gait_id`` default
-    ``<robot>-serpentoid-eq1``), ramps from ``studio.distill.ramps``.  A wave outside the
+    ``<robot>-serpentoid-eq1``), ramps from ``studio.gaits.distill.ramps``.  A wave outside the
     envelope or the acceleration limit still makes a file (certification refuses it).
 
     Raises ValueError for a robot eq. 1 does not fit, and for a wave whose own rate reaches a
@@ -244,7 +248,7 @@ def eq1_parameters(gait: GaitFile, robot: RobotDescription) -> Eq1Parameters:
 
 def _envelope(robot: RobotDescription) -> tuple[FloatArray, FloatArray]:
     """(lower, upper) of the even joint and of the odd joint, rad, less the projection's
-    headroom (``studio.distill.ENVELOPE_HEADROOM``)."""
+    headroom (``studio.gaits.distill.ENVELOPE_HEADROOM``)."""
     lower, upper = robot.safe_position_limits()
     return lower[:2] + ENVELOPE_HEADROOM, upper[:2] - ENVELOPE_HEADROOM
 
@@ -271,7 +275,7 @@ def search_box(robot: RobotDescription) -> tuple[Eq1Parameters, Eq1Parameters]:
 
 
 def project_into_limits(params: Eq1Parameters, robot: RobotDescription) -> Eq1Parameters:
-    """``params`` made certifiable: ``studio.distill.scale_into_limits`` on its gait (offsets
+    """``params`` made certifiable: ``studio.gaits.distill.scale_into_limits`` on its gait (offsets
     clipped into the envelope, each joint's amplitude scaled down, never up, until its proved
     rate, acceleration and envelope bounds hold with headroom), read back per parity (the
     smallest scale of the parity's joints).  Frequencies and phases are kept.  Raises
@@ -306,8 +310,8 @@ def evaluate_parameters(
     params: Eq1Parameters, robot: RobotDescription, settings: SearchSettings
 ) -> tuple[Eq1Parameters, Evaluation]:
     """Project ``params`` (:func:`project_into_limits`), then score their gait with
-    ``studio.search.evaluate_gait``; ``FAILED`` without a replay if the projected gait still
-    misses ``studio.certify.bound_checks``.  Returns (projected parameters, evaluation)."""
+    ``studio.gaits.search.evaluate_gait``; ``FAILED`` without a replay if the projected gait still
+    misses ``studio.gaits.certify.bound_checks``.  Returns (projected parameters, evaluation)."""
     projected = project_into_limits(params, robot)
     gait = eq1_gait(robot, projected)
     if not all(check.passed for check in bound_checks(gait, robot)):
@@ -396,7 +400,8 @@ def tune_serpentoid(
         best_params,
         gait_id=f"{robot.name}-serpentoid-tuned",
         note=(
-            f"eq. 1 serpentoid tuned by CMA-ES (studio.serpentoid_tune): {evaluations} replays of "
+            f"eq. 1 serpentoid tuned by CMA-ES (studio.gaits.serpentoid_tune): {evaluations} "
+            f"replays of "
             f"{duration:g} s, lateral limit {lateral_limit:g} m, seed {seed}"
         ),
     )

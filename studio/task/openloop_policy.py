@@ -1,7 +1,8 @@
 """The hand-made open-loop gait as actions of the line-following env: a scripted policy.
 
 Used by ``rollout openloop``, the demo's fallback, the warm start's demonstrations and the
-physics-step benchmark.  No learning library is imported here (``studio.warmstart`` needs torch;
+physics-step benchmark.  No learning library is imported here (``studio.learn.warmstart`` needs
+torch;
 this does not), so those commands start without it.
 """
 
@@ -12,8 +13,8 @@ from collections.abc import Callable
 import numpy as np
 import numpy.typing as npt
 
-from studio.envs.line_follow import LineFollowEnv
-from studio.openloop import SetpointFn, ramped_open_loop
+from studio.task.line_follow import LineFollowEnv
+from studio.task.openloop import SetpointFn, ramped_open_loop
 
 FloatArray = npt.NDArray[np.float64]
 

@@ -11,6 +11,7 @@ from shared import __version__
 from shared.errors import SnakegaitError
 from shared.mjcf import build_mjcf
 from shared.robot import bundled_robots, describe, load_robot
+from studio.cli.args import add_formula
 from studio.extras import StudioDependencyError, require
 
 
@@ -31,14 +32,7 @@ def add_demo_command(commands: argparse._SubParsersAction, robots: str) -> None:
         "policies, zoo/ROBOT then zoo/ROBOT-residual, that distils into a certifiable gait, "
         "else the hand-made gait)",
     )
-    demo.add_argument("--form", choices=("fourier", "serpentoid"), default="fourier")
-    demo.add_argument("-k", type=int, default=4, help="sines per joint (fourier; default 4)")
-    demo.add_argument(
-        "--independent",
-        dest="harmonic",
-        action="store_false",
-        help="fourier with independent frequencies (default: harmonics of one fundamental)",
-    )
+    add_formula(demo)
     demo.add_argument("--duration", type=float, default=20.0, help="s of gait on the bus (20)")
     demo.add_argument("--out", type=Path, help="output folder (default: a new ./demo-* folder)")
 
@@ -149,7 +143,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     report.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
 
-    from studio.gait_cli import add_commands
+    from studio.cli.gait import add_commands
 
     add_commands(commands, robots)
     add_demo_command(commands, robots)
@@ -178,7 +172,7 @@ def _robot(args: argparse.Namespace) -> int:
 
 
 def _train(args: argparse.Namespace) -> int:
-    from studio.train import main_train
+    from studio.learn.train import main_train
 
     out = args.resume or args.out
     if args.robot is None and args.resume is None:
@@ -189,25 +183,25 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _rollout(args: argparse.Namespace) -> int:
-    from studio.rollout_cli import main_rollout
+    from studio.cli.rollout import main_rollout
 
-    return main_rollout(args)
+    return main_rollout(args.robot, args.policy, args.out, args.config, args.seed, args.steps)
 
 
 def _gait(args: argparse.Namespace) -> int:
-    from studio.gait_cli import main_gait
+    from studio.cli.gait import main_gait
 
     return main_gait(args)
 
 
 def _view(args: argparse.Namespace) -> int:
-    from studio.view import main_view
+    from studio.view.recording import main_view
 
     return main_view(args.run, args.out, args.robot, args.spawn)
 
 
 def _report(args: argparse.Namespace) -> int:
-    from studio.report import main_report
+    from studio.view.report import main_report
 
     if (args.out / "REPORT.md").exists():
         raise FileExistsError(f"{args.out / 'REPORT.md'} exists; give a new --out or remove it")

@@ -2,7 +2,7 @@
 
 * The fitted signal is the rollout's guarded set-points at the command rate (``setpoint``, what
   the actuators were told), or ``commanded`` / ``position`` (measured) on request.
-* The start-up transient is dropped (:func:`studio.fit.periodic_start`).
+* The start-up transient is dropped (:func:`studio.gaits.fit.periodic_start`).
 * A fourier fit's frequencies are moved onto one grid (:func:`commensurate`), so the gait has
   an exact period and its proved bounds are tight (``shared.gaiteval.gait_bounds``).
 * A joint whose fit would exceed 90 % of the set-point rate or acceleration limit, or leave the
@@ -38,9 +38,9 @@ from shared.gaitfile import (
     SerpentoidJoint,
 )
 from shared.robot import RobotDescription, description_hash
-from studio.certify import acceleration_limits, now_utc
 from studio.extras import require
-from studio.fit import (
+from studio.gaits.certify import acceleration_limits, now_utc
+from studio.gaits.fit import (
     TWO_PI,
     Fit,
     _fit_at,
@@ -50,7 +50,7 @@ from studio.fit import (
     periodic_start,
     serpentoid_terms,
 )
-from studio.rollout import Rollout
+from studio.task.rollout import Rollout
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]

@@ -7,7 +7,7 @@ ACF *sculpts* the chain onto a backbone curve at discrete keyframes of one gait 
   along arc length s, travelling in time: κ_v = A_v sin(2π(f t + s/λ)) about the body y axis
   (pitch) and κ_h = A_h sin(2π(f t + s/λ) + π/2) about z (yaw), integrated through a
   twist-free (Bishop) frame from the identity at s = 0.  The shape is the hand-made gait's
-  (``studio.openloop``): its per-assembly pitch and yaw divided by the link length.
+  (``studio.task.openloop``): its per-assembly pitch and yaw divided by the link length.
 * **Fit** (:func:`fit_chain`): the head sits at the curve's start, its link along the chord to
   the curve; then a sliding window of ``window`` assemblies moves from head to tail, each step
   one link further, minimising (L-BFGS-B, joint position limits as bounds, twists inside their
@@ -19,7 +19,8 @@ ACF *sculpts* the chain onto a backbone curve at discrete keyframes of one gait 
   (twist + π, bend negated), a step no actuator can follow (:func:`jump_events`).
 
 :func:`acf_gait` fits the interpolated waves with the project's harmonic Fourier machinery
-(``studio.fit``, ``studio.distill``), so ACF is certified and replayed like any other gait.
+(``studio.gaits.fit``, ``studio.gaits.distill``), so ACF is certified and replayed like any other
+gait.
 """
 
 from __future__ import annotations
@@ -34,7 +35,8 @@ import numpy.typing as npt
 from shared.gaiteval import positions
 from shared.gaitfile import GaitFile, dump_gait, parse_gait
 from shared.robot import RobotDescription
-from studio.distill import (
+from studio.extras import require
+from studio.gaits.distill import (
     FitSummary,
     Projection,
     best_origin,
@@ -42,10 +44,9 @@ from studio.distill import (
     gait_from_fit,
     project,
 )
-from studio.extras import require
-from studio.fit import Fit, fit_fourier
-from studio.kinematics import chain_points
-from studio.openloop import SidewindingWave
+from studio.gaits.fit import Fit, fit_fourier
+from studio.sim.kinematics import chain_points
+from studio.task.openloop import SidewindingWave
 
 FloatArray = npt.NDArray[np.float64]
 TWO_PI = 2.0 * math.pi
@@ -199,7 +200,7 @@ def fit_chain(
     max_iterations: int = 200,
 ) -> ChainFit:
     """Annealed chain fitting at one keyframe: the joint angles (rad) that put the chain's joint
-    points (``studio.kinematics.chain_points``) on ``curve`` (points (n, 3), m, the polyline
+    points (``studio.sim.kinematics.chain_points``) on ``curve`` (points (n, 3), m, the polyline
     through them; its start is the head, its start frame the body frame).
 
     ``initial`` (joint,) rad warm-starts the fit (default: straight); ``window`` assemblies are
@@ -481,10 +482,11 @@ def acf_gait(
     projection: Projection = "scale",
 ) -> GaitFile:
     """The ACF waves as an uncertified, periodic gait file: ``k`` harmonics of the keyframe
-    cycle frequency per joint (``studio.fit.fit_fourier``), on an exact period
-    (``studio.distill.commensurate``), made to fit the limits (``studio.distill.project``)
-    and written by ``studio.distill.gait_from_fit`` — the same path as a distilled rollout,
-    so :func:`studio.certify.certify` judges it like any other gait.  Raises ValueError on a
+    cycle frequency per joint (``studio.gaits.fit.fit_fourier``), on an exact period
+    (``studio.gaits.distill.commensurate``), made to fit the limits
+    (``studio.gaits.distill.project``)
+    and written by ``studio.gaits.distill.gait_from_fit`` — the same path as a distilled rollout,
+    so :func:`studio.gaits.certify.certify` judges it like any other gait.  Raises ValueError on a
     result of another robot or a K outside 1..256."""
     if result.joint_names != robot.joint_names:
         raise ValueError(f"the ACF result's joints {result.joint_names} are not {robot.name}'s")

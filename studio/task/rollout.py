@@ -47,8 +47,8 @@ import numpy.typing as npt
 
 from shared import __version__
 from shared.robot import description_hash
-from studio.envs.line_follow import LineFollowEnv
-from studio.metrics import SidewindingReport, sidewinding_report
+from studio.task.line_follow import LineFollowEnv
+from studio.task.metrics import SidewindingReport, sidewinding_report
 
 FloatArray = npt.NDArray[np.float64]
 Policy = Callable[[npt.NDArray[np.float32]], npt.ArrayLike]

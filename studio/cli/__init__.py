@@ -1,0 +1,11 @@
+"""``snakegait-studio``: the command line, thin over the library.
+
+:mod:`studio.cli.app` builds the parser and dispatches each command to one handler;
+:mod:`studio.cli.gait` holds the gait commands (fit, certify, keygen, sign, distill, search,
+tune) and :mod:`studio.cli.rollout` the rollout command.  Heavy modules (torch, MuJoCo) are
+imported by the handler that needs them, so ``--help`` and the light commands start fast.
+"""
+
+from studio.cli.app import main
+
+__all__ = ["main"]

@@ -1,0 +1,75 @@
+"""Argument groups shared by several commands (as python-can's ``can/cli.py`` shares its bus
+arguments): one definition, one set of defaults (the pipeline's)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from shared.robot import bundled_robots
+from studio.gaits.pipeline import DEFAULT_FORM, DEFAULT_K
+
+
+def robots_text() -> str:
+    """The bundled robot names, for help texts."""
+    return ", ".join(bundled_robots())
+
+
+def add_robot(parser: argparse.ArgumentParser, *, default: str | None = None) -> None:
+    """``--robot``: a bundled name or a description .toml (required unless ``default``)."""
+    if default is None:
+        parser.add_argument(
+            "--robot", required=True, help=f"bundled name ({robots_text()}) or a .toml path"
+        )
+    else:
+        parser.add_argument(
+            "--robot", default=default, help=f"bundled name ({robots_text()}); default {default}"
+        )
+
+
+def add_formula(parser: argparse.ArgumentParser) -> None:
+    """The formula a rollout is distilled into: ``--form``, ``-k``, ``--harmonic`` /
+    ``--independent`` (default: fourier, K = 4, harmonics of one fundamental)."""
+    parser.add_argument(
+        "--form",
+        choices=("fourier", "serpentoid"),
+        default=DEFAULT_FORM,
+        help=f"fourier: K sines per joint (eq. 8); serpentoid: eq. 9 (default {DEFAULT_FORM})",
+    )
+    parser.add_argument(
+        "-k", type=int, default=DEFAULT_K, help=f"sines per joint for fourier (default {DEFAULT_K})"
+    )
+    kind = parser.add_mutually_exclusive_group()
+    kind.add_argument(
+        "--harmonic",
+        dest="harmonic",
+        action="store_true",
+        default=True,
+        help="fourier: one fundamental shared by all joints and its harmonics (the default: an "
+        "exact period, so the tight proved bounds)",
+    )
+    kind.add_argument(
+        "--independent",
+        dest="harmonic",
+        action="store_false",
+        help="fourier: each joint's K strongest frequencies (the paper's top-K)",
+    )
+
+
+def add_fit(parser: argparse.ArgumentParser) -> None:
+    """A rollout and how to fit it (``fit``, ``distill``)."""
+    parser.add_argument("rollout", type=Path, help="rollout file (.npz) from `rollout`")
+    add_formula(parser)
+    parser.add_argument(
+        "--signal",
+        choices=("setpoint", "commanded", "position"),
+        default="setpoint",
+        help="what to fit: guarded set-points (default), policy commands, measured angles",
+    )
+    parser.add_argument(
+        "--duration",
+        default=None,
+        help="gait duration in s, or `periodic` (default: the rollout's episode duration)",
+    )
+    parser.add_argument("--gait-id", help="default: ROBOT-FORM[-kK[h]]")
+    parser.add_argument("--out", type=Path, required=True, help="gait file to write (.json)")

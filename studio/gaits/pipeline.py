@@ -1,0 +1,145 @@
+"""The one place where a rollout becomes a gait: fit → gait file (:func:`fit_gait`), then
+certify (:func:`distil`), with one set of defaults.
+
+The CLI's ``fit`` and ``distill``, the demo, the report, the benchmarks and training's
+evaluations call these; signing is the caller's (it needs a secret key).  Gait ids name the
+form: ``ROBOT-fourier-k4h`` (harmonics of one fundamental), ``ROBOT-fourier-k8`` (independent
+frequencies), ``ROBOT-serpentoid``.  :func:`fit_summary` and :func:`certification_summary` are
+the one-paragraph texts the commands print.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+from shared.gaiteval import coefficients, gait_bounds
+from shared.gaitfile import GaitFile
+from shared.robot import RobotDescription
+from studio.gaits.certify import Certification, certify
+from studio.gaits.distill import FitSummary, Form, Projection, Signal, fit_rollout, gait_from_fit
+from studio.task.rollout import Rollout
+
+DEFAULT_FORM: Form = "fourier"
+DEFAULT_K = 4  # sines per joint
+DEFAULT_HARMONIC = True  # harmonics of one fundamental (an exact period; see studio.gaits.distill)
+
+
+@dataclass(frozen=True)
+class Distilled:
+    gait: GaitFile  # certified when ``certification.passed``
+    certification: Certification
+    summary: FitSummary
+
+
+def gait_id(robot: RobotDescription, form: Form, k: int, harmonic: bool) -> str:
+    """The default id of a distilled gait (see the module docstring)."""
+    if form == "serpentoid":
+        return f"{robot.name}-serpentoid"
+    return f"{robot.name}-fourier-k{k}{'h' if harmonic else ''}"
+
+
+def fit_gait(
+    rollout: Rollout,
+    robot: RobotDescription,
+    *,
+    form: Form = DEFAULT_FORM,
+    k: int = DEFAULT_K,
+    harmonic: bool = DEFAULT_HARMONIC,
+    signal: Signal = "setpoint",
+    duration: float | Literal["periodic"] | None = None,
+    name: str | None = None,
+    rollout_hash: str | None = None,
+    projection: Projection = "scale",
+) -> tuple[GaitFile, FitSummary]:
+    """The uncertified gait file of ``rollout``'s fit.  ``duration`` (s of RUNNING, or
+    ``"periodic"``) defaults to the rollout's episode.  Raises ValueError on a rollout that is
+    not ``robot``'s or a K outside 1..256."""
+    if form == "fourier" and not 1 <= k <= 256:
+        raise ValueError(f"K is 1..256, got {k}")
+    episode = float(rollout.meta.get("episode_duration", 30.0))
+    span = episode if duration is None else duration
+    fit, summary = fit_rollout(rollout, robot, form, k, harmonic, signal, projection)
+    gait = gait_from_fit(
+        fit,
+        summary,
+        robot,
+        name or gait_id(robot, form, k, harmonic),
+        span,
+        rollout,
+        rollout_hash=rollout_hash,
+    )
+    return gait, summary
+
+
+def distil(
+    rollout: Rollout,
+    robot: RobotDescription,
+    *,
+    form: Form = DEFAULT_FORM,
+    k: int = DEFAULT_K,
+    harmonic: bool = DEFAULT_HARMONIC,
+    signal: Signal = "setpoint",
+    duration: float | Literal["periodic"] | None = None,
+    replay_duration: float | None = None,
+    name: str | None = None,
+    rollout_hash: str | None = None,
+    projection: Projection = "scale",
+) -> Distilled:
+    """:func:`fit_gait`, then certify the gait.  The replay runs ``replay_duration`` s (default:
+    the gait's duration, or the episode's for a periodic gait)."""
+    gait, summary = fit_gait(
+        rollout,
+        robot,
+        form=form,
+        k=k,
+        harmonic=harmonic,
+        signal=signal,
+        duration=duration,
+        name=name,
+        rollout_hash=rollout_hash,
+        projection=projection,
+    )
+    if replay_duration is None:
+        span = gait.duration
+        replay_duration = (
+            span if isinstance(span, float) else float(rollout.meta.get("episode_duration", 30.0))
+        )
+    result = certify(gait, robot, replay_duration=replay_duration)
+    return Distilled(result.gait, result, summary)
+
+
+def fit_summary(gait: GaitFile, summary: FitSummary) -> str:
+    rms = summary.residual_rms
+    return (
+        f"fit: {gait.gait_id}: {summary.form}, K={summary.k}"
+        + (" (harmonics of one fundamental)" if summary.harmonic else "")
+        + f", f0 {summary.fundamental_hz:.4f} Hz, transient {summary.transient:.2f} s dropped, "
+        f"residual RMS mean {rms.mean():.4f} rad / worst {rms.max():.4f} rad"
+        + (
+            f"; {int((summary.scale < 1).sum())} joints' amplitudes scaled to stay certifiable"
+            if (summary.scale < 1).any()
+            else ""
+        )
+    )
+
+
+def certification_summary(result: Certification) -> str:
+    failed = [c for c in result.checks if not c.passed]
+    lines = [f"certify: {len(result.checks) - len(failed)}/{len(result.checks)} checks pass"]
+    gait = result.gait
+    b = gait_bounds(coefficients(gait))
+    lines.append(
+        f"  bounds: max |φ| {b.max_abs_position.max():.3f} rad, max |φ̇| "
+        f"{b.max_abs_velocity.max():.3f} rad/s, max |φ̈| {b.max_abs_acceleration.max():.2f} rad/s²"
+    )
+    m = result.metrics
+    if m is not None:
+        lines.append(
+            f"  replay: {m.duration:.1f} s, distance {m.distance:.2f} m, speed {m.speed:.3f} m/s, "
+            f"lateral divergence {m.lateral_divergence:.2f} m, "
+            f"peak torque {m.peak_torque:.1f} N·m, "
+            f"max tracking error {m.max_tracking_error:.3f} rad, clamps {m.guard_clamps}"
+        )
+    lines.extend(f"  REFUSED {c.name}: {c.detail}" for c in failed)
+    return "\n".join(lines)
