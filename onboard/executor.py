@@ -85,8 +85,6 @@ class ExecutorConfig:
     # right after sending (an overrun restarts the schedule at once) has given the nodes no
     # time, and that cycle's silence is not counted (see feedback_freshness).
     reply_grace: float = 0.5
-    tracking_error_limit: float = 0.5  # rad between command and measurement, sustained
-    tracking_error_cycles: int = 10
     overrun_streak: int = 5  # consecutive late cycles that fault
     # s spent spinning before each deadline instead of sleeping, at most spin_share of the
     # period: a sleeping thread wakes late by the kernel's wake-up latency (on this project's
@@ -175,8 +173,11 @@ class Executor:
         lower, upper = self.robot.position_limits()
         self.sane_lower = lower - self.config.reply_tolerance
         self.sane_upper = upper + self.config.reply_tolerance
-        twist = np.array([j.kind == "twist" for j in self.robot.joints])
-        self.twist_limit = np.where(twist, 2 * np.pi - self.robot.safety.twist_margin, np.inf)
+        self.twist_limit = self.robot.twist_limits()
+        # The tracking fault's limits are the robot description's (its hash covers them), so
+        # the executor faults on exactly what certification proved a gait stays clear of.
+        self.tracking_limit = self.robot.safety.tracking_error_limit
+        self.tracking_fault_cycles = self.robot.safety.tracking_error_cycles
         self._reply_rows = np.zeros((n, 6), dtype=np.uint8)
         self._sent_at = -math.inf  # clock s of the last cycle's commands
         self.fault_reason: str | None = None
@@ -304,16 +305,16 @@ class Executor:
         self.tracking_cycles, lost = tracking_error(
             self.measured,
             self.command,
-            self.config.tracking_error_limit,
+            self.tracking_limit,
             self.tracking_cycles,
-            self.config.tracking_error_cycles,
+            self.tracking_fault_cycles,
         )
         if lost.any():
             index = int(np.flatnonzero(lost)[0])
             error = abs(self.measured[index] - self.command[index])
             raise FaultError(
                 f"{names[index]} tracking error {error:.3f} rad for "
-                f"{self.config.tracking_error_cycles} cycles"
+                f"{self.tracking_fault_cycles} cycles"
             )
 
     def compute(self, t_ramp: float, t_gait: float, phase: State) -> npt.NDArray[np.uint8]:

@@ -80,12 +80,19 @@ class Control(BaseModel):
 
 
 class Safety(BaseModel):
-    """Margins kept between a certified gait and the hard limits."""
+    """The command law's limits: margins kept between a certified gait and the hard limits, and
+    the tracking fault the executor takes and certification checks a gait stays clear of.
+
+    They are part of the description, so its hash covers them: a certificate names the limits
+    it was proved against, and a gait certified under other limits does not verify.
+    """
 
     model_config = _CONFIG
 
     position_margin: NonNegative  # rad, inside every joint's position limits
     twist_margin: NonNegative  # rad, twist joints stay within ±(2π − twist_margin)
+    tracking_error_limit: Positive  # rad between command and measurement, sustained: a FAULT
+    tracking_error_cycles: Annotated[int, Field(ge=1)]  # command cycles it must last
 
 
 class ActuatorModel(BaseModel):
@@ -256,11 +263,21 @@ class RobotDescription(BaseModel):
         lower, upper = self.position_limits()
         margin = self.safety.position_margin
         lower, upper = lower + margin, upper - margin
-        twist = np.array([j.kind == "twist" for j in self.joints])
-        bound = 2.0 * math.pi - self.safety.twist_margin
-        lower = np.where(twist, np.maximum(lower, -bound), lower)
-        upper = np.where(twist, np.minimum(upper, bound), upper)
-        return lower, upper
+        bound = self.twist_limits()
+        return np.maximum(lower, -bound), np.minimum(upper, bound)
+
+    def twist_mask(self) -> npt.NDArray[np.bool_]:
+        """True for the twist joints, shape (joint,)."""
+        return np.array([j.kind == "twist" for j in self.joints], dtype=np.bool_)
+
+    def twist_bound(self) -> float:
+        """|angle| a twist joint must stay within against windup, rad: 2π − ``twist_margin``
+        (the one place it is computed)."""
+        return 2.0 * math.pi - self.safety.twist_margin
+
+    def twist_limits(self) -> FloatArray:
+        """:meth:`twist_bound` on the twist joints, inf on the others, rad, shape (joint,)."""
+        return np.where(self.twist_mask(), self.twist_bound(), np.inf)
 
     def velocity_limits(self) -> FloatArray:
         """Set-point rate limit per joint, rad/s, shape (joint,)."""

@@ -12,8 +12,6 @@ import time
 from pathlib import Path
 from typing import Literal
 
-import numpy as np
-
 from shared.errors import SnakegaitError
 from shared.gaiteval import coefficients, gait_bounds
 from shared.gaitfile import GaitFile, load_gait, save_gait
@@ -21,7 +19,7 @@ from shared.gaitsig import sign_gait
 from shared.minisign import SecretKey, generate_key, key_id_hex, load_secret_key, write_key_pair
 from shared.robot import RobotDescription, load_robot
 from studio.cli.args import add_fit
-from studio.gaits.certify import Certification, certify
+from studio.gaits.certify import Certification, certify, retarget
 from studio.gaits.distill import FitSummary
 from studio.gaits.pipeline import certification_summary, distil, fit_gait, fit_summary
 from studio.gaits.search import PHASE_STEP, SearchSettings, search
@@ -47,10 +45,17 @@ def add_commands(commands: argparse._SubParsersAction, robots: str) -> None:  # 
         description=(
             "Analytic bounds against the robot's limits, a dense sampled check, and a closed-loop "
             "MuJoCo replay through the onboard guards. Writes the certificate into GAIT, or "
-            "refuses with the reasons (exit 2) and leaves GAIT untouched."
+            "refuses with the reasons (exit 2) and leaves GAIT untouched. With --retarget, a "
+            "gait made for an earlier revision of the robot's description (same robot, same "
+            "joints) is re-addressed to the current one and certified afresh; sign it again."
         ),
     )
     cert.add_argument("gait", type=Path)
+    cert.add_argument(
+        "--retarget",
+        action="store_true",
+        help="re-address a gait of an earlier description revision to the current one first",
+    )
     cert.add_argument("--robot", required=True, help=f"bundled name ({robots}) or .toml")
     cert.add_argument("--replay-duration", type=float, help="s of gait replayed (default: its own)")
 
@@ -208,7 +213,10 @@ def main_gait(args: argparse.Namespace) -> int:
         print(f"wrote {args.out} (uncertified: run `snakegait-studio certify {args.out}`)")
     elif args.command == "certify":
         robot = load_robot(args.robot)
-        result = _certify_or_raise(load_gait(args.gait), robot, args.replay_duration)
+        gait = load_gait(args.gait)
+        if args.retarget:
+            gait = retarget(gait, robot)
+        result = _certify_or_raise(gait, robot, args.replay_duration)
         save_gait(result.gait, args.gait)
         print(f"certified {args.gait}")
     elif args.command == "keygen":
@@ -339,7 +347,7 @@ def distill_summary(
 ) -> str:
     """The one-screen summary ``distill`` prints."""
     b = gait_bounds(coefficients(gait))
-    twist = np.array([j.kind == "twist" for j in robot.joints])
+    twist = robot.twist_mask()
     twist_text = f" (twist {b.max_abs_position[twist].max():.3f}, stop ±2π)" if twist.any() else ""
     m = gait.certificate.replay if gait.certificate else None
     rows = [

@@ -16,7 +16,7 @@ def main_rollout(
     env, act, policy_hash = policy_in_env(robot, policy, config)
     rollout = record_rollout(env, act, seed=seed, steps=steps, policy_hash=policy_hash)
     digest = save_rollout(rollout, out)
-    twist = [i for i, j in enumerate(env.robot.joints) if j.kind == "twist"]
+    twist = [int(i) for i in env.robot.twist_mask().nonzero()[0]]
     report = rollout_report(rollout, twist)
     print(
         json.dumps(

@@ -398,7 +398,7 @@ def keyframe_waves(
     if keyframe_t.size < 3:
         raise ValueError(f"need at least 3 keyframes, got {keyframe_t.size}")
     period = float(keyframe_t[-1] - keyframe_t[0])
-    twist = np.array([j.kind == "twist" for j in robot.joints])
+    twist = robot.twist_mask()
     turns = np.round((keyframe_q[-1] - keyframe_q[0]) / TWO_PI)
     winding = np.where(twist, TWO_PI * turns, 0.0)
     phase = keyframe_t - keyframe_t[0]

@@ -32,7 +32,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from onboard.executor import ExecutorConfig
 from shared import __version__
 from shared.gaiteval import accelerations, coefficients, evaluate, gait_bounds
 from shared.gaitfile import (
@@ -45,7 +44,7 @@ from shared.gaitfile import (
     dump_gait,
     parse_gait,
 )
-from shared.robot import RobotDescription
+from shared.robot import RobotDescription, description_hash
 from studio.sim.replay import Replay, replay_gait
 
 SAMPLE_RATE_HZ = 1000.0
@@ -82,7 +81,7 @@ def acceleration_limits(robot: RobotDescription) -> np.ndarray:
         + links.mass * (3 * links.radius**2 + links.length**2) / 12
         + physics.joint_armature
     )
-    error = ExecutorConfig.tracking_error_limit / 2
+    error = robot.safety.tracking_error_limit / 2
     torque = np.minimum(robot.control.kp * error, robot.torque_limits())
     return np.asarray(torque / inertia, dtype=np.float64)
 
@@ -197,13 +196,13 @@ def sustained_tracking_error(error: np.ndarray, cycles: int) -> float:
 
 
 def replay_checks(replay: Replay, robot: RobotDescription) -> list[CheckResult]:
-    twist = np.array([j.kind == "twist" for j in robot.joints])
-    bound = 2 * math.pi - robot.safety.twist_margin
+    twist = robot.twist_mask()
+    bound = robot.twist_bound()
     measured_twist = float(np.abs(replay.position[:, twist]).max()) if twist.any() else 0.0
     error = np.abs(replay.setpoint - replay.position)
     tracking = float(error.max()) if error.size else 0.0
-    limit = TRACKING_SHARE * ExecutorConfig.tracking_error_limit
-    cycles = ExecutorConfig.tracking_error_cycles
+    limit = TRACKING_SHARE * robot.safety.tracking_error_limit
+    cycles = robot.safety.tracking_error_cycles
     sustained = sustained_tracking_error(error, cycles)
     return [
         _check(
@@ -241,6 +240,18 @@ def replay_checks(replay: Replay, robot: RobotDescription) -> list[CheckResult]:
             f"max measured |twist| {measured_twist:.4f} rad within ±{bound:.4f}",
         ),
     ]
+
+
+def retarget(gait: GaitFile, robot: RobotDescription) -> GaitFile:
+    """``gait`` re-addressed to ``robot``'s current description (its hash), uncertified: for a
+    gait made for an earlier revision of the same robot (same name, same joints in the same
+    order), to be certified afresh against the description as it is now — the old certificate
+    proved nothing about the new limits, so it is dropped, and so is any signature's meaning.
+    Raises GaitFileError for another robot or other joints."""
+    if gait.robot.name != robot.name or gait.joint_names != robot.joint_names:
+        check_gait_for_robot(gait, robot)  # raises, naming the mismatch
+    reference = gait.robot.model_copy(update={"description_hash": description_hash(robot)})
+    return parse_gait(dump_gait(gait.model_copy(update={"robot": reference, "certificate": None})))
 
 
 def certify(

@@ -93,7 +93,7 @@ def evaluate_policy(
     exact = replace(config, physics_dt=0.0)
     env = LineFollowEnv(robot, exact)
     rollout = record_rollout(env, act, seed=seed)
-    twist = [i for i, j in enumerate(env.robot.joints) if j.kind == "twist"]
+    twist = [int(i) for i in env.robot.twist_mask().nonzero()[0]]
     report = rollout_report(rollout, twist)
     clamps = _clamp_share(env, rollout)
     low = power_share_below(rollout.setpoint, env.physics.command_dt, LOW_POWER_HZ)

@@ -198,7 +198,7 @@ def evaluate(model: Any, robot: str, config: LineFollowConfig, seed: int) -> Sid
     description's physics step (whatever step training used)."""
     env = LineFollowEnv(robot, replace(config, physics_dt=0.0))
     rollout = record_rollout(env, lambda obs: model.predict(obs, deterministic=True)[0], seed=seed)
-    twist = [i for i, j in enumerate(env.robot.joints) if j.kind == "twist"]
+    twist = [int(i) for i in env.robot.twist_mask().nonzero()[0]]
     return rollout_report(rollout, twist)
 
 

@@ -22,7 +22,6 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
-from onboard.executor import ExecutorConfig
 from onboard.guards import (
     Envelope,
     envelope_guard,
@@ -155,13 +154,19 @@ class SnakePhysics:
     setpoint_trace: list[FloatArray] | None = field(init=False, default=None)
     # The executor's tracking-error fault, watched every command cycle with its own guard:
     # ``tracking_fault`` turns True (and stays so until reset) where the robot would FAULT.
-    tracking_limit: float = ExecutorConfig.tracking_error_limit  # rad
-    tracking_cycles: int = ExecutorConfig.tracking_error_cycles
+    # None: the robot description's [safety] limits, as the executor uses them.
+    tracking_limit: float | None = None  # rad
+    tracking_cycles: int | None = None
     tracking_fault: bool = field(init=False, default=False)
     # Largest |set-point - measured| over the cycles of the last command / hold, rad.
     last_tracking_error: float = field(init=False, default=0.0)
 
     def __post_init__(self) -> None:
+        safety = self.robot.safety
+        if self.tracking_limit is None:
+            self.tracking_limit = safety.tracking_error_limit
+        if self.tracking_cycles is None:
+            self.tracking_cycles = safety.tracking_error_cycles
         friction = self.friction
         if self.variant is not None and self.variant.friction is not None:
             if friction is not None:
@@ -357,7 +362,11 @@ class SnakePhysics:
         if self.setpoint_trace is not None:
             self.setpoint_trace.extend(setpoints)
         self._tracking_streak, lost, worst = tracking_error_run(
-            measured, setpoints, self.tracking_limit, self._tracking_streak, self.tracking_cycles
+            measured,
+            setpoints,
+            float(self.tracking_limit),  # type: ignore[arg-type]  # set in __post_init__
+            self._tracking_streak,
+            int(self.tracking_cycles),  # type: ignore[arg-type]
         )
         if lost.any():
             self.tracking_fault = True

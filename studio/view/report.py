@@ -159,10 +159,6 @@ def _detect(t: FloatArray, q: FloatArray, robot: RobotDescription) -> tuple[int,
     return windup_events(t, q, robot).count, jump_events(t, q, robot).count
 
 
-def _twists(robot: RobotDescription) -> npt.NDArray[np.bool_]:
-    return np.array([j.kind == "twist" for j in robot.joints])
-
-
 def _policy_row(rollout: Rollout, robot: RobotDescription) -> Row:
     span = float(rollout.time[-1])
     along = rollout.distance
@@ -171,7 +167,7 @@ def _policy_row(rollout: Rollout, robot: RobotDescription) -> Row:
     relative = rollout.chassis_origin[:, :2] - start
     across = relative[:, 1] * direction[0] - relative[:, 0] * direction[1]
     windup, jumps = _detect(rollout.time, rollout.commanded, robot)
-    twist = _twists(robot)
+    twist = robot.twist_mask()
     return Row(
         label=f"RL policy (zoo/{rollout.meta.get('zoo', '?')})",
         certified=None,
@@ -208,7 +204,7 @@ def _gait_row(
     commanded = np.atleast_2d(positions(coefficients(gait), t))
     if events is None:
         events = _detect(t[1:], commanded[1:], robot)
-    twist = _twists(robot)
+    twist = robot.twist_mask()
     position = replay.position[within]
     return Row(
         label=label,

@@ -22,7 +22,7 @@ from onboard.executor import Executor, ExecutorConfig, FaultError, State
 from onboard.guards import Envelope
 from shared.gaiteval import coefficients, positions
 from shared.gaitfile import parse_gait
-from shared.robot import load_robot
+from shared.robot import RobotDescription, load_robot
 
 ROBOT = load_robot("eels")
 HOST_KINDS = {"command", "enter", "exit", "zero"}  # what the executor itself puts on the bus
@@ -35,7 +35,11 @@ class Rig:
     The monitor taps every frame the simulated actuators read or send."""
 
     def __init__(
-        self, gait_data: dict[str, Any], faults: str = "", config: ExecutorConfig = RIG_CONFIG
+        self,
+        gait_data: dict[str, Any],
+        faults: str = "",
+        config: ExecutorConfig = RIG_CONFIG,
+        robot: RobotDescription = ROBOT,
     ) -> None:
         channel = f"exec-{uuid.uuid4()}"
         self.buses = [can.Bus(interface="virtual", channel=channel) for _ in range(2)]
@@ -49,7 +53,7 @@ class Rig:
         self.events: list[str] = []
         self.kinds: list[str] = []  # the kind of each event, in step with ``events``
         self.executor = Executor(
-            ROBOT,
+            robot,
             self.gait,
             host,
             config,
@@ -72,9 +76,14 @@ class Rig:
 def rig_for(example_gait_dict):  # type: ignore[no-untyped-def]
     rigs: list[Rig] = []
 
-    def make(faults: str = "", config: ExecutorConfig = RIG_CONFIG, **changes: Any) -> Rig:
+    def make(
+        faults: str = "",
+        config: ExecutorConfig = RIG_CONFIG,
+        robot: RobotDescription = ROBOT,
+        **changes: Any,
+    ) -> Rig:
         data = dict(example_gait_dict, ramp_in=0.5, ramp_out=0.5, **changes)
-        rigs.append(Rig(data, faults, config))
+        rigs.append(Rig(data, faults, config, robot))
         return rigs[-1]
 
     yield make
@@ -195,12 +204,15 @@ def _arm_and_run(rig: Rig) -> None:
     ],
 )
 def test_fault_matrix(rig_for, name: str, faults: str, outcome: str) -> None:  # type: ignore[no-untyped-def]
-    # A joint of this gait swings ±0.45 rad, so a locked one shows against a 0.2 rad limit.
-    limit = 0.2 if name == "stuck joint" else RIG_CONFIG.tracking_error_limit
+    # A joint of this gait swings ±0.45 rad, so a locked one shows against a 0.2 rad limit
+    # (the tracking fault's limit is the robot description's [safety] table).
+    limit = 0.2 if name == "stuck joint" else ROBOT.safety.tracking_error_limit
+    safety = ROBOT.safety.model_copy(update={"tracking_error_limit": limit})
     rig = rig_for(
         faults=faults,
         duration=2.5,
-        config=ExecutorConfig(overrun_streak=1000, tracking_error_limit=limit),
+        config=ExecutorConfig(overrun_streak=1000),
+        robot=ROBOT.model_copy(update={"safety": safety}),
     )
     if outcome == "IDLE":
         rig.executor.arm()

@@ -90,7 +90,7 @@ def test_hash_is_pinned() -> None:
     # A deliberate change to a bundled description must update this pin (and invalidates every
     # gait certified for the old one): the hash is part of the contract.
     assert description_hash(load_robot("eels")) == (
-        "sha256:446c144b476084c7a0f6ffc3c859b7e42b43a3713a9f9c2f861fe4a5c8f5bac6"
+        "sha256:2d53e1ab0b06a762547ab3537b46641e69807f51a8b79e04659f52806f63d91e"
     )
 
 
@@ -193,3 +193,24 @@ def test_every_cli_refuses_a_node_id_over_one_byte_with_exit_2(
     err = capsys.readouterr().err
     assert "CAN ID 300" in err and "one byte" in err
     assert err.count("\n") == 1
+
+
+def test_the_command_laws_limits_are_in_the_description_and_its_hash() -> None:
+    robot = load_robot("eels")
+    safety = robot.safety
+    assert safety.tracking_error_limit == 0.5 and safety.tracking_error_cycles == 10
+    assert robot.twist_bound() == pytest.approx(2 * math.pi - safety.twist_margin)
+    limits = robot.twist_limits()
+    np.testing.assert_array_equal(np.isfinite(limits), robot.twist_mask())
+    assert np.all(limits[robot.twist_mask()] == robot.twist_bound())
+    # Changing a limit the executor faults on changes what every certificate was proved for.
+    looser = robot.model_copy(
+        update={"safety": safety.model_copy(update={"tracking_error_limit": 0.6})}
+    )
+    assert description_hash(looser) != description_hash(robot)
+    text = (ROBOTS_DIR / "eels.toml").read_text()
+    for bad in ("tracking_error_limit = 0.0", "tracking_error_cycles = 0"):
+        key = bad.split(" = ")[0]
+        line = next(line for line in text.splitlines() if line.startswith(key))
+        with pytest.raises(RobotDescriptionError, match=key):
+            parse_robot(text.replace(line, bad))

@@ -13,10 +13,11 @@ import numpy as np
 import pytest
 
 from onboard.cli import main as onboard_main
+from shared.errors import GaitFileError
 from shared.gaitfile import GaitFile, load_gait, parse_gait
 from shared.robot import load_robot
 from studio.cli.app import main as studio_main
-from studio.gaits.certify import certify, sustained_tracking_error
+from studio.gaits.certify import certify, retarget, sustained_tracking_error
 from studio.task.openloop import serpentoid_sidewinding_gait
 
 REPO = Path(__file__).resolve().parents[2]
@@ -163,3 +164,18 @@ def test_committed_gaits_still_verify(name: str) -> None:
 def test_some_gaits_are_committed() -> None:
     assert len(list((REPO / "gaits").glob("*.json"))) >= 2
     assert [p.name for p in (REPO / "gaits" / "keys").iterdir()] == ["snakegait-gaits.pub"]
+
+
+def test_retarget_readdresses_a_gait_of_an_earlier_description_and_drops_its_certificate() -> None:
+    robot = load_robot("seels")
+    gait = load_gait(REPO / "gaits" / "seels-serpentoid.json")
+    older = gait.model_copy(
+        update={"robot": gait.robot.model_copy(update={"description_hash": "sha256:" + "1" * 64})}
+    )
+    with pytest.raises(GaitFileError, match="description"):
+        certify(older, robot)
+    moved = retarget(older, robot)
+    assert moved.robot == gait.robot and moved.certificate is None
+    assert moved.form == gait.form and moved.gait_id == gait.gait_id
+    with pytest.raises(GaitFileError, match=r"robot\.name"):
+        retarget(older, load_robot("eels"))
