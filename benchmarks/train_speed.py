@@ -9,7 +9,7 @@ forward passes) and PPO's gradient updates.  No evaluation rollouts and no check
 the timed part; a real run adds one deterministic 600-step evaluation every ``eval_every`` steps
 (about 1 % at the committed 50,000).
 
-    .venv/bin/python benchmarks/train_speed.py [--config studio/configs/eels-residual.toml]
+    .venv/bin/python benchmarks/train_speed.py [--config studio/configs/residual.toml]
         [--robot eels] [--steps 40960] [--vec-env blocks subproc dummy] [--blocks 2]
 """
 
@@ -65,7 +65,7 @@ def measure(robot: str, config_path: str, vec_env: str, blocks: int, steps: int)
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--config", default="studio/configs/eels-residual.toml")
+    parser.add_argument("--config", default="studio/configs/residual.toml")
     parser.add_argument("--robot", default="eels")
     parser.add_argument("--steps", type=int, default=40960, help="timed env steps per row")
     parser.add_argument(

@@ -68,7 +68,7 @@ class State(enum.Enum):
     FAULT = "FAULT"
 
 
-class FaultError(RuntimeError):
+class FaultError(SnakegaitError, RuntimeError):
     """The run ended in FAULT; the message is the reason."""
 
 

@@ -287,7 +287,9 @@ def main_demo(args: argparse.Namespace) -> int:
         _say(f"interrupted: the executor exited {bus_run.onboard_exit}; logs in {out}")
         return 130
     events = _events(bus_run.logs)
-    summary_event = next((e for e in reversed(events) if e.get("kind") == "summary"), {})
+    summary_event: dict[str, Any] = next(
+        (e for e in reversed(events) if e.get("kind") == "summary"), {}
+    )
     faults = [e.get("reason", "") for e in events if e.get("kind") == "fault"]
     replay = gait.certificate.replay if gait.certificate else None
     bus = bus_metrics(bus_run.telemetry, robot, run_start=0.0)

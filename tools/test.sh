@@ -25,7 +25,7 @@ step() {
 
 step "ruff lint" "$V/ruff" check .
 step "ruff format" "$V/ruff" format --check .
-step "mypy strict (shared, onboard, firmware_sim)" "$V/mypy"
+step "mypy strict (shared, onboard, firmware_sim, studio)" "$V/mypy"
 step "import-linter contracts" "$V/lint-imports"
 step "pytest (all but vcan)" "$V/pytest" -m "not vcan" --color=no
 step "pytest vcan (real SocketCAN)" .venv/bin/python tools/vcan/run.py --timeout 1200 -- \

@@ -12,10 +12,11 @@ from shared.errors import SnakegaitError
 from shared.mjcf import build_mjcf
 from shared.robot import bundled_robots, describe, load_robot
 from studio.cli.args import add_formula
-from studio.extras import StudioDependencyError, require
 
 
-def add_demo_command(commands: argparse._SubParsersAction, robots: str) -> None:  # type: ignore[type-arg]
+def add_demo_command(
+    commands: argparse._SubParsersAction[argparse.ArgumentParser], robots: str
+) -> None:
     demo = commands.add_parser(
         "demo",
         help="the whole path: rollout → distill → signed gait run over CAN (about a minute)",
@@ -77,18 +78,23 @@ def build_parser() -> argparse.ArgumentParser:
         "train",
         help="search for a sidewinding gait with PPO",
         description=(
-            "Train a PPO policy on the line-following task. Settings come from the robot's "
-            "committed config (studio/configs/ROBOT.toml) or --config; DIR gets the config, "
+            "Train a PPO policy on the line-following task. Settings come from an experiment "
+            "(studio/configs/NAME.toml, for any robot, with [robots.ROBOT.*] overrides) or a "
+            "--config file; DIR gets the resolved config, "
             "checkpoints, the learning curve (CSV + PNG) and the best sidewinding policy. "
             "Fine-tuning stages start from a saved policy ([train] init_policy, e.g. "
-            "studio/configs/seels-straight.toml); [train] vec_env = 'blocks' steps the envs on "
+            "--config straight); [train] vec_env = 'blocks' steps the envs on "
             "every core with the same numbers as one process."
         ),
     )
     train.add_argument(
         "--robot", help=f"bundled name ({robots}); with --resume, default: the run's own"
     )
-    train.add_argument("--config", type=Path, help="TOML with [env], [ppo], [train] tables")
+    train.add_argument(
+        "--config",
+        help="an experiment of studio/configs by name (default, warmstart, straight, smooth, ...; "
+        "default: default) or a .toml path with [env], [ppo], [train] tables",
+    )
     train.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     group = train.add_mutually_exclusive_group(required=True)
     group.add_argument("--out", type=Path, help="new, empty output directory")
@@ -156,7 +162,8 @@ def _mjcf(args: argparse.Namespace) -> int:
     if not args.check:
         sys.stdout.write(text)
         return 0
-    mujoco = require("mujoco")
+    import mujoco
+
     model = mujoco.MjModel.from_xml_string(text)
     print(
         f"{robot.name}: MuJoCo {mujoco.__version__} loaded {model.nbody - 1} bodies, "
@@ -241,8 +248,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return HANDLERS[args.command](args)
     except (
-        SnakegaitError,
-        StudioDependencyError,
+        SnakegaitError,  # StudioDependencyError and DivergenceError among them
         FileExistsError,
         FileNotFoundError,
         ValueError,

@@ -31,7 +31,9 @@ class DistillError(SnakegaitError):
     """A gait that could not be made or certified; the message says why."""
 
 
-def add_commands(commands: argparse._SubParsersAction, robots: str) -> None:  # type: ignore[type-arg]
+def add_commands(
+    commands: argparse._SubParsersAction[argparse.ArgumentParser], robots: str
+) -> None:
     fit = commands.add_parser(
         "fit",
         help="fit a gait formula to a rollout (uncertified)",

@@ -46,12 +46,12 @@ from studio.gaits.distill import (
 )
 from studio.gaits.fit import Fit, fit_fourier
 from studio.sim.kinematics import chain_points
+from studio.sim.physics import COMMAND_RATE_HZ
 from studio.task.openloop import SidewindingWave
 
 FloatArray = npt.NDArray[np.float64]
 TWO_PI = 2.0 * math.pi
 GRADIENT_STEP = 1e-6  # rad, central differences of the fit's cost
-COMMAND_RATE_HZ = 100.0
 BAND_LINKS = 1.5  # links of arc either side of a point's start that its distance looks at
 CURVE_MARGIN = 1.2  # the backbone is this many chain lengths long, so the tail stays on it
 

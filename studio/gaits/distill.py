@@ -245,9 +245,11 @@ def _constrained_weights(
     design = _rows(t, frequencies)[0]
     gram = design.T @ design / t.size
     target = design.T @ y / t.size
-    weights = np.linalg.lstsq(design, y, rcond=None)[0]
+    # numpy's stubs widen lstsq to floating[Any]: it is float64 here.
+    weights = np.linalg.lstsq(design, y, rcond=None)[0].astype(np.float64, copy=False)
     count = max(16, math.ceil(period / CONSTRAINT_STEP))
-    position, velocity, acceleration = _rows(np.arange(count) * (period / count), frequencies)
+    samples = np.arange(count, dtype=np.float64) * (period / count)
+    position, velocity, acceleration = _rows(samples, frequencies)
     # Each row r with bound u reads r·w ≤ u.
     rows = np.concatenate([position, -position, velocity, -velocity, acceleration, -acceleration])
     upper = np.repeat([high, -low, rate, rate, accel, accel], count)
@@ -272,7 +274,7 @@ def _constrained_weights(
             ],
             options={"maxiter": 300, "ftol": 1e-12},
         )
-        weights = result.x
+        weights = np.asarray(result.x, dtype=np.float64)
     return weights
 
 
@@ -387,7 +389,8 @@ def fit_rollout(
     if form == "serpentoid":
         fit, k = fit_serpentoid(t_fit, q_fit, f0=f0), 1
     elif form == "fourier":
-        fit = fit_fourier(t_fit, q_fit, k, harmonic=harmonic, f0=f0)
+        # Independent frequencies are snapped onto the FFT grid below: no use refining them.
+        fit = fit_fourier(t_fit, q_fit, k, harmonic=harmonic, f0=f0, refine=False)
         periods = 1 if harmonic else max(1, int((t_fit[-1] - t_fit[0]) * f0))
         fit = commensurate(fit, t_fit, q_fit, fit.fundamental_hz if harmonic else f0, periods)
     else:

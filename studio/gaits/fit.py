@@ -82,7 +82,8 @@ def _spectrum(t: FloatArray, y: FloatArray) -> tuple[FloatArray, FloatArray]:
     detrended = (y - basis @ trend) * np.hanning(n).reshape((n,) + (1,) * (y.ndim - 1))
     power = np.abs(np.fft.rfft(detrended, n=_PAD * n, axis=0)) ** 2
     power = power.reshape(power.shape[0], -1).sum(axis=1)
-    return np.fft.rfftfreq(_PAD * n, dt), power
+    # numpy's stubs widen rfftfreq and lstsq to floating[Any]: they are float64 here.
+    return np.fft.rfftfreq(_PAD * n, dt).astype(np.float64, copy=False), power
 
 
 def _peak(freqs: FloatArray, power: FloatArray, low_hz: float) -> float:
@@ -109,7 +110,7 @@ def _linear(t: FloatArray, y: FloatArray, freqs: FloatArray) -> tuple[FloatArray
     """Least-squares offset, sine and cosine weights for fixed frequencies; (weights, residual).
     ``y`` may be (time,) or (time, joint)."""
     design = _design(t, freqs)
-    weights, *_ = np.linalg.lstsq(design, y, rcond=None)
+    weights = np.linalg.lstsq(design, y, rcond=None)[0].astype(np.float64, copy=False)
     return weights, y - design @ weights
 
 
@@ -187,14 +188,23 @@ def periodic_start(t: FloatArray, q: FloatArray, f0: float, tolerance: float = 3
 
 
 def fit_fourier(
-    t: FloatArray, q: FloatArray, k: int, harmonic: bool = False, f0: float | None = None
+    t: FloatArray,
+    q: FloatArray,
+    k: int,
+    harmonic: bool = False,
+    f0: float | None = None,
+    refine: bool = True,
 ) -> Fit:
-    """K sines per joint (see the module text for the two modes)."""
+    """K sines per joint (see the module text for the two modes).  ``refine`` (independent
+    mode): each frequency found by a bounded search around its spectral peak, then all of them
+    together by nonlinear least squares; without it, the peaks themselves (the paper's top-K
+    FFT components), which is K spectra per joint instead of O(K²) fits — what to take when the
+    frequencies are snapped onto the FFT grid afterwards anyway (``studio.gaits.distill``)."""
     if not 1 <= k <= 256:
         raise ValueError(f"K is 1..256, got {k}")
     t, q = _check(t, q)
     f0 = fundamental_frequency(t, q) if f0 is None else f0
-    return _harmonic(t, q, k, f0) if harmonic else _independent(t, q, k)
+    return _harmonic(t, q, k, f0) if harmonic else _independent(t, q, k, refine)
 
 
 def _pack(
@@ -211,7 +221,7 @@ def _pack(
     return GaitCoefficients(np.array(offsets), pad(amplitudes), pad(freqs), pad(phases))
 
 
-def _independent(t: FloatArray, q: FloatArray, k: int) -> Fit:
+def _independent(t: FloatArray, q: FloatArray, k: int, refine: bool = True) -> Fit:
     optimize = require("scipy.optimize")
     span = float(t[-1] - t[0])
     nyquist = 0.5 / float(t[1] - t[0])
@@ -238,23 +248,24 @@ def _independent(t: FloatArray, q: FloatArray, k: int) -> Fit:
                 optimize.minimize_scalar(
                     cost, bounds=bounds, method="bounded", options={"xatol": 1e-10}
                 ).x
-                if bounds[0] < bounds[1]
+                if refine and bounds[0] < bounds[1]
                 else guess
             )
             freqs = np.append(freqs, found)
             residual = _linear(t, y, freqs)[1]
 
-        # ... then every frequency together: amplitudes and phases are linear given them.
-        def residuals(f: FloatArray, y: FloatArray = y) -> FloatArray:
-            return _linear(t, y, f)[1]
+        if refine:
+            # ... then every frequency together: amplitudes and phases are linear given them.
+            def residuals(f: FloatArray, y: FloatArray = y) -> FloatArray:
+                return _linear(t, y, f)[1]
 
-        freqs = optimize.least_squares(
-            residuals,
-            freqs,
-            bounds=(np.full(freqs.size, low), np.full(freqs.size, nyquist)),
-            x_scale=1.0 / span,
-            max_nfev=20,
-        ).x
+            freqs = optimize.least_squares(
+                residuals,
+                freqs,
+                bounds=(np.full(freqs.size, low), np.full(freqs.size, nyquist)),
+                x_scale=1.0 / span,
+                max_nfev=20,
+            ).x
         frequencies.append(freqs)
     fit = _fit_at(t, q, frequencies, fundamental_hz=0.0)
     c = fit.coefficients
@@ -346,7 +357,7 @@ def fit_serpentoid(t: FloatArray, q: FloatArray, f0: float | None = None, starts
             a = np.asarray(p[1 : 1 + n_joints])
             beta = np.asarray(p[1 + n_joints : 1 + 2 * n_joints])
             d = np.asarray(p[1 + 2 * n_joints :])
-            out = a * np.sin(omega_s * index + omega_t * time[:, None] + d) + beta
+            out: FloatArray = a * np.sin(omega_s * index + omega_t * time[:, None] + d) + beta
             return out.ravel()
 
         p0 = np.concatenate([[omega_init], amplitude, offset, delta])

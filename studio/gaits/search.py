@@ -150,7 +150,10 @@ def _score(replay: Replay, robot: RobotDescription, settings: SearchSettings) ->
 def evaluate_gait(gait: GaitFile, robot: RobotDescription, settings: SearchSettings) -> Evaluation:
     """Replay ``gait`` for ``settings.duration`` s and score it (see the module text): on the
     robot's model, or on each of ``settings.frictions``, keeping the worst."""
-    variants = [ModelVariant(f"µ {mu}", friction=mu) for mu in settings.frictions] or [None]
+    variants: list[ModelVariant | None] = [
+        ModelVariant(f"µ {mu}", friction=mu) for mu in settings.frictions
+    ]
+    variants = variants or [None]
     results = [
         _score(replay_gait(gait, robot, duration=settings.duration, variant=v), robot, settings)
         for v in variants
@@ -209,10 +212,10 @@ def search(
         if progress is not None:
             progress(evaluations, best.score)
     chosen = make(best_x)
-    result = certify(chosen, robot, replay_duration=settings.duration)
+    certification = certify(chosen, robot, replay_duration=settings.duration)
     return SearchResult(
-        gait=result.gait,
-        certification=result,
+        gait=certification.gait,
+        certification=certification,
         start=start,
         best=best,
         evaluations=evaluations,

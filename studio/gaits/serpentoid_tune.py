@@ -148,7 +148,8 @@ def parity_mask(robot: RobotDescription) -> npt.NDArray[np.bool_]:
                 f"{robot.name}: joint {joint.name} ({'odd' if n % 2 else 'even'}) differs in "
                 f"kind, axis or limits from {first.name}; eq. 1 needs one wave per parity"
             )
-    return np.arange(robot.n_joints) % 2 == 1
+    odd: npt.NDArray[np.bool_] = np.arange(robot.n_joints) % 2 == 1
+    return odd
 
 
 def _wrap(angle: float) -> float:

@@ -57,6 +57,7 @@ def policy_in_env(
     model = require("stable_baselines3").PPO.load(path, device="cpu")
 
     def act(obs: npt.NDArray[np.float32]) -> npt.ArrayLike:
-        return model.predict(obs, deterministic=True)[0]  # type: ignore[no-any-return]
+        action: npt.ArrayLike = model.predict(obs, deterministic=True)[0]
+        return action
 
     return env, act, file_hash(path)

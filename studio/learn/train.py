@@ -30,10 +30,10 @@ import os
 import shlex
 import sys
 import time
-import tomllib
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
@@ -41,10 +41,16 @@ from shared.gaitfile import load_gait
 from shared.robot import load_robot
 from studio.extras import require
 from studio.task import LineFollowConfig, LineFollowEnv
+from studio.task.config import check_choices, read_config
 from studio.task.metrics import SidewindingReport
+from studio.task.openloop import RAMP_IN
 from studio.task.rollout import record_rollout, rollout_report
 
-BaseCallback = require("stable_baselines3.common.callbacks").BaseCallback
+# The base class is needed as the module is imported (the rule is in studio.extras).
+if TYPE_CHECKING:
+    from stable_baselines3.common.callbacks import BaseCallback
+else:
+    BaseCallback = require("stable_baselines3.common.callbacks").BaseCallback
 
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
 PROJECT_ROOT = CONFIG_DIR.parents[1]
@@ -72,7 +78,7 @@ class TrainSettings:
     # "blocks" (the copies cut into vec_blocks blocks, one in this process and the others in
     # worker processes: studio.learn.vecenv), "subproc" (one process per copy) or "dummy" (one
     # after the other in this process).
-    vec_env: str = "blocks"
+    vec_env: Literal["blocks", "subproc", "dummy"] = "blocks"
     vec_blocks: int = 2
     torch_threads: int = 1
     eval_every: int = 50_000  # timesteps
@@ -80,13 +86,13 @@ class TrainSettings:
     eval_seed: int = 0
     # Opt-in curriculum (studio.learn.warmstart): "openloop" clones the hand-made gait before PPO,
     # "gait" the gait file warm_start_gait (relative to the project root, or absolute).
-    warm_start: str = "none"
+    warm_start: Literal["none", "openloop", "gait"] = "none"
     warm_start_gait: str = ""
     warm_start_episodes: int = 16
     warm_start_noise: float = 0.1  # std of the noise on executed demonstration actions
     warm_start_epochs: int = 30
     warm_start_corridor: float = 50.0  # m: demonstrations are not cut short by the corridor
-    warm_start_ramp: float = 4.0  # s: demonstrations blend onto the gait from rest
+    warm_start_ramp: float = RAMP_IN  # s: demonstrations blend onto the gait from rest
     # Fine-tuning stage: a policy .zip whose parameters PPO starts from ("" = a random network).
     init_policy: str = ""
     # m/s: passing evaluations this close to the fastest one tie; the straighter wins the tie.
@@ -94,23 +100,18 @@ class TrainSettings:
     # "speed": keep the fastest passing evaluation (speed_tie above); "distilled": keep the
     # one whose certified distilled gait does best (studio.learn.evaluation): every evaluation then
     # distils its rollout (fourier, distil_k harmonics), certifies and replays it.
-    select_on: str = "speed"
+    select_on: Literal["speed", "distilled"] = "speed"
     distil_k: int = 4
     eval_draws: int = 0  # extra rollouts with friction and start yaw drawn (distilled mode)
 
     def __post_init__(self) -> None:
-        if self.warm_start not in ("none", "openloop", "gait"):
-            raise ValueError(f"warm_start is 'none', 'openloop' or 'gait', got {self.warm_start!r}")
+        check_choices(self)
         if (self.warm_start == "gait") != bool(self.warm_start_gait):
             raise ValueError("warm_start = 'gait' and warm_start_gait go together")
-        if self.vec_env not in ("blocks", "subproc", "dummy"):
-            raise ValueError(f"vec_env is 'blocks', 'subproc' or 'dummy', got {self.vec_env!r}")
         if self.vec_blocks < 1:
             raise ValueError(f"vec_blocks must be at least 1, got {self.vec_blocks!r}")
         if self.init_policy and self.warm_start != "none":
             raise ValueError("init_policy and warm_start both set: a run starts from one of them")
-        if self.select_on not in ("speed", "distilled"):
-            raise ValueError(f"select_on is 'speed' or 'distilled', got {self.select_on!r}")
         if self.distil_k < 1 or self.eval_draws < 0:
             raise ValueError("distil_k must be ≥ 1 and eval_draws ≥ 0")
         if not self.speed_tie >= 0.0:
@@ -139,12 +140,9 @@ class TrainConfig:
     train: TrainSettings
 
     @classmethod
-    def load(cls, path: str | Path) -> TrainConfig:
-        with Path(path).open("rb") as handle:
-            data = tomllib.load(handle)
-        unknown = sorted(set(data) - {"env", "ppo", "train"})
-        if unknown:
-            raise ValueError(f"{path}: unknown tables {', '.join(unknown)}")
+    def load(cls, path: str | Path, robot: str | None = None) -> TrainConfig:
+        """A config file resolved for ``robot`` (``studio.task.config.read_config``)."""
+        data = read_config(path, robot)
         ppo = data.get("ppo", {})
         if "net_arch" in ppo:
             ppo = dict(ppo, net_arch=tuple(ppo["net_arch"]))
@@ -176,17 +174,33 @@ def _toml_value(value: Any) -> str:
     return repr(value)
 
 
-def default_config_path(robot: str) -> Path:
-    return CONFIG_DIR / f"{robot}.toml"
+DEFAULT_EXPERIMENT = "default"
 
 
-def _make_env(robot: str, config: LineFollowConfig, seed: int):  # type: ignore[no-untyped-def]
-    def build():  # type: ignore[no-untyped-def]
-        import torch
-        from stable_baselines3.common.monitor import Monitor
+def config_path(config: str | Path | None = None) -> Path:
+    """A config file: a path to a .toml, or the name of a committed experiment
+    (``studio/configs/NAME.toml``, e.g. ``straight``); default :data:`DEFAULT_EXPERIMENT`.
+    Raises FileNotFoundError naming the committed experiments when there is neither."""
+    if config is None:
+        config = DEFAULT_EXPERIMENT
+    path = Path(config)
+    if path.suffix == ".toml" or path.exists():
+        if not path.exists():
+            raise FileNotFoundError(f"{path}: no such config file")
+        return path
+    named = CONFIG_DIR / f"{config}.toml"
+    if not named.exists():
+        known = ", ".join(sorted(p.stem for p in CONFIG_DIR.glob("*.toml")))
+        raise FileNotFoundError(f"no config {config!r}: give a .toml path or one of {known}")
+    return named
 
-        torch.set_num_threads(1)
-        env = Monitor(LineFollowEnv(robot, config))  # episode returns for the learning curve
+
+def _make_env(robot: str, config: LineFollowConfig, seed: int) -> Callable[[], Any]:
+    def build() -> Any:
+        require("torch").set_num_threads(1)
+        monitor = require("stable_baselines3.common.monitor")
+        # Monitor: the episode returns for the learning curve.
+        env = monitor.Monitor(LineFollowEnv(robot, config))
         env.reset(seed=seed)
         return env
 
@@ -277,17 +291,17 @@ def train(
 def make_vec_env(robot: str, config: TrainConfig, seed: int) -> Any:
     """The vectorised env ``[train] vec_env`` names, ``[ppo] n_envs`` copies seeded from
     ``seed``."""
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
-
     from studio.learn.vecenv import BlockVecEnv
+
+    vec_env = require("stable_baselines3.common.vec_env")
 
     factories = [_make_env(robot, config.env, seed * 1000 + i) for i in range(config.ppo.n_envs)]
     settings = config.train
     if settings.vec_env == "blocks":
         return BlockVecEnv(factories, shares=settings.vec_blocks)
     if settings.vec_env == "subproc":
-        return SubprocVecEnv(factories, start_method="forkserver")
-    return DummyVecEnv(factories)
+        return vec_env.SubprocVecEnv(factories, start_method="forkserver")
+    return vec_env.DummyVecEnv(factories)
 
 
 def new_model(robot: str, config: TrainConfig, seed: int) -> Any:
@@ -361,7 +375,7 @@ def _warm_start(model: Any, robot: str, config: TrainConfig, seed: int, out: Pat
     (out / "warm_start.json").write_text(json.dumps(losses, indent=2) + "\n")
 
 
-class _Progress(BaseCallback):  # type: ignore[misc]
+class _Progress(BaseCallback):
     """Evaluation, best-policy keeping, checkpoints, CSV + PNG and the progress bar."""
 
     def __init__(self, out: Path, robot: str, config: TrainConfig, progress: bool) -> None:
@@ -377,7 +391,7 @@ class _Progress(BaseCallback):  # type: ignore[misc]
             self.best_speed = kept["counting_speed"]
             self.best_divergence = kept["lateral_divergence"]
             if "score" in kept:
-                self.best_score = tuple(kept["score"])  # type: ignore[assignment]
+                self.best_score = tuple(kept["score"])
         # The fastest passing evaluation so far: the tie band hangs from it (on resume, from
         # the learning curve), so a chain of ties cannot creep down in speed.
         self.top_speed = max(
@@ -474,7 +488,7 @@ class _Progress(BaseCallback):  # type: ignore[misc]
             self.best_speed = report.counting_speed
             self.best_divergence = report.lateral_divergence
             self.model.save(self.out / "best_policy.zip")
-            best = dict(report.as_dict(), timesteps=self.num_timesteps, wall_s=wall)
+            best: dict[str, Any] = dict(report.as_dict(), timesteps=self.num_timesteps, wall_s=wall)
             if evaluation is not None:
                 self.best_score = evaluation.score()
                 best.update(evaluation.row(), score=list(self.best_score))
@@ -530,9 +544,8 @@ def is_better(
 
 def plot_learning_curve(csv_path: Path, png_path: Path) -> None:
     """Evaluation counting speed (passing rollouts marked) and training reward vs timesteps."""
-    matplotlib = require("matplotlib")
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    require("matplotlib").use("Agg")  # before pyplot is imported
+    plt = require("matplotlib.pyplot")
 
     rows = list(csv.DictReader(csv_path.open()))
     if not rows:
@@ -568,7 +581,7 @@ def run_robot(out: Path) -> str:
 def main_train(
     robot: str | None,
     out: Path,
-    config_path: Path | None,
+    config: str | Path | None,
     seed: int,
     resume: bool,
     total_timesteps: int | None,
@@ -576,12 +589,12 @@ def main_train(
     if robot is None:
         robot = run_robot(out)
     if resume:
-        config = TrainConfig.load(out / "config.toml")
+        settings = TrainConfig.load(out / "config.toml")
     else:
-        config = TrainConfig.load(config_path or default_config_path(robot))
+        settings = TrainConfig.load(config_path(config), robot)
     if total_timesteps is not None:
-        config = replace(config, train=replace(config.train, total_timesteps=total_timesteps))
+        settings = replace(settings, train=replace(settings.train, total_timesteps=total_timesteps))
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    summary = train(robot, out, config, seed=seed, resume=resume)
+    summary = train(robot, out, settings, seed=seed, resume=resume)
     print(json.dumps(summary))
     return 0

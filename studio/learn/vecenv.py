@@ -18,15 +18,17 @@ import contextlib
 import multiprocessing as mp
 import traceback
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from studio.extras import require
 
-cloudpickle = require("cloudpickle")
-_vec = require("stable_baselines3.common.vec_env")
-VecEnv = _vec.VecEnv
+# The base class is needed as the module is imported (the rule is in studio.extras).
+if TYPE_CHECKING:
+    from stable_baselines3.common.vec_env import VecEnv
+else:
+    VecEnv = require("stable_baselines3.common.vec_env").VecEnv
 
 
 class _Block:
@@ -35,8 +37,13 @@ class _Block:
     def __init__(self, env_fns: Sequence[Callable[[], Any]]) -> None:
         self.envs = [fn() for fn in env_fns]
 
-    def step(self, actions: np.ndarray) -> tuple[list[Any], list[float], list[bool], list[dict]]:
-        observations, rewards, dones, infos = [], [], [], []
+    def step(
+        self, actions: np.ndarray
+    ) -> tuple[list[Any], list[float], list[bool], list[dict[str, Any]]]:
+        observations: list[Any] = []
+        rewards: list[float] = []
+        dones: list[bool] = []
+        infos: list[dict[str, Any]] = []
         for env, action in zip(self.envs, actions, strict=True):
             obs, reward, terminated, truncated, info = env.step(action)
             done = bool(terminated or truncated)
@@ -52,7 +59,7 @@ class _Block:
 
     def reset(
         self, seeds: Sequence[int | None], options: Sequence[dict[str, Any]]
-    ) -> tuple[list[Any], list[dict]]:
+    ) -> tuple[list[Any], list[dict[str, Any]]]:
         pairs = [
             env.reset(seed=seed, **({"options": option} if option else {}))
             for env, seed, option in zip(self.envs, seeds, options, strict=True)
@@ -86,11 +93,12 @@ def _worker(remote: Any, parent: Any, pickled_fns: bytes) -> None:
     parent.close()
     block: _Block | None = None
     try:
-        block = _Block(cloudpickle.loads(pickled_fns))
+        block = _Block(require("cloudpickle").loads(pickled_fns))
         while True:
             command, payload = remote.recv()
             if command == "close":
                 break
+            result: object
             if command == "step":
                 result = block.step(payload)
             elif command == "reset":
@@ -119,7 +127,7 @@ def _receive(remote: Any) -> Any:
     return result
 
 
-class BlockVecEnv(VecEnv):  # type: ignore[misc]
+class BlockVecEnv(VecEnv):
     """``shares`` blocks of copies: block 0 in this process, the others in worker processes."""
 
     def __init__(
@@ -141,8 +149,12 @@ class BlockVecEnv(VecEnv):  # type: ignore[misc]
         self._remotes, self._processes = [], []
         for block in self._blocks[1:]:
             remote, child = context.Pipe()
-            fns = cloudpickle.dumps([env_fns[i] for i in block])
-            process = context.Process(target=_worker, args=(child, remote, fns), daemon=True)
+            fns = require("cloudpickle").dumps([env_fns[i] for i in block])
+            # typeshed's get_context(str) is a BaseContext, which lacks the Process every
+            # real context (fork, forkserver, spawn) has.
+            process = context.Process(  # type: ignore[attr-defined]
+                target=_worker, args=(child, remote, fns), daemon=True
+            )
             process.start()
             child.close()
             self._remotes.append(remote)

@@ -23,13 +23,13 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-import torch
 
 from shared.gaiteval import coefficients, common_period
 from shared.gaitfile import GaitFile
 from shared.robot import RobotDescription
+from studio.extras import require
 from studio.task import LineFollowConfig, LineFollowEnv
-from studio.task.openloop import FREQUENCY_HZ, gait_setpoints
+from studio.task.openloop import FREQUENCY_HZ, RAMP_IN, gait_setpoints
 from studio.task.openloop_policy import open_loop_actions
 
 FloatArray = npt.NDArray[np.float64]
@@ -49,7 +49,7 @@ def collect_demonstrations(
     noise: float,
     gamma: float,
     seed: int = 0,
-    ramp_in: float = 2.0,
+    ramp_in: float = RAMP_IN,
     gait: GaitFile | None = None,
 ) -> Demonstrations:
     """``episodes`` noisy open-loop episodes of the env running ``gait`` (default: the hand-made
@@ -72,13 +72,15 @@ def collect_demonstrations(
         # phase cannot have two); the env blends the clock policy's set-points in from rest.
         ramp_in = 0.0
     setpoints = None if gait is None else gait_setpoints(gait)
-    observations, actions, returns = [], [], []
+    observations: list[npt.NDArray[np.float32]] = []
+    actions: list[FloatArray] = []
+    returns: list[float] = []
     for episode in range(episodes):
         # Each episode starts at a random phase of the gait (the clock's always at phase 0).
         offset = float(rng.uniform(0.0, period)) if episode and not clock else 0.0
         labels = open_loop_actions(env, ramp_in, offset, setpoints)
         obs, _ = env.reset(seed=seed + episode)
-        rewards = []
+        rewards: list[float] = []
         for label in labels:
             observations.append(obs)
             actions.append(label)
@@ -87,7 +89,8 @@ def collect_demonstrations(
             rewards.append(reward)
             if terminated or truncated:
                 break
-        running, discounted = 0.0, []
+        running = 0.0
+        discounted: list[float] = []
         for reward in reversed(rewards):
             running = reward + gamma * running
             discounted.append(running)
@@ -121,6 +124,7 @@ def clone(
     model: Any, demos: Demonstrations, epochs: int, batch_size: int = 256, seed: int = 0
 ) -> dict[str, float]:
     """Fit ``model`` (an SB3 PPO with an MLP policy) to ``demos``; returns the final losses."""
+    torch = require("torch")
     policy = model.policy
     policy.set_training_mode(True)
     generator = torch.Generator().manual_seed(seed)

@@ -32,7 +32,8 @@ def _axis_rotation(axis: FloatArray, angle: FloatArray) -> FloatArray:
     """Rodrigues: rotations (time, 3, 3) by ``angle`` (time,) about the unit ``axis`` (3,)."""
     k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
     s, c = np.sin(angle)[:, None, None], np.cos(angle)[:, None, None]
-    return np.eye(3) + s * k + (1 - c) * (k @ k)
+    rotations: FloatArray = np.eye(3) + s * k + (1 - c) * (k @ k)
+    return rotations
 
 
 def chain_points(

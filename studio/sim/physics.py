@@ -19,9 +19,11 @@ import math
 from dataclasses import dataclass, field
 from typing import Literal
 
+import mujoco
 import numpy as np
 import numpy.typing as npt
 
+from onboard.executor import ExecutorConfig
 from onboard.guards import (
     Envelope,
     envelope_guard,
@@ -29,25 +31,29 @@ from onboard.guards import (
     setpoint_guards_track,
     tracking_error_run,
 )
+from shared.errors import SnakegaitError
 from shared.mjcf import build_mjcf
 from shared.robot import RobotDescription
-from studio.extras import require
-
-mujoco = require("mujoco")
 
 FloatArray = npt.NDArray[np.float64]
+# Hz: the onboard executor's command rate, which the studio's physics, replay and task share.
+COMMAND_RATE_HZ: float = ExecutorConfig.rate_hz
 DIVERGED_JOINT_SPEED = 100.0  # rad/s: far beyond anything the 5 rad/s set-point limit allows
 _WARNINGS = ("mjWARN_BADQACC", "mjWARN_BADQPOS", "mjWARN_BADQVEL", "mjWARN_BADCTRL")
 
 
-def _as_slice(index: npt.NDArray[np.int64]) -> slice | npt.NDArray[np.int64]:
+IntArray = npt.NDArray[np.int64]
+Index = slice | IntArray  # rows of MuJoCo's arrays: a slice where contiguous (faster to read)
+
+
+def _as_slice(index: IntArray) -> Index:
     """A contiguous index array as a slice: numpy reads a slice several times faster."""
     if index.size and np.array_equal(index, np.arange(index[0], index[0] + index.size)):
         return slice(int(index[0]), int(index[0]) + index.size)
     return index
 
 
-class DivergenceError(RuntimeError):
+class DivergenceError(SnakegaitError, RuntimeError):
     """The physics blew up; the state is meaningless from here on."""
 
 
@@ -93,7 +99,7 @@ class ModelVariant:
                 raise ValueError(f"variant {self.name!r}: {label} must be positive, got {value}")
 
 
-def _compile_model(robot: RobotDescription, variant: ModelVariant | None = None) -> object:
+def _compile_model(robot: RobotDescription, variant: ModelVariant | None = None) -> mujoco.MjModel:
     """The MuJoCo model of ``robot`` (``shared.mjcf``, position servos), edited by ``variant``'s
     capsules, masses and gains through ``mujoco.MjSpec`` before compiling (µ is left to the
     caller: it is a field of the compiled model).  Without a structural change the MJCF text is
@@ -139,7 +145,7 @@ class SnakePhysics:
     """One robot in MuJoCo, stepped in command cycles through the onboard guards."""
 
     robot: RobotDescription
-    command_rate_hz: float = 100.0
+    command_rate_hz: float = COMMAND_RATE_HZ
     friction: float | None = None  # overrides the description's µ (domain randomisation)
     # s per MuJoCo step; None: the robot description's (the truth).  Training may take a
     # coarser one (studio.task.LineFollowConfig.physics_dt); nothing that certifies does.
@@ -147,8 +153,8 @@ class SnakePhysics:
     # A perturbed model (studio.gaits.robustness); None: the description's.  Its µ, when it gives
     # one, is the µ (give it here or in ``friction``, not both).
     variant: ModelVariant | None = None
-    model: object = field(init=False)
-    data: object = field(init=False)
+    model: mujoco.MjModel = field(init=False)
+    data: mujoco.MjData = field(init=False)
     guard_counts: GuardCounts = field(init=False, default_factory=GuardCounts)
     # When a list, every command cycle's applied set-point (joint,) is appended to it.
     setpoint_trace: list[FloatArray] | None = field(init=False, default=None)
@@ -167,6 +173,7 @@ class SnakePhysics:
             self.tracking_limit = safety.tracking_error_limit
         if self.tracking_cycles is None:
             self.tracking_cycles = safety.tracking_error_cycles
+        self._tracking = (float(self.tracking_limit), int(self.tracking_cycles))
         friction = self.friction
         if self.variant is not None and self.variant.friction is not None:
             if friction is not None:
@@ -194,35 +201,36 @@ class SnakePhysics:
         m = self.model
         names = self.robot.joint_names
         joint_ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) for n in names]
-        self._qpos_index = np.array([m.jnt_qposadr[j] for j in joint_ids])
-        self._qvel_index = np.array([m.jnt_dofadr[j] for j in joint_ids])
-        self._actuator_index = np.array(
-            [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in names]
+        qpos_index = np.array([m.jnt_qposadr[j] for j in joint_ids], dtype=np.int64)
+        qvel_index = np.array([m.jnt_dofadr[j] for j in joint_ids], dtype=np.int64)
+        actuator_index = np.array(
+            [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in names], dtype=np.int64
         )
-        self._link_sites = np.array(
+        link_sites = np.array(
             [
                 mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"link_{k:02d}_centre")
                 for k in range(self.robot.links.count)
-            ]
+            ],
+            dtype=np.int64,
         )
-        self._link_bodies = np.array(
+        self._link_bodies: IntArray = np.array(
             [
                 mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"link_{k:02d}")
                 for k in range(self.robot.links.count)
             ]
         )
-        self._link_geoms = np.array(
+        self._link_geoms: IntArray = np.array(
             [
                 mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"link_{k:02d}_geom")
                 for k in range(self.robot.links.count)
             ]
         )
-        self._link_masses = np.array(m.body_mass[self._link_bodies])
-        self._link_site_ids = self._link_sites
-        self._qpos_index = _as_slice(self._qpos_index)
-        self._qvel_index = _as_slice(self._qvel_index)
-        self._actuator_index = _as_slice(self._actuator_index)
-        self._link_sites = _as_slice(self._link_sites)
+        self._link_masses: FloatArray = np.array(m.body_mass[self._link_bodies])
+        self._link_site_ids = link_sites
+        self._qpos_index = _as_slice(qpos_index)
+        self._qvel_index = _as_slice(qvel_index)
+        self._actuator_index = _as_slice(actuator_index)
+        self._link_sites = _as_slice(link_sites)
         self._ground = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "ground")
         self._warning_ids = [int(getattr(mujoco.mjtWarning, w)) for w in _WARNINGS]
         if friction is not None:
@@ -361,12 +369,9 @@ class SnakePhysics:
             measured[k] = qpos[joints]
         if self.setpoint_trace is not None:
             self.setpoint_trace.extend(setpoints)
+        limit, needed = self._tracking
         self._tracking_streak, lost, worst = tracking_error_run(
-            measured,
-            setpoints,
-            float(self.tracking_limit),  # type: ignore[arg-type]  # set in __post_init__
-            self._tracking_streak,
-            int(self.tracking_cycles),  # type: ignore[arg-type]
+            measured, setpoints, limit, self._tracking_streak, needed
         )
         if lost.any():
             self.tracking_fault = True

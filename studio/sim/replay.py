@@ -24,7 +24,7 @@ from onboard.schedule import RampWindows, ramp_in_target, ramp_out_target
 from shared.gaiteval import coefficients, evaluate
 from shared.gaitfile import GaitFile, ReplayMetrics
 from shared.robot import RobotDescription
-from studio.sim.physics import DivergenceError, ModelVariant, SnakePhysics
+from studio.sim.physics import COMMAND_RATE_HZ, DivergenceError, ModelVariant, SnakePhysics
 
 FloatArray = npt.NDArray[np.float64]
 DEFAULT_DURATION = 30.0  # s of gait replayed when the file says "periodic"
@@ -81,7 +81,7 @@ def replay_gait(
     gait: GaitFile,
     robot: RobotDescription,
     duration: float | None = None,
-    rate_hz: float = 100.0,
+    rate_hz: float = COMMAND_RATE_HZ,
     variant: ModelVariant | None = None,
     observer: Callable[[SnakePhysics], None] | None = None,
 ) -> Replay:

@@ -18,11 +18,10 @@ overrides the task settings.
 
 from __future__ import annotations
 
-from studio.extras import require
+import gymnasium as gym
+
 from studio.task.config import LineFollowConfig
 from studio.task.line_follow import LineFollowEnv
-
-gym = require("gymnasium")
 
 ENV_IDS = {"eels": "snakegait/LineFollow-eels-v0", "seels": "snakegait/LineFollow-seels-v0"}
 

@@ -10,16 +10,29 @@ import math
 import tomllib
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, get_args, get_origin, get_type_hints
 
+from studio.sim.physics import COMMAND_RATE_HZ
 from studio.sim.replay import LINE_YAW_OFFSET
+
+
+def check_choices(settings: Any) -> None:
+    """Every field of the dataclass ``settings`` typed ``Literal[...]`` holds one of its values:
+    the one check of the studio's mode settings.  Raises ValueError naming the field."""
+    for name, hint in get_type_hints(type(settings)).items():
+        if get_origin(hint) is Literal:
+            choices = get_args(hint)
+            value = getattr(settings, name)
+            if value not in choices:
+                allowed = ", ".join(repr(c) for c in choices[:-1]) + f" or {choices[-1]!r}"
+                raise ValueError(f"{name} is {allowed}, got {value!r}")
 
 
 @dataclass(frozen=True)
 class LineFollowConfig:
     # --- rates -----------------------------------------------------------------------------
     policy_rate_hz: float = 20.0  # one env step = 50 ms, so 600 steps = 30 s
-    command_rate_hz: float = 100.0  # guards + set-points, as the onboard executor runs
+    command_rate_hz: float = COMMAND_RATE_HZ  # guards + set-points, as the onboard executor runs
     max_steps: int = 600  # truncation: 30 s at 20 Hz
 
     # --- task ------------------------------------------------------------------------------
@@ -37,12 +50,12 @@ class LineFollowConfig:
     # How a policy step's set-point is held over its command cycles: "zero" (the paper: held
     # constant) or "linear" (first-order hold: the target moves linearly from the previous
     # step's set-point to this one's, so the actuators are not sent 20 Hz steps).
-    setpoint_hold: str = "zero"
+    setpoint_hold: Literal["zero", "linear"] = "zero"
     # "absolute": the paper's formulation, the action is the joint set-points.  "residual" (a
     # structured option, reported apart): the set-points are the robot's hand-made sidewinder
     # (``studio.task.openloop``, blended in from rest over ``base_ramp`` s) plus action ×
     # ``residual_range`` rad, and the observation gains the base gait's phase (sin, cos).
-    action_mode: str = "absolute"
+    action_mode: Literal["absolute", "residual"] = "absolute"
     residual_range: float = 0.3  # rad reached by action ±1 in residual mode
     base_ramp: float = 4.0  # s; with the clock observation, the blend of its set-points from rest
 
@@ -100,7 +113,7 @@ class LineFollowConfig:
     # function of the phase alone, so its motion is periodic by construction, at harmonics of
     # clock_hz: a gait, which the fit carries whole (issue 15).  It cannot steer by feedback,
     # so only a gait that is straight by itself keeps to the line.  Actions stay set-points.
-    observation: str = "state"
+    observation: Literal["state", "clock"] = "state"
     clock_hz: float = 0.5
 
     # --- observation scales ----------------------------------------------------------------
@@ -117,16 +130,11 @@ class LineFollowConfig:
         ratio = self.command_rate_hz / self.policy_rate_hz
         if abs(ratio - round(ratio)) > 1e-9:
             raise ValueError("command_rate_hz must be a whole multiple of policy_rate_hz")
-        if self.action_mode not in ("absolute", "residual"):
-            raise ValueError(f"action_mode is 'absolute' or 'residual', got {self.action_mode!r}")
+        check_choices(self)
         if not (self.residual_range > 0 and self.base_ramp >= 0):
             raise ValueError("residual_range must be positive and base_ramp not negative")
-        if self.observation not in ("state", "clock"):
-            raise ValueError(f"observation is 'state' or 'clock', got {self.observation!r}")
         if not self.clock_hz > 0:
             raise ValueError(f"clock_hz must be positive, got {self.clock_hz}")
-        if self.setpoint_hold not in ("zero", "linear"):
-            raise ValueError(f"setpoint_hold is 'zero' or 'linear', got {self.setpoint_hold!r}")
         if self.heading_axis not in (0, 1, 2):
             raise ValueError("heading_axis is 0, 1 or 2")
         if self.action_filter_hz < 0 or not 0 < self.rate_share <= 1:
@@ -168,8 +176,43 @@ class LineFollowConfig:
         return replace(cls(), **values)
 
     @classmethod
-    def from_toml(cls, path: str | Path) -> LineFollowConfig:
-        """The ``[env]`` table of a TOML file (other tables are ignored)."""
-        with Path(path).open("rb") as handle:
-            data = tomllib.load(handle)
-        return cls.from_mapping(data.get("env", {}))
+    def from_toml(cls, path: str | Path, robot: str | None = None) -> LineFollowConfig:
+        """The ``[env]`` table of a config file for ``robot`` (:func:`read_config`)."""
+        return cls.from_mapping(read_config(path, robot).get("env", {}))
+
+
+TABLES = ("env", "ppo", "train")
+
+
+def read_config(path: str | Path, robot: str | None = None) -> dict[str, dict[str, Any]]:
+    """The tables of a config file, resolved for ``robot`` — the one reader of the studio's
+    configs (``studio/configs/EXPERIMENT.toml`` and a run's own ``config.toml``).
+
+    A config is named by its experiment and serves every robot, as rl-baselines3-zoo keys its
+    hyperparameters by env id: ``[env]``, ``[ppo]`` and ``[train]`` are the settings, and a
+    ``[robots.NAME.env]`` / ``.ppo`` / ``.train`` table overrides them for robot NAME (e.g. the
+    policy a fine-tuning stage starts from).  ``[experiment] robots = ["eels"]`` says the
+    experiment exists for those robots only.  Raises ValueError on unknown tables, on a robot
+    the experiment is not for, and on per-robot tables when no robot is given.
+    """
+    with Path(path).open("rb") as handle:
+        data = tomllib.load(handle)
+    unknown = sorted(set(data) - {*TABLES, "robots", "experiment"})
+    if unknown:
+        raise ValueError(f"{path}: unknown tables {', '.join(unknown)}")
+    tables: dict[str, dict[str, Any]] = {t: dict(data.get(t, {})) for t in TABLES}
+    overrides = data.get("robots", {})
+    only = data.get("experiment", {}).get("robots")
+    if robot is None:
+        if overrides:
+            raise ValueError(f"{path} has settings per robot: name the robot")
+        return tables
+    if only is not None and robot not in only:
+        raise ValueError(f"{path} is an experiment for {', '.join(only)} only, not {robot}")
+    extra = overrides.get(robot, {})
+    stray = sorted(set(extra) - set(TABLES))
+    if stray:
+        raise ValueError(f"{path}: unknown tables robots.{robot}.{', '.join(stray)}")
+    for table in TABLES:
+        tables[table].update(extra.get(table, {}))
+    return tables

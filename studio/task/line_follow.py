@@ -46,20 +46,18 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import numpy.typing as npt
+from gymnasium import spaces
 
 from onboard.schedule import RampWindows, smoothstep
 from shared.robot import RobotDescription, load_robot
-from studio.extras import require
 from studio.sim.chassis import ChassisFrame, roll_increment, virtual_chassis
 from studio.sim.physics import DivergenceError, SnakePhysics
 from studio.task.config import LineFollowConfig
 from studio.task.openloop import FREQUENCY_HZ as BASE_FREQUENCY_HZ
 from studio.task.openloop import ramped_open_loop
-
-gym = require("gymnasium")
-spaces = gym.spaces
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -69,7 +67,7 @@ def _wrap_half_turn(angle: float) -> float:
     return (angle + math.pi / 2) % math.pi - math.pi / 2
 
 
-class LineFollowEnv(gym.Env):  # type: ignore[misc]
+class LineFollowEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
     """Follow a heading line with any robot description (EELS, SEELS or a TOML path)."""
 
     metadata = {"render_modes": []}  # noqa: RUF012 (gymnasium's convention)
@@ -127,7 +125,8 @@ class LineFollowEnv(gym.Env):  # type: ignore[misc]
         """Residual mode: the hand-made gait's set-points at the end of every step (step i ends
         at t = i·Δt; row 0 is t = 0), blended in from rest as the onboard ramp-in does, rad."""
         c = self.config
-        return ramped_open_loop(self.robot, c.policy_dt * np.arange(c.max_steps + 1), c.base_ramp)
+        times = c.policy_dt * np.arange(c.max_steps + 1, dtype=np.float64)
+        return ramped_open_loop(self.robot, times, c.base_ramp)
 
     def _clock_blend(self) -> FloatArray:
         """Clock observation: the share of the policy's set-point target reached at the end of
@@ -195,7 +194,10 @@ class LineFollowEnv(gym.Env):  # type: ignore[misc]
                 self._phase(),
             ]
         )
-        return np.clip(obs, -c.observation_clip, c.observation_clip).astype(np.float32)
+        clipped: npt.NDArray[np.float32] = np.clip(
+            obs, -c.observation_clip, c.observation_clip
+        ).astype(np.float32)
+        return clipped
 
     def _lateral(self) -> float:
         """d_t as observed: the distance from the line, or with ``signed_lateral`` the signed

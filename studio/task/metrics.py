@@ -133,7 +133,7 @@ def sidewinding_report(
     centre_of_mass: FloatArray,
     chassis_axes: FloatArray,
     link_heights: FloatArray,
-    link_contacts: FloatArray,
+    link_contacts: npt.NDArray[np.bool_],
     joint_positions: FloatArray,
     twist_joints: list[int],
     distance_along_line: FloatArray,

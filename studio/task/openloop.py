@@ -27,7 +27,7 @@ from shared.gaiteval import coefficients, positions
 from shared.gaitfile import GaitFile, Provenance, RobotRef, SerpentoidForm, SerpentoidJoint
 from shared.robot import RobotDescription, description_hash
 from studio.sim.chassis import virtual_chassis
-from studio.sim.physics import SnakePhysics
+from studio.sim.physics import COMMAND_RATE_HZ, SnakePhysics
 
 FloatArray = npt.NDArray[np.float64]
 SetpointFn = Callable[[FloatArray], FloatArray]  # t (time,) -> set-points (time, joint)
@@ -37,6 +37,9 @@ YAW_AMPLITUDE = 0.8  # rad
 FREQUENCY_HZ = 0.5
 PHASE_PER_ASSEMBLY = 2.0 * math.pi / 5.0  # rad
 YAW_LEAD = math.pi / 2.0  # rad
+# s over which a scripted run of a gait blends in from the resting pose (the warm start's
+# demonstrations, `rollout openloop`): the one default.
+RAMP_IN = 4.0
 
 
 @dataclass(frozen=True)
@@ -165,7 +168,10 @@ class OpenLoopRun:
 
 
 def run_open_loop(
-    robot: RobotDescription, setpoints: SetpointFn, duration: float, command_rate_hz: float = 100.0
+    robot: RobotDescription,
+    setpoints: SetpointFn,
+    duration: float,
+    command_rate_hz: float = COMMAND_RATE_HZ,
 ) -> OpenLoopRun:
     """Drive the robot with ``setpoints(t)`` for ``duration`` s through the onboard guards."""
     physics = SnakePhysics(robot, command_rate_hz=command_rate_hz)

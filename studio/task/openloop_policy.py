@@ -14,7 +14,7 @@ import numpy as np
 import numpy.typing as npt
 
 from studio.task.line_follow import LineFollowEnv
-from studio.task.openloop import SetpointFn, ramped_open_loop
+from studio.task.openloop import RAMP_IN, SetpointFn, ramped_open_loop
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -26,7 +26,7 @@ def open_loop_actions(
     one), (step, joint): step i ends at t = i·Δt and commands the gait at ``offset + t``,
     blended in from the resting pose over ``ramp_in`` s as the onboard ramp-in does (no
     start-up jump)."""
-    steps = env.config.policy_dt * np.arange(1, env.config.max_steps + 1)
+    steps = env.config.policy_dt * np.arange(1, env.config.max_steps + 1, dtype=np.float64)
     setpoints = ramped_open_loop(env.robot, steps, ramp_in, offset, gait)
     alpha = env.config.filter_alpha
     if alpha < 1.0 and env.config.action_mode == "absolute":
@@ -43,13 +43,16 @@ def open_loop_actions(
     return np.asarray(np.clip(setpoints / env.action_range, -1.0, 1.0))
 
 
-def open_loop_policy(env: LineFollowEnv, ramp_in: float = 4.0) -> Callable[[object], FloatArray]:
+def open_loop_policy(
+    env: LineFollowEnv, ramp_in: float = RAMP_IN
+) -> Callable[[object], FloatArray]:
     """The hand-made gait as a policy of ``env``, for one episode from reset
     (:func:`open_loop_actions` in turn; the last one is held past the episode's length)."""
     actions, step = open_loop_actions(env, ramp_in), [0]
 
     def act(observation: object) -> FloatArray:
         step[0] += 1
-        return actions[min(step[0], len(actions)) - 1]
+        action: FloatArray = actions[min(step[0], len(actions)) - 1]
+        return action
 
     return act

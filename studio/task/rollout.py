@@ -158,7 +158,7 @@ def record_rollout(
     return Rollout(
         **{name: np.array(rows[name]) for name in _STEP_FIELDS},
         setpoint=np.array(trace),
-        setpoint_time=command_dt * np.arange(1, len(trace) + 1),
+        setpoint_time=command_dt * np.arange(1, len(trace) + 1, dtype=np.float64),
         reward_term_names=np.array(term_names or []),
         joint_names=np.array(env.robot.joint_names),
         meta=meta,

@@ -27,20 +27,28 @@ import subprocess
 import sys
 from dataclasses import dataclass, field, fields
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
-import rerun as rr
-import rerun.blueprint as rrb
 
 from onboard.logs import read_can_log
 from shared.gaitfile import load_gait
 from shared.mit import MitRanges, decode_commands, decode_replies
 from shared.robot import RobotDescription, load_robot
+from studio.extras import require
 from studio.sim.chassis import virtual_chassis
 from studio.sim.kinematics import chain_points, link_centres
 from studio.task.config import LineFollowConfig
 from studio.task.rollout import load_rollout
+
+# This module is all about rerun (the rule is in studio.extras).
+if TYPE_CHECKING:
+    import rerun as rr
+    import rerun.blueprint as rrb
+else:
+    rr = require("rerun")
+    rrb = require("rerun.blueprint")
 
 FloatArray = npt.NDArray[np.float64]
 BODY_RATE_HZ = 25.0  # 3-D body samples per second (the plots keep every cycle)

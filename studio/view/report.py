@@ -50,8 +50,10 @@ from shared import __version__
 from shared.gaiteval import coefficients, positions
 from shared.gaitfile import GaitFile, load_gait
 from shared.robot import RobotDescription, load_robot
+from studio.extras import require
 from studio.gaits.acf import acf_gait, annealed_chain_fitting, jump_events, windup_events
 from studio.gaits.certify import certify
+from studio.gaits.distill import Form
 from studio.gaits.pipeline import distil
 from studio.gaits.robustness import STANDARD_VARIANTS, VariantResult, replay_variant
 from studio.learn.policy import policy_in_env
@@ -236,18 +238,11 @@ def _job_rollout(robot_name: str, zoo: str, steps: int) -> Rollout:
 
 
 def _job_distil(
-    rollout: Rollout, robot_name: str, label: str, form: str, k: int, harmonic: bool
+    rollout: Rollout, robot_name: str, label: str, form: Form, k: int, harmonic: bool
 ) -> Row:
     robot = load_robot(robot_name)
     span = float(rollout.time[-1])
-    distilled = distil(
-        rollout,
-        robot,
-        form=form,
-        k=k,
-        harmonic=harmonic,
-        duration=span,  # type: ignore[arg-type]
-    )
+    distilled = distil(rollout, robot, form=form, k=k, harmonic=harmonic, duration=span)
     return _gait_row(label, distilled.gait, robot, span)
 
 
@@ -442,12 +437,8 @@ def run(settings: ReportSettings, progress: Progress | None = None) -> list[Robo
 def _pyplot() -> Any:
     """matplotlib's pyplot on the file-only Agg backend (imported on first use: the backend
     must be chosen before pyplot is imported, and only the figures need it)."""
-    import matplotlib  # noqa: PLC0415
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # noqa: PLC0415
-
-    return plt
+    require("matplotlib").use("Agg")
+    return require("matplotlib.pyplot")
 
 
 def _save(fig: Any, out: Path, name: str) -> str:

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
+from studio.learn.train import TrainSettings
 from studio.task import ENV_IDS, LineFollowConfig, LineFollowEnv
 
 
@@ -134,3 +135,11 @@ def test_config_from_toml(tmp_path: Path) -> None:
         LineFollowConfig.from_toml(path)
     with pytest.raises(ValueError, match="whole multiple"):
         LineFollowConfig(policy_rate_hz=30.0)
+
+
+def test_mode_settings_are_checked_against_their_declared_choices() -> None:
+    with pytest.raises(ValueError, match=r"setpoint_hold is 'zero' or 'linear', got 'cubic'"):
+        LineFollowConfig(setpoint_hold="cubic")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match=r"vec_env is 'blocks', 'subproc' or 'dummy'"):
+        TrainSettings(vec_env="threads")  # type: ignore[arg-type]
+    assert LineFollowConfig(setpoint_hold="linear").setpoint_hold == "linear"

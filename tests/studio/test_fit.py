@@ -112,3 +112,19 @@ def test_bad_input_is_refused() -> None:
         fit_fourier(T, np.full((T.size, 1), np.nan), 1)
     with pytest.raises(ValueError, match="K is"):
         fit_fourier(T, np.zeros((T.size, 1)), 0)
+
+
+def test_top_k_without_refinement_finds_on_bin_components() -> None:
+    t = np.arange(0.0, 20.0, 0.01)
+    truth = [(0.8, 0.5, 0.3), (0.25, 1.5, 1.1), (0.1, 2.25, -0.4)]  # amplitude, Hz, phase
+    y = 0.05 + sum(a * np.sin(2 * np.pi * f * t + p) for a, f, p in truth)
+    q = np.column_stack([y, 0.5 * y])
+    fit = fit_fourier(t, q, 3, refine=False)
+    c = fit.coefficients
+    for j, scale in ((0, 1.0), (1, 0.5)):
+        order = np.argsort(-c.amplitude[j])
+        np.testing.assert_allclose(c.frequency_hz[j][order], [0.5, 1.5, 2.25], atol=2e-3)
+        np.testing.assert_allclose(
+            c.amplitude[j][order], scale * np.array([0.8, 0.25, 0.1]), rtol=0.02
+        )
+    assert fit.residual_rms.max() < 0.01

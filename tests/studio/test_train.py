@@ -3,6 +3,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import tomllib
 from dataclasses import replace
 from pathlib import Path
 
@@ -17,7 +18,7 @@ from studio.learn.train import (
     CONFIG_DIR,
     TrainConfig,
     TrainSettings,
-    default_config_path,
+    config_path,
     is_better,
     train,
 )
@@ -26,7 +27,7 @@ from studio.task import LineFollowConfig, LineFollowEnv
 
 @pytest.mark.parametrize("robot", ["eels", "seels"])
 def test_committed_configs_load(robot: str) -> None:
-    config = TrainConfig.load(default_config_path(robot))
+    config = TrainConfig.load(config_path(), robot)
     assert config.env.c8_roll > 0  # the anti-rolling shaping is on
     assert config.ppo.n_envs >= 1
     text = config.to_toml()
@@ -34,7 +35,7 @@ def test_committed_configs_load(robot: str) -> None:
 
 
 def test_config_round_trips_through_the_run_directory(tmp_path: Path) -> None:
-    config = TrainConfig.load(default_config_path("eels"))
+    config = TrainConfig.load(config_path(), "eels")
     path = tmp_path / "config.toml"
     path.write_text(config.to_toml())
     assert TrainConfig.load(path) == config
@@ -76,7 +77,7 @@ def test_ppo_learns_to_move_on_a_reduced_task() -> None:
 
 
 def test_train_writes_its_artefacts_and_resumes(tmp_path: Path) -> None:
-    config = TrainConfig.load(default_config_path("seels"))
+    config = TrainConfig.load(config_path(), "seels")
     config = replace(
         config,
         env=replace(config.env, max_steps=20),
@@ -181,7 +182,7 @@ def _tiny(config: TrainConfig, **train_settings: object) -> TrainConfig:
 def test_a_run_starts_from_init_policy_and_refuses_one_that_does_not_fit(
     tmp_path: Path,
 ) -> None:
-    config = _tiny(TrainConfig.load(default_config_path("seels")))
+    config = _tiny(TrainConfig.load(config_path(), "seels"))
     train("seels", tmp_path / "first", config, seed=1, progress=False)
     saved = tmp_path / "first" / "checkpoint.zip"
     before = PPO.load(saved, device="cpu").policy.state_dict()
@@ -193,7 +194,7 @@ def test_a_run_starts_from_init_policy_and_refuses_one_that_does_not_fit(
     for name, value in before.items():
         np.testing.assert_array_equal(after[name].numpy(), value.numpy(), err_msg=name)
     # A residual-mode run cannot start from an absolute-set-point network (2 more inputs).
-    residual = TrainConfig.load(CONFIG_DIR / "eels-residual.toml")
+    residual = TrainConfig.load(config_path("residual"), "eels")
     eels = _tiny(residual, init_policy=str(saved))
     with pytest.raises(ValueError, match="does not fit"):
         train("eels", tmp_path / "third", eels, progress=False)
@@ -203,15 +204,58 @@ def test_a_run_starts_from_init_policy_and_refuses_one_that_does_not_fit(
 
 
 def test_committed_fine_tuning_configs_start_from_committed_zoo_policies() -> None:
-    for name in ("eels-residual-straight", "seels-straight"):
-        config = TrainConfig.load(CONFIG_DIR / f"{name}.toml")
+    for name, robot in (("residual-straight", "eels"), ("straight", "eels"), ("straight", "seels")):
+        config = TrainConfig.load(config_path(name), robot)
         path = config.train.init_policy_path()
-        assert path is not None and path.is_file(), name
-        assert config.train.speed_tie > 0
+        assert path is not None and path.is_file(), (name, robot)
+        assert robot in path.parts[-2] and config.train.speed_tie > 0
+
+
+def test_every_committed_experiment_loads_for_the_robots_it_is_for(tmp_path: Path) -> None:
+    for path in sorted(CONFIG_DIR.glob("*.toml")):
+        loaded = 0
+        for robot in ("eels", "seels"):
+            only = tomllib.loads(path.read_text()).get("experiment", {}).get("robots")
+            if only is not None and robot not in only:
+                with pytest.raises(ValueError, match="only, not"):
+                    TrainConfig.load(path, robot)
+                continue
+            config = TrainConfig.load(path, robot)
+            loaded += 1
+            # What a run writes into its folder loads back the same, with no robot named.
+            written = tmp_path / f"{path.stem}-{robot}.toml"
+            written.write_text(config.to_toml())
+            assert TrainConfig.load(written) == config, (path.name, robot)
+        assert loaded >= 1, path.name
+
+
+def test_config_files_by_name_per_robot_and_their_refusals(tmp_path: Path) -> None:
+    assert config_path() == CONFIG_DIR / "default.toml"
+    assert config_path("straight") == CONFIG_DIR / "straight.toml"
+    with pytest.raises(FileNotFoundError, match=r"one of .*default"):
+        config_path("no-such-experiment")
+    with pytest.raises(FileNotFoundError, match="no such config"):
+        config_path(tmp_path / "missing.toml")
+    straight = config_path("straight")
+    eels, seels = (TrainConfig.load(straight, robot) for robot in ("eels", "seels"))
+    assert eels.train.init_policy.endswith("zoo/eels/policy.zip")
+    assert seels.train.init_policy.endswith("zoo/seels/policy.zip")
+    assert replace(eels, train=seels.train) == seels  # only the per-robot table differs
+    with pytest.raises(ValueError, match="name the robot"):
+        TrainConfig.load(straight)
+    with pytest.raises(ValueError, match="for seels only, not eels"):
+        TrainConfig.load(config_path("robust"), "eels")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[robots.eels.reward]\nc1 = 1\n")
+    with pytest.raises(ValueError, match=r"robots\.eels\.reward"):
+        TrainConfig.load(bad, "eels")
+    bad.write_text("[rewards]\nc1 = 1\n")
+    with pytest.raises(ValueError, match="unknown tables rewards"):
+        TrainConfig.load(bad, "eels")
 
 
 def test_blocks_train_the_same_network_as_dummy(tmp_path: Path) -> None:
-    base = _tiny(TrainConfig.load(default_config_path("seels")))
+    base = _tiny(TrainConfig.load(config_path(), "seels"))
     weights = []
     for vec_env in ("dummy", "blocks"):
         config = replace(base, train=replace(base.train, vec_env=vec_env, total_timesteps=128))
