@@ -43,7 +43,7 @@ from onboard.guards import (
     tracking_error,
     twist_windup,
 )
-from onboard.schedule import RampWindows, ramp_in_target, ramp_out_target
+from onboard.schedule import DONE, RAMP_OUT, RUNNING, PhaseStepper, RampWindows, schedule_target
 from shared.errors import SnakegaitError
 from shared.gaiteval import GaitClock, coefficients
 from shared.gaitfile import GaitFile
@@ -278,13 +278,16 @@ class Executor:
 
     def _target(self, t_ramp: float, t_gait: float, phase: State) -> tuple[FloatArray, FloatArray]:
         phi, phi_dot = self.gait_clock(t_gait)
-        if phase == State.RUNNING:
-            return phi, phi_dot
-        if phase == State.RAMP_IN:
-            return ramp_in_target(
-                phi, phi_dot, self._ramp_start, t_ramp, self.gait.ramp_in, self.ramp_windows
-            )
-        return ramp_out_target(phi, phi_dot, t_ramp, self.gait.ramp_out, self.ramp_windows)
+        return schedule_target(
+            phase.value,
+            phi,
+            phi_dot,
+            self._ramp_start,
+            t_ramp,
+            self.gait.ramp_in,
+            self.gait.ramp_out,
+            self.ramp_windows,
+        )
 
     def _checks(self, heard: npt.NDArray[np.bool_]) -> None:
         names = self.robot.joint_names
@@ -354,7 +357,7 @@ class Executor:
         gait_end = self.gait.duration if isinstance(self.gait.duration, float) else None
         run_for = min(d for d in (duration, gait_end, float("inf")) if d is not None)
         self._ramp_start = np.array(self.measured)
-        phase, phase_start = State.RAMP_IN, 0.0
+        schedule = PhaseStepper(self.gait.ramp_in, run_for, self.gait.ramp_out)
         self._transition(State.RAMP_IN, f"{self.gait.ramp_in:.2f} s onto the gait")
         start = self.clock()
         # Cycle k of the current schedule is due at start + origin + k·dt, and the gait is
@@ -371,19 +374,14 @@ class Executor:
                     raise FaultError(reason)
                 started = self.clock()
                 elapsed = origin + k * self.dt
-                t_ramp = elapsed - phase_start
-                if phase == State.RAMP_IN and t_ramp >= self.gait.ramp_in:
-                    phase, phase_start = State.RUNNING, elapsed
-                    self._transition(State.RUNNING, "ramp-in complete")
-                elif phase == State.RUNNING and (
-                    (asked := stop()) or elapsed - phase_start >= run_for
-                ):
-                    phase, phase_start = State.RAMP_OUT, elapsed
-                    self._transition(State.RAMP_OUT, "stop requested" if asked else "done")
-                elif phase == State.RAMP_OUT and t_ramp >= self.gait.ramp_out:
-                    break
+                asked = schedule.phase == RUNNING and stop()
+                if schedule.step(elapsed, asked):
+                    if schedule.phase == DONE:
+                        break
+                    why = {RUNNING: "ramp-in complete", RAMP_OUT: "done"}[schedule.phase]
+                    self._transition(State(schedule.phase), "stop requested" if asked else why)
                 self.cycle_starts[self.stats.cycles % self.config.start_history] = started
-                self._cycle(elapsed - phase_start, elapsed, phase)
+                self._cycle(schedule.t_ramp(elapsed), elapsed, State(schedule.phase))
                 self.stats.cycles += 1
                 if self.on_cycle is not None:
                     self.on_cycle(self)

@@ -114,3 +114,66 @@ def ramp_duration(
     s = u * u * (3.0 - 2.0 * u)
     needed = 6.0 * u * (1.0 - u) * distance / (rate_limit - s * gait_rate)
     return 1.01 * float(needed.max())
+
+
+RAMP_IN, RUNNING, RAMP_OUT, DONE = "RAMP_IN", "RUNNING", "RAMP_OUT", "DONE"
+# s: a phase's end that falls on a cycle's instant ends it there, whatever the rounding of k·dt
+# (0.15 − 0.05 is 0.09999999999999999 in floats).
+BOUNDARY_TOLERANCE = 1e-9
+
+
+@dataclass
+class PhaseStepper:
+    """The run's phases, cycle by cycle — the one sequencing the executor and the replay share.
+
+    At each cycle's instant ``elapsed`` (s since the ramp-in began) :meth:`step` moves
+    RAMP_IN → RUNNING once ``ramp_in`` s have passed, RUNNING → RAMP_OUT once ``run_for`` s of
+    gait have passed (or ``stop``), and RAMP_OUT → DONE once ``ramp_out`` s have passed; each
+    phase starts at the first cycle past the previous one's end.  ``t_ramp`` is the time into the
+    current phase.  A DONE cycle commands nothing.
+    """
+
+    ramp_in: float
+    run_for: float
+    ramp_out: float
+    phase: str = RAMP_IN
+    start: float = 0.0  # s: the instant the current phase began
+
+    def step(self, elapsed: float, stop: bool = False) -> bool:
+        """Advance to the phase of instant ``elapsed``; True when the phase changed."""
+        t = elapsed - self.start + BOUNDARY_TOLERANCE
+        if self.phase == RAMP_IN and t >= self.ramp_in:
+            self.phase, self.start = RUNNING, elapsed
+        elif self.phase == RUNNING and (stop or t >= self.run_for):
+            self.phase, self.start = RAMP_OUT, elapsed
+        elif self.phase == RAMP_OUT and t >= self.ramp_out:
+            self.phase = DONE
+        else:
+            return False
+        return True
+
+    def t_ramp(self, elapsed: float) -> float:
+        return elapsed - self.start
+
+
+def schedule_target(
+    phase: str,
+    phi: FloatArray,
+    phi_dot: FloatArray,
+    start: FloatArray,
+    t_ramp: float,
+    ramp_in: float,
+    ramp_out: float,
+    windows: RampWindows,
+) -> tuple[FloatArray, FloatArray]:
+    """The command law's (set-point, rate) before the guards, in ``phase`` with the gait at
+    (φ, φ̇) and ``t_ramp`` s into the phase: the gait while RUNNING, blended in from the pose
+    ``start`` during RAMP_IN, out to zero during RAMP_OUT.  Raises ValueError for another
+    phase."""
+    if phase == RUNNING:
+        return phi, phi_dot
+    if phase == RAMP_IN:
+        return ramp_in_target(phi, phi_dot, start, t_ramp, ramp_in, windows)
+    if phase == RAMP_OUT:
+        return ramp_out_target(phi, phi_dot, t_ramp, ramp_out, windows)
+    raise ValueError(f"no set-points in phase {phase!r}")

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from onboard.schedule import RampWindows, ramp_in_target, ramp_out_target
+from onboard.schedule import DONE, PhaseStepper, RampWindows, schedule_target
 from shared.gaiteval import coefficients, evaluate
 from shared.gaitfile import GaitFile, ReplayMetrics
 from shared.robot import RobotDescription
@@ -99,8 +99,8 @@ def replay_gait(
     dt = physics.command_dt
     start = physics.joint_positions()
     masses = physics.link_masses()
-    total = gait.ramp_in + duration + gait.ramp_out
-    cycles = math.ceil(total / dt - 1e-9)
+    # The executor's own sequencing and command law (onboard.schedule), at each cycle's instant.
+    schedule = PhaseStepper(gait.ramp_in, duration, gait.ramp_out)
     rows: dict[str, list[object]] = {
         "t": [0.0],
         "phase": ["ARMED"],
@@ -112,18 +112,18 @@ def replay_gait(
     if observer is not None:
         observer(physics)
     diverged = None
-    for k in range(cycles):
+    k = 0
+    while True:
         t = k * dt
+        k += 1
+        schedule.step(t)
+        if schedule.phase == DONE:
+            break
+        phase = schedule.phase
         phi, phi_dot = evaluate(c, t)
-        if t < gait.ramp_in:
-            phase = "RAMP_IN"
-            target, _ = ramp_in_target(phi, phi_dot, start, t, gait.ramp_in, windows)
-        elif t < gait.ramp_in + duration:
-            phase, target = "RUNNING", phi
-        else:
-            t_out = t - gait.ramp_in - duration
-            phase = "RAMP_OUT"
-            target, _ = ramp_out_target(phi, phi_dot, t_out, gait.ramp_out, windows)
+        target, _ = schedule_target(
+            phase, phi, phi_dot, start, schedule.t_ramp(t), gait.ramp_in, gait.ramp_out, windows
+        )
         try:
             setpoint = physics.command(target)
         except DivergenceError as exc:

@@ -32,6 +32,7 @@ Every number comes from a run this command makes, from an artefact whose SHA-256
 from __future__ import annotations
 
 import csv
+import json
 import math
 import subprocess
 import sys
@@ -698,6 +699,33 @@ def _robustness_table(result: RobotResults, variants: Sequence[ModelVariant]) ->
     return lines
 
 
+def _costs(settings: ReportSettings) -> list[str]:
+    """What the committed policies and gaits cost to make (``studio/zoo/gaits/costs.json``)."""
+    path = ZOO / "gaits" / "costs.json"
+    if not path.exists():
+        return []
+    costs = json.loads(path.read_text())
+    lines = [
+        "## What each method cost",
+        "",
+        f"From `studio/zoo/gaits/costs.json` (`{file_hash(path)}`), measured when the artefacts "
+        "were made; RL's figures are both training stages of the committed policy.",
+        "",
+        "| artefact | method | evaluations | wall | cores |",
+        "|---|---|---|---|---|",
+    ]
+    wanted = {c.policy for c in settings.cases}
+    names = {Path(p).name for c in settings.cases for _, p in c.gaits}
+    for group, keep in (("policies", wanted), ("gaits", names)):
+        for name, cost in costs.get(group, {}).items():
+            if name in keep:
+                lines.append(
+                    f"| `{name}` | {cost['method']} | {cost['evaluations']:,} {cost['unit']} "
+                    f"| {cost['wall_s'] / 60:.1f} min | {cost['cores']} |"
+                )
+    return [*lines, ""]
+
+
 def _artefacts(settings: ReportSettings) -> list[str]:
     lines = ["| artefact | SHA-256 |", "|---|---|"]
     for case in settings.cases:
@@ -732,11 +760,15 @@ def write_report(
         "measured "
         "over the RL rollout's span from rest (a gait's span starts with its ramp-in). "
         "Windup: a commanded twist reaching its ±2π stop; jumps: a commanded change larger "
-        "than the set-point rate limit allows over its interval (for ACF: between keyframes).",
+        "than the set-point rate limit allows over its interval (for ACF: between keyframes; "
+        "for the RL policy: between its 50 ms steps, before the executor's rate guard, which "
+        "clamps them).",
         "",
         "## Artefacts",
         "",
         *_artefacts(settings),
+        "",
+        *_costs(settings),
     ]
     for result in results:
         robot = result.case.robot
@@ -746,7 +778,7 @@ def write_report(
                 f"ACF over {acf.cycles} keyframe cycle{'s' if acf.cycles > 1 else ''} "
                 f"({settings.acf_keyframes} keyframes each, each warm-started from the one "
                 f"before): mean RMS distance of the chain to the backbone "
-                f"{acf.residual * 100:.2f} cm; {len(acf.windup)} windup and {len(acf.jumps)} "
+                f"{acf.residual:.2g} m; {len(acf.windup)} windup and {len(acf.jumps)} "
                 "jump events in its keyframe waves. Its row's gait is the harmonic K = 4 fit of "
                 "those waves, projected into the limits: a periodic formula cannot carry a twist "
                 "that keeps winding, so a certified ACF row has lost what wound up.",

@@ -5,7 +5,18 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from onboard.schedule import RampWindows, ramp_duration, ramp_in_target, ramp_out_target
+from onboard.schedule import (
+    DONE,
+    RAMP_IN,
+    RAMP_OUT,
+    RUNNING,
+    PhaseStepper,
+    RampWindows,
+    ramp_duration,
+    ramp_in_target,
+    ramp_out_target,
+    schedule_target,
+)
 
 KINDS = ["twist", "bend"] * 3
 
@@ -65,3 +76,44 @@ def test_ramp_duration_keeps_the_blend_under_the_rate_limit() -> None:
     )  # half-width windows need a longer ramp
     with pytest.raises(ValueError, match="rate limit"):
         ramp_duration(distance, np.full(6, 5.0), limit)
+
+
+def _phases(stepper: PhaseStepper, dt: float, stop_at: float | None = None) -> list[str]:
+    phases, k = [], 0
+    while True:
+        t = k * dt
+        stepper.step(t, stop=stop_at is not None and t >= stop_at and stepper.phase == RUNNING)
+        if stepper.phase == DONE:
+            return phases
+        phases.append(stepper.phase)
+        k += 1
+
+
+def test_the_phase_stepper_runs_each_phase_for_its_time_from_the_cycle_it_began() -> None:
+    phases = _phases(PhaseStepper(ramp_in=0.05, run_for=0.1, ramp_out=0.03), dt=0.01)
+    assert phases == [RAMP_IN] * 5 + [RUNNING] * 10 + [RAMP_OUT] * 3
+    # A ramp that is not a whole number of cycles: the next phase starts at the first cycle
+    # past its end, and runs its full length from there; a zero-length ramp-out is one cycle
+    # (the pose it ends on), as the executor commands it.
+    phases = _phases(PhaseStepper(ramp_in=0.045, run_for=0.1, ramp_out=0.0), dt=0.01)
+    assert phases == [RAMP_IN] * 5 + [RUNNING] * 10 + [RAMP_OUT]
+    stopped = _phases(PhaseStepper(0.02, 10.0, 0.02), dt=0.01, stop_at=0.05)
+    assert stopped == [RAMP_IN] * 2 + [RUNNING] * 3 + [RAMP_OUT] * 2
+    stepper = PhaseStepper(0.02, 1.0, 0.02)
+    assert not stepper.step(0.01) and stepper.step(0.02)
+    assert stepper.t_ramp(0.05) == pytest.approx(0.03)
+
+
+def test_the_schedule_target_is_the_ramps_and_the_gait() -> None:
+    windows = RampWindows.for_kinds(["twist", "bend"])
+    phi, phi_dot, start = np.array([0.4, -0.2]), np.array([1.0, 0.5]), np.array([0.1, 0.1])
+    for phase, expected in (
+        (RAMP_IN, ramp_in_target(phi, phi_dot, start, 0.3, 1.0, windows)),
+        (RUNNING, (phi, phi_dot)),
+        (RAMP_OUT, ramp_out_target(phi, phi_dot, 0.3, 2.0, windows)),
+    ):
+        got = schedule_target(phase, phi, phi_dot, start, 0.3, 1.0, 2.0, windows)
+        np.testing.assert_array_equal(got[0], expected[0])
+        np.testing.assert_array_equal(got[1], expected[1])
+    with pytest.raises(ValueError, match="no set-points"):
+        schedule_target(DONE, phi, phi_dot, start, 0.3, 1.0, 2.0, windows)

@@ -16,8 +16,14 @@ from studio.demo import ZOO, default_sources
 @pytest.mark.slow
 @pytest.mark.usefixtures("quiet_home")
 def test_demo_runs_the_signed_gait_over_can(tmp_path: Path) -> None:
+    # SEELS: its hand-made gait's bus run repeats its replay to 1.013-1.016 (6 runs), where the
+    # EELS one's varies 0.84-1.19 from run to run (11 runs, 2026-12-15): firmware_sim applies
+    # each command at whichever physics step it arrives, and the EELS open-loop sidewinder —
+    # its capsules rolling — turns a few milliseconds of that into a different heading
+    # (docs/testing.md).  The EELS demo is `make demo`'s, with the learned gait.
     out = tmp_path / "demo"
-    code = main(["demo", "--policy", "openloop", "--duration", "4", "--out", str(out)])
+    argv = ["demo", "--robot", "seels", "--policy", "openloop", "--duration", "4"]
+    code = main([*argv, "--out", str(out)])
     summary = json.loads((out / "summary.json").read_text())
     assert code == 0, summary
     assert summary["final_state"] == "IDLE" and summary["faults"] == []

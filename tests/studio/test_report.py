@@ -45,6 +45,7 @@ def test_the_quick_report_runs_end_to_end_and_every_figure_is_a_png(
         assert file_hash(PROJECT_ROOT / path) == digest
     for variant in QUICK.variants:
         assert variant.name in text
+    assert "## What each method cost" in text and "`eels-smooth`" in text
     assert "wrote" in capsys.readouterr().out
 
 
