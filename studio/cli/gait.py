@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Literal
 
@@ -22,8 +23,8 @@ from studio.cli.args import add_fit
 from studio.gaits.certify import Certification, certify, retarget
 from studio.gaits.distill import FitSummary
 from studio.gaits.pipeline import certification_summary, distil, fit_gait, fit_summary
-from studio.gaits.search import PHASE_STEP, SearchSettings, search
-from studio.gaits.serpentoid_tune import tune_serpentoid
+from studio.gaits.search import PHASE_STEP, SearchResult, SearchSettings, search
+from studio.gaits.serpentoid_tune import TuneResult, tune_serpentoid
 from studio.task.rollout import Rollout, file_hash, load_rollout
 
 
@@ -265,41 +266,50 @@ def main_gait(args: argparse.Namespace) -> int:
     return 0
 
 
-def _tune(args: argparse.Namespace) -> None:
-    robot = load_robot(args.robot)
-    if args.out.exists():
-        raise FileExistsError(f"{args.out} exists; give a new --out")
+def _progress(command: str, budget: int) -> Callable[[int, float], None]:
+    """The progress line of a search: replays so far, the best score, seconds."""
     started = time.monotonic()
 
     def progress(evaluations: int, best: float) -> None:
         print(
-            f"tune: {evaluations}/{args.budget} replays, best score {best:.2f} m, "
+            f"{command}: {evaluations}/{budget} replays, best score {best:.2f} m, "
             f"{time.monotonic() - started:.0f} s",
             file=sys.stderr,
             flush=True,
         )
 
+    return progress
+
+
+def _write_found(result: SearchResult | TuneResult, out: Path, extra: str = "") -> None:
+    """Say what a search found and write its certified gait, or refuse (nothing written)."""
+    print(
+        f"start: {result.start.distance:.2f} m along the line, lateral {result.start.lateral:.2f}"
+        f" m{'' if result.start.certifiable else ' (would not certify)'}\n"
+        f"best:  {result.best.distance:.2f} m, lateral {result.best.lateral:.2f} m after "
+        f"{result.evaluations} replays in {result.wall_s:.0f} s" + extra
+    )
+    if not result.certification.passed:
+        reasons = "; ".join(result.certification.reasons[:3])
+        raise DistillError(f"the best candidate did not certify: {reasons}")
+    save_gait(result.gait, out)
+    print(f"wrote {out} (certified; sign it with `snakegait-studio sign`)")
+
+
+def _tune(args: argparse.Namespace) -> None:
+    robot = load_robot(args.robot)
+    if args.out.exists():
+        raise FileExistsError(f"{args.out} exists; give a new --out")
     result = tune_serpentoid(
         robot,
         budget=args.budget,
         duration=args.duration,
         lateral_limit=args.lateral_limit,
         seed=args.seed,
-        progress=progress,
+        progress=_progress("tune", args.budget),
         sigma=args.sigma,
     )
-    print(
-        f"start: {result.start.distance:.2f} m along the line, lateral {result.start.lateral:.2f}"
-        f" m{'' if result.start.certifiable else ' (would not certify)'}\n"
-        f"best:  {result.best.distance:.2f} m, lateral {result.best.lateral:.2f} m after "
-        f"{result.evaluations} replays in {result.wall_s:.0f} s\n"
-        f"parameters: {result.params}"
-    )
-    if not result.certification.passed:
-        reasons = "; ".join(result.certification.reasons[:3])
-        raise DistillError(f"the best candidate did not certify: {reasons}")
-    save_gait(result.gait, args.out)
-    print(f"wrote {args.out} (certified; sign it with `snakegait-studio sign`)")
+    _write_found(result, args.out, f"\nparameters: {result.params}")
 
 
 def _search(args: argparse.Namespace) -> None:
@@ -316,28 +326,8 @@ def _search(args: argparse.Namespace) -> None:
         frictions=tuple(args.frictions),
         seed=args.seed,
     )
-    started = time.monotonic()
-
-    def progress(evaluations: int, best: float) -> None:
-        print(
-            f"search: {evaluations}/{settings.budget} replays, best score {best:.2f} m, "
-            f"{time.monotonic() - started:.0f} s",
-            file=sys.stderr,
-            flush=True,
-        )
-
-    result = search(load_gait(args.gait), robot, settings, progress)
-    print(
-        f"start: {result.start.distance:.2f} m along the line, lateral {result.start.lateral:.2f}"
-        f" m{'' if result.start.certifiable else ' (would not certify)'}\n"
-        f"best:  {result.best.distance:.2f} m, lateral {result.best.lateral:.2f} m after "
-        f"{result.evaluations} replays in {result.wall_s:.0f} s"
-    )
-    if not result.certification.passed:
-        reasons = "; ".join(result.certification.reasons[:3])
-        raise DistillError(f"the best candidate did not certify: {reasons}")
-    save_gait(result.gait, args.out)
-    print(f"wrote {args.out} (certified; sign it with `snakegait-studio sign`)")
+    progress = _progress("search", settings.budget)
+    _write_found(search(load_gait(args.gait), robot, settings, progress), args.out)
 
 
 def distill_summary(
