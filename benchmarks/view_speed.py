@@ -4,8 +4,7 @@
 
 Writes a synthetic onboard log (candump: every joint's MIT command and reply each cycle, a
 travelling-wave gait; an events file), converts it with ``studio.view.recording`` and prints a
-table.
-Targets (the rerun issue): a 10-minute log at 100 Hz in ≤ 30 s, into ≤ 50 MB.
+table. Targets (the rerun issue): a 10-minute log at 100 Hz in ≤ 30 s, into ≤ 50 MB.
 """
 
 from __future__ import annotations

@@ -18,8 +18,7 @@ of :func:`search_box` (offsets and amplitudes within the joint envelope, amplitu
 limits before it is replayed (:func:`project_into_limits`: offsets into the envelope, then each
 parity's amplitude scaled down until the proved rate, acceleration and envelope bounds hold, as
 ``studio.gaits.distill.scale_into_limits`` does for any gait); a candidate whose projection still
-fails
-``studio.gaits.certify.bound_checks`` is scored ``FAILED`` without a replay.  The score is
+fails ``studio.gaits.certify.bound_checks`` is scored ``FAILED`` without a replay.  The score is
 ``studio.gaits.search.evaluate_gait``'s (distance along the line − weight × lateral excess,
 ``FAILED``
 when the replay would not certify), so the baseline and the direct search answer to one
@@ -33,8 +32,7 @@ spatial frequency, and the sign is the wave's direction along the chain — half
 the mirror images that travel the other way, would be out of reach with ω_s ≥ 0.
 
 The best candidate is certified in full at the end (:func:`studio.gaits.certify.certify`): what
-comes
-out is a certified gait or a refusal with its reasons.
+comes out is a certified gait or a refusal with its reasons.
 """
 
 from __future__ import annotations
@@ -104,8 +102,7 @@ class Eq1Parameters:
 
 def hand_made_parameters(robot: RobotDescription) -> Eq1Parameters:
     """The hand-made serpentoid sidewinder (``studio.task.openloop``: pitch 0.4, yaw 0.8 rad, 0.5
-    Hz,
-    2π/5 rad per assembly, yaw leading by π/2) as eq. 1.  On SEELS it is that gait exactly; on
+    Hz, 2π/5 rad per assembly, yaw leading by π/2) as eq. 1.  On SEELS it is that gait exactly; on
     EELS the same numbers drive twist (even) and bend (odd), and fail the replay's tracking
     check there (measured: 0.49 rad sustained against 0.40 allowed).  Raises ValueError unless
     the robot has two joints per assembly."""

@@ -3,10 +3,9 @@
 The policy keeps the paper's formulation (observation → joint set-points, the same env and
 reward); only its initial weights change.  Demonstrations are collected in the line-following env
 itself: each episode drives the robot with the open-loop gait (``studio.task.openloop``) from a
-random
-phase, ramped in from rest like the onboard ramp-in, with Gaussian noise added to the *executed*
-action while the label stays the clean gait action (DART-style noise injection, so the clone
-sees and corrects the states its own errors lead to).  The actor's mean is fitted to the labels
+random phase, ramped in from rest like the onboard ramp-in, with Gaussian noise added to the
+*executed* action while the label stays the clean gait action (DART-style noise injection, so the
+clone sees and corrects the states its own errors lead to). The actor's mean is fitted to the labels
 by least squares and the critic to the episodes' discounted returns, so PPO starts from a moving
 gait with a value function that knows it.
 

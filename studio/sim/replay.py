@@ -1,11 +1,10 @@
 """Closed-loop replay of a gait file in MuJoCo, commanded exactly as the onboard executor does.
 
-The executor's schedule (``onboard.schedule``: ramp-in from the measured pose, the gait, ramp-out
-to zero) at its default rate, through the onboard guards (``studio.sim.physics.SnakePhysics``),
-into the
-PD actuators.  The robot starts at rest, straight, heading along world x; the heading line is the
-line-following task's (``LineFollowConfig.line_yaw_offset`` from the body axis, through the
-starting centre of the links), so a replay's distance is comparable with the RL rollout's.
+The executor's schedule (``onboard.schedule``: ramp-in from the measured pose, the gait, ramp-out to
+zero) at its default rate, through the onboard guards (``studio.sim.physics.SnakePhysics``), into
+the PD actuators. The robot starts at rest, straight, heading along world x; the heading line is the
+line-following task's (``LineFollowConfig.line_yaw_offset`` from the body axis, through the starting
+centre of the links), so a replay's distance is comparable with the RL rollout's.
 
 :func:`line_coordinates` is also how the demo measures the robot on the bus (firmware_sim's
 ground truth), so both sides are measured by one function.

@@ -2,8 +2,7 @@
 
 Used by ``rollout openloop``, the demo's fallback, the warm start's demonstrations and the
 physics-step benchmark.  No learning library is imported here (``studio.learn.warmstart`` needs
-torch;
-this does not), so those commands start without it.
+torch; this does not), so those commands start without it.
 """
 
 from __future__ import annotations

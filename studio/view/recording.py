@@ -3,8 +3,7 @@
 RUN is one of
 
 * a studio rollout (``.npz``, ``studio.task.rollout``): joints, base pose, virtual chassis, centre
-of
-  mass, the line task;
+  of mass, the line task;
 * an onboard log directory (``can.log`` in candump format + ``events.jsonl``): commanded angles
   from the MIT commands, measured angles and torques from the replies, lifecycle / clamp / fault
   events (``--robot`` names the robot);
