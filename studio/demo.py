@@ -18,7 +18,6 @@ telemetry.jsonl, summary.json.
 
 from __future__ import annotations
 
-import argparse
 import datetime as _dt
 import json
 import shutil
@@ -40,7 +39,16 @@ from shared.gaitfile import GaitFile, save_gait
 from shared.gaitsig import sign_gait
 from shared.minisign import generate_key, write_key_pair
 from shared.robot import RobotDescription, load_robot
-from studio.gaits.pipeline import certification_summary, distil, fit_summary, gait_id
+from studio.gaits.distill import Form
+from studio.gaits.pipeline import (
+    DEFAULT_FORM,
+    DEFAULT_HARMONIC,
+    DEFAULT_K,
+    certification_summary,
+    distil,
+    fit_summary,
+    gait_id,
+)
 from studio.learn.policy import policy_in_env
 from studio.sim.physics import SnakePhysics
 from studio.sim.replay import line_coordinates, link_centre
@@ -97,8 +105,21 @@ def _rollout(robot: RobotDescription, policy: str, out: Path) -> Path:
     return path
 
 
+@dataclass(frozen=True)
+class DemoSettings:
+    """What ``snakegait-studio demo`` runs (its command-line options)."""
+
+    robot: str = "eels"
+    policy: str | None = None  # a policy .zip or "openloop"; None: the robot's default sources
+    form: Form = DEFAULT_FORM
+    k: int = DEFAULT_K
+    harmonic: bool = DEFAULT_HARMONIC
+    duration: float = 20.0  # s of gait on the bus
+    out: Path | None = None  # None: a new ./snakegait-demo-* folder
+
+
 def _distill(
-    robot: RobotDescription, rollout_path: Path, args: argparse.Namespace, duration: float
+    robot: RobotDescription, rollout_path: Path, args: DemoSettings, duration: float
 ) -> tuple[GaitFile, str] | str:
     """A certified gait and the text of its summary, or the reasons it was refused."""
     name = gait_id(robot, args.form, args.k, args.harmonic).replace(
@@ -242,7 +263,7 @@ def _events(logs: Path) -> list[dict[str, Any]]:
     return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
 
 
-def main_demo(args: argparse.Namespace) -> int:
+def main_demo(args: DemoSettings) -> int:
     started = time.monotonic()
     robot = load_robot(args.robot)
     out = args.out or Path(f"snakegait-demo-{_dt.datetime.now():%Y%m%d-%H%M%S}")

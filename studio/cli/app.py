@@ -216,9 +216,19 @@ def _report(args: argparse.Namespace) -> int:
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from studio.demo import main_demo
+    from studio.demo import DemoSettings, main_demo
 
-    return main_demo(args)
+    return main_demo(
+        DemoSettings(
+            robot=args.robot,
+            policy=args.policy,
+            form=args.form,
+            k=args.k,
+            harmonic=args.harmonic,
+            duration=args.duration,
+            out=args.out,
+        )
+    )
 
 
 HANDLERS = {
