@@ -358,6 +358,7 @@ class Executor:
         run_for = min(d for d in (duration, gait_end, float("inf")) if d is not None)
         self._ramp_start = np.array(self.measured)
         schedule = PhaseStepper(self.gait.ramp_in, run_for, self.gait.ramp_out)
+        state = State.RAMP_IN
         self._transition(State.RAMP_IN, f"{self.gait.ramp_in:.2f} s onto the gait")
         start = self.clock()
         # Cycle k of the current schedule is due at start + origin + k·dt, and the gait is
@@ -374,14 +375,15 @@ class Executor:
                     raise FaultError(reason)
                 started = self.clock()
                 elapsed = origin + k * self.dt
-                asked = schedule.phase == RUNNING and stop()
+                asked = state == State.RUNNING and stop()
                 if schedule.step(elapsed, asked):
                     if schedule.phase == DONE:
                         break
+                    state = State(schedule.phase)  # only on a transition, not every cycle
                     why = {RUNNING: "ramp-in complete", RAMP_OUT: "done"}[schedule.phase]
-                    self._transition(State(schedule.phase), "stop requested" if asked else why)
+                    self._transition(state, "stop requested" if asked else why)
                 self.cycle_starts[self.stats.cycles % self.config.start_history] = started
-                self._cycle(schedule.t_ramp(elapsed), elapsed, State(schedule.phase))
+                self._cycle(schedule.t_ramp(elapsed), elapsed, state)
                 self.stats.cycles += 1
                 if self.on_cycle is not None:
                     self.on_cycle(self)

@@ -11,7 +11,7 @@ import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 from shared.errors import SnakegaitError
 from shared.gaiteval import coefficients, gait_bounds
@@ -174,20 +174,23 @@ def _rollout_for(path: Path, robot: RobotDescription) -> Rollout:
     return rollout
 
 
+def _fit_options(args: argparse.Namespace, rollout: Rollout) -> dict[str, Any]:
+    """The pipeline's fit options from ``fit`` / ``distill``'s arguments (one place)."""
+    return {
+        "form": args.form,
+        "k": args.k,
+        "harmonic": args.harmonic,
+        "signal": args.signal,
+        "duration": _duration(args.duration, float(rollout.meta.get("episode_duration", 30.0))),
+        "name": args.gait_id,
+        "rollout_hash": file_hash(args.rollout),
+    }
+
+
 def make_gait(args: argparse.Namespace, robot: RobotDescription) -> tuple[GaitFile, FitSummary]:
     """``fit``: the uncertified gait of the rollout (the pipeline's fit, without certifying)."""
     rollout = _rollout_for(args.rollout, robot)
-    return fit_gait(
-        rollout,
-        robot,
-        form=args.form,
-        k=args.k,
-        harmonic=args.harmonic,
-        signal=args.signal,
-        duration=_duration(args.duration, float(rollout.meta.get("episode_duration", 30.0))),
-        name=args.gait_id,
-        rollout_hash=file_hash(args.rollout),
-    )
+    return fit_gait(rollout, robot, **_fit_options(args, rollout))
 
 
 def _certify_or_raise(
@@ -239,17 +242,7 @@ def main_gait(args: argparse.Namespace) -> int:
         robot = load_robot(args.robot)
         key = _load_key(args.key)
         rollout = _rollout_for(args.rollout, robot)
-        distilled = distil(
-            rollout,
-            robot,
-            form=args.form,
-            k=args.k,
-            harmonic=args.harmonic,
-            signal=args.signal,
-            duration=_duration(args.duration, float(rollout.meta.get("episode_duration", 30.0))),
-            name=args.gait_id,
-            rollout_hash=file_hash(args.rollout),
-        )
+        distilled = distil(rollout, robot, **_fit_options(args, rollout))
         result = distilled.certification
         print(fit_summary(distilled.gait, distilled.summary))
         print(certification_summary(result))
