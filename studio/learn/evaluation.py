@@ -65,6 +65,19 @@ class Evaluation:
         return True, keeps, self.distilled_distance if keeps else -worst
 
 
+    def policy_score(self) -> tuple[bool, bool, float]:
+        """What ``select_on = "policy"`` maximises, in order: every rollout (nominal and
+        draws) passes the sidewinding gates; the worst of them keeps the target divergence;
+        then, among those that keep it, the shortest distance along the line over them, and
+        among those that do not, the smaller worst divergence.  The policy's robustness, for a
+        robot whose open-loop formula cannot hold the line whatever the policy (EELS, issue
+        15): the distillation columns are still recorded."""
+        keeps = self.worst_divergence <= TARGET_DIVERGENCE
+        if not (self.report.passes and self.draws_pass):
+            return False, False, -math.inf
+        return True, keeps, self.worst_distance if keeps else -self.worst_divergence
+
+
 def distilled_better(new: Evaluation, kept: tuple[bool, bool, float] | None) -> bool:
     """The selection rule on the product: a policy whose own rollout fails the sidewinding
     gates, or whose gait does not certify, never wins; otherwise the higher
@@ -72,6 +85,14 @@ def distilled_better(new: Evaluation, kept: tuple[bool, bool, float] | None) -> 
     if not new.report.passes or not new.distilled_certified:
         return False
     return kept is None or new.score() > tuple(kept)
+
+
+def policy_better(new: Evaluation, kept: tuple[bool, bool, float] | None) -> bool:
+    """The selection rule on the policy's robustness (:meth:`Evaluation.policy_score`): an
+    evaluation with a rollout that fails the gates never wins; a tie keeps the kept."""
+    if not new.policy_score()[0]:
+        return False
+    return kept is None or new.policy_score() > tuple(kept)
 
 
 def _clamp_share(env: LineFollowEnv, rollout: Rollout) -> float:

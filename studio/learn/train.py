@@ -99,10 +99,11 @@ class TrainSettings:
     speed_tie: float = 0.0
     # "speed": keep the fastest passing evaluation (speed_tie above); "distilled": keep the
     # one whose certified distilled gait does best (studio.learn.evaluation): every evaluation then
-    # distils its rollout (fourier, distil_k harmonics), certifies and replays it.
-    select_on: Literal["speed", "distilled"] = "speed"
+    # distils its rollout (fourier, distil_k harmonics), certifies and replays it; "policy": the
+    # same evaluations, keeping the policy whose worst rollout over the draws does best.
+    select_on: Literal["speed", "distilled", "policy"] = "speed"
     distil_k: int = 4
-    eval_draws: int = 0  # extra rollouts with friction and start yaw drawn (distilled mode)
+    eval_draws: int = 0  # extra rollouts with friction and start yaw drawn ("distilled", "policy")
 
     def __post_init__(self) -> None:
         check_choices(self)
@@ -441,7 +442,7 @@ class _Progress(BaseCallback):
     def _evaluate(self) -> None:
         t = self.config.train
         evaluation = None
-        if t.select_on == "distilled":
+        if t.select_on != "speed":
             from studio.learn.evaluation import evaluate_policy
 
             evaluation = evaluate_policy(
@@ -477,9 +478,10 @@ class _Progress(BaseCallback):
                 writer.writeheader()
             writer.writerow(row)
         if evaluation is not None:
-            from studio.learn.evaluation import distilled_better
+            from studio.learn.evaluation import distilled_better, policy_better
 
-            better = distilled_better(evaluation, self.best_score)
+            rule = distilled_better if t.select_on == "distilled" else policy_better
+            better = rule(evaluation, self.best_score)
         else:
             better = report.passes and self._better(report)
         if report.passes:
@@ -490,7 +492,9 @@ class _Progress(BaseCallback):
             self.model.save(self.out / "best_policy.zip")
             best: dict[str, Any] = dict(report.as_dict(), timesteps=self.num_timesteps, wall_s=wall)
             if evaluation is not None:
-                self.best_score = evaluation.score()
+                self.best_score = (
+                    evaluation.score() if t.select_on == "distilled" else evaluation.policy_score()
+                )
                 best.update(evaluation.row(), score=list(self.best_score))
             (self.out / "best_metrics.json").write_text(json.dumps(best, indent=2) + "\n")
         if self.bar is not None:

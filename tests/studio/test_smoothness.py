@@ -9,7 +9,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from studio.learn.evaluation import Evaluation, distilled_better
+from studio.learn.evaluation import Evaluation, distilled_better, policy_better
 from studio.sim.physics import SnakePhysics
 from studio.task import LineFollowConfig, LineFollowEnv
 from studio.task.line_follow import action_rate_cost, setpoint_acc_cost, shape_setpoint
@@ -193,6 +193,27 @@ def test_the_selection_rule_keeps_the_best_certified_gait_in_the_corridor() -> N
     assert not distilled_better(strays, strays_less.score())
     # A tie keeps the kept one.
     assert not distilled_better(_evaluation(), good.score())
+
+
+def test_the_policy_rule_keeps_the_most_robust_policy_whatever_its_gait_does() -> None:
+    good = _evaluation(distilled_divergence=5.0)  # the formula strays: not this rule's concern
+    assert policy_better(good, None)
+    assert policy_better(_evaluation(distilled_certified=False), None)
+    # The nominal rollout and every draw must pass the gates.
+    assert not policy_better(_evaluation(passes=False), None)
+    assert not policy_better(_evaluation(draws_pass=False), None)
+    # Among policies that keep 0.5 m on their worst draw, the worst distance decides...
+    farther = _evaluation(worst_distance=24.0)
+    assert policy_better(farther, good.policy_score())
+    assert not policy_better(good, farther.policy_score())
+    # ...any one that keeps it beats a faster one that strays on a draw...
+    strays = _evaluation(worst_distance=35.0, worst_divergence=0.7)
+    assert policy_better(good, strays.policy_score())
+    assert not policy_better(strays, good.policy_score())
+    # ...and among those that stray, the one that strays less.
+    strays_less = _evaluation(worst_distance=5.0, worst_divergence=0.6)
+    assert policy_better(strays_less, strays.policy_score())
+    assert not policy_better(_evaluation(), good.policy_score())
 
 
 def test_the_signed_lateral_offset_tells_the_side_and_nothing_else_changes() -> None:
