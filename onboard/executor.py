@@ -7,8 +7,9 @@ Each cycle, on a monotonic deadline clock: drain feedback without blocking; eval
 for all joints in one call (the shared evaluator's :class:`~shared.gaiteval.GaitClock`, at the
 cycle's scheduled instant); blend for the ramps; guards (envelope, rate
 limit); fault checks (stale feedback, tracking error, measured twist windup, implausible replies,
-overrun streak); encode all frames; send.  The loop sleeps to just before the deadline and spins
-the rest; a late cycle is counted, never made up by bursting.
+overrun streak); encode all frames (p_des the guarded set-point, v_des 0, the description's kp
+and kd: the law the studio certifies, τ = kp (p − q) − kd q̇); send.  The loop sleeps to just
+before the deadline and spins the rest; a late cycle is counted, never made up by bursting.
 
 FAULT sends damping commands (kp 0, the actuator's watchdog kd), then ``FD`` to every node, and
 the run ends with the reason.  Every exception that leaves the loop (a bus error from
@@ -324,7 +325,7 @@ class Executor:
         """One cycle's compute, no I/O: evaluate the gait (blended for a ramp), the set-point
         guards (clamps counted and logged), encode.  Returns the ``(joint, 8)`` frames, a view
         of the encoder's buffer valid until the next call."""
-        target, rate = self._target(t_ramp, t_gait, phase)
+        target, _ = self._target(t_ramp, t_gait, phase)
         self.command, inside, limited = setpoint_guards(
             self.command, target, self.envelope, self.max_rate, self.dt
         )
@@ -333,8 +334,11 @@ class Executor:
             self.stats.clamps += clamped
             for line in inside.events(self.robot.joint_names, target):
                 self._event("guard", line)
-        np.clip(rate, -self.max_rate, self.max_rate, out=rate)
-        return self.encoder.encode(self.command, rate, self.kp, self.kd, 0.0)
+        # v_des = 0: the law certification proved the gait under, τ = kp (p − q) − kd q̇ (the
+        # studio's position servos).  The gait's rate as a feed-forward, kd (v − q̇), is a
+        # different law: measured on the searched SEELS gait it moved the robot 0.94 m further
+        # off the line than its certificate says (docs/results.md, "The command law").
+        return self.encoder.encode(self.command, 0.0, self.kp, self.kd, 0.0)
 
     def _cycle(self, t_ramp: float, t_gait: float, phase: State) -> None:
         heard = self._drain()

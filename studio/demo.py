@@ -30,9 +30,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import can
 import numpy as np
 
+from firmware_sim.bus import FirmwareSim
+from firmware_sim.plants.mujoco_plant import MujocoPlant
 from firmware_sim.process import FirmwareProcess, FirmwareProcessError
+from onboard.executor import Executor
 from onboard.logs import read_can_log
 from shared.errors import SnakegaitError
 from shared.gaitfile import GaitFile, save_gait
@@ -252,6 +256,46 @@ def bus_metrics(telemetry: Path, robot: RobotDescription, run_start: float) -> d
         "duration": duration,
         "distance": float(along[-1]),
         "speed": float(along[-1]) / duration,
+        "lateral_divergence": float(np.abs(across).max()),
+    }
+
+
+def lockstep_bus_run(
+    robot: RobotDescription, gait: GaitFile, duration: float | None = None
+) -> dict[str, float]:
+    """The bus run without the wall clock: ``snakegait-onboard``'s executor and firmware_sim's
+    MuJoCo plant on one python-can virtual bus, firmware_sim stepped to each cycle's deadline
+    (every frame crosses the bus as in the demo; no command lands late).  Returns the
+    :func:`bus_metrics` figures from the plant's ground truth, sampled every command cycle from
+    arming, so they compare with the gait's certified replay as the demo's do; raises
+    ``onboard.executor.FaultError`` if the executor faults."""
+    channel = f"lockstep-{uuid.uuid4()}"
+    host = can.Bus(interface="virtual", channel=channel)
+    firmware = can.Bus(interface="virtual", channel=channel)
+    try:
+        plant = MujocoPlant(robot)
+        sim = FirmwareSim(robot, firmware, plant, physics_dt=plant.timestep)
+        links: list[Any] = []
+
+        def sample(_: Executor) -> None:
+            links.append(plant.ground_truth()["links"])
+
+        executor = Executor(
+            robot, gait, host, clock=lambda: sim.time, wait=sim.advance_to, on_cycle=sample
+        )
+        executor.arm()
+        links.append(plant.ground_truth()["links"])
+        executor.run(duration=duration)
+    finally:
+        host.shutdown()
+        firmware.shutdown()
+    origins = link_centre(np.array(links), SnakePhysics(robot).link_masses())
+    along, across = line_coordinates(origins)
+    elapsed = executor.stats.cycles * executor.dt
+    return {
+        "duration": elapsed,
+        "distance": float(along[-1]),
+        "speed": float(along[-1]) / elapsed,
         "lateral_divergence": float(np.abs(across).max()),
     }
 

@@ -64,7 +64,6 @@ class Evaluation:
             return False, False, -math.inf
         return True, keeps, self.distilled_distance if keeps else -worst
 
-
     def policy_score(self) -> tuple[bool, bool, float]:
         """What ``select_on = "policy"`` maximises, in order: every rollout (nominal and
         draws) passes the sidewinding gates; the worst of them keeps the target divergence;

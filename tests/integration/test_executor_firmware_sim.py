@@ -22,6 +22,7 @@ from onboard.executor import Executor, ExecutorConfig, FaultError, State
 from onboard.guards import Envelope
 from shared.gaiteval import coefficients, positions
 from shared.gaitfile import parse_gait
+from shared.mit import MitRanges
 from shared.robot import RobotDescription, load_robot
 
 ROBOT = load_robot("eels")
@@ -124,11 +125,22 @@ def test_a_gait_runs_tracks_and_never_leaves_the_envelope(rig_for) -> None:  # t
     assert [r.kind for r in sent[:40]] == ["command"] * 20 + ["enter"] * 20
     assert all(r.fields["kp"] == 0.0 and r.fields["kd"] == 0.0 for r in sent[:20])
     assert [r.kind for r in sent].count("exit") == 20  # FD to every node at the end
-    # Tracking while RUNNING: the plant follows the gait within 0.05 rad (PD on a 0.6 kg·m²
-    # joint, 100 Hz set-points with the rate feed-forward).
+    # The law certification proves a gait under: PD to the set-point with damping, no
+    # velocity feed-forward (v_des 0 in every command), the description's gains.
+    commands = [r for r in sent if r.kind == "command" and r.fields["kp"] > 0.0]
+    assert commands
+    v_low, v_high = MitRanges.for_robot(ROBOT).v
+    v_step = float(np.max(v_high - v_low)) / 4095  # the 12-bit field's step: 0 is between two
+    assert all(abs(r.fields["v"]) <= v_step for r in commands)
+    gains = np.array([(r.fields["kp"], r.fields["kd"]) for r in commands])
+    control = ROBOT.control
+    assert np.allclose(gains, (control.kp, control.kd), rtol=1e-3)  # 12-bit fields
+    # Tracking while RUNNING: the plant follows the gait within 0.15 rad (PD on a 0.6 kg·m²
+    # joint at 100 Hz, the damping lagging the motion: measured 0.104 rad; with the rate as a
+    # feed-forward it was 0.05, a law the studio's replay does not model).
     c = coefficients(rig.gait)
     errors = [np.max(np.abs(q - positions(c, t))) for t, q in samples[20:]]
-    assert max(errors) < 0.05, max(errors)
+    assert max(errors) < 0.15, max(errors)
 
 
 def test_period_errors_are_the_schedule_in_lock_step(rig_for) -> None:  # type: ignore[no-untyped-def]
