@@ -38,11 +38,11 @@ from firmware_sim.plants.mujoco_plant import MujocoPlant
 from firmware_sim.process import FirmwareProcess, FirmwareProcessError
 from onboard.executor import Executor
 from onboard.logs import read_can_log
-from shared.errors import SnakegaitError
-from shared.gaitfile import GaitFile, save_gait
+from shared.errors import GaitFileError, SnakegaitError
+from shared.gaitfile import GaitFile, load_gait, save_gait
 from shared.gaitsig import sign_gait
 from shared.minisign import generate_key, write_key_pair
-from shared.robot import RobotDescription, load_robot
+from shared.robot import RobotDescription, description_hash, load_robot
 from studio.gaits.distill import Form
 from studio.gaits.pipeline import (
     DEFAULT_FORM,
@@ -55,7 +55,7 @@ from studio.gaits.pipeline import (
 )
 from studio.learn.policy import policy_in_env
 from studio.sim.physics import SnakePhysics
-from studio.sim.replay import line_coordinates, link_centre
+from studio.sim.replay import line_coordinates, link_centre, replay_gait
 from studio.task.rollout import file_hash, load_rollout, record_rollout, save_rollout
 
 ZOO = Path(__file__).resolve().parent / "zoo"
@@ -115,6 +115,7 @@ class DemoSettings:
 
     robot: str = "eels"
     policy: str | None = None  # a policy .zip or "openloop"; None: the robot's default sources
+    gait: Path | None = None  # a certified gait file to run as it is (instead of a policy)
     form: Form = DEFAULT_FORM
     k: int = DEFAULT_K
     harmonic: bool = DEFAULT_HARMONIC
@@ -144,6 +145,27 @@ def _distill(
     if not result.certification.passed:
         return "; ".join(result.certification.reasons[:3])
     return result.gait, fit_summary(result.gait, result.summary)
+
+
+def _certified_gait(robot: RobotDescription, path: Path) -> tuple[GaitFile, str] | str:
+    """A certified gait file for ``robot``, and a line about it; or why it cannot run."""
+    try:
+        gait = load_gait(path)
+    except (OSError, GaitFileError) as exc:
+        raise DemoError(f"{path}: {exc}") from exc
+    if gait.robot.name != robot.name:
+        return f"{path} is a gait for {gait.robot.name}, not {robot.name}"
+    if gait.robot.description_hash != description_hash(robot):
+        return f"{path} was certified for another revision of {robot.name}'s description"
+    if gait.certificate is None:
+        return f"{path} is not certified (snakegait-studio certify)"
+    replay = gait.certificate.replay
+    line = (
+        f"{path}: {gait.gait_id}, certified replay {replay.distance:.2f} m in "
+        f"{replay.duration:.1f} s, lateral divergence {replay.lateral_divergence:.2f} m"
+    )
+    _say(line)
+    return gait, line
 
 
 @dataclass(frozen=True)
@@ -307,16 +329,47 @@ def _events(logs: Path) -> list[dict[str, Any]]:
     return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
 
 
+def _gait_to_run(
+    robot: RobotDescription, args: DemoSettings, duration: float, out: Path
+) -> tuple[GaitFile, str]:
+    """The first source (``--gait``, ``--policy``, else :func:`default_sources`) that gives a
+    certified gait: a gait file as it is, a policy or ``openloop`` rolled out and distilled.
+    Returns the gait and its source; raises DemoError when none does."""
+    candidates = (
+        [str(args.gait)]
+        if args.gait is not None
+        else [args.policy]
+        if args.policy
+        else default_sources(robot)
+    )
+    if not args.policy and candidates == ["openloop"]:
+        _say(f"no committed {robot.name} policy in {ZOO}: using the hand-made gait")
+    outcome: tuple[GaitFile, str] | str = "no source"
+    for number, source in enumerate(candidates):
+        if source.endswith(".json"):
+            outcome = _certified_gait(robot, Path(source))
+        else:
+            outcome = _distill(robot, _rollout(robot, source, out), args, duration)
+        if not isinstance(outcome, str):
+            return outcome[0], source
+        _say(f"the gait from {source} cannot run: {outcome}")
+        if number + 1 < len(candidates):
+            _say(f"trying the next source: {candidates[number + 1]}")
+    raise DemoError(f"no certifiable gait: {outcome}")
+
+
 def main_demo(args: DemoSettings) -> int:
     started = time.monotonic()
     robot = load_robot(args.robot)
+    duration = float(args.duration)
+    if not duration > 0:
+        raise ValueError("--duration must be positive")
+    if args.gait is not None and args.policy is not None:
+        raise ValueError("--gait and --policy name two sources; give one")
     out = args.out or Path(f"snakegait-demo-{_dt.datetime.now():%Y%m%d-%H%M%S}")
     if out.exists() and any(out.iterdir()):
         raise FileExistsError(f"{out} is not empty; pass a new --out")
     out.mkdir(parents=True, exist_ok=True)
-    duration = float(args.duration)
-    if not duration > 0:
-        raise ValueError("--duration must be positive")
 
     key = generate_key()
     _, public = write_key_pair(key, out / "keys", "demo")
@@ -326,22 +379,7 @@ def main_demo(args: DemoSettings) -> int:
     shutil.copy(public, trusted / "demo.pub")
     _say(f"demo key {key.key_id_hex} in {out / 'keys'} (DEMO KEY: not for a real robot)")
 
-    candidates = [args.policy] if args.policy else default_sources(robot)
-    if not args.policy and candidates == ["openloop"]:
-        _say(f"no committed {robot.name} policy in {ZOO}: using the hand-made gait")
-    outcome: tuple[GaitFile, str] | str = "no source"
-    source = ""
-    for number, source in enumerate(candidates):
-        rollout_path = _rollout(robot, source, out)
-        outcome = _distill(robot, rollout_path, args, duration)
-        if not isinstance(outcome, str):
-            break
-        _say(f"the gait distilled from {source} is not certifiable: {outcome}")
-        if number + 1 < len(candidates):
-            _say(f"trying the next source: {candidates[number + 1]}")
-    if isinstance(outcome, str):
-        raise DemoError(f"no certifiable gait: {outcome}")
-    gait, _ = outcome
+    gait, source = _gait_to_run(robot, args, duration, out)
     gait_path = out / "gait.json"
     save_gait(gait, gait_path)
     signature = sign_gait(gait_path, key)
@@ -357,6 +395,10 @@ def main_demo(args: DemoSettings) -> int:
     )
     faults = [e.get("reason", "") for e in events if e.get("kind") == "fault"]
     replay = gait.certificate.replay if gait.certificate else None
+    span = gait.ramp_in + duration + gait.ramp_out
+    if replay is not None and abs(replay.duration - span) > 0.02:
+        # A gait file certified over another span: the studio's replay over the bus run's.
+        replay = replay_gait(gait, robot, duration=duration).metrics()
     bus = bus_metrics(bus_run.telemetry, robot, run_start=0.0)
     frames_sent = sum(1 for message in read_can_log(bus_run.logs) if not message.is_rx)
     ratio = bus["distance"] / replay.distance if replay and replay.distance else float("nan")

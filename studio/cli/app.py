@@ -33,6 +33,12 @@ def add_demo_command(
         "policies, zoo/ROBOT then zoo/ROBOT-residual, that distils into a certifiable gait, "
         "else the hand-made gait)",
     )
+    demo.add_argument(
+        "--gait",
+        type=Path,
+        help="a certified gait file to run as it is, instead of distilling a policy (it is "
+        "signed with the demo key; e.g. studio/zoo/gaits/eels-smooth-k4h-cma.json)",
+    )
     add_formula(demo)
     demo.add_argument("--duration", type=float, default=20.0, help="s of gait on the bus (20)")
     demo.add_argument("--out", type=Path, help="output folder (default: a new ./demo-* folder)")
@@ -222,6 +228,7 @@ def _demo(args: argparse.Namespace) -> int:
         DemoSettings(
             robot=args.robot,
             policy=args.policy,
+            gait=args.gait,
             form=args.form,
             k=args.k,
             harmonic=args.harmonic,

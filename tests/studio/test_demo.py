@@ -12,6 +12,8 @@ from shared.robot import load_robot
 from studio.cli.app import main
 from studio.demo import ZOO, default_sources
 
+ROOT = ZOO.parents[1]
+
 
 @pytest.mark.slow
 @pytest.mark.usefixtures("quiet_home")
@@ -59,3 +61,57 @@ def test_default_sources_try_the_paper_policies_then_the_residual_one() -> None:
         name for name in ("eels", "eels-residual") if (ZOO / name / "policy.zip").exists()
     ]
     assert all(p.exists() for p in committed)
+
+
+def test_demo_refuses_two_sources_before_writing_anything(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    out = tmp_path / "demo"
+    argv = ["demo", "--gait", str(ROOT / "gaits/seels-fourier-k4h.json"), "--policy", "openloop"]
+    assert main([*argv, "--out", str(out)]) == 2
+    assert "give one" in capsys.readouterr().err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("robot", "gait", "why"),
+    [
+        ("eels", "gaits/seels-fourier-k4h.json", "a gait for seels, not eels"),
+        ("seels", "studio/zoo/gaits/eels-serpentoid-tuned.json", "a gait for eels"),
+    ],
+)
+def test_demo_refuses_a_gait_it_cannot_run(  # type: ignore[no-untyped-def]
+    tmp_path: Path, capsys, robot: str, gait: str, why: str
+) -> None:
+    out = tmp_path / "demo"
+    assert main(["demo", "--robot", robot, "--gait", str(ROOT / gait), "--out", str(out)]) == 2
+    err = capsys.readouterr()
+    assert why in err.out + err.err
+    assert not (out / "gait.json").exists()  # nothing signed, nothing sent
+
+
+def test_demo_refuses_an_uncertified_gait(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    data = json.loads((ROOT / "gaits/seels-fourier-k4h.json").read_text())
+    data["certificate"] = None
+    bare = tmp_path / "bare.json"
+    bare.write_text(json.dumps(data))
+    out = tmp_path / "demo"
+    assert main(["demo", "--robot", "seels", "--gait", str(bare), "--out", str(out)]) == 2
+    err = capsys.readouterr()
+    assert "not certified" in err.out + err.err
+    assert not (out / "gait.json").exists()
+
+
+@pytest.mark.slow
+@pytest.mark.usefixtures("quiet_home")
+def test_demo_runs_a_certified_gait_file_as_it_is(tmp_path: Path) -> None:
+    out = tmp_path / "demo"
+    gait = ROOT / "gaits/seels-fourier-k4h.json"
+    argv = ["demo", "--robot", "seels", "--gait", str(gait), "--duration", "3"]
+    code = main([*argv, "--out", str(out)])
+    summary = json.loads((out / "summary.json").read_text())
+    assert code == 0, summary
+    assert summary["source"] == str(gait) and not (out / "rollout.npz").exists()
+    ran = json.loads((out / "gait.json").read_text())
+    assert ran["form"] == json.loads(gait.read_text())["form"]  # the formula, unchanged
+    # Compared with the studio's replay over the bus run's span, not the certificate's 30 s.
+    assert summary["replay"]["duration"] == pytest.approx(3.0 + ran["ramp_in"] + ran["ramp_out"])
+    assert summary["distance_ratio"] == pytest.approx(1.0, abs=0.1)
