@@ -9,7 +9,11 @@ counting speed, the lateral divergence of each rollout, and how many pass the si
 and the 0.5 m divergence target.
 
     .venv/bin/python benchmarks/zoo_robustness.py [--entries eels eels-straight ...]
-        [--seeds 5] [--friction 0.8 1.2]
+        [--seeds 5] [--first-seed 0] [--friction 0.8 1.2]
+
+Seeds ``--first-seed`` … + ``--seeds`` − 1.  Training's evaluations (``[train] eval_draws``) draw
+with seeds 1, 2, 3, …, so a policy kept on them has seen three of the default five draws:
+``--first-seed 100`` gives draws no training run selected on.
 """
 
 from __future__ import annotations
@@ -34,10 +38,15 @@ def main() -> int:
         "--entries", nargs="+", default=sorted(p.parent.name for p in ZOO.glob("*/policy.zip"))
     )
     parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--first-seed", type=int, default=0)
     parser.add_argument("--friction", type=float, nargs=2, default=(0.8, 1.2))
     args = parser.parse_args()
     low, high = args.friction
-    print(f"# {args.seeds} rollouts each, friction U({low}, {high}), start yaw U(-π, π)")
+    seeds = range(args.first_seed, args.first_seed + args.seeds)
+    print(
+        f"# {args.seeds} rollouts each (seeds {seeds.start}-{seeds.stop - 1}), "
+        f"friction U({low}, {high}), start yaw U(-π, π)"
+    )
     print(
         "| entry | counting speed, m/s | distance, m | lateral divergence, m | gates pass "
         "| ≤ 0.5 m |"
@@ -53,7 +62,7 @@ def main() -> int:
             physics_dt=0.0,  # the description's step, whatever step training used
         )
         model = PPO.load(entry / "policy.zip", device="cpu")
-        reports = [evaluate(model, robot, config, seed) for seed in range(args.seeds)]
+        reports = [evaluate(model, robot, config, seed) for seed in seeds]
         speeds = [r.counting_speed for r in reports]
         lateral = [r.lateral_divergence for r in reports]
         passing = sum(r.passes for r in reports)
