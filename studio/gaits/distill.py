@@ -97,13 +97,17 @@ def best_origin(c: GaitCoefficients, period: float, samples: int = 400) -> float
 
 
 def ramps(c: GaitCoefficients, robot: RobotDescription) -> tuple[float, float]:
-    """(ramp_in, ramp_out) s: from the zero pose onto φ(0), and from anywhere on the gait to
-    zero, under the set-point rate limit (see :mod:`onboard.schedule`)."""
+    """(ramp_in, ramp_out) s: from the zero pose onto the gait, and from anywhere on the gait to
+    zero, under the set-point rate limit (see :mod:`onboard.schedule`).  The gait runs on
+    during the ramp-in, so the blend's distance is the gait's whole reach, max |φ|, not |φ(0)|
+    (which let a ramp onto a gait that starts near zero be short enough for the rate guard to
+    clamp it)."""
     bounds = gait_bounds(c)
     limit = robot.velocity_limits()
-    start = np.abs(positions(c, 0.0))
     windows = RampWindows.for_kinds([j.kind for j in robot.joints])
-    ramp_in = ramp_duration(start, bounds.max_abs_velocity, limit, windows.in_width)
+    ramp_in = ramp_duration(
+        bounds.max_abs_position, bounds.max_abs_velocity, limit, windows.in_width
+    )
     ramp_out = ramp_duration(
         bounds.max_abs_position, bounds.max_abs_velocity, limit, windows.out_width
     )
@@ -378,8 +382,13 @@ def fit_rollout(
     harmonic: bool = False,
     signal: Signal = "setpoint",
     projection: Projection = "scale",
+    amplitude_scale: float = 1.0,
 ) -> tuple[Fit, FitSummary]:
-    """Fit the rollout's periodic part; the fit's time origin is already moved (see module)."""
+    """Fit the rollout's periodic part; the fit's time origin is already moved (see module).
+    ``amplitude_scale`` (0, 1] multiplies every joint's sines after the projection, the
+    offsets kept (``studio.gaits.pipeline.distil``'s back-off for the tracking guard)."""
+    if not 0.0 < amplitude_scale <= 1.0:
+        raise ValueError(f"amplitude_scale is in (0, 1], got {amplitude_scale!r}")
     if list(rollout.joint_names) != list(robot.joint_names):
         raise ValueError(f"rollout joints {list(rollout.joint_names)} are not {robot.name}'s")
     t, q = trajectory(rollout, signal)
@@ -396,6 +405,14 @@ def fit_rollout(
     else:
         raise ValueError(f"form is fourier or serpentoid, got {form!r}")
     coefficients, scale, constrained = project(fit.coefficients, robot, t_fit, q_fit, projection)
+    if amplitude_scale < 1.0:
+        coefficients = GaitCoefficients(
+            coefficients.offset,
+            coefficients.amplitude * amplitude_scale,
+            coefficients.frequency_hz,
+            coefficients.phase,
+        )
+        scale = scale * amplitude_scale
     residual = q_fit - positions(coefficients, t_fit)
     fit = Fit(coefficients, np.sqrt(np.mean(residual**2, axis=0)), fit.fundamental_hz, fit.omega_s)
     # Start the gait where the periodic part began, then at that period's pose nearest zero.

@@ -23,6 +23,11 @@ from studio.task.rollout import Rollout
 DEFAULT_FORM: Form = "fourier"
 DEFAULT_K = 4  # sines per joint
 DEFAULT_HARMONIC = True  # harmonics of one fundamental (an exact period; see studio.gaits.distill)
+# distil's back-off when certification refuses a fit on the tracking guard alone: the largest
+# uniform amplitude scale in [BACKOFF_FLOOR, 1) that certifies, by BACKOFF_STEPS bisections.
+BACKOFF_FLOOR = 0.5
+BACKOFF_STEPS = 4
+TRACKING_CHECK = "replay:tracking_error"
 
 
 @dataclass(frozen=True)
@@ -51,15 +56,19 @@ def fit_gait(
     name: str | None = None,
     rollout_hash: str | None = None,
     projection: Projection = "scale",
+    amplitude_scale: float = 1.0,
 ) -> tuple[GaitFile, FitSummary]:
     """The uncertified gait file of ``rollout``'s fit.  ``duration`` (s of RUNNING, or
-    ``"periodic"``) defaults to the rollout's episode.  Raises ValueError on a rollout that is
-    not ``robot``'s or a K outside 1..256."""
+    ``"periodic"``) defaults to the rollout's episode; ``amplitude_scale`` as
+    :func:`studio.gaits.distill.fit_rollout`'s.  Raises ValueError on a rollout that is not
+    ``robot``'s or a K outside 1..256."""
     if form == "fourier" and not 1 <= k <= 256:
         raise ValueError(f"K is 1..256, got {k}")
     episode = float(rollout.meta.get("episode_duration", 30.0))
     span = episode if duration is None else duration
-    fit, summary = fit_rollout(rollout, robot, form, k, harmonic, signal, projection)
+    fit, summary = fit_rollout(
+        rollout, robot, form, k, harmonic, signal, projection, amplitude_scale
+    )
     gait = gait_from_fit(
         fit,
         summary,
@@ -85,28 +94,61 @@ def distil(
     name: str | None = None,
     rollout_hash: str | None = None,
     projection: Projection = "scale",
+    tracking_backoff: bool = True,
 ) -> Distilled:
     """:func:`fit_gait`, then certify the gait.  The replay runs ``replay_duration`` s (default:
-    the gait's duration, or the episode's for a periodic gait)."""
-    gait, summary = fit_gait(
-        rollout,
-        robot,
-        form=form,
-        k=k,
-        harmonic=harmonic,
-        signal=signal,
-        duration=duration,
-        name=name,
-        rollout_hash=rollout_hash,
-        projection=projection,
-    )
-    if replay_duration is None:
-        span = gait.duration
-        replay_duration = (
-            span if isinstance(span, float) else float(rollout.meta.get("episode_duration", 30.0))
+    the gait's duration, or the episode's for a periodic gait).
+
+    With ``tracking_backoff``, a fit refused on the tracking guard alone (its bounds, clamps and
+    twist all pass: the joints cannot follow it at the description's gains and torque) is fitted
+    again with every joint's sines scaled down together, and the largest scale in
+    [``BACKOFF_FLOOR``, 1) that certifies is kept (the gait's note names the scales); a fit
+    that does not certify even at the floor is returned as first refused."""
+
+    def attempt(scale: float) -> Distilled:
+        gait, summary = fit_gait(
+            rollout,
+            robot,
+            form=form,
+            k=k,
+            harmonic=harmonic,
+            signal=signal,
+            duration=duration,
+            name=name,
+            rollout_hash=rollout_hash,
+            projection=projection,
+            amplitude_scale=scale,
         )
-    result = certify(gait, robot, replay_duration=replay_duration)
-    return Distilled(result.gait, result, summary)
+        span = replay_duration
+        if span is None:
+            run = gait.duration
+            span = (
+                run if isinstance(run, float) else float(rollout.meta.get("episode_duration", 30.0))
+            )
+        result = certify(gait, robot, replay_duration=span)
+        return Distilled(result.gait, result, summary)
+
+    first = attempt(1.0)
+    if not (tracking_backoff and refused_on_tracking_only(first.certification)):
+        return first
+    kept = attempt(BACKOFF_FLOOR)
+    if not kept.certification.passed:
+        return first
+    low, high = BACKOFF_FLOOR, 1.0
+    for _ in range(BACKOFF_STEPS):
+        middle = 0.5 * (low + high)
+        tried = attempt(middle)
+        if tried.certification.passed:
+            low, kept = middle, tried
+        else:
+            high = middle
+    return kept
+
+
+def refused_on_tracking_only(result: Certification) -> bool:
+    """Whether ``result`` failed, and only on the replay's tracking-error check."""
+    failed = [c.name for c in result.checks if not c.passed]
+    return bool(failed) and set(failed) == {TRACKING_CHECK}
 
 
 def fit_summary(gait: GaitFile, summary: FitSummary) -> str:

@@ -4,6 +4,7 @@ verifies."""
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -13,12 +14,19 @@ import numpy as np
 import pytest
 
 from onboard.cli import main as onboard_main
+from onboard.schedule import RampWindows, ramp_in_target
 from shared.errors import GaitFileError
+from shared.gaiteval import GaitCoefficients, coefficients, evaluate
 from shared.gaitfile import GaitFile, load_gait, parse_gait
-from shared.robot import load_robot
+from shared.robot import RobotDescription, load_robot
 from studio.cli.app import main as studio_main
 from studio.gaits.certify import certify, retarget, sustained_tracking_error
+from studio.gaits.distill import ramps
+from studio.gaits.pipeline import BACKOFF_FLOOR, distil, refused_on_tracking_only
 from studio.task.openloop import serpentoid_sidewinding_gait
+from studio.task.rollout import load_rollout
+
+ROOT = Path(__file__).resolve().parents[2]
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -179,3 +187,61 @@ def test_retarget_readdresses_a_gait_of_an_earlier_description_and_drops_its_cer
     assert moved.form == gait.form and moved.gait_id == gait.gait_id
     with pytest.raises(GaitFileError, match=r"robot\.name"):
         retarget(older, load_robot("eels"))
+
+
+def _weaker_seels(tmp_path: Path, kp: float) -> RobotDescription:
+    """SEELS with a softer position gain: the same gait, harder to track."""
+    text = (ROOT / "shared/robots/seels.toml").read_text()
+    path = tmp_path / "seels-soft.toml"
+    path.write_text(re.sub(r"^kp = [0-9.]+", f"kp = {kp!r}", text, flags=re.M))
+    return load_robot(path)
+
+
+def test_a_fit_refused_on_tracking_alone_is_backed_off_until_it_certifies(
+    seels_rollout: Path, tmp_path: Path
+) -> None:
+    robot = _weaker_seels(tmp_path, 300.0)
+    rollout = load_rollout(seels_rollout)
+    refused = distil(rollout, robot, k=3, duration=8.0, tracking_backoff=False)
+    assert not refused.certification.passed
+    assert refused_on_tracking_only(refused.certification)
+    kept = distil(rollout, robot, k=3, duration=8.0)
+    assert kept.certification.passed
+    scale = kept.summary.scale
+    # One scale for every joint, the largest of the bisection that certifies (measured 0.656).
+    assert np.allclose(scale, scale[0]) and BACKOFF_FLOOR <= scale[0] < 1.0
+    wider = distil(rollout, robot, k=3, duration=8.0, tracking_backoff=False)
+    assert wider.summary.scale.max() == 1.0  # backing off is distil's, not the fit's
+    c, c_refused = coefficients(kept.gait), coefficients(refused.gait)
+    assert np.allclose(c.amplitude, c_refused.amplitude * scale[0])
+    assert np.allclose(c.offset, c_refused.offset)
+    assert "amplitudes scaled" in kept.gait.provenance.note
+
+
+def test_no_back_off_below_the_floor(seels_rollout: Path, tmp_path: Path) -> None:
+    robot = _weaker_seels(tmp_path, 150.0)  # not even half the amplitude tracks
+    result = distil(load_rollout(seels_rollout), robot, k=3, duration=8.0)
+    assert not result.certification.passed
+    assert result.summary.scale.max() == 1.0  # the first refusal, as it was
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_the_ramp_in_keeps_the_rate_limit_while_the_gait_runs_on(seed: int) -> None:
+    # The ramp-in blends onto a gait that runs on meanwhile, so its length is set by the gait's
+    # whole reach, not by φ(0): with |φ(0)| it was 1.1-1.7 s for 5 of these 20 EELS gaits and
+    # their set-points crossed the rate limit by 16-23 % (the guard would clamp them).
+    robot = load_robot("eels")
+    n, twist, limit = robot.n_joints, robot.twist_mask(), robot.velocity_limits()
+    rng = np.random.default_rng(seed)
+    offset = np.where(twist, rng.uniform(-2.0, 2.0, n), rng.uniform(-0.6, 0.6, n))
+    amplitude = np.where(twist, 1.0, 0.6)[:, None] * rng.uniform(0.5, 1.0, (n, 1))
+    c = GaitCoefficients(offset, amplitude, np.full((n, 1), 0.5), rng.uniform(0, 2 * np.pi, (n, 1)))
+    ramp_in, _ = ramps(c, robot)
+    windows = RampWindows.for_kinds([j.kind for j in robot.joints])
+    dt = 0.01  # the executor's 100 Hz
+    previous = np.zeros(n)
+    for k in range(1, round(ramp_in / dt) + 1):
+        phi, phi_dot = evaluate(c, k * dt)
+        setpoint, _ = ramp_in_target(phi, phi_dot, np.zeros(n), k * dt, ramp_in, windows)
+        assert np.all(np.abs(setpoint - previous) / dt <= limit), (k * dt, ramp_in)
+        previous = setpoint
