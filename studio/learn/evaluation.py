@@ -1,12 +1,13 @@
 """One training evaluation: the policy's deterministic rollouts, and the gait it distils into.
 
 The product of the studio is a certified formula, so an evaluation scores what that formula does
-(``[train] select_on = "distilled"``): the nominal rollout (the description's own physics step,
-whatever step training used) is distilled (fourier, K harmonics of one fundamental), certified
-and replayed by :mod:`studio.gaits.pipeline`; ``eval_draws`` more rollouts draw friction µ ∈ U(0.8,
-1.2) and the start yaw, and the policy is judged on the *worst* of them (a gait that only keeps
-the line on one draw is no gait).  The smoothness figures of issue 15 are recorded too: the share
-of guard-clamped joint-cycles, and the share of the set-points' power below 2 Hz.
+(``[train] select_on = "distilled"``): the nominal rollout (the description's own model: its
+physics step whatever step training used, its friction, no start yaw) is distilled (fourier, K
+harmonics of one fundamental), certified and replayed by :mod:`studio.gaits.pipeline`;
+``eval_draws`` more rollouts draw friction µ ∈ U(0.8, 1.2) and the start yaw, and the policy is
+judged on the *worst* of them (a gait that only keeps the line on one draw is no gait).  The
+smoothness figures of issue 15 are recorded too: the share of guard-clamped joint-cycles, and
+the share of the set-points' power below 2 Hz.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from studio.task.rollout import Rollout, record_rollout, rollout_report
 LOW_POWER_HZ = 2.0
 DRAW_FRICTION = (0.8, 1.2)
 TARGET_DIVERGENCE = 0.5  # m: the lateral divergence a kept policy aims to stay within
+TARGET_DISTANCE = 21.0  # m along the line in a 600-step (30 s) episode: 0.7 m/s (issue 15)
 
 
 @dataclass(frozen=True)
@@ -66,15 +68,18 @@ class Evaluation:
 
     def policy_score(self) -> tuple[bool, bool, float]:
         """What ``select_on = "policy"`` maximises, in order: every rollout (nominal and
-        draws) passes the sidewinding gates; the worst of them keeps the target divergence;
-        then, among those that keep it, the shortest distance along the line over them, and
-        among those that do not, the smaller worst divergence.  The policy's robustness, for a
-        robot whose open-loop formula cannot hold the line whatever the policy (EELS, issue
-        15): the distillation columns are still recorded."""
-        keeps = self.worst_divergence <= TARGET_DIVERGENCE
+        draws) passes the sidewinding gates; the worst of them keeps the target divergence and
+        covers the target distance; then the smaller worst divergence (past the distance
+        target speed buys nothing, margin on the line does: a rule that preferred the faster
+        keeper kept a 0.45 m policy over a 0.36 m one).  The policy's robustness, for a robot
+        whose open-loop formula cannot hold the line whatever the policy (EELS, issue 15): the
+        distillation columns are still recorded."""
         if not (self.report.passes and self.draws_pass):
             return False, False, -math.inf
-        return True, keeps, self.worst_distance if keeps else -self.worst_divergence
+        keeps = (
+            self.worst_divergence <= TARGET_DIVERGENCE and self.worst_distance >= TARGET_DISTANCE
+        )
+        return True, keeps, -self.worst_divergence
 
 
 def distilled_better(new: Evaluation, kept: tuple[bool, bool, float] | None) -> bool:
@@ -110,7 +115,7 @@ def evaluate_policy(
     distil_k: int = 4,
 ) -> Evaluation:
     """Evaluate the policy ``act`` (observation → action); see the module docstring."""
-    exact = replace(config, physics_dt=0.0)
+    exact = config.nominal()
     env = LineFollowEnv(robot, exact)
     rollout = record_rollout(env, act, seed=seed)
     twist = [int(i) for i in env.robot.twist_mask().nonzero()[0]]

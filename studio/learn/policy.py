@@ -22,14 +22,14 @@ OPENLOOP = "openloop"  # the policy argument that names the hand-made gait
 
 
 def env_config(policy: Path, explicit: Path | None) -> LineFollowConfig:
-    """The env a policy ran in (``explicit``, else its run's ``config.toml``), at the robot
-    description's own physics step: a coarser training step is for training only."""
+    """The env a policy ran in: ``explicit`` as given, at the robot description's own physics
+    step (a coarser training step is for training only); else its run's ``config.toml`` on the
+    description's model (:meth:`LineFollowConfig.nominal`: a run trained under friction and
+    start-yaw draws is rolled out, and so distilled, on the model certification replays)."""
     if explicit is not None:
-        config = LineFollowConfig.from_toml(explicit)
-    else:
-        beside = policy.parent / "config.toml"
-        config = LineFollowConfig.from_toml(beside) if beside.exists() else LineFollowConfig()
-    return replace(config, physics_dt=0.0)
+        return replace(LineFollowConfig.from_toml(explicit), physics_dt=0.0)
+    beside = policy.parent / "config.toml"
+    return (LineFollowConfig.from_toml(beside) if beside.exists() else LineFollowConfig()).nominal()
 
 
 def openloop_config() -> LineFollowConfig:

@@ -144,6 +144,11 @@ class LineFollowConfig:
         if self.corridor <= 0 or self.goal_distance <= 0 or self.max_steps < 1:
             raise ValueError("corridor, goal_distance and max_steps must be positive")
 
+    def nominal(self) -> LineFollowConfig:
+        """This env on the robot description's own model: its physics step (a coarser training
+        step is for training only), its friction, the start pose on the line — no draws."""
+        return replace(self, physics_dt=0.0, friction_range=None, randomize_start_yaw=False)
+
     @property
     def policy_dt(self) -> float:
         """Seconds per env step."""

@@ -196,24 +196,27 @@ def test_the_selection_rule_keeps_the_best_certified_gait_in_the_corridor() -> N
 
 
 def test_the_policy_rule_keeps_the_most_robust_policy_whatever_its_gait_does() -> None:
-    good = _evaluation(distilled_divergence=5.0)  # the formula strays: not this rule's concern
+    good = _evaluation(distilled_divergence=5.0, worst_distance=25.0)  # the formula strays
     assert policy_better(good, None)
-    assert policy_better(_evaluation(distilled_certified=False), None)
+    assert policy_better(_evaluation(distilled_certified=False, worst_distance=25.0), None)
     # The nominal rollout and every draw must pass the gates.
     assert not policy_better(_evaluation(passes=False), None)
     assert not policy_better(_evaluation(draws_pass=False), None)
-    # Among policies that keep 0.5 m on their worst draw, the worst distance decides...
-    farther = _evaluation(worst_distance=24.0)
-    assert policy_better(farther, good.policy_score())
-    assert not policy_better(good, farther.policy_score())
-    # ...any one that keeps it beats a faster one that strays on a draw...
+    # Among policies that keep 0.5 m and 21 m on their worst draw, the straighter wins...
+    straighter = _evaluation(worst_distance=22.0, worst_divergence=0.2)
+    faster = _evaluation(worst_distance=40.0, worst_divergence=0.45)
+    assert policy_better(straighter, faster.policy_score())
+    assert not policy_better(faster, straighter.policy_score())
+    # ...any one that keeps both beats one that strays on a draw, or falls short of 21 m...
     strays = _evaluation(worst_distance=35.0, worst_divergence=0.7)
-    assert policy_better(good, strays.policy_score())
-    assert not policy_better(strays, good.policy_score())
-    # ...and among those that stray, the one that strays less.
-    strays_less = _evaluation(worst_distance=5.0, worst_divergence=0.6)
+    short = _evaluation(worst_distance=15.0, worst_divergence=0.1)
+    for loser in (strays, short):
+        assert policy_better(good, loser.policy_score())
+        assert not policy_better(loser, good.policy_score())
+    # ...and among those that do not keep them, the one that strays less.
+    strays_less = _evaluation(worst_distance=35.0, worst_divergence=0.6)
     assert policy_better(strays_less, strays.policy_score())
-    assert not policy_better(_evaluation(), good.policy_score())
+    assert not policy_better(_evaluation(worst_distance=25.0), good.policy_score())  # a tie
 
 
 def test_the_signed_lateral_offset_tells_the_side_and_nothing_else_changes() -> None:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -21,8 +20,8 @@ ENTRIES = sorted(p for p in ZOO.glob("*") if (p / "policy.zip").exists()) if ZOO
 def test_zoo_policy_reproduces_its_metrics(entry: Path) -> None:
     recorded = json.loads((entry / "metrics.json").read_text())
     robot = recorded["robot"]
-    # At the robot description's physics step, whatever step training used.
-    config = replace(LineFollowConfig.from_toml(entry / "config.toml"), physics_dt=0.0)
+    # On the robot description's model, whatever step and draws training used.
+    config = LineFollowConfig.from_toml(entry / "config.toml").nominal()
     env = LineFollowEnv(robot, config)
     model = PPO.load(entry / "policy.zip", device="cpu")
     rollout = record_rollout(env, lambda obs: model.predict(obs, deterministic=True)[0], seed=0)
