@@ -74,12 +74,14 @@ class DemoError(SnakegaitError):
 
 
 def default_sources(robot: RobotDescription) -> list[str]:
-    """What the demo distils, in order, until one certifies: the committed policy of the paper's
-    formulation (``zoo/ROBOT``), the committed residual-action policy (``zoo/ROBOT-residual``),
-    then the hand-made gait.  ``zoo/ROBOT-smooth`` (the paper's formulation trained for a
-    formula) is not among them yet: its certified gait runs on the bus to 0.81 of its replay,
-    short of the demo's 0.95 (see docs/studio.md), so it is an option (``--policy``)."""
-    names = (robot.name, f"{robot.name}-residual")
+    """What the demo distils, in order, until one certifies: the robot's committed policies of
+    the paper's formulation — the one trained for a formula first (``zoo/ROBOT-smooth``), then
+    ``zoo/ROBOT``; the committed residual-action policy (``zoo/ROBOT-residual``), reported
+    beside it in docs/studio.md; then the hand-made gait.  ``zoo/ROBOT-smooth-robust`` (the
+    same trained on to keep the line under friction and start-yaw draws) is an option
+    (``--policy``): its K = 4 gait certifies only with its sines halved, goes 12.8 m in 20 s
+    and ran 0.58-0.73 of that on the bus, where zoo/eels-smooth's runs 1.004 of its replay."""
+    names = (f"{robot.name}-smooth", robot.name, f"{robot.name}-residual")
     policies = [ZOO / name / "policy.zip" for name in names]
     return [str(p) for p in policies if p.exists()] + ["openloop"]
 

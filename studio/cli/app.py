@@ -30,8 +30,8 @@ def add_demo_command(
     demo.add_argument(
         "--policy",
         help="policy .zip, or `openloop` (default: the first of the robot's committed zoo "
-        "policies, zoo/ROBOT then zoo/ROBOT-residual, that distils into a certifiable gait, "
-        "else the hand-made gait)",
+        "policies, zoo/ROBOT-smooth, zoo/ROBOT then zoo/ROBOT-residual, that distils "
+        "into a certifiable gait, else the hand-made gait)",
     )
     demo.add_argument(
         "--gait",

@@ -57,9 +57,11 @@ def test_default_sources_try_the_paper_policies_then_the_residual_one() -> None:
     sources = default_sources(load_robot("eels"))
     assert sources[-1] == "openloop"
     committed = [Path(s) for s in sources[:-1]]
+    names = ("eels-smooth", "eels", "eels-residual")
     assert [p.parent.name for p in committed] == [
-        name for name in ("eels", "eels-residual") if (ZOO / name / "policy.zip").exists()
+        name for name in names if (ZOO / name / "policy.zip").exists()
     ]
+    assert committed[0].parent.name == "eels-smooth"  # the paper's formulation first
     assert all(p.exists() for p in committed)
 
 
