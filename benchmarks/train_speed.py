@@ -11,6 +11,10 @@ the timed part; a real run adds one deterministic 600-step evaluation every ``ev
 
     .venv/bin/python benchmarks/train_speed.py [--config studio/configs/residual.toml]
         [--robot eels] [--steps 40960] [--vec-env blocks subproc dummy] [--blocks 2]
+        [--physics-dt 0 0.005]
+
+``--physics-dt`` gives a row per vec env and training physics step (s; 0: the description's),
+overriding the config's ``[env] physics_dt``, so two steps are timed side by side in one run.
 """
 
 from __future__ import annotations
@@ -30,10 +34,14 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 from studio.learn.train import TrainConfig, new_model  # after the thread setting
 
 
-def measure(robot: str, config_path: str, vec_env: str, blocks: int, steps: int) -> dict:
+def measure(
+    robot: str, config_path: str, vec_env: str, blocks: int, steps: int, physics_dt: float | None
+) -> dict:
     """One row, in this process."""
-    config = TrainConfig.load(config_path)
+    config = TrainConfig.load(config_path, robot)
     config = replace(config, train=replace(config.train, vec_env=vec_env, vec_blocks=blocks))
+    if physics_dt is not None:
+        config = replace(config, env=replace(config.env, physics_dt=physics_dt))
     model = new_model(robot, config, seed=0)
     update = {"s": 0.0}
     original = model.train
@@ -54,6 +62,7 @@ def measure(robot: str, config_path: str, vec_env: str, blocks: int, steps: int)
     model.get_env().close()
     return {
         "vec_env": vec_env,
+        "physics_dt": config.env.physics_dt,
         "blocks": blocks if vec_env == "blocks" else None,
         "steps": rounded,
         "wall_s": wall,
@@ -72,10 +81,14 @@ def main() -> int:
         "--vec-env", nargs="+", default=["blocks", "subproc", "dummy"], dest="vec_envs"
     )
     parser.add_argument("--blocks", type=int, default=2, help="blocks (processes) for 'blocks'")
+    parser.add_argument(
+        "--physics-dt", type=float, nargs="+", default=[None], help="s; 0: the description's"
+    )
     parser.add_argument("--row", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.row:
-        result = measure(args.robot, args.config, args.vec_envs[0], args.blocks, args.steps)
+        dt = args.physics_dt[0]
+        result = measure(args.robot, args.config, args.vec_envs[0], args.blocks, args.steps, dt)
         print(json.dumps(result))
         return 0
 
@@ -83,23 +96,27 @@ def main() -> int:
         f"# {platform.machine()} {os.cpu_count()} CPUs, Python {platform.python_version()}, "
         f"config {Path(args.config).name}, robot {args.robot}, {args.steps} timed steps a row"
     )
-    print("| vec env | env steps/s | collecting | PPO updates | wall, s |")
-    print("|---|---|---|---|---|")
+    print("| vec env | training physics step | env steps/s | collecting | PPO updates | wall, s |")
+    print("|---|---|---|---|---|---|")
     for vec_env in args.vec_envs:
-        command = [sys.executable, __file__, "--row", "--config", args.config]
-        command += ["--robot", args.robot, "--steps", str(args.steps)]
-        command += ["--vec-env", vec_env, "--blocks", str(args.blocks)]
-        done = subprocess.run(command, capture_output=True, text=True, check=False)
-        if done.returncode != 0:
-            print(f"| {vec_env} | failed: {done.stderr.strip().splitlines()[-1]} | | | |")
-            continue
-        row = json.loads(done.stdout.strip().splitlines()[-1])
-        label = f"blocks ×{row['blocks']}" if row["blocks"] else vec_env
-        print(
-            f"| {label} | {row['steps_per_s']:,.0f} | {row['collect_share']:.0%} "
-            f"| {row['update_share']:.0%} | {row['wall_s']:.1f} |",
-            flush=True,
-        )
+        for dt in args.physics_dt:
+            command = [sys.executable, __file__, "--row", "--config", args.config]
+            command += ["--robot", args.robot, "--steps", str(args.steps)]
+            command += ["--vec-env", vec_env, "--blocks", str(args.blocks)]
+            if dt is not None:
+                command += ["--physics-dt", str(dt)]
+            done = subprocess.run(command, capture_output=True, text=True, check=False)
+            if done.returncode != 0:
+                print(f"| {vec_env} | {dt} | failed: {done.stderr.strip().splitlines()[-1]} |||")
+                continue
+            row = json.loads(done.stdout.strip().splitlines()[-1])
+            label = f"blocks ×{row['blocks']}" if row["blocks"] else vec_env
+            step = f"{row['physics_dt'] * 1000:g} ms" if row["physics_dt"] else "description's"
+            print(
+                f"| {label} | {step} | {row['steps_per_s']:,.0f} | {row['collect_share']:.0%} "
+                f"| {row['update_share']:.0%} | {row['wall_s']:.1f} |",
+                flush=True,
+            )
     return 0
 
 
