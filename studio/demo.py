@@ -397,10 +397,10 @@ def main_demo(args: DemoSettings) -> int:
     )
     faults = [e.get("reason", "") for e in events if e.get("kind") == "fault"]
     replay = gait.certificate.replay if gait.certificate else None
-    span = gait.ramp_in + duration + gait.ramp_out
-    if replay is not None and abs(replay.duration - span) > 0.02:
+    ran = min(duration, gait.duration) if isinstance(gait.duration, float) else duration
+    if replay is not None and abs(replay.duration - (gait.ramp_in + ran + gait.ramp_out)) > 0.02:
         # A gait file certified over another span: the studio's replay over the bus run's.
-        replay = replay_gait(gait, robot, duration=duration).metrics()
+        replay = replay_gait(gait, robot, duration=ran).metrics()
     bus = bus_metrics(bus_run.telemetry, robot, run_start=0.0)
     frames_sent = sum(1 for message in read_can_log(bus_run.logs) if not message.is_rx)
     ratio = bus["distance"] / replay.distance if replay and replay.distance else float("nan")

@@ -73,7 +73,8 @@ class Evaluation:
         target speed buys nothing, margin on the line does: a rule that preferred the faster
         keeper kept a 0.45 m policy over a 0.36 m one).  The policy's robustness, for a robot
         whose open-loop formula cannot hold the line whatever the policy (EELS, issue 15): the
-        distillation columns are still recorded."""
+        distillation columns are still recorded.  A run whose goal ends episodes short of the
+        target distance (SEELS's 20 m) has no keeper: the straightest passing one wins."""
         if not (self.report.passes and self.draws_pass):
             return False, False, -math.inf
         keeps = (
