@@ -18,11 +18,11 @@ ROOT = ZOO.parents[1]
 @pytest.mark.slow
 @pytest.mark.usefixtures("quiet_home")
 def test_demo_runs_the_signed_gait_over_can(tmp_path: Path) -> None:
-    # SEELS: its hand-made gait's bus run repeats its replay to 1.013-1.016 (6 runs), where the
-    # EELS one's varies 0.84-1.19 from run to run (11 runs, 2026-12-15): firmware_sim applies
-    # each command at whichever physics step it arrives, and the EELS open-loop sidewinder —
-    # its capsules rolling — turns a few milliseconds of that into a different heading
-    # (docs/testing.md).  The EELS demo is `make demo`'s, with the learned gait.
+    # SEELS: its hand-made gait's 4 s bus run repeats its replay (1.013-1.016 over 6 runs with
+    # the executor's old velocity feed-forward; 1.000 in lock-step without it).  The EELS one's
+    # varied 0.84-1.19 with the feed-forward; without it, it is steady but off: 1.211-1.225 over
+    # 5 runs and 1.216 in lock-step, a plant difference in its ramp-in not yet found
+    # (docs/results.md).  The EELS demo is `make demo`'s, with the learned gait.
     out = tmp_path / "demo"
     argv = ["demo", "--robot", "seels", "--policy", "openloop", "--duration", "4"]
     code = main([*argv, "--out", str(out)])
