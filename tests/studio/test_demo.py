@@ -19,10 +19,10 @@ ROOT = ZOO.parents[1]
 @pytest.mark.usefixtures("quiet_home")
 def test_demo_runs_the_signed_gait_over_can(tmp_path: Path) -> None:
     # SEELS: its hand-made gait's 4 s bus run repeats its replay (1.013-1.016 over 6 runs with
-    # the executor's old velocity feed-forward; 1.000 in lock-step without it).  The EELS one's
-    # varied 0.84-1.19 with the feed-forward; without it, it is steady but off: 1.211-1.225 over
-    # 5 runs and 1.216 in lock-step, a plant difference in its ramp-in not yet found
-    # (docs/results.md).  The EELS demo is `make demo`'s, with the learned gait.
+    # the executor's old velocity feed-forward; its ready K = 4 gait 1.000 in lock-step without
+    # it).  The EELS one's varied 0.84-1.19 with the feed-forward; without it, it is steady but
+    # off: 1.211-1.225 over 5 runs and 1.216 in lock-step, a plant difference in its ramp-in not
+    # yet found (docs/results.md).  The EELS demo is `make demo`'s, with the learned gait.
     out = tmp_path / "demo"
     argv = ["demo", "--robot", "seels", "--policy", "openloop", "--duration", "4"]
     code = main([*argv, "--out", str(out)])
