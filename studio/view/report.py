@@ -89,6 +89,10 @@ DEFAULT_CASES = (
         (
             ("tuned serpentoid (eq. 1, CMA-ES)", "studio/zoo/gaits/eels-serpentoid-tuned.json"),
             ("CMA-ES from RL + harmonic K = 4", "studio/zoo/gaits/eels-smooth-k4h-cma.json"),
+            (
+                "CMA-ES from the line-keeping RL (zoo/eels-smooth-robust) + harmonic K = 8",
+                "studio/zoo/gaits/eels-smooth-robust-k8h-cma.json",
+            ),
             ("hand-made (U-joint sidewinder, K = 4)", "gaits/eels-fourier-k4h.json"),
         ),
         acf_cycles=(1, 3),
@@ -99,6 +103,10 @@ DEFAULT_CASES = (
         (
             ("tuned serpentoid (eq. 1, CMA-ES)", "studio/zoo/gaits/seels-serpentoid-tuned.json"),
             ("CMA-ES from RL + harmonic K = 2", "studio/zoo/gaits/seels-straight-k2h-cma.json"),
+            (
+                "CMA-ES from the line-keeping RL (zoo/seels-robust) + harmonic K = 2",
+                "studio/zoo/gaits/seels-robust-k2h-cma.json",
+            ),
             ("hand-made (serpentoid, K = 4)", "gaits/seels-fourier-k4h.json"),
         ),
     ),
