@@ -374,7 +374,25 @@ def project(
     return projected, scale, changed
 
 
-def fit_rollout(
+@dataclass(frozen=True)
+class ProjectedFit:
+    """A rollout's fit made certifiable, before any amplitude back-off and the time shift: the
+    expensive part of fitting (:func:`project_rollout`), which :func:`finish_fit` completes
+    cheaply, once per back-off scale."""
+
+    fit: Fit  # in the time of the data
+    form: Form
+    k: int
+    harmonic: bool
+    signal: Signal
+    t_start: float  # s, the rollout's first sample
+    t_fit: FloatArray  # the periodic part's times and data
+    q_fit: FloatArray
+    scale: FloatArray  # (joint,) the projection's amplitude scale
+    constrained: BoolArray
+
+
+def project_rollout(
     rollout: Rollout,
     robot: RobotDescription,
     form: Form = "fourier",
@@ -382,13 +400,8 @@ def fit_rollout(
     harmonic: bool = False,
     signal: Signal = "setpoint",
     projection: Projection = "scale",
-    amplitude_scale: float = 1.0,
-) -> tuple[Fit, FitSummary]:
-    """Fit the rollout's periodic part; the fit's time origin is already moved (see module).
-    ``amplitude_scale`` (0, 1] multiplies every joint's sines after the projection, the
-    offsets kept (``studio.gaits.pipeline.distil``'s back-off for the tracking guard)."""
-    if not 0.0 < amplitude_scale <= 1.0:
-        raise ValueError(f"amplitude_scale is in (0, 1], got {amplitude_scale!r}")
+) -> ProjectedFit:
+    """Fit the rollout's periodic part and project the fit into the limits (see module)."""
     if list(rollout.joint_names) != list(robot.joint_names):
         raise ValueError(f"rollout joints {list(rollout.joint_names)} are not {robot.name}'s")
     t, q = trajectory(rollout, signal)
@@ -405,30 +418,49 @@ def fit_rollout(
     else:
         raise ValueError(f"form is fourier or serpentoid, got {form!r}")
     coefficients, scale, constrained = project(fit.coefficients, robot, t_fit, q_fit, projection)
-    if amplitude_scale < 1.0:
-        coefficients = GaitCoefficients(
-            coefficients.offset,
-            coefficients.amplitude * amplitude_scale,
-            coefficients.frequency_hz,
-            coefficients.phase,
-        )
-        scale = scale * amplitude_scale
-    residual = q_fit - positions(coefficients, t_fit)
-    fit = Fit(coefficients, np.sqrt(np.mean(residual**2, axis=0)), fit.fundamental_hz, fit.omega_s)
+    return ProjectedFit(
+        Fit(coefficients, fit.residual_rms, fit.fundamental_hz, fit.omega_s),
+        form,
+        k,
+        harmonic and form == "fourier",
+        signal,
+        float(t[0]),
+        t_fit,
+        q_fit,
+        scale,
+        constrained,
+    )
+
+
+def finish_fit(projected: ProjectedFit, amplitude_scale: float = 1.0) -> tuple[Fit, FitSummary]:
+    """The projected fit with every joint's sines multiplied by ``amplitude_scale`` (0, 1], the
+    offsets kept (``studio.gaits.pipeline.distil``'s back-off for the tracking guard), its
+    residual against the data, and its time origin moved (see module)."""
+    if not 0.0 < amplitude_scale <= 1.0:
+        raise ValueError(f"amplitude_scale is in (0, 1], got {amplitude_scale!r}")
+    p = projected
+    c = p.fit.coefficients
+    coefficients = GaitCoefficients(
+        c.offset, c.amplitude * amplitude_scale, c.frequency_hz, c.phase
+    )
+    residual = p.q_fit - positions(coefficients, p.t_fit)
+    fit = Fit(
+        coefficients, np.sqrt(np.mean(residual**2, axis=0)), p.fit.fundamental_hz, p.fit.omega_s
+    )
     # Start the gait where the periodic part began, then at that period's pose nearest zero.
-    fit = fit.shifted(float(t_fit[0]))
+    fit = fit.shifted(float(p.t_fit[0]))
     fit = fit.shifted(best_origin(fit.coefficients, 1.0 / fit.fundamental_hz))
     summary = FitSummary(
-        form=form,
-        k=k,
-        harmonic=harmonic and form == "fourier",
-        signal=signal,
+        form=p.form,
+        k=p.k,
+        harmonic=p.harmonic,
+        signal=p.signal,
         fundamental_hz=fit.fundamental_hz,
-        transient=float(t_fit[0] - t[0]),
-        fitted_span=float(t_fit[-1] - t_fit[0]),
+        transient=float(p.t_fit[0] - p.t_start),
+        fitted_span=float(p.t_fit[-1] - p.t_fit[0]),
         residual_rms=fit.residual_rms,
-        scale=scale,
-        constrained=constrained,
+        scale=p.scale * amplitude_scale,
+        constrained=p.constrained,
     )
     return fit, summary
 

@@ -17,7 +17,16 @@ from shared.gaiteval import coefficients, gait_bounds
 from shared.gaitfile import GaitFile
 from shared.robot import RobotDescription
 from studio.gaits.certify import Certification, certify
-from studio.gaits.distill import FitSummary, Form, Projection, Signal, fit_rollout, gait_from_fit
+from studio.gaits.distill import (
+    FitSummary,
+    Form,
+    ProjectedFit,
+    Projection,
+    Signal,
+    finish_fit,
+    gait_from_fit,
+    project_rollout,
+)
 from studio.task.rollout import Rollout
 
 DEFAULT_FORM: Form = "fourier"
@@ -57,18 +66,20 @@ def fit_gait(
     rollout_hash: str | None = None,
     projection: Projection = "scale",
     amplitude_scale: float = 1.0,
+    projected: ProjectedFit | None = None,
 ) -> tuple[GaitFile, FitSummary]:
     """The uncertified gait file of ``rollout``'s fit.  ``duration`` (s of RUNNING, or
     ``"periodic"``) defaults to the rollout's episode; ``amplitude_scale`` as
-    :func:`studio.gaits.distill.fit_rollout`'s.  Raises ValueError on a rollout that is not
-    ``robot``'s or a K outside 1..256."""
+    :func:`studio.gaits.distill.finish_fit`'s; ``projected``: the fit already made by
+    :func:`studio.gaits.distill.project_rollout` with these settings (else it is made here).
+    Raises ValueError on a rollout that is not ``robot``'s or a K outside 1..256."""
     if form == "fourier" and not 1 <= k <= 256:
         raise ValueError(f"K is 1..256, got {k}")
     episode = float(rollout.meta.get("episode_duration", 30.0))
     span = episode if duration is None else duration
-    fit, summary = fit_rollout(
-        rollout, robot, form, k, harmonic, signal, projection, amplitude_scale
-    )
+    if projected is None:
+        projected = project_rollout(rollout, robot, form, k, harmonic, signal, projection)
+    fit, summary = finish_fit(projected, amplitude_scale)
     gait = gait_from_fit(
         fit,
         summary,
@@ -105,6 +116,10 @@ def distil(
     [``BACKOFF_FLOOR``, 1) that certifies is kept (the gait's note names the scales); a fit
     that does not certify even at the floor is returned as first refused."""
 
+    if form == "fourier" and not 1 <= k <= 256:
+        raise ValueError(f"K is 1..256, got {k}")
+    projected = project_rollout(rollout, robot, form, k, harmonic, signal, projection)
+
     def attempt(scale: float) -> Distilled:
         gait, summary = fit_gait(
             rollout,
@@ -118,6 +133,7 @@ def distil(
             rollout_hash=rollout_hash,
             projection=projection,
             amplitude_scale=scale,
+            projected=projected,
         )
         span = replay_duration
         if span is None:
