@@ -336,7 +336,7 @@ class Executor:
                 self._event("guard", line)
         # v_des = 0: the law certification proved the gait under, τ = kp (p − q) − kd q̇ (the
         # studio's position servos).  The gait's rate as a feed-forward, kd (v − q̇), is a
-        # different law: measured on the searched SEELS gait it moved the robot 0.94 m further
+        # different law: measured on the searched SEELS gait it moved the robot 0.91 m further
         # off the line than its certificate says (docs/onboard.md, "The command law").
         return self.encoder.encode(self.command, 0.0, self.kp, self.kd, 0.0)
 
