@@ -32,6 +32,7 @@ from typing import Any
 
 import can
 import numpy as np
+import numpy.typing as npt
 
 from firmware_sim.bus import FirmwareSim
 from firmware_sim.plants.mujoco_plant import MujocoPlant
@@ -39,10 +40,10 @@ from firmware_sim.process import FirmwareProcess, FirmwareProcessError
 from onboard.executor import Executor
 from onboard.logs import read_can_log
 from shared.errors import GaitFileError, SnakegaitError
-from shared.gaitfile import GaitFile, load_gait, save_gait
+from shared.gaitfile import GaitFile, check_gait_for_robot, load_gait, save_gait
 from shared.gaitsig import sign_gait
 from shared.minisign import generate_key, write_key_pair
-from shared.robot import RobotDescription, description_hash, load_robot
+from shared.robot import RobotDescription, load_robot
 from studio.gaits.distill import Form
 from studio.gaits.pipeline import (
     DEFAULT_FORM,
@@ -155,10 +156,10 @@ def _certified_gait(robot: RobotDescription, path: Path) -> tuple[GaitFile, str]
         gait = load_gait(path)
     except (OSError, GaitFileError) as exc:
         raise DemoError(f"{path}: {exc}") from exc
-    if gait.robot.name != robot.name:
-        return f"{path} is a gait for {gait.robot.name}, not {robot.name}"
-    if gait.robot.description_hash != description_hash(robot):
-        return f"{path} was certified for another revision of {robot.name}'s description"
+    try:
+        check_gait_for_robot(gait, robot)
+    except GaitFileError as exc:
+        return f"{path} is a gait for {gait.robot.name}, not {robot.name} as described: {exc}"
     if gait.certificate is None:
         return f"{path} is not certified (snakegait-studio certify)"
     replay = gait.certificate.replay
@@ -273,9 +274,15 @@ def bus_metrics(telemetry: Path, robot: RobotDescription, run_start: float) -> d
     keep = t >= run_start - 1e-9
     if keep.sum() < 2:
         raise DemoError(f"{telemetry}: no ground truth after the run started")
-    origins = link_centre(links[keep], masses)
-    along, across = line_coordinates(origins)
-    duration = float(t[keep][-1] - t[keep][0])
+    return path_metrics(links[keep], masses, float(t[keep][-1] - t[keep][0]))
+
+
+def path_metrics(
+    links: npt.ArrayLike, masses: npt.NDArray[np.float64], duration: float
+) -> dict[str, float]:
+    """Distance along the line, speed and lateral divergence of link centres (time, link, 3)
+    over ``duration`` s; the line starts at the first sample's chassis origin."""
+    along, across = line_coordinates(link_centre(np.asarray(links), masses))
     return {
         "duration": duration,
         "distance": float(along[-1]),
@@ -313,15 +320,8 @@ def lockstep_bus_run(
     finally:
         host.shutdown()
         firmware.shutdown()
-    origins = link_centre(np.array(links), SnakePhysics(robot).link_masses())
-    along, across = line_coordinates(origins)
-    elapsed = executor.stats.cycles * executor.dt
-    return {
-        "duration": elapsed,
-        "distance": float(along[-1]),
-        "speed": float(along[-1]) / elapsed,
-        "lateral_divergence": float(np.abs(across).max()),
-    }
+    masses = SnakePhysics(robot).link_masses()
+    return path_metrics(links, masses, executor.stats.cycles * executor.dt)
 
 
 def _events(logs: Path) -> list[dict[str, Any]]:

@@ -72,9 +72,8 @@ def fit_gait(
     ``"periodic"``) defaults to the rollout's episode; ``amplitude_scale`` as
     :func:`studio.gaits.distill.finish_fit`'s; ``projected``: the fit already made by
     :func:`studio.gaits.distill.project_rollout` with these settings (else it is made here).
-    Raises ValueError on a rollout that is not ``robot``'s or a K outside 1..256."""
-    if form == "fourier" and not 1 <= k <= 256:
-        raise ValueError(f"K is 1..256, got {k}")
+    Raises ValueError on a rollout that is not ``robot``'s or a K outside 1..256 (the fitter's
+    own check)."""
     episode = float(rollout.meta.get("episode_duration", 30.0))
     span = episode if duration is None else duration
     if projected is None:
@@ -116,8 +115,6 @@ def distil(
     [``BACKOFF_FLOOR``, 1) that certifies is kept (the gait's note names the scales); a fit
     that does not certify even at the floor is returned as first refused."""
 
-    if form == "fourier" and not 1 <= k <= 256:
-        raise ValueError(f"K is 1..256, got {k}")
     projected = project_rollout(rollout, robot, form, k, harmonic, signal, projection)
 
     def attempt(scale: float) -> Distilled:
