@@ -1,5 +1,5 @@
 # snakegait — the README's two commands are `make demo` and `make test`.
-.PHONY: demo test setup lint test-vcan test-robot-venv schema vectors dbc clean
+.PHONY: demo test setup lock lint test-vcan test-robot-venv schema vectors dbc clean
 
 # Set up (Debian packages, .venv) and run the main job.
 # DEMO_OUT=DIR picks the output folder (default: a new snakegait-demo-* folder here).
@@ -12,6 +12,10 @@ test:
 
 setup:
 	tools/setup.sh
+
+# Re-resolve requirements/*.txt from pyproject.toml, on purpose (commit the result).
+lock: setup
+	tools/lock.sh
 
 lint: setup
 	.venv/bin/ruff check . && .venv/bin/ruff format --check . && .venv/bin/mypy && .venv/bin/lint-imports

@@ -2,8 +2,9 @@
 # Set up everything snakegait needs on a fresh Debian 12 machine, idempotently:
 #   1. Debian packages: minisign (signature interop tests), gcc, and where the kernel has no
 #      AF_CAN, user-mode-linux + kmod (real vcan inside UML for the CAN tests);
-#   2. the virtual environment .venv with torch (CPU build, installed first) and
-#      `pip install -e '.[studio,dev]'`.  It is rebuilt only when pyproject.toml changes.
+#   2. the virtual environment .venv holding exactly the lock requirements/workstation.txt
+#      (torch's CPU build and the checkers included) and the project, editable; brought back to
+#      the lock whenever pyproject.toml or the lock changes (`make lock` refreshes the lock).
 # Environment: PYTHON (default python3.11, else python3), VENV (default .venv).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -43,18 +44,28 @@ if [ ${#missing[@]} -gt 0 ]; then
         "${missing[@]}"
 fi
 
-# --- 2. virtual environment ----------------------------------------------------------------------
-want="$(sha256sum pyproject.toml | cut -d' ' -f1)"
+# --- 2. virtual environment: exactly the lock ------------------------------------------------------
+# requirements/workstation.txt (`make lock` writes it) pins every distribution with its hashes,
+# torch's CPU build, pip, setuptools and the checkers among them: whatever newer releases the
+# index holds, this installs the same set, and anything else found in the venv is removed.
+LOCK=requirements/workstation.txt
+want="$(cat pyproject.toml "$LOCK" | sha256sum | cut -d' ' -f1)"
 stamp="$VENV/.snakegait-installed"
 if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ] && [ -x "$VENV/bin/snakegait-studio" ]; then
-    echo "setup: $VENV is up to date"
+    echo "setup: $VENV is up to date (the lock, $LOCK)"
     exit 0
 fi
-say "creating $VENV and installing snakegait[studio,dev] (a few minutes on a fresh machine)"
+say "creating $VENV and installing the lock $LOCK (a few minutes on a fresh machine)"
 [ -x "$VENV/bin/python" ] || "$PYTHON" -m venv "$VENV"
-"$VENV/bin/python" -m pip install -q --upgrade pip
-# torch first and pinned: the exact pin is a CPU build; anything looser pulls a multi-GB CUDA build.
-"$VENV/bin/pip" install -q "torch==2.13.0"
-"$VENV/bin/pip" install -q -e ".[studio,dev]"
+# --no-deps: the lock is the whole set; --require-hashes: each file is the one that was locked.
+"$VENV/bin/python" -m pip install -q --require-hashes --no-deps -r "$LOCK"
+# The project itself, built with the locked setuptools (no isolated build fetching the newest).
+"$VENV/bin/python" -m pip install -q --no-deps --no-build-isolation -e .
+read -r -a extra <<< "$("$VENV/bin/python" tools/lockcheck.py --extras "$LOCK")"
+if [ ${#extra[@]} -gt 0 ]; then
+    say "removing what the lock does not hold: ${extra[*]}"
+    "$VENV/bin/python" -m pip uninstall -q -y "${extra[@]}"
+fi
+"$VENV/bin/python" tools/lockcheck.py --installed "$LOCK"
 echo "$want" > "$stamp"
-echo "setup: $VENV ready ($("$VENV/bin/snakegait-studio" --version))"
+echo "setup: $VENV ready ($("$VENV/bin/snakegait-studio" --version), exactly $LOCK)"

@@ -376,9 +376,10 @@ class SnakePhysics:
         if lost.any():
             self.tracking_fault = True
         self.last_tracking_error = worst
-        self.setpoint = setpoints[-1]
+        last: FloatArray = setpoints[-1]
+        self.setpoint = last
         self._check_divergence()
-        return self.setpoint
+        return last
 
     def _check_divergence(self) -> None:
         d = self.data
