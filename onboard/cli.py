@@ -15,7 +15,7 @@ from types import FrameType
 import can
 import numpy as np
 
-from onboard.executor import Executor, ExecutorConfig, FaultError, State
+from onboard.executor import Executor, ExecutorConfig, FaultError
 from onboard.faultrecord import RunRecord
 from onboard.logs import RunLog
 from onboard.sdnotify import Notifier
@@ -197,9 +197,7 @@ def _run_on_bus(
         )
         if signals:
             stopped = f"{signal.Signals(signals[0]).name}: ramped out on request"
-    except FaultError as exc:
-        if executor.state != State.FAULT:  # failed while arming: still leave the motors safe
-            executor.fault(str(exc))
+    except FaultError as exc:  # arm() and run() have taken the safe stop already
         print(f"snakegait-onboard: FAULT: {exc}", file=sys.stderr, flush=True)
         if log is not None:
             log.event("fault", reason=str(exc))

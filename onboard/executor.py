@@ -180,6 +180,9 @@ class Executor:
         self.tracking_limit = self.robot.safety.tracking_error_limit
         self.tracking_fault_cycles = self.robot.safety.tracking_error_cycles
         self._reply_rows = np.zeros((n, 6), dtype=np.uint8)
+        # The pose the ramp-in starts from: the measured pose clipped into the envelope, set on
+        # arming (before it, the zero pose: ``compute`` is defined from construction on).
+        self._ramp_start = np.zeros(n)
         self._sent_at = -math.inf  # clock s of the last cycle's commands
         self.fault_reason: str | None = None
         self._late_streak = 0
@@ -209,15 +212,20 @@ class Executor:
     def _send_special(self, data: bytes) -> None:
         self._send_all([data] * self.robot.n_joints)
 
-    def _drain(self) -> npt.NDArray[np.bool_]:
-        """Read every waiting reply; returns which nodes were heard from.
+    def _drain(self, first_timeout: float = 0.0) -> npt.NDArray[np.bool_]:
+        """Read every waiting reply (waiting up to ``first_timeout`` s for the first); returns
+        which nodes were heard from.  The one reply path, arming's and running's alike: every
+        frame reaches the sink, a reply from an unknown ID is counted, and an implausible
+        position (beyond the stops by more than ``reply_tolerance``) is a FaultError.
 
         Each node's latest reply lands in its row of a preallocated buffer, and the buffer is
         decoded in one call, row by row with that joint's own actuator ranges.
         """
         heard = np.zeros(self.robot.n_joints, dtype=bool)
         sink, host, rows = self.frame_sink, self.robot.host_can_id, self._reply_rows
-        while (message := self.bus.recv(timeout=0.0)) is not None:
+        timeout = first_timeout
+        while (message := self.bus.recv(timeout=timeout)) is not None:
+            timeout = 0.0
             if sink is not None:
                 sink(message.timestamp, message.arbitration_id, bytes(message.data), True)
             if message.arbitration_id != host or len(message.data) != 6:
@@ -244,16 +252,23 @@ class Executor:
 
     def arm(self) -> None:
         """Zero-gain commands, then FC to each node; wait until every node has answered.
-        Raises FaultError (the caller takes the safe stop) when a node stays silent or the bus
-        fails."""
+
+        On a fault (a node silent for ``arm_timeout``, an implausible reply, a bus error) it
+        takes the safe stop itself, as :meth:`run` does, and raises FaultError.  The guards
+        start from the measured pose clipped into the certified envelope, so the first
+        set-point is inside it even when a joint rests past a margin (a reply may lie up to
+        ``reply_tolerance`` beyond the stops and still be plausible)."""
         if self.state != State.IDLE:
             raise RuntimeError(f"arm from {self.state.value}, not IDLE")
         try:
             self._arm()
-        except FaultError:
+        except FaultError as exc:
+            self.fault(str(exc))
             raise
         except Exception as exc:
-            raise FaultError(f"arming: {_describe(exc)}") from exc
+            reason = f"arming: {_describe(exc)}"
+            self.fault(reason)
+            raise FaultError(reason) from exc
 
     def _arm(self) -> None:
         self._send_all(self.encoder.encode(0.0, 0.0, 0.0, 0.0, 0.0))
@@ -266,15 +281,19 @@ class Executor:
                 raise FaultError(f"arming: no reply from {', '.join(silent)}")
             if self.wait is not None:
                 self.wait(self.clock() + 0.001)
-            message = self.bus.recv(timeout=0.0 if self.wait is not None else 0.01)
-            if message is None or message.arbitration_id != self.robot.host_can_id:
-                continue
-            if len(message.data) == 6 and message.data[0] in self.index_of:
-                index = self.index_of[message.data[0]]
-                self._reply_rows[index] = np.frombuffer(bytes(message.data), dtype=np.uint8)
-                heard[index] = True
-        self.measured = np.array(decode_replies(self._reply_rows, self.ranges).p)
-        self.command = np.array(self.measured)
+            heard |= self._drain(first_timeout=0.0 if self.wait is not None else 0.01)
+        inside = np.clip(self.measured, self.envelope.lower, self.envelope.upper)
+        outside = np.flatnonzero(inside != self.measured)
+        if outside.size:
+            index = int(outside[0])
+            self._event(
+                "guard",
+                f"{self.robot.joints[index].name} measured {self.measured[index]:+.3f} rad, "
+                f"outside the envelope: the ramp-in starts from {inside[index]:+.3f} rad"
+                + (f" ({outside.size} joints)" if outside.size > 1 else ""),
+            )
+        self.command = inside
+        self._ramp_start = np.array(inside)
         self._transition(State.ARMED, "every node answered")
 
     def _target(self, t_ramp: float, t_gait: float, phase: State) -> tuple[FloatArray, FloatArray]:
@@ -360,7 +379,6 @@ class Executor:
             raise RuntimeError(f"run from {self.state.value}, not ARMED")
         gait_end = self.gait.duration if isinstance(self.gait.duration, float) else None
         run_for = min(d for d in (duration, gait_end, float("inf")) if d is not None)
-        self._ramp_start = np.array(self.measured)
         schedule = PhaseStepper(self.gait.ramp_in, run_for, self.gait.ramp_out)
         state = State.RAMP_IN
         self._transition(State.RAMP_IN, f"{self.gait.ramp_in:.2f} s onto the gait")
