@@ -38,9 +38,16 @@ from firmware_sim.plants import IdealPlant
 from onboard.cli import apply_realtime_options
 from onboard.executor import Executor, ExecutorConfig, FaultError, State, sleep_then_spin
 from shared.gaitfile import parse_gait
-from shared.robot import description_hash, load_robot
+from shared.robot import RobotDescription, description_hash, load_robot
 
 ROBOT = load_robot("eels")
+
+
+def at_rate(rate_hz: float) -> RobotDescription:
+    """EELS with its command rate set to ``rate_hz``: the executor runs only at its robot's
+    certified rate, so a capacity test at other rates runs a description of its own."""
+    control = ROBOT.control.model_copy(update={"command_rate_hz": rate_hz})
+    return ROBOT.model_copy(update={"control": control})
 
 
 def gait_dict(k: int, ramp: float = 0.2) -> dict[str, Any]:
@@ -91,7 +98,8 @@ def hold(rate_hz: float, seconds: float, spin: float | None = None) -> dict[str,
     channel = f"hold-{uuid.uuid4()}"
     host = can.Bus(interface="virtual", channel=channel)
     firmware = can.Bus(interface="virtual", channel=channel)
-    sim = FirmwareSim(ROBOT, firmware, IdealPlant(ROBOT))
+    robot = at_rate(rate_hz)
+    sim = FirmwareSim(robot, firmware, IdealPlant(robot))
     stop = threading.Event()
     thread = threading.Thread(target=sim.run_realtime, args=(stop,))
     thread.start()
@@ -99,11 +107,10 @@ def hold(rate_hz: float, seconds: float, spin: float | None = None) -> dict[str,
         gait = parse_gait(json.dumps(gait_dict(8)))
         cycles = math.ceil((seconds + 0.5) * rate_hz) + 10
         executor = Executor(
-            ROBOT,
+            robot,
             gait,
             host,
             ExecutorConfig(
-                rate_hz=rate_hz,
                 overrun_streak=10**9,
                 start_history=cycles,
                 spin=ExecutorConfig().spin if spin is None else spin,
@@ -136,7 +143,7 @@ def bare_loop(rate_hz: float, seconds: float) -> dict[str, float]:
     ``sleep_then_spin``, its default spin), with nothing else in the process.  Its errors are
     the OS's and the VM's."""
     dt = 1.0 / rate_hz
-    spin = ExecutorConfig(rate_hz=rate_hz).period_spin
+    spin = ExecutorConfig().period_spin(rate_hz)
     n = int(seconds * rate_hz)
     starts = np.zeros(n)
     origin = time.monotonic()
@@ -160,11 +167,10 @@ def interpreter_budget(rate_hz: float, cycles: int = 2000) -> dict[str, float]:
     host = can.Bus(interface="virtual", channel=channel)
     firmware = can.Bus(interface="virtual", channel=channel)
     try:
-        sim = FirmwareSim(ROBOT, firmware, IdealPlant(ROBOT))
+        robot = at_rate(rate_hz)
+        sim = FirmwareSim(robot, firmware, IdealPlant(robot))
         gait = parse_gait(json.dumps(gait_dict(8)))
-        executor = Executor(
-            ROBOT, gait, host, ExecutorConfig(rate_hz=rate_hz), clock=lambda: sim.time
-        )
+        executor = Executor(robot, gait, host, clock=lambda: sim.time)
         executor.wait = sim.advance_to
         executor.arm()
         steps = max(1, round(executor.dt / sim.physics_dt))

@@ -15,7 +15,7 @@ from types import FrameType
 import can
 import numpy as np
 
-from onboard.executor import Executor, ExecutorConfig, FaultError
+from onboard.executor import Executor, ExecutorConfig, ExecutorConfigError, FaultError
 from onboard.faultrecord import RunRecord
 from onboard.logs import RunLog
 from onboard.sdnotify import Notifier
@@ -66,7 +66,12 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--robot", required=True, help="bundled name or a .toml")
     run.add_argument("--interface", default="socketcan", help="python-can interface")
     run.add_argument("--channel", default="can0", help="python-can channel (default can0)")
-    run.add_argument("--rate-hz", type=float, default=100.0, help="control rate (default 100)")
+    run.add_argument(
+        "--rate-hz",
+        type=float,
+        help="command rate; it must be the robot description's [control] command_rate_hz, "
+        "the rate its gaits are certified at (default: that rate); any other is refused",
+    )
     run.add_argument(
         "--spin-us",
         type=float,
@@ -128,6 +133,12 @@ def run_gait(args: argparse.Namespace) -> int:
     """``run``: verify, open the bus, arm, run; signals end it gracefully, twice immediately."""
     robot = load_robot(args.robot)
     config = ExecutorConfig(rate_hz=args.rate_hz, spin=args.spin_us * 1e-6)
+    if config.rate_hz is not None and config.rate_hz != robot.control.command_rate_hz:
+        raise ExecutorConfigError(
+            f"--rate-hz {config.rate_hz:g}: {robot.name}'s gaits are certified at "
+            f"{robot.control.command_rate_hz:g} Hz ([control] command_rate_hz), "
+            "and run at no other rate"
+        )
     report = verify_gait_file(args.gait, args.keys, robot)  # before the bus is even opened
     print(report.summary().splitlines()[0], flush=True)
     record = RunRecord(args.log_dir) if args.log_dir else None
@@ -191,7 +202,7 @@ def _run_on_bus(
         executor.arm()
         systemd.notify("READY=1")
         executor.run(
-            duration=args.cycles / args.rate_hz if args.cycles is not None else args.duration,
+            duration=args.cycles * executor.dt if args.cycles is not None else args.duration,
             stop=lambda: bool(signals),
             abort=lambda: "second signal: immediate safe stop" if len(signals) > 1 else None,
         )

@@ -79,7 +79,10 @@ class ExecutorConfigError(SnakegaitError, ValueError):
 
 @dataclass(frozen=True)
 class ExecutorConfig:
-    rate_hz: float = 100.0
+    # Hz the loop runs at.  None: the robot description's ``[control] command_rate_hz``, the
+    # rate its gaits were certified at; any other rate is refused (ExecutorConfigError), since
+    # the certificate's replay, rate limit per cycle and tracking-fault cycles hold at that one.
+    rate_hz: float | None = None
     arm_timeout: float = 1.0  # s to hear every node after FC
     stale_cycles: int = 5  # a node silent this many cycles is a fault
     # Share of the period after a send before its replies are owed: a late loop that drains
@@ -97,7 +100,7 @@ class ExecutorConfig:
     start_history: int = 8192  # cycle start times kept for the loop statistics (a ring)
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.rate_hz) and self.rate_hz > 0):
+        if self.rate_hz is not None and not (math.isfinite(self.rate_hz) and self.rate_hz > 0):
             raise ExecutorConfigError(f"rate must be a positive number of Hz, got {self.rate_hz}")
         if not (math.isfinite(self.spin) and self.spin >= 0):
             raise ExecutorConfigError(f"spin must be ≥ 0 s, got {self.spin}")
@@ -110,10 +113,10 @@ class ExecutorConfig:
         if self.start_history < 2:
             raise ExecutorConfigError(f"start_history must be ≥ 2, got {self.start_history}")
 
-    @property
-    def period_spin(self) -> float:
-        """s actually spun before each deadline: ``spin``, at most ``spin_share`` of the period."""
-        return min(self.spin, self.spin_share / self.rate_hz)
+    def period_spin(self, rate_hz: float) -> float:
+        """s actually spun before each deadline at ``rate_hz``: ``spin``, at most ``spin_share``
+        of the period."""
+        return min(self.spin, self.spin_share / rate_hz)
 
 
 def sleep_then_spin(deadline: float, spin: float, clock: Callable[[], float]) -> None:
@@ -154,7 +157,14 @@ class Executor:
     def __post_init__(self) -> None:
         n = self.robot.n_joints
         self.coefficients = coefficients(self.gait)
-        self.dt = 1.0 / self.config.rate_hz
+        self.rate_hz = self.robot.control.command_rate_hz
+        if self.config.rate_hz is not None and self.config.rate_hz != self.rate_hz:
+            raise ExecutorConfigError(
+                f"rate {self.config.rate_hz:g} Hz: robot {self.robot.name}'s gaits are certified "
+                f"at {self.rate_hz:g} Hz ([control] command_rate_hz), and run at no other rate"
+            )
+        self.dt = 1.0 / self.rate_hz
+        self._spin = self.config.period_spin(self.rate_hz)
         self.gait_clock = GaitClock(self.coefficients, self.dt)
         self.ranges = MitRanges.for_robot(self.robot)
         self.encoder = CommandEncoder(self.ranges, n)
@@ -372,13 +382,16 @@ class Executor:
         stop: Callable[[], bool] = lambda: False,
         abort: Callable[[], str | None] = lambda: None,
     ) -> None:
-        """RAMP_IN, RUNNING (for ``duration`` s, or until the gait's end or ``stop()``), RAMP_OUT,
-        then zero gains and FD.  ``abort()`` returning a reason, checked every cycle, is an
-        immediate safe stop.  Raises FaultError after the safe stop of a FAULT."""
+        """RAMP_IN, RUNNING (for ``duration`` s, or until the gait's end, the end of its certified
+        span or ``stop()``), RAMP_OUT, then zero gains and FD.  ``abort()`` returning a reason,
+        checked every cycle, is an immediate safe stop.  Raises FaultError after the safe stop of
+        a FAULT."""
         if self.state != State.ARMED:
             raise RuntimeError(f"run from {self.state.value}, not ARMED")
         gait_end = self.gait.duration if isinstance(self.gait.duration, float) else None
-        run_for = min(d for d in (duration, gait_end, float("inf")) if d is not None)
+        # No longer than the certificate's replay covered (a periodic gait ends there).
+        certified = self.gait.certified_span
+        run_for = min(d for d in (duration, gait_end, certified, float("inf")) if d is not None)
         schedule = PhaseStepper(self.gait.ramp_in, run_for, self.gait.ramp_out)
         state = State.RAMP_IN
         self._transition(State.RAMP_IN, f"{self.gait.ramp_in:.2f} s onto the gait")
@@ -457,7 +470,7 @@ class Executor:
             return
         if deadline - self.clock() > self.config.gc_slack:
             gc.collect(0)  # the youngest generation only: well under a millisecond
-        sleep_then_spin(deadline, self.config.period_spin, self.clock)
+        sleep_then_spin(deadline, self._spin, self.clock)
 
     def _safe_stop(self) -> None:
         """Zero gains with damping (kp 0, the actuators' watchdog kd), then FD to every node.

@@ -14,7 +14,11 @@ The order matters and is the contract (``snakegait-onboard verify`` and the star
    from the coefficients with the shared proved bounds (``shared.gaiteval.gait_bounds``: the
    analytic ones, tightened by sampling one period when the gait has an exact period);
 6. limits: the re-derived bounds fit inside the robot's envelope (limits less margins; twist
-   within ±(2π − margin)) and the set-point rate limit.
+   within ±(2π − margin)) and the set-point rate limit;
+7. span: the certificate's closed-loop replay covered the whole run the file asks for (a gait
+   of 30 s whose replay covered 17 s is refused: the tracking, torque and clamp checks said
+   nothing of the rest).  A periodic gait runs at most its certified span
+   (:attr:`~shared.gaitfile.GaitFile.certified_span`; the executor ends it there).
 
 Any failure raises :class:`VerifyError` with one line naming the reason.
 """
@@ -78,6 +82,12 @@ def verify_gait_file(
     certificate = gait.certificate
     if certificate is None:
         raise VerifyError(f"{path}: not certified (no certificate); run snakegait-studio certify")
+    span = gait.certified_span
+    if isinstance(gait.duration, float) and span is not None and span < gait.duration - 1e-6:
+        raise VerifyError(
+            f"{path}: its certificate's replay covered {span:.2f} s of gait, but the file runs "
+            f"{gait.duration:.2f} s; certify it over its whole duration"
+        )
     c = coefficients(gait)
     derived = gait_bounds(c)
     _check_claims(path, certificate, derived)

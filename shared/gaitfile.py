@@ -190,6 +190,15 @@ class GaitFile(BaseModel):
     certificate: Certificate | None = None
     provenance: Provenance
 
+    @property
+    def certified_span(self) -> float | None:
+        """s of gait between the ramps that the certificate's closed-loop replay covered (its
+        replay's duration less the ramps; the phases end on whole cycles, so this is at least
+        the gait time the replay ran); None when uncertified.  The executor runs no longer."""
+        if self.certificate is None:
+            return None
+        return self.certificate.replay.duration - self.ramp_in - self.ramp_out
+
     @model_validator(mode="after")
     def _joint_lists_agree(self) -> Self:
         names = self.joint_names

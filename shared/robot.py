@@ -71,12 +71,19 @@ class Physics(BaseModel):
 
 
 class Control(BaseModel):
-    """The PD gains every joint runs at (studio actuators and firmware alike)."""
+    """The command law: the PD gains every joint runs at (studio actuators and firmware alike)
+    and the rate the executor sends set-points at.
+
+    The rate is part of the contract a certificate proves: the replay, the set-point rate
+    limit per cycle and the tracking fault's ``tracking_error_cycles`` all mean what they say
+    only at this rate, so the executor runs at it or refuses to run.
+    """
 
     model_config = _CONFIG
 
     kp: NonNegative  # N·m/rad
     kd: NonNegative  # N·m·s/rad
+    command_rate_hz: Positive  # Hz, set-points per second on every joint
 
 
 class Safety(BaseModel):

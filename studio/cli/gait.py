@@ -60,7 +60,12 @@ def add_commands(
         help="re-address a gait of an earlier description revision to the current one first",
     )
     cert.add_argument("--robot", required=True, help=f"bundled name ({robots}) or .toml")
-    cert.add_argument("--replay-duration", type=float, help="s of gait replayed (default: its own)")
+    cert.add_argument(
+        "--replay-duration",
+        type=float,
+        help="s of a periodic gait replayed, and so the longest the executor runs it (default "
+        "30); a gait with a duration is certified over all of it",
+    )
 
     keygen = commands.add_parser(
         "keygen",

@@ -46,7 +46,6 @@ from studio.gaits.distill import (
 )
 from studio.gaits.fit import Fit, fit_fourier
 from studio.sim.kinematics import chain_points
-from studio.sim.physics import COMMAND_RATE_HZ
 from studio.task.openloop import SidewindingWave
 
 FloatArray = npt.NDArray[np.float64]
@@ -456,7 +455,8 @@ def annealed_chain_fitting(
         angles.append(fit.angles)
         residuals.append(fit.residual)
     keyframe_q = np.array(angles)
-    t = np.arange(round(cycles * wave.period * COMMAND_RATE_HZ)) / COMMAND_RATE_HZ
+    rate = robot.control.command_rate_hz
+    t = np.arange(round(cycles * wave.period * rate)) / rate
     q, winding = keyframe_waves(times, keyframe_q, robot, t, interpolation)
     return ACFResult(
         keyframe_t=times,

@@ -33,6 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from shared import __version__
+from shared.errors import SnakegaitError
 from shared.gaiteval import accelerations, coefficients, evaluate, gait_bounds
 from shared.gaitfile import (
     Certificate,
@@ -45,12 +46,16 @@ from shared.gaitfile import (
     parse_gait,
 )
 from shared.robot import RobotDescription, description_hash
-from studio.sim.replay import Replay, replay_gait
+from studio.sim.replay import DEFAULT_DURATION, Replay, replay_gait
 
 SAMPLE_RATE_HZ = 1000.0
 TRACKING_SHARE = 0.8  # of the executor's tracking-error fault limit a replay may use
 PERIODIC_SAMPLE_SPAN = 60.0  # s
 _SLACK = 1e-9
+
+
+class CertificationError(SnakegaitError, ValueError):
+    """Certification cannot be asked this way (not a refusal of the gait: that is a result)."""
 
 
 @dataclass(frozen=True)
@@ -254,17 +259,44 @@ def retarget(gait: GaitFile, robot: RobotDescription) -> GaitFile:
     return parse_gait(dump_gait(gait.model_copy(update={"robot": reference, "certificate": None})))
 
 
+def certified_span(gait: GaitFile, replay_duration: float | None = None) -> float:
+    """s of gait the certificate's replay covers: a gait with a duration, the whole of it (the
+    executor runs all of it, and the certificate must speak for every second); a periodic one,
+    ``replay_duration`` (default ``DEFAULT_DURATION``), which is then as long as the executor
+    runs it.  Raises CertificationError for a ``replay_duration`` that is not a gait's own."""
+    if isinstance(gait.duration, float):
+        if replay_duration is not None and abs(replay_duration - gait.duration) > 1e-9:
+            raise CertificationError(
+                f"{gait.gait_id} runs {gait.duration:g} s: it is certified over all of them, "
+                f"not {replay_duration:g} s (a replay span is for periodic gaits; to certify a "
+                "shorter run, give the gait that duration)"
+            )
+        return gait.duration
+    span = DEFAULT_DURATION if replay_duration is None else replay_duration
+    if not (math.isfinite(span) and span > 0):
+        raise CertificationError(f"replay span must be a positive number of s, got {span}")
+    return span
+
+
+def periodic_span(gait: GaitFile, seconds: float) -> float | None:
+    """The ``replay_duration`` to give :func:`certify` for "``seconds`` s of gait if it is
+    periodic": None for a gait with a duration of its own (certified over all of it)."""
+    return None if isinstance(gait.duration, float) else seconds
+
+
 def certify(
     gait: GaitFile, robot: RobotDescription, replay_duration: float | None = None
 ) -> Certification:
     """Run every check; a certified copy of ``gait`` when all pass (the replay only runs when the
-    bounds pass: a gait outside the limits is refused before it moves a simulated joint)."""
+    bounds pass: a gait outside the limits is refused before it moves a simulated joint).  The
+    replay covers :func:`certified_span` s of gait between the ramps."""
     check_gait_for_robot(gait, robot)
+    span = certified_span(gait, replay_duration)
     checks = bound_checks(gait, robot)
     checks.append(sampled_check(gait))
     if not all(c.passed for c in checks):
         return Certification(gait, tuple(checks), None, None)
-    replay = replay_gait(gait, robot, duration=replay_duration)
+    replay = replay_gait(gait, robot, duration=span)
     checks.extend(replay_checks(replay, robot))
     metrics = replay.metrics() if replay.time.size > 1 else None
     if metrics is None or not all(c.passed for c in checks):

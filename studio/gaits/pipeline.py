@@ -27,6 +27,7 @@ from studio.gaits.distill import (
     gait_from_fit,
     project_rollout,
 )
+from studio.sim.replay import DEFAULT_DURATION
 from studio.task.rollout import Rollout
 
 DEFAULT_FORM: Form = "fourier"
@@ -106,8 +107,8 @@ def distil(
     projection: Projection = "scale",
     tracking_backoff: bool = True,
 ) -> Distilled:
-    """:func:`fit_gait`, then certify the gait.  The replay runs ``replay_duration`` s (default:
-    the gait's duration, or the episode's for a periodic gait).
+    """:func:`fit_gait`, then certify the gait.  The replay covers the gait's whole duration; a
+    periodic gait's, ``replay_duration`` s (default: the rollout's episode).
 
     With ``tracking_backoff``, a fit refused on the tracking guard alone (its bounds, clamps and
     twist all pass: the joints cannot follow it at the description's gains and torque) is fitted
@@ -133,11 +134,8 @@ def distil(
             projected=projected,
         )
         span = replay_duration
-        if span is None:
-            run = gait.duration
-            span = (
-                run if isinstance(run, float) else float(rollout.meta.get("episode_duration", 30.0))
-            )
+        if span is None and not isinstance(gait.duration, float):
+            span = float(rollout.meta.get("episode_duration", DEFAULT_DURATION))
         result = certify(gait, robot, replay_duration=span)
         return Distilled(result.gait, result, summary)
 

@@ -40,7 +40,7 @@ from shared.gaiteval import GaitCoefficients, coefficients
 from shared.gaitfile import GaitFile
 from shared.robot import RobotDescription
 from studio.extras import require
-from studio.gaits.certify import Certification, certify, replay_checks
+from studio.gaits.certify import Certification, certify, periodic_span, replay_checks
 from studio.gaits.distill import fourier_form, ramps, scale_into_limits
 from studio.sim.physics import ModelVariant
 from studio.sim.replay import Replay, replay_gait
@@ -212,7 +212,8 @@ def search(
         if progress is not None:
             progress(evaluations, best.score)
     chosen = make(best_x)
-    certification = certify(chosen, robot, replay_duration=settings.duration)
+    # Scored on settings.duration s, certified over the whole run the file permits.
+    certification = certify(chosen, robot, periodic_span(chosen, settings.duration))
     return SearchResult(
         gait=certification.gait,
         certification=certification,

@@ -23,7 +23,6 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
-from onboard.executor import ExecutorConfig
 from onboard.guards import (
     Envelope,
     envelope_guard,
@@ -36,8 +35,6 @@ from shared.mjcf import build_mjcf
 from shared.robot import RobotDescription
 
 FloatArray = npt.NDArray[np.float64]
-# Hz: the onboard executor's command rate, which the studio's physics, replay and task share.
-COMMAND_RATE_HZ: float = ExecutorConfig.rate_hz
 DIVERGED_JOINT_SPEED = 100.0  # rad/s: far beyond anything the 5 rad/s set-point limit allows
 _WARNINGS = ("mjWARN_BADQACC", "mjWARN_BADQPOS", "mjWARN_BADQVEL", "mjWARN_BADCTRL")
 
@@ -145,7 +142,6 @@ class SnakePhysics:
     """One robot in MuJoCo, stepped in command cycles through the onboard guards."""
 
     robot: RobotDescription
-    command_rate_hz: float = COMMAND_RATE_HZ
     friction: float | None = None  # overrides the description's µ (domain randomisation)
     # s per MuJoCo step; None: the robot description's (the truth).  Training may take a
     # coarser one (studio.task.LineFollowConfig.physics_dt); nothing that certifies does.
@@ -188,11 +184,12 @@ class SnakePhysics:
         if not timestep > 0:
             raise ValueError(f"physics timestep must be positive, got {timestep}")
         self.model.opt.timestep = timestep
-        substeps = round(1.0 / (self.command_rate_hz * timestep))
-        if substeps < 1 or abs(substeps * timestep * self.command_rate_hz - 1.0) > 1e-9:
+        # The robot's command rate, the one its executor runs at (``[control] command_rate_hz``).
+        self.command_rate_hz = rate = self.robot.control.command_rate_hz
+        substeps = round(1.0 / (rate * timestep))
+        if substeps < 1 or abs(substeps * timestep * rate - 1.0) > 1e-9:
             raise ValueError(
-                f"command rate {self.command_rate_hz} Hz is not a whole number of "
-                f"{timestep} s physics steps"
+                f"command rate {rate} Hz is not a whole number of {timestep} s physics steps"
             )
         self.substeps_per_command = substeps
         self.command_dt = substeps * timestep

@@ -1,10 +1,11 @@
 """Closed-loop replay of a gait file in MuJoCo, commanded exactly as the onboard executor does.
 
 The executor's schedule (``onboard.schedule``: ramp-in from the measured pose, the gait, ramp-out to
-zero) at its default rate, through the onboard guards (``studio.sim.physics.SnakePhysics``), into
-the PD actuators. The robot starts at rest, straight, heading along world x; the heading line is the
-line-following task's (``LineFollowConfig.line_yaw_offset`` from the body axis, through the starting
-centre of the links), so a replay's distance is comparable with the RL rollout's.
+zero) at the robot's command rate (the only one its executor runs at), through the onboard guards
+(``studio.sim.physics.SnakePhysics``), into the PD actuators. The robot starts at rest, straight,
+heading along world x; the heading line is the line-following task's
+(``LineFollowConfig.line_yaw_offset`` from the body axis, through the starting centre of the
+links), so a replay's distance is comparable with the RL rollout's.
 
 :func:`line_coordinates` is also how the demo measures the robot on the bus (firmware_sim's
 ground truth), so both sides are measured by one function.
@@ -23,7 +24,7 @@ from onboard.schedule import DONE, PhaseStepper, RampWindows, schedule_target
 from shared.gaiteval import coefficients, evaluate
 from shared.gaitfile import GaitFile, ReplayMetrics
 from shared.robot import RobotDescription
-from studio.sim.physics import COMMAND_RATE_HZ, DivergenceError, ModelVariant, SnakePhysics
+from studio.sim.physics import DivergenceError, ModelVariant, SnakePhysics
 
 FloatArray = npt.NDArray[np.float64]
 DEFAULT_DURATION = 30.0  # s of gait replayed when the file says "periodic"
@@ -80,7 +81,6 @@ def replay_gait(
     gait: GaitFile,
     robot: RobotDescription,
     duration: float | None = None,
-    rate_hz: float = COMMAND_RATE_HZ,
     variant: ModelVariant | None = None,
     observer: Callable[[SnakePhysics], None] | None = None,
 ) -> Replay:
@@ -92,7 +92,7 @@ def replay_gait(
     """
     if duration is None:
         duration = gait.duration if isinstance(gait.duration, float) else DEFAULT_DURATION
-    physics = SnakePhysics(robot, command_rate_hz=rate_hz, variant=variant)
+    physics = SnakePhysics(robot, variant=variant)
     c = coefficients(gait)
     windows = RampWindows.for_kinds([j.kind for j in robot.joints])
     dt = physics.command_dt

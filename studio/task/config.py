@@ -12,7 +12,6 @@ from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any, Literal, get_args, get_origin, get_type_hints
 
-from studio.sim.physics import COMMAND_RATE_HZ
 from studio.sim.replay import LINE_YAW_OFFSET
 
 
@@ -32,7 +31,9 @@ def check_choices(settings: Any) -> None:
 class LineFollowConfig:
     # --- rates -----------------------------------------------------------------------------
     policy_rate_hz: float = 20.0  # one env step = 50 ms, so 600 steps = 30 s
-    command_rate_hz: float = COMMAND_RATE_HZ  # guards + set-points, as the onboard executor runs
+    # Hz of guards + set-points: the robot's [control] command_rate_hz, the only rate its executor
+    # runs at (None, the default, is that rate; a number must equal it, as a run folder's says).
+    command_rate_hz: float | None = None
     max_steps: int = 600  # truncation: 30 s at 20 Hz
 
     # --- task ------------------------------------------------------------------------------
@@ -125,11 +126,9 @@ class LineFollowConfig:
     friction_range: tuple[float, float] | None = None  # µ drawn uniformly per episode
 
     def __post_init__(self) -> None:
-        if self.policy_rate_hz <= 0 or self.command_rate_hz < self.policy_rate_hz:
-            raise ValueError("need 0 < policy_rate_hz <= command_rate_hz")
-        ratio = self.command_rate_hz / self.policy_rate_hz
-        if abs(ratio - round(ratio)) > 1e-9:
-            raise ValueError("command_rate_hz must be a whole multiple of policy_rate_hz")
+        if self.policy_rate_hz <= 0:
+            raise ValueError(f"policy_rate_hz must be positive, got {self.policy_rate_hz}")
+        # Whether the robot's command rate is a whole multiple of it: LineFollowEnv checks.
         check_choices(self)
         if not (self.residual_range > 0 and self.base_ramp >= 0):
             raise ValueError("residual_range must be positive and base_ramp not negative")
@@ -165,10 +164,6 @@ class LineFollowConfig:
     def shapes_setpoints(self) -> bool:
         """Whether the executed set-point is a state of its own (filter or rate bound on)."""
         return self.action_filter_hz > 0 or self.rate_bound
-
-    @property
-    def commands_per_step(self) -> int:
-        return round(self.command_rate_hz / self.policy_rate_hz)
 
     @classmethod
     def from_mapping(cls, values: dict[str, Any]) -> LineFollowConfig:

@@ -80,11 +80,20 @@ class LineFollowEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
         super().__init__()
         self.robot = robot if isinstance(robot, RobotDescription) else load_robot(robot)
         self.config = config or LineFollowConfig()
-        self.physics = SnakePhysics(
-            self.robot,
-            command_rate_hz=self.config.command_rate_hz,
-            timestep=self.config.physics_dt or None,
-        )
+        rate = self.config.command_rate_hz
+        if rate is not None and rate != self.robot.control.command_rate_hz:
+            raise ValueError(
+                f"command_rate_hz {rate:g}: {self.robot.name} runs at "
+                f"{self.robot.control.command_rate_hz:g} Hz only ([control] command_rate_hz)"
+            )
+        self.physics = SnakePhysics(self.robot, timestep=self.config.physics_dt or None)
+        ratio = self.physics.command_rate_hz / self.config.policy_rate_hz
+        if abs(ratio - round(ratio)) > 1e-9:
+            raise ValueError(
+                f"the command rate {self.physics.command_rate_hz:g} Hz must be a whole multiple "
+                f"of policy_rate_hz {self.config.policy_rate_hz:g}"
+            )
+        self.commands_per_step = round(ratio)
         joints = self.robot.joints
         self.action_range = np.array(
             [
@@ -246,7 +255,7 @@ class LineFollowEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
             excess = max(0.0, physics.last_tracking_error - c.tracking_free)
             terms["tracking"] = -c.c10_tracking * excess
         if c.c11_clamp:
-            share = clamped / (c.commands_per_step * self.robot.n_joints)
+            share = clamped / (self.commands_per_step * self.robot.n_joints)
             terms["clamp"] = -c.c11_clamp * share
         if c.c12_action_rate:
             terms["action_rate"] = -c.c12_action_rate * action_rate_cost(a, self._previous_action)
@@ -300,9 +309,9 @@ class LineFollowEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
         clamps_before = self._clamps()
         try:
             if c.setpoint_hold == "linear":
-                self.physics.sweep(self._previous_desired, desired, c.commands_per_step)
+                self.physics.sweep(self._previous_desired, desired, self.commands_per_step)
             else:
-                self.physics.hold(desired, c.commands_per_step)
+                self.physics.hold(desired, self.commands_per_step)
         except DivergenceError as exc:
             diverged = str(exc)
         self._steps += 1

@@ -27,7 +27,7 @@ from shared.gaiteval import coefficients, positions
 from shared.gaitfile import GaitFile, Provenance, RobotRef, SerpentoidForm, SerpentoidJoint
 from shared.robot import RobotDescription, description_hash
 from studio.sim.chassis import virtual_chassis
-from studio.sim.physics import COMMAND_RATE_HZ, SnakePhysics
+from studio.sim.physics import SnakePhysics
 
 FloatArray = npt.NDArray[np.float64]
 SetpointFn = Callable[[FloatArray], FloatArray]  # t (time,) -> set-points (time, joint)
@@ -171,10 +171,10 @@ def run_open_loop(
     robot: RobotDescription,
     setpoints: SetpointFn,
     duration: float,
-    command_rate_hz: float = COMMAND_RATE_HZ,
 ) -> OpenLoopRun:
-    """Drive the robot with ``setpoints(t)`` for ``duration`` s through the onboard guards."""
-    physics = SnakePhysics(robot, command_rate_hz=command_rate_hz)
+    """Drive the robot with ``setpoints(t)`` for ``duration`` s through the onboard guards, at
+    the robot's command rate."""
+    physics = SnakePhysics(robot)
     times = np.arange(0.0, duration, physics.command_dt)
     targets = setpoints(times)
     com, axes, measured, applied = [], [], [], []

@@ -144,7 +144,7 @@ def record_rollout(
         "policy_hash": policy_hash,
         "seed": seed,
         "policy_rate_hz": c.policy_rate_hz,
-        "command_rate_hz": c.command_rate_hz,
+        "command_rate_hz": env.physics.command_rate_hz,
         "episode_duration": c.max_steps * c.policy_dt,
         "end": end,
         "code_version": __version__,

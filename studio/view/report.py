@@ -53,7 +53,7 @@ from shared.gaitfile import GaitFile, load_gait
 from shared.robot import RobotDescription, load_robot
 from studio.extras import require
 from studio.gaits.acf import acf_gait, annealed_chain_fitting, jump_events, windup_events
-from studio.gaits.certify import certify
+from studio.gaits.certify import certify, periodic_span
 from studio.gaits.distill import Form
 from studio.gaits.pipeline import distil
 from studio.gaits.robustness import STANDARD_VARIANTS, VariantResult, replay_variant
@@ -205,7 +205,7 @@ def _gait_row(
     events: tuple[int, int] | None = None,
 ) -> Row:
     """Certify ``gait`` (its replay: ``span`` s of gait) and measure the first ``span`` s."""
-    result = certify(gait, robot, replay_duration=span)
+    result = certify(gait, robot, periodic_span(gait, span))
     replay: Replay | None = result.replay
     if replay is None:  # refused on its bounds before any replay: replay it anyway
         replay = replay_gait(gait, robot, duration=span)

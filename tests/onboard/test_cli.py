@@ -36,7 +36,9 @@ def test_bad_robot_is_one_line_and_exit_2(capsys: pytest.CaptureFixture[str]) ->
     assert "unknown robot 'no_such_robot'" in err
 
 
-@pytest.mark.parametrize(("flag", "value"), [("--rate-hz", "0"), ("--spin-us", "-5")])
+@pytest.mark.parametrize(
+    ("flag", "value"), [("--rate-hz", "0"), ("--spin-us", "-5"), ("--rate-hz", "200")]
+)
 def test_bad_loop_settings_are_refused_before_anything_opens(
     flag: str, value: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -62,23 +62,6 @@ def certify_by_hand(data: dict[str, Any]) -> dict[str, Any]:
     return data
 
 
-@pytest.fixture
-def signed(tmp_path: Path, example_gait_dict: dict[str, Any]):  # type: ignore[no-untyped-def]
-    key = generate_key()
-    keys = tmp_path / "keys"
-    write_key_pair(key, keys, "studio")
-    (keys / "studio.key").unlink()  # the robot holds public keys only
-
-    def write(data: dict[str, Any], name: str = "gait.json", sign: bool = True) -> Path:
-        path = tmp_path / name
-        path.write_text(json.dumps(data, indent=2))
-        if sign:
-            sign_gait(path, key)
-        return path
-
-    return write, keys
-
-
 def run(capsys: pytest.CaptureFixture[str], gait: Path, keys: Path, robot: str = "eels"):  # type: ignore[no-untyped-def]
     code = main(["verify", str(gait), "--keys", str(keys), "--robot", robot])
     captured = capsys.readouterr()

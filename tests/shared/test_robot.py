@@ -90,7 +90,7 @@ def test_hash_is_pinned() -> None:
     # A deliberate change to a bundled description must update this pin (and invalidates every
     # gait certified for the old one): the hash is part of the contract.
     assert description_hash(load_robot("eels")) == (
-        "sha256:2d53e1ab0b06a762547ab3537b46641e69807f51a8b79e04659f52806f63d91e"
+        "sha256:554812b3ac3ed9c317becbc21a117ae4096273c19a494f2fb6436c7b8eb10cc0"
     )
 
 

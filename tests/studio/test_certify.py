@@ -20,7 +20,7 @@ from shared.gaiteval import GaitCoefficients, coefficients, evaluate
 from shared.gaitfile import GaitFile, load_gait, parse_gait
 from shared.robot import RobotDescription, load_robot
 from studio.cli.app import main as studio_main
-from studio.gaits.certify import certify, retarget, sustained_tracking_error
+from studio.gaits.certify import CertificationError, certify, retarget, sustained_tracking_error
 from studio.gaits.distill import ramps
 from studio.gaits.pipeline import BACKOFF_FLOOR, distil, refused_on_tracking_only
 from studio.task.openloop import serpentoid_sidewinding_gait
@@ -245,3 +245,33 @@ def test_the_ramp_in_keeps_the_rate_limit_while_the_gait_runs_on(seed: int) -> N
         setpoint, _ = ramp_in_target(phi, phi_dot, np.zeros(n), k * dt, ramp_in, windows)
         assert np.all(np.abs(setpoint - previous) / dt <= limit), (k * dt, ramp_in)
         previous = setpoint
+
+
+def test_a_certificate_covers_the_whole_run_the_file_permits() -> None:
+    # Before: seels-straight-k2h-cma.json said 30 s but its certificate's replay covered 17 s.
+    robot = load_robot("seels")
+    gait = load_gait(REPO / "gaits" / "seels-serpentoid.json")
+    assert gait.duration == 30.0
+    with pytest.raises(CertificationError, match="certified over all of them, not 17 s"):
+        certify(gait, robot, replay_duration=17.0)
+    result = certify(gait, robot)
+    assert result.passed, result.reasons
+    assert result.gait.certified_span is not None
+    assert result.gait.certified_span >= 30.0 - 1e-9
+    periodic = serpentoid_sidewinding_gait(robot)
+    assert periodic.duration == "periodic"
+    short = certify(periodic, robot, replay_duration=3.0)
+    assert short.gait.certified_span == pytest.approx(3.0, abs=0.011)  # within a cycle
+
+
+@pytest.mark.parametrize(
+    "path",
+    sorted([*(REPO / "gaits").glob("*.json"), *(REPO / "studio/zoo/gaits").glob("*-*.json")]),
+)
+def test_every_ready_gait_is_certified_over_its_whole_run(path: Path) -> None:
+    if path.name == "costs.json":
+        pytest.skip("not a gait")
+    gait = load_gait(path)
+    assert gait.certified_span is not None
+    if isinstance(gait.duration, float):
+        assert gait.certified_span >= gait.duration - 1e-6

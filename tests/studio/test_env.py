@@ -134,7 +134,9 @@ def test_config_from_toml(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="unknown env settings: corridoor"):
         LineFollowConfig.from_toml(path)
     with pytest.raises(ValueError, match="whole multiple"):
-        LineFollowConfig(policy_rate_hz=30.0)
+        LineFollowEnv("eels", LineFollowConfig(policy_rate_hz=30.0))
+    with pytest.raises(ValueError, match="runs at 100 Hz only"):
+        LineFollowEnv("eels", LineFollowConfig(command_rate_hz=200.0))
 
 
 def test_mode_settings_are_checked_against_their_declared_choices() -> None:

@@ -69,7 +69,7 @@ def test_clamp_penalty_costs_the_share_of_clamped_joint_cycles() -> None:
     before = info["guard_clamps"]
     # A full-range jump on every joint in one 50 ms step: held at 5 rad/s on each command cycle.
     _, _, _, _, info = env.step(np.ones(env.robot.n_joints))
-    share = (info["guard_clamps"] - before) / (env.config.commands_per_step * env.robot.n_joints)
+    share = (info["guard_clamps"] - before) / (env.commands_per_step * env.robot.n_joints)
     assert share > 0.5
     assert info["reward_terms"]["clamp"] == pytest.approx(-2.0 * share)
 

@@ -3,8 +3,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from shared.robot import load_robot
+from shared.robot import RobotDescription, load_robot
 from studio.sim.physics import DivergenceError, SnakePhysics
+
+
+def _at_rate(robot: RobotDescription, rate_hz: float) -> RobotDescription:
+    control = robot.control.model_copy(update={"command_rate_hz": rate_hz})
+    return robot.model_copy(update={"control": control})
 
 
 @pytest.fixture
@@ -66,6 +71,11 @@ def test_random_full_range_targets_do_not_diverge() -> None:
     assert np.all(np.isfinite(physics.joint_positions()))
 
 
+def test_the_physics_commands_at_the_robots_rate() -> None:
+    physics = SnakePhysics(_at_rate(load_robot("eels"), 50.0))
+    assert (physics.command_rate_hz, physics.substeps_per_command) == (50.0, 10)
+
+
 def test_command_rate_must_divide_the_timestep() -> None:
     with pytest.raises(ValueError, match="whole number"):
-        SnakePhysics(load_robot("eels"), command_rate_hz=300.0)
+        SnakePhysics(_at_rate(load_robot("eels"), 300.0))
