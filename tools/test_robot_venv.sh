@@ -12,7 +12,7 @@ rm -rf "$ROBOT_VENV" build/lib build/bdist*
 "$ROBOT_VENV/bin/python" -m pip install -q --no-deps --no-build-isolation .
 # The test runner as the workstation lock pins it, hashes and all (and nothing it does not lock).
 runner="$ROBOT_VENV/test-runner.txt"
-awk '/^[^ #]/ { keep = ($0 ~ /^(pytest|pytest-timeout|pluggy|iniconfig)==/) } keep' \
+awk '/^[^ #]/ { keep = ($0 ~ /^(pytest|pytest-timeout|pluggy|iniconfig|pygments)==/) } keep' \
     requirements/workstation.txt > "$runner"
 "$ROBOT_VENV/bin/python" -m pip install -q --require-hashes --no-deps -r "$runner"
 "$ROBOT_VENV/bin/python" -m pip check
