@@ -3,8 +3,8 @@
 
     .venv/bin/python benchmarks/bus_fidelity.py [GAIT.json:ROBOT:SECONDS ...]
 
-For each gait: ``studio.demo.lockstep_bus_run`` (the executor and firmware_sim's MuJoCo plant on
-one python-can virtual bus, firmware_sim stepped to each cycle's deadline) and
+For each gait: ``studio.sim.busrun.lockstep_bus_run`` (the executor and firmware_sim's MuJoCo plant
+on one python-can virtual bus, firmware_sim stepped to each cycle's deadline) and
 ``studio.sim.replay.replay_gait`` (the law certification uses) for the same seconds of gait;
 prints distance along the line and lateral divergence of each, and their ratio.  The default
 rows are the gaits of docs/results.md's command-law table.
@@ -18,7 +18,7 @@ from pathlib import Path
 
 from shared.gaitfile import load_gait
 from shared.robot import load_robot
-from studio.demo import lockstep_bus_run
+from studio.sim.busrun import lockstep_bus_run
 from studio.sim.replay import replay_gait
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -46,7 +46,7 @@ def main() -> int:
         )
         duration = float(seconds)
         started = time.perf_counter()
-        bus = lockstep_bus_run(robot, gait, duration)
+        bus = lockstep_bus_run(robot, gait, duration).metrics
         replay = replay_gait(gait, robot, duration=duration).metrics()
         print(
             f"| `{path}` | {duration:g} "

@@ -30,20 +30,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import can
 import numpy as np
-import numpy.typing as npt
 
-from firmware_sim.bus import FirmwareSim
-from firmware_sim.plants.mujoco_plant import MujocoPlant
 from firmware_sim.process import FirmwareProcess, FirmwareProcessError
-from onboard.executor import Executor
 from onboard.logs import read_can_log
 from shared.errors import GaitFileError, SnakegaitError
 from shared.gaitfile import GaitFile, check_gait_for_robot, load_gait, save_gait
 from shared.gaitsig import sign_gait
 from shared.minisign import generate_key, write_key_pair
 from shared.robot import RobotDescription, load_robot
+from studio.errors import ConfigError
 from studio.gaits.distill import Form
 from studio.gaits.pipeline import (
     DEFAULT_FORM,
@@ -55,8 +51,9 @@ from studio.gaits.pipeline import (
     gait_id,
 )
 from studio.learn.policy import policy_in_env
+from studio.sim.busrun import path_metrics
 from studio.sim.physics import SnakePhysics
-from studio.sim.replay import line_coordinates, link_centre, replay_gait
+from studio.sim.replay import replay_gait
 from studio.task.rollout import file_hash, load_rollout, record_rollout, save_rollout
 
 ZOO = Path(__file__).resolve().parent / "zoo"
@@ -277,53 +274,6 @@ def bus_metrics(telemetry: Path, robot: RobotDescription, run_start: float) -> d
     return path_metrics(links[keep], masses, float(t[keep][-1] - t[keep][0]))
 
 
-def path_metrics(
-    links: npt.ArrayLike, masses: npt.NDArray[np.float64], duration: float
-) -> dict[str, float]:
-    """Distance along the line, speed and lateral divergence of link centres (time, link, 3)
-    over ``duration`` s; the line starts at the first sample's chassis origin."""
-    along, across = line_coordinates(link_centre(np.asarray(links), masses))
-    return {
-        "duration": duration,
-        "distance": float(along[-1]),
-        "speed": float(along[-1]) / duration,
-        "lateral_divergence": float(np.abs(across).max()),
-    }
-
-
-def lockstep_bus_run(
-    robot: RobotDescription, gait: GaitFile, duration: float | None = None
-) -> dict[str, float]:
-    """The bus run without the wall clock: ``snakegait-onboard``'s executor and firmware_sim's
-    MuJoCo plant on one python-can virtual bus, firmware_sim stepped to each cycle's deadline
-    (every frame crosses the bus as in the demo; no command lands late).  Returns the
-    :func:`bus_metrics` figures from the plant's ground truth, sampled every command cycle from
-    arming, so they compare with the gait's certified replay as the demo's do; raises
-    ``onboard.executor.FaultError`` if the executor faults."""
-    channel = f"lockstep-{uuid.uuid4()}"
-    host = can.Bus(interface="virtual", channel=channel)
-    firmware = can.Bus(interface="virtual", channel=channel)
-    try:
-        plant = MujocoPlant(robot)
-        sim = FirmwareSim(robot, firmware, plant, physics_dt=plant.timestep)
-        links: list[Any] = []
-
-        def sample(_: Executor) -> None:
-            links.append(plant.ground_truth()["links"])
-
-        executor = Executor(
-            robot, gait, host, clock=lambda: sim.time, wait=sim.advance_to, on_cycle=sample
-        )
-        executor.arm()
-        links.append(plant.ground_truth()["links"])
-        executor.run(duration=duration)
-    finally:
-        host.shutdown()
-        firmware.shutdown()
-    masses = SnakePhysics(robot).link_masses()
-    return path_metrics(links, masses, executor.stats.cycles * executor.dt)
-
-
 def _events(logs: Path) -> list[dict[str, Any]]:
     path = logs / "events.jsonl"
     if not path.exists():
@@ -365,9 +315,9 @@ def main_demo(args: DemoSettings) -> int:
     robot = load_robot(args.robot)
     duration = float(args.duration)
     if not duration > 0:
-        raise ValueError("--duration must be positive")
+        raise ConfigError("--duration must be positive")
     if args.gait is not None and args.policy is not None:
-        raise ValueError("--gait and --policy name two sources; give one")
+        raise ConfigError("--gait and --policy name two sources; give one")
     out = args.out or Path(f"snakegait-demo-{_dt.datetime.now():%Y%m%d-%H%M%S}")
     if out.exists() and any(out.iterdir()):
         raise FileExistsError(f"{out} is not empty; pass a new --out")

@@ -8,7 +8,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from shared import __version__
-from shared.errors import SnakegaitError
+from shared.errors import SnakegaitError, printable
 from shared.mjcf import build_mjcf
 from shared.robot import bundled_robots, describe, load_robot
 from studio.cli.args import add_formula
@@ -264,11 +264,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     try:
         return HANDLERS[args.command](args)
-    except (
-        SnakegaitError,  # StudioDependencyError and DivergenceError among them
-        FileExistsError,
-        FileNotFoundError,
-        ValueError,
-    ) as exc:
-        print(f"snakegait-studio: {exc}", file=sys.stderr)
+    # Refusals only (studio.errors, the contracts' errors, StudioDependencyError, DivergenceError)
+    # and the operating system's word on a file: one line, exit 2.  Anything else is a bug and
+    # shows its traceback (exit 1), however much it looks like a ValueError.
+    except (SnakegaitError, OSError) as exc:
+        print(f"snakegait-studio: {printable(str(exc))}", file=sys.stderr)
         return 2

@@ -20,6 +20,7 @@ from shared.gaitsig import sign_gait
 from shared.minisign import SecretKey, generate_key, key_id_hex, load_secret_key, write_key_pair
 from shared.robot import RobotDescription, load_robot
 from studio.cli.args import add_fit
+from studio.errors import ConfigError
 from studio.gaits.certify import Certification, certify, retarget
 from studio.gaits.distill import FitSummary
 from studio.gaits.pipeline import certification_summary, distil, fit_gait, fit_summary
@@ -168,14 +169,14 @@ def _duration(text: str | None, default: float) -> float | Literal["periodic"]:
         return "periodic"
     value = float(text)
     if not value > 0:
-        raise ValueError(f"--duration must be positive or `periodic`, got {text}")
+        raise ConfigError(f"--duration must be positive or `periodic`, got {text}")
     return value
 
 
 def _rollout_for(path: Path, robot: RobotDescription) -> Rollout:
     rollout = load_rollout(path)
     if rollout.meta.get("robot") != robot.name:
-        raise ValueError(f"{path} is a {rollout.meta.get('robot')} rollout, not {robot.name}")
+        raise ConfigError(f"{path} is a {rollout.meta.get('robot')} rollout, not {robot.name}")
     return rollout
 
 

@@ -35,6 +35,7 @@ import numpy.typing as npt
 from shared.gaiteval import positions
 from shared.gaitfile import GaitFile, dump_gait, parse_gait
 from shared.robot import RobotDescription
+from studio.errors import FitError
 from studio.extras import require
 from studio.gaits.distill import (
     FitSummary,
@@ -69,13 +70,13 @@ class BackboneWave:
     def __post_init__(self) -> None:
         values = (self.vertical_curvature, self.horizontal_curvature, self.lead)
         if not all(math.isfinite(v) for v in values):
-            raise ValueError(f"backbone wave values must be finite, got {self}")
+            raise FitError(f"backbone wave values must be finite, got {self}")
         if min(self.vertical_curvature, self.horizontal_curvature) < 0.0:
-            raise ValueError(f"curvature amplitudes are 1/m ≥ 0, got {self}")
+            raise FitError(f"curvature amplitudes are 1/m ≥ 0, got {self}")
         if not (self.wavelength > 0.0 and math.isfinite(self.wavelength)):
-            raise ValueError(f"wavelength must be a positive length in m, got {self.wavelength}")
+            raise FitError(f"wavelength must be a positive length in m, got {self.wavelength}")
         if not (self.frequency_hz > 0.0 and math.isfinite(self.frequency_hz)):
-            raise ValueError(f"frequency must be positive Hz, got {self.frequency_hz}")
+            raise FitError(f"frequency must be positive Hz, got {self.frequency_hz}")
 
     @classmethod
     def for_robot(
@@ -130,7 +131,7 @@ def sidewinding_backbone(
     non-positive length or fewer than 2 samples."""
     wave = wave or BackboneWave()
     if not (length > 0.0 and math.isfinite(length)) or samples < 2:
-        raise ValueError(f"need length > 0 m and samples ≥ 2, got {length} and {samples}")
+        raise FitError(f"need length > 0 m and samples ≥ 2, got {length} and {samples}")
     ds = length / (samples - 1)
     middle = (np.arange(samples - 1, dtype=np.float64) + 0.5) * ds
     vertical, horizontal = wave.curvature(middle, time)
@@ -174,7 +175,7 @@ def _base_pose(curve: FloatArray, link_length: float) -> FloatArray:
     reach = np.linalg.norm(curve - curve[0], axis=1)
     beyond = np.flatnonzero(reach >= link_length)
     if beyond.size == 0:
-        raise ValueError(f"the curve never gets one link ({link_length} m) from its start")
+        raise FitError(f"the curve never gets one link ({link_length} m) from its start")
     i = int(beyond[0])
     a, d = curve[i - 1] - curve[0], curve[i] - curve[i - 1]
     # |a + u d| = L on the segment that crosses the sphere of radius L about the start.
@@ -211,7 +212,7 @@ def fit_chain(
     if curve.ndim != 2 or curve.shape[1] != 3 or curve.shape[0] < 2:
         raise ValueError(f"curve must be points (n ≥ 2, 3), got shape {curve.shape}")
     if window < 1:
-        raise ValueError(f"window is at least one assembly, got {window}")
+        raise FitError(f"window is at least one assembly, got {window}")
     lower, upper = robot.position_limits()
     start = np.zeros(robot.n_joints) if initial is None else np.asarray(initial, dtype=np.float64)
     if (
@@ -219,9 +220,7 @@ def fit_chain(
         or not np.all(np.isfinite(curve))
         or not np.all(np.isfinite(start))
     ):
-        raise ValueError(
-            f"need finite curve and initial angles ({robot.n_joints},) for {robot.name}"
-        )
+        raise FitError(f"need finite curve and initial angles ({robot.n_joints},) for {robot.name}")
     angles = np.clip(start, lower, upper)
     base = _base_pose(curve, robot.links.length)
     assemblies = [
@@ -330,7 +329,7 @@ def windup_events(
     ValueError on malformed arrays or a negative tolerance."""
     t, q = _trajectory(t, q, robot)
     if not tolerance >= 0.0:
-        raise ValueError(f"tolerance is rad ≥ 0, got {tolerance}")
+        raise FitError(f"tolerance is rad ≥ 0, got {tolerance}")
     events = []
     for j, joint in enumerate(robot.joints):
         if joint.kind != "twist":
@@ -395,7 +394,7 @@ def keyframe_waves(
     stops, as the robot's joints would be.  Raises ValueError on malformed input."""
     keyframe_t, keyframe_q = _trajectory(keyframe_t, keyframe_q, robot)
     if keyframe_t.size < 3:
-        raise ValueError(f"need at least 3 keyframes, got {keyframe_t.size}")
+        raise FitError(f"need at least 3 keyframes, got {keyframe_t.size}")
     period = float(keyframe_t[-1] - keyframe_t[0])
     twist = robot.twist_mask()
     turns = np.round((keyframe_q[-1] - keyframe_q[0]) / TWO_PI)
@@ -411,7 +410,7 @@ def keyframe_waves(
     elif interpolation == "linear":
         wave = np.stack([np.interp(local, phase, periodic[:, j]) for j in range(robot.n_joints)], 1)
     else:
-        raise ValueError(f"interpolation is cubic or linear, got {interpolation!r}")
+        raise FitError(f"interpolation is cubic or linear, got {interpolation!r}")
     lower, upper = robot.position_limits()
     q = np.clip(wave + winding * (since / period)[:, None], lower, upper)
     return q, winding
@@ -438,7 +437,7 @@ def annealed_chain_fitting(
     fewer than 2 keyframes, or a non-positive cycle count."""
     wave = wave or BackboneWave.for_robot(robot)
     if keyframes < 2 or not cycles > 0.0 or keyframe_cycles < 1:
-        raise ValueError(
+        raise FitError(
             f"need keyframes ≥ 2 and cycles, keyframe cycles > 0; got {keyframes}, {cycles} "
             f"and {keyframe_cycles}"
         )
@@ -489,7 +488,7 @@ def acf_gait(
     so :func:`studio.gaits.certify.certify` judges it like any other gait.  Raises ValueError on a
     result of another robot or a K outside 1..256."""
     if result.joint_names != robot.joint_names:
-        raise ValueError(f"the ACF result's joints {result.joint_names} are not {robot.name}'s")
+        raise FitError(f"the ACF result's joints {result.joint_names} are not {robot.name}'s")
     t, q = result.t, result.q
     f0 = result.frequency_hz
     # The harmonic fit polishes f0 (by up to 2 %); the keyframe cycle is exact, so the

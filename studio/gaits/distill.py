@@ -38,6 +38,7 @@ from shared.gaitfile import (
     SerpentoidJoint,
 )
 from shared.robot import RobotDescription, description_hash
+from studio.errors import FitError
 from studio.extras import require
 from studio.gaits.certify import acceleration_limits, now_utc
 from studio.gaits.fit import (
@@ -86,7 +87,7 @@ def trajectory(rollout: Rollout, signal: Signal) -> tuple[FloatArray, FloatArray
         return rollout.time, rollout.commanded
     if signal == "position":
         return rollout.time, rollout.position
-    raise ValueError(f"signal is setpoint, commanded or position, got {signal!r}")
+    raise FitError(f"signal is setpoint, commanded or position, got {signal!r}")
 
 
 def best_origin(c: GaitCoefficients, period: float, samples: int = 400) -> float:
@@ -201,7 +202,7 @@ def commensurate(fit: Fit, t: FloatArray, q: FloatArray, f0: float, periods: int
     are already multiples of f0); an independent fit uses the whole periods in its data, the
     grid of the paper's FFT bins."""
     if not (math.isfinite(f0) and f0 > 0.0) or periods < 1:
-        raise ValueError(f"need f0 > 0 and periods ≥ 1, got {f0} and {periods}")
+        raise FitError(f"need f0 > 0 and periods ≥ 1, got {f0} and {periods}")
     step = max(FREQUENCY_QUANTUM, round(f0 / periods / FREQUENCY_QUANTUM) * FREQUENCY_QUANTUM)
     c = fit.coefficients
     frequencies = []
@@ -321,7 +322,7 @@ def project(
     uniformly (:func:`scale_into_limits`).  Returns (coefficients, uniform scale per joint,
     which joints the constrained fit changed)."""
     if method not in ("scale", "lowpass", "constrained"):
-        raise ValueError(f"projection is scale, lowpass or constrained, got {method!r}")
+        raise FitError(f"projection is scale, lowpass or constrained, got {method!r}")
     if method == "lowpass":
         c = roll_off_into_limits(c, robot)
     lower, upper = _envelope(robot)
@@ -403,7 +404,7 @@ def project_rollout(
 ) -> ProjectedFit:
     """Fit the rollout's periodic part and project the fit into the limits (see module)."""
     if list(rollout.joint_names) != list(robot.joint_names):
-        raise ValueError(f"rollout joints {list(rollout.joint_names)} are not {robot.name}'s")
+        raise FitError(f"rollout joints {list(rollout.joint_names)} are not {robot.name}'s")
     t, q = trajectory(rollout, signal)
     f0 = fundamental_frequency(t, q)
     first = periodic_start(t, q, f0)
@@ -416,7 +417,7 @@ def project_rollout(
         periods = 1 if harmonic else max(1, int((t_fit[-1] - t_fit[0]) * f0))
         fit = commensurate(fit, t_fit, q_fit, fit.fundamental_hz if harmonic else f0, periods)
     else:
-        raise ValueError(f"form is fourier or serpentoid, got {form!r}")
+        raise FitError(f"form is fourier or serpentoid, got {form!r}")
     coefficients, scale, constrained = project(fit.coefficients, robot, t_fit, q_fit, projection)
     return ProjectedFit(
         Fit(coefficients, fit.residual_rms, fit.fundamental_hz, fit.omega_s),
@@ -437,7 +438,7 @@ def finish_fit(projected: ProjectedFit, amplitude_scale: float = 1.0) -> tuple[F
     offsets kept (``studio.gaits.pipeline.distil``'s back-off for the tracking guard), its
     residual against the data, and its time origin moved (see module)."""
     if not 0.0 < amplitude_scale <= 1.0:
-        raise ValueError(f"amplitude_scale is in (0, 1], got {amplitude_scale!r}")
+        raise FitError(f"amplitude_scale is in (0, 1], got {amplitude_scale!r}")
     p = projected
     c = p.fit.coefficients
     coefficients = GaitCoefficients(

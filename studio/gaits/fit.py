@@ -29,6 +29,7 @@ import numpy as np
 import numpy.typing as npt
 
 from shared.gaiteval import GaitCoefficients
+from studio.errors import FitError
 from studio.extras import require
 
 FloatArray = npt.NDArray[np.float64]
@@ -63,12 +64,12 @@ def _check(t: FloatArray, q: FloatArray) -> tuple[FloatArray, FloatArray]:
     if q.ndim != 2 or t.ndim != 1 or q.shape[0] != t.shape[0]:
         raise ValueError(f"need t (time,) and q (time, joint); got {t.shape} and {q.shape}")
     if t.size < 16:
-        raise ValueError(f"{t.size} samples: too few to fit a gait")
+        raise FitError(f"{t.size} samples: too few to fit a gait")
     if not (np.all(np.isfinite(t)) and np.all(np.isfinite(q))):
-        raise ValueError("the trajectory holds NaN or inf")
+        raise FitError("the trajectory holds NaN or inf")
     steps = np.diff(t)
     if np.any(steps <= 0) or np.ptp(steps) > 1e-6 * max(1.0, float(steps.mean())):
-        raise ValueError("samples must be uniform in time")
+        raise FitError("samples must be uniform in time")
     return t, q
 
 
@@ -201,7 +202,7 @@ def fit_fourier(
     FFT components), which is K spectra per joint instead of O(K²) fits — what to take when the
     frequencies are snapped onto the FFT grid afterwards anyway (``studio.gaits.distill``)."""
     if not 1 <= k <= 256:
-        raise ValueError(f"K is 1..256, got {k}")
+        raise FitError(f"K is 1..256, got {k}")
     t, q = _check(t, q)
     f0 = fundamental_frequency(t, q) if f0 is None else f0
     return _harmonic(t, q, k, f0) if harmonic else _independent(t, q, k, refine)
@@ -386,7 +387,7 @@ def fit_serpentoid(t: FloatArray, q: FloatArray, f0: float | None = None, starts
         if best is None or cost < best[0]:
             best = (cost, params, omega_s)
     if best is None:
-        raise ValueError("serpentoid fit did not converge from any start")
+        raise FitError("serpentoid fit did not converge from any start")
     _, params, omega_s = best
     omega_t = float(params[0])
     amplitude = params[1 : 1 + n_joints]

@@ -24,6 +24,7 @@ import numpy.typing as npt
 
 from shared.gaitfile import GaitFile
 from shared.robot import RobotDescription
+from studio.errors import StudioError
 from studio.sim.chassis import virtual_chassis
 from studio.sim.physics import ModelVariant, SnakePhysics
 from studio.sim.replay import line_coordinates, replay_gait
@@ -96,7 +97,7 @@ def body_heading(points: FloatArray, masses: FloatArray | None = None) -> float:
     """
     axis = virtual_chassis(points, masses).axes[0]
     if math.hypot(axis[0], axis[1]) < 1e-9:
-        raise ValueError("the body's long axis is vertical: no heading")
+        raise StudioError("the body's long axis is vertical: no heading")
     return math.atan2(float(axis[1]), float(axis[0]))
 
 
@@ -123,7 +124,7 @@ def rolling_share(
     """
     axes, angular, linear = (np.asarray(a, dtype=np.float64) for a in (axes, angular, linear))
     if not (axes.shape == angular.shape == linear.shape) or axes.shape[-1:] != (3,):
-        raise ValueError(
+        raise StudioError(
             f"axes, angular and linear must be one (..., 3) shape, got "
             f"{axes.shape}, {angular.shape}, {linear.shape}"
         )
@@ -168,7 +169,7 @@ def replay_variant(
     ``variant``'s model, measured over the whole replay or its first ``until`` s.  A divergence
     ends the replay and is reported, not raised.  Raises ValueError on ``until`` ≤ 0."""
     if until is not None and not until > 0:
-        raise ValueError(f"until must be positive s, got {until}")
+        raise StudioError(f"until must be positive s, got {until}")
     recorder = _LinkRecorder()
     replay = replay_gait(gait, robot, duration=duration, variant=variant, observer=recorder)
     if recorder.physics is None or len(recorder.positions) != replay.time.size:

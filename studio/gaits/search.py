@@ -37,8 +37,9 @@ import numpy as np
 import numpy.typing as npt
 
 from shared.gaiteval import GaitCoefficients, coefficients
-from shared.gaitfile import GaitFile
+from shared.gaitfile import GaitFile, dump_gait, parse_gait
 from shared.robot import RobotDescription
+from studio.errors import ConfigError, FitError
 from studio.extras import require
 from studio.gaits.certify import Certification, certify, periodic_span, replay_checks
 from studio.gaits.distill import fourier_form, ramps, scale_into_limits
@@ -66,13 +67,13 @@ class SearchSettings:
 
     def __post_init__(self) -> None:
         if self.budget < 1 or self.duration <= 0 or self.sigma <= 0:
-            raise ValueError("budget, duration and sigma must be positive")
+            raise ConfigError("budget, duration and sigma must be positive")
         if self.offset_step <= 0 or self.scale_step <= 0 or self.lateral_weight < 0:
-            raise ValueError("offset_step and scale_step must be positive, lateral_weight ≥ 0")
+            raise ConfigError("offset_step and scale_step must be positive, lateral_weight ≥ 0")
         if self.phase_step < 0:
-            raise ValueError(f"phase_step must be ≥ 0, got {self.phase_step}")
+            raise ConfigError(f"phase_step must be ≥ 0, got {self.phase_step}")
         if not all(math.isfinite(mu) and mu > 0 for mu in self.frictions):
-            raise ValueError(f"frictions must be positive, got {self.frictions}")
+            raise ConfigError(f"frictions must be positive, got {self.frictions}")
 
     def dimensions(self, n_joints: int) -> int:
         """Numbers in a search point for ``n_joints`` joints: 2J, or 3J with phase shifts."""
@@ -173,7 +174,7 @@ def search(
     if gait.robot.name != robot.name or [j.joint for j in gait.form.joints] != list(
         robot.joint_names
     ):
-        raise ValueError(f"gait {gait.gait_id!r} is not for {robot.name} in its joint order")
+        raise FitError(f"gait {gait.gait_id!r} is not for {robot.name} in its joint order")
     cma = require("cma")
     started = time.perf_counter()
     c0 = coefficients(gait)
@@ -212,7 +213,10 @@ def search(
         if progress is not None:
             progress(evaluations, best.score)
     chosen = make(best_x)
-    # Scored on settings.duration s, certified over the whole run the file permits.
+    if isinstance(chosen.duration, float) and chosen.duration != settings.duration:
+        # Scored on settings.duration s: the gait runs those, and its certificate covers them
+        # (a certificate covers the whole run a file permits; a longer run needs a longer search).
+        chosen = parse_gait(dump_gait(chosen.model_copy(update={"duration": settings.duration})))
     certification = certify(chosen, robot, periodic_span(chosen, settings.duration))
     return SearchResult(
         gait=certification.gait,

@@ -49,6 +49,7 @@ from shared import __version__
 from shared.gaiteval import coefficients
 from shared.gaitfile import GaitFile, Provenance, RobotRef, SerpentoidForm, SerpentoidJoint
 from shared.robot import RobotDescription, description_hash
+from studio.errors import ConfigError, FitError
 from studio.extras import require
 from studio.gaits.certify import Certification, acceleration_limits, bound_checks, certify, now_utc
 from studio.gaits.distill import ENVELOPE_HEADROOM, ramps, scale_into_limits
@@ -84,11 +85,11 @@ class Eq1Parameters:
     def __post_init__(self) -> None:
         values = astuple(self)
         if not all(math.isfinite(v) for v in values):
-            raise ValueError(f"eq. 1 parameters must be finite, got {values}")
+            raise ConfigError(f"eq. 1 parameters must be finite, got {values}")
         if self.a_even < 0 or self.a_odd < 0 or self.omega_t < 0:
-            raise ValueError("eq. 1 amplitudes and omega_t must be ≥ 0")
+            raise ConfigError("eq. 1 amplitudes and omega_t must be ≥ 0")
         if abs(self.omega_s) > TWO_PI:
-            raise ValueError(f"omega_s must be within ±2π rad per joint, got {self.omega_s}")
+            raise ConfigError(f"omega_s must be within ±2π rad per joint, got {self.omega_s}")
 
     def as_array(self) -> FloatArray:
         return np.array(astuple(self), dtype=np.float64)
@@ -123,7 +124,7 @@ def hand_made_parameters(robot: RobotDescription) -> Eq1Parameters:
 def _joints_per_assembly(robot: RobotDescription) -> int:
     assemblies = robot.links.count - 1
     if robot.n_joints != 2 * assemblies:
-        raise ValueError(
+        raise FitError(
             f"{robot.name}: eq. 1 alternates two joints per assembly; it has {robot.n_joints} "
             f"joints on {assemblies} assemblies"
         )
@@ -141,7 +142,7 @@ def parity_mask(robot: RobotDescription) -> npt.NDArray[np.bool_]:
         if (joint.kind, joint.axis) != (first.kind, first.axis) or not np.allclose(
             limits[n], limits[n % 2]
         ):
-            raise ValueError(
+            raise FitError(
                 f"{robot.name}: joint {joint.name} ({'odd' if n % 2 else 'even'}) differs in "
                 f"kind, axis or limits from {first.name}; eq. 1 needs one wave per parity"
             )
@@ -188,7 +189,7 @@ def eq1_gait(
     try:
         ramp_in, ramp_out = ramps(coefficients(form), robot)
     except ValueError as exc:
-        raise ValueError(
+        raise FitError(
             f"{robot.name}: eq. 1 wave {params} reaches the set-point rate limit ({exc}); "
             "project_into_limits first"
         ) from exc
@@ -221,17 +222,17 @@ def eq1_parameters(gait: GaitFile, robot: RobotDescription) -> Eq1Parameters:
     Raises ValueError when the gait is for another robot or not in its joint order, is not a
     serpentoid, or its joints do not share one amplitude, offset and phase per parity."""
     if gait.robot.name != robot.name or list(gait.joint_names) != list(robot.joint_names):
-        raise ValueError(f"gait {gait.gait_id!r} is not for {robot.name} in its joint order")
+        raise FitError(f"gait {gait.gait_id!r} is not for {robot.name} in its joint order")
     form = gait.form
     if not isinstance(form, SerpentoidForm):
-        raise ValueError(f"gait {gait.gait_id!r} is {form.kind}, not an eq. 1 serpentoid")
+        raise FitError(f"gait {gait.gait_id!r} is {form.kind}, not an eq. 1 serpentoid")
     odd = parity_mask(robot)
     rows = np.array([[j.amplitude, j.offset, j.phase] for j in form.joints])
     # Eq. 1's even phase is 0: a phase common to every joint is taken as a time shift.
     rows[:, 2] = np.pi - (np.pi - (rows[:, 2] - rows[0, 2])) % TWO_PI
     for parity in (~odd, odd):
         if not np.allclose(rows[parity], rows[parity][0], atol=1e-12):
-            raise ValueError(f"gait {gait.gait_id!r} has no single wave per joint parity")
+            raise FitError(f"gait {gait.gait_id!r} has no single wave per joint parity")
     even, odd_row = rows[0], rows[1]
     return Eq1Parameters(
         beta_even=float(even[1]),

@@ -39,6 +39,7 @@ import numpy as np
 
 from shared.gaitfile import load_gait
 from shared.robot import load_robot
+from studio.errors import ConfigError
 from studio.extras import require
 from studio.task import LineFollowConfig, LineFollowEnv
 from studio.task.config import check_choices, read_config
@@ -108,15 +109,15 @@ class TrainSettings:
     def __post_init__(self) -> None:
         check_choices(self)
         if (self.warm_start == "gait") != bool(self.warm_start_gait):
-            raise ValueError("warm_start = 'gait' and warm_start_gait go together")
+            raise ConfigError("warm_start = 'gait' and warm_start_gait go together")
         if self.vec_blocks < 1:
-            raise ValueError(f"vec_blocks must be at least 1, got {self.vec_blocks!r}")
+            raise ConfigError(f"vec_blocks must be at least 1, got {self.vec_blocks!r}")
         if self.init_policy and self.warm_start != "none":
-            raise ValueError("init_policy and warm_start both set: a run starts from one of them")
+            raise ConfigError("init_policy and warm_start both set: a run starts from one of them")
         if self.distil_k < 1 or self.eval_draws < 0:
-            raise ValueError("distil_k must be ≥ 1 and eval_draws ≥ 0")
+            raise ConfigError("distil_k must be ≥ 1 and eval_draws ≥ 0")
         if not self.speed_tie >= 0.0:
-            raise ValueError(f"speed_tie must be >= 0 m/s, got {self.speed_tie!r}")
+            raise ConfigError(f"speed_tie must be >= 0 m/s, got {self.speed_tie!r}")
 
     def init_policy_path(self) -> Path | None:
         """``init_policy`` resolved (relative to the project root), or None when unset."""
@@ -344,14 +345,14 @@ def _load_parameters(model: Any, path: Path) -> None:
     for space in ("observation_space", "action_space"):
         theirs, ours = data.get(space), getattr(model, space)
         if theirs != ours:
-            raise ValueError(
+            raise ConfigError(
                 f"init_policy {path} does not fit this run: its {space} is "
                 f"{theirs}, this run's {ours}"
             )
     try:
         model.set_parameters(str(path), exact_match=True, device="cpu")
     except (RuntimeError, ValueError, KeyError) as exc:
-        raise ValueError(f"init_policy {path} does not fit this run's policy: {exc}") from exc
+        raise ConfigError(f"init_policy {path} does not fit this run's policy: {exc}") from exc
 
 
 def _warm_start(model: Any, robot: str, config: TrainConfig, seed: int, out: Path) -> None:
@@ -577,7 +578,7 @@ def run_robot(out: Path) -> str:
         words = shlex.split((out / "command.txt").read_text().splitlines()[0])
         return words[words.index("--robot") + 1]
     except (OSError, IndexError, ValueError) as exc:
-        raise ValueError(
+        raise ConfigError(
             f"{out}: cannot tell the run's robot from command.txt; pass --robot"
         ) from exc
 

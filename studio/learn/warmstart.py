@@ -26,6 +26,7 @@ import numpy.typing as npt
 from shared.gaiteval import coefficients, common_period
 from shared.gaitfile import GaitFile
 from shared.robot import RobotDescription
+from studio.errors import FitError
 from studio.extras import require
 from studio.task import LineFollowConfig, LineFollowEnv
 from studio.task.openloop import FREQUENCY_HZ, RAMP_IN, gait_setpoints
@@ -61,7 +62,7 @@ def collect_demonstrations(
     clock = config.observation == "clock"
     period = demonstration_period(env.robot, gait)
     if clock and not _whole_periods(1.0 / config.clock_hz, period):
-        raise ValueError(
+        raise FitError(
             f"the warm start's gait repeats every {period!r} s, and 1/clock_hz (clock_hz = "
             f"{config.clock_hz!r} Hz) must be a whole number of those: the labels must be a "
             "function of the clock's phase"
@@ -107,10 +108,10 @@ def demonstration_period(robot: RobotDescription, gait: GaitFile | None) -> floa
     if gait.robot.name != robot.name or [j.joint for j in gait.form.joints] != list(
         robot.joint_names
     ):
-        raise ValueError(f"warm-start gait {gait.gait_id!r} is not for {robot.name}")
+        raise FitError(f"warm-start gait {gait.gait_id!r} is not for {robot.name}")
     period = common_period(coefficients(gait))
     if period is None:
-        raise ValueError(f"warm-start gait {gait.gait_id!r} has no period to clone")
+        raise FitError(f"warm-start gait {gait.gait_id!r} has no period to clone")
     return period
 
 

@@ -33,6 +33,7 @@ from onboard.guards import (
 from shared.errors import SnakegaitError
 from shared.mjcf import build_mjcf
 from shared.robot import RobotDescription
+from studio.errors import ConfigError
 
 FloatArray = npt.NDArray[np.float64]
 DIVERGED_JOINT_SPEED = 100.0  # rad/s: far beyond anything the 5 rad/s set-point limit allows
@@ -80,20 +81,20 @@ class ModelVariant:
 
     def __post_init__(self) -> None:
         if not self.name:
-            raise ValueError("a model variant needs a name")
+            raise ConfigError("a model variant needs a name")
         if self.friction is not None and not (math.isfinite(self.friction) and self.friction > 0):
-            raise ValueError(
+            raise ConfigError(
                 f"variant {self.name!r}: friction must be positive, got {self.friction}"
             )
         if self.capsules not in ("overlap", "link"):
-            raise ValueError(
+            raise ConfigError(
                 f"variant {self.name!r}: capsules must be 'overlap' or 'link', "
                 f"got {self.capsules!r}"
             )
         for label in ("mass_scale", "kp_scale", "kd_scale"):
             value = getattr(self, label)
             if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"variant {self.name!r}: {label} must be positive, got {value}")
+                raise ConfigError(f"variant {self.name!r}: {label} must be positive, got {value}")
 
 
 def _compile_model(robot: RobotDescription, variant: ModelVariant | None = None) -> mujoco.MjModel:
@@ -115,7 +116,7 @@ def _compile_model(robot: RobotDescription, variant: ModelVariant | None = None)
         geom = spec.geom(f"link_{k:02d}_geom")
         if variant.capsules == "link":
             if not length > 2 * radius:
-                raise ValueError(
+                raise ConfigError(
                     f"variant {variant.name!r}: links {length} m long cannot hold a capsule of "
                     f"radius {radius} m inside them"
                 )
@@ -173,7 +174,7 @@ class SnakePhysics:
         friction = self.friction
         if self.variant is not None and self.variant.friction is not None:
             if friction is not None:
-                raise ValueError(
+                raise ConfigError(
                     f"friction {friction} and variant {self.variant.name!r}'s "
                     f"{self.variant.friction}: give µ once"
                 )
@@ -182,13 +183,13 @@ class SnakePhysics:
         self.data = mujoco.MjData(self.model)
         timestep = self.robot.physics.timestep if self.timestep is None else self.timestep
         if not timestep > 0:
-            raise ValueError(f"physics timestep must be positive, got {timestep}")
+            raise ConfigError(f"physics timestep must be positive, got {timestep}")
         self.model.opt.timestep = timestep
         # The robot's command rate, the one its executor runs at (``[control] command_rate_hz``).
         self.command_rate_hz = rate = self.robot.control.command_rate_hz
         substeps = round(1.0 / (rate * timestep))
         if substeps < 1 or abs(substeps * timestep * rate - 1.0) > 1e-9:
-            raise ValueError(
+            raise ConfigError(
                 f"command rate {rate} Hz is not a whole number of {timestep} s physics steps"
             )
         self.substeps_per_command = substeps

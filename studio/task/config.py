@@ -12,6 +12,7 @@ from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any, Literal, get_args, get_origin, get_type_hints
 
+from studio.errors import ConfigError
 from studio.sim.replay import LINE_YAW_OFFSET
 
 
@@ -24,7 +25,7 @@ def check_choices(settings: Any) -> None:
             value = getattr(settings, name)
             if value not in choices:
                 allowed = ", ".join(repr(c) for c in choices[:-1]) + f" or {choices[-1]!r}"
-                raise ValueError(f"{name} is {allowed}, got {value!r}")
+                raise ConfigError(f"{name} is {allowed}, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -127,21 +128,21 @@ class LineFollowConfig:
 
     def __post_init__(self) -> None:
         if self.policy_rate_hz <= 0:
-            raise ValueError(f"policy_rate_hz must be positive, got {self.policy_rate_hz}")
+            raise ConfigError(f"policy_rate_hz must be positive, got {self.policy_rate_hz}")
         # Whether the robot's command rate is a whole multiple of it: LineFollowEnv checks.
         check_choices(self)
         if not (self.residual_range > 0 and self.base_ramp >= 0):
-            raise ValueError("residual_range must be positive and base_ramp not negative")
+            raise ConfigError("residual_range must be positive and base_ramp not negative")
         if not self.clock_hz > 0:
-            raise ValueError(f"clock_hz must be positive, got {self.clock_hz}")
+            raise ConfigError(f"clock_hz must be positive, got {self.clock_hz}")
         if self.heading_axis not in (0, 1, 2):
-            raise ValueError("heading_axis is 0, 1 or 2")
+            raise ConfigError("heading_axis is 0, 1 or 2")
         if self.action_filter_hz < 0 or not 0 < self.rate_share <= 1:
-            raise ValueError("action_filter_hz must be ≥ 0 Hz and rate_share within (0, 1]")
+            raise ConfigError("action_filter_hz must be ≥ 0 Hz and rate_share within (0, 1]")
         if self.c12_action_rate < 0 or self.c13_setpoint_acc < 0 or self.physics_dt < 0:
-            raise ValueError("c12_action_rate, c13_setpoint_acc and physics_dt must be ≥ 0")
+            raise ConfigError("c12_action_rate, c13_setpoint_acc and physics_dt must be ≥ 0")
         if self.corridor <= 0 or self.goal_distance <= 0 or self.max_steps < 1:
-            raise ValueError("corridor, goal_distance and max_steps must be positive")
+            raise ConfigError("corridor, goal_distance and max_steps must be positive")
 
     def nominal(self) -> LineFollowConfig:
         """This env on the robot description's own model: its physics step (a coarser training
@@ -170,7 +171,7 @@ class LineFollowConfig:
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(values) - known)
         if unknown:
-            raise ValueError(f"unknown env settings: {', '.join(unknown)}")
+            raise ConfigError(f"unknown env settings: {', '.join(unknown)}")
         if values.get("friction_range") is not None:
             values = dict(values, friction_range=tuple(values["friction_range"]))
         return replace(cls(), **values)
@@ -192,27 +193,31 @@ def read_config(path: str | Path, robot: str | None = None) -> dict[str, dict[st
     hyperparameters by env id: ``[env]``, ``[ppo]`` and ``[train]`` are the settings, and a
     ``[robots.NAME.env]`` / ``.ppo`` / ``.train`` table overrides them for robot NAME (e.g. the
     policy a fine-tuning stage starts from).  ``[experiment] robots = ["eels"]`` says the
-    experiment exists for those robots only.  Raises ValueError on unknown tables, on a robot
-    the experiment is not for, and on per-robot tables when no robot is given.
+    experiment exists for those robots only.  Raises ConfigError on a file that is not TOML, on
+    unknown tables, on a robot the experiment is not for, and on per-robot tables when no robot
+    is given.
     """
     with Path(path).open("rb") as handle:
-        data = tomllib.load(handle)
+        try:
+            data = tomllib.load(handle)
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"{path}: not a TOML config: {exc}") from exc
     unknown = sorted(set(data) - {*TABLES, "robots", "experiment"})
     if unknown:
-        raise ValueError(f"{path}: unknown tables {', '.join(unknown)}")
+        raise ConfigError(f"{path}: unknown tables {', '.join(unknown)}")
     tables: dict[str, dict[str, Any]] = {t: dict(data.get(t, {})) for t in TABLES}
     overrides = data.get("robots", {})
     only = data.get("experiment", {}).get("robots")
     if robot is None:
         if overrides:
-            raise ValueError(f"{path} has settings per robot: name the robot")
+            raise ConfigError(f"{path} has settings per robot: name the robot")
         return tables
     if only is not None and robot not in only:
-        raise ValueError(f"{path} is an experiment for {', '.join(only)} only, not {robot}")
+        raise ConfigError(f"{path} is an experiment for {', '.join(only)} only, not {robot}")
     extra = overrides.get(robot, {})
     stray = sorted(set(extra) - set(TABLES))
     if stray:
-        raise ValueError(f"{path}: unknown tables robots.{robot}.{', '.join(stray)}")
+        raise ConfigError(f"{path}: unknown tables robots.{robot}.{', '.join(stray)}")
     for table in TABLES:
         tables[table].update(extra.get(table, {}))
     return tables

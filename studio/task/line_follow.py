@@ -53,6 +53,7 @@ from gymnasium import spaces
 
 from onboard.schedule import RampWindows, smoothstep
 from shared.robot import RobotDescription, load_robot
+from studio.errors import ConfigError
 from studio.sim.chassis import ChassisFrame, roll_increment, virtual_chassis
 from studio.sim.physics import DivergenceError, SnakePhysics
 from studio.task.config import LineFollowConfig
@@ -82,14 +83,14 @@ class LineFollowEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
         self.config = config or LineFollowConfig()
         rate = self.config.command_rate_hz
         if rate is not None and rate != self.robot.control.command_rate_hz:
-            raise ValueError(
+            raise ConfigError(
                 f"command_rate_hz {rate:g}: {self.robot.name} runs at "
                 f"{self.robot.control.command_rate_hz:g} Hz only ([control] command_rate_hz)"
             )
         self.physics = SnakePhysics(self.robot, timestep=self.config.physics_dt or None)
         ratio = self.physics.command_rate_hz / self.config.policy_rate_hz
         if abs(ratio - round(ratio)) > 1e-9:
-            raise ValueError(
+            raise ConfigError(
                 f"the command rate {self.physics.command_rate_hz:g} Hz must be a whole multiple "
                 f"of policy_rate_hz {self.config.policy_rate_hz:g}"
             )

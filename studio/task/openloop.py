@@ -26,6 +26,7 @@ from onboard.schedule import RampWindows, smoothstep
 from shared.gaiteval import coefficients, positions
 from shared.gaitfile import GaitFile, Provenance, RobotRef, SerpentoidForm, SerpentoidJoint
 from shared.robot import RobotDescription, description_hash
+from studio.errors import StudioError
 from studio.sim.chassis import virtual_chassis
 from studio.sim.physics import SnakePhysics
 
@@ -76,7 +77,7 @@ def serpentoid_sidewinding_gait(
     """
     wave = wave or SidewindingWave()
     if any(j.kind == "twist" for j in robot.joints):
-        raise ValueError(f"{robot.name} has twist joints: use universal_joint_sidewinding")
+        raise StudioError(f"{robot.name} has twist joints: use universal_joint_sidewinding")
     per_assembly = robot.n_joints / (robot.links.count - 1)
     omega_s = wave.phase_per_assembly / per_assembly
     joints = []
@@ -137,7 +138,7 @@ def universal_joint_sidewinding(
     kinds = [j.kind for j in robot.joints]
     assemblies = robot.links.count - 1
     if kinds != ["twist", "bend"] * assemblies:
-        raise ValueError(f"{robot.name} is not a twist-then-bend chain")
+        raise StudioError(f"{robot.name} is not a twist-then-bend chain")
 
     def setpoints(t: FloatArray) -> FloatArray:
         times = np.atleast_1d(np.asarray(t, dtype=np.float64))

@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -47,6 +48,7 @@ import numpy.typing as npt
 
 from shared import __version__
 from shared.robot import description_hash
+from studio.errors import StudioError
 from studio.task.line_follow import LineFollowEnv
 from studio.task.metrics import SidewindingReport, sidewinding_report
 
@@ -210,12 +212,17 @@ def save_rollout(rollout: Rollout, path: str | Path) -> str:
 
 
 def load_rollout(path: str | Path) -> Rollout:
-    """Read a rollout file; raises ValueError naming a missing field."""
-    with np.load(Path(path), allow_pickle=False) as data:
+    """Read a rollout file; raises StudioError for a file that is not one (naming a missing
+    field), OSError for one that cannot be read."""
+    try:
+        archive = np.load(Path(path), allow_pickle=False)
+    except (ValueError, zipfile.BadZipFile, EOFError) as exc:
+        raise StudioError(f"{path}: not a rollout file (.npz): {exc}") from exc
+    with archive as data:
         names = [f.name for f in fields(Rollout)]
         missing = [n for n in names if n not in data.files and n not in _ADDED_LATER]
         if missing:
-            raise ValueError(f"{path}: not a rollout file, missing {', '.join(missing)}")
+            raise StudioError(f"{path}: not a rollout file, missing {', '.join(missing)}")
         values = {n: data[n] for n in names if n != "meta" and n in data.files}
         for name, width in _ADDED_LATER.items():
             if name not in values:

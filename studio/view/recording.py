@@ -35,6 +35,7 @@ from onboard.logs import read_can_log
 from shared.gaitfile import load_gait
 from shared.mit import MitRanges, decode_commands, decode_replies
 from shared.robot import RobotDescription, load_robot
+from studio.errors import StudioError
 from studio.extras import require
 from studio.sim.chassis import virtual_chassis
 from studio.sim.kinematics import chain_points, link_centres
@@ -86,7 +87,7 @@ def load_run(run: Path, robot: str | None = None) -> RunData:
         return _from_demo(run)
     if (run / "can.log").exists():
         if robot is None:
-            raise ValueError(f"{run}: an onboard log does not name its robot; pass --robot")
+            raise StudioError(f"{run}: an onboard log does not name its robot; pass --robot")
         return _from_onboard_log(run, load_robot(robot))
     raise FileNotFoundError(f"{run}: not a rollout file, an onboard log dir or a demo folder")
 
@@ -137,7 +138,7 @@ def can_frames(logs: Path) -> tuple[FloatArray, npt.NDArray[np.int64], list[byte
 def _from_onboard_log(logs: Path, robot: RobotDescription) -> RunData:
     stamps, ids, payloads = can_frames(logs)
     if stamps.size == 0:
-        raise ValueError(f"{logs / 'can.log'}: no frames")
+        raise StudioError(f"{logs / 'can.log'}: no frames")
     ranges = MitRanges.for_robot(robot)
     joint_of = {can_id: j for j, can_id in enumerate(robot.can_ids())}
     n = robot.n_joints
@@ -150,7 +151,7 @@ def _from_onboard_log(logs: Path, robot: RobotDescription) -> RunData:
     first = robot.can_ids()[0]
     starts = np.flatnonzero(is_command & (ids == first))
     if starts.size == 0:
-        raise ValueError(f"{logs / 'can.log'}: no set-point commands")
+        raise StudioError(f"{logs / 'can.log'}: no set-point commands")
     cycle_of = np.searchsorted(starts, np.arange(ids.size), side="right") - 1  # -1: before
     rows = starts.size
     commanded = np.full((rows, n), np.nan)

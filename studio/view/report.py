@@ -51,6 +51,7 @@ from shared import __version__
 from shared.gaiteval import coefficients, positions
 from shared.gaitfile import GaitFile, load_gait
 from shared.robot import RobotDescription, load_robot
+from studio.errors import ConfigError
 from studio.extras import require
 from studio.gaits.acf import acf_gait, annealed_chain_fitting, jump_events, windup_events
 from studio.gaits.certify import certify, periodic_span
@@ -127,9 +128,9 @@ class ReportSettings:
 
     def __post_init__(self) -> None:
         if self.steps < 2 or self.workers < 1 or self.acf_keyframes < 3:
-            raise ValueError("steps ≥ 2, workers ≥ 1 and acf_keyframes ≥ 3, please")
+            raise ConfigError("steps ≥ 2, workers ≥ 1 and acf_keyframes ≥ 3, please")
         if not self.cases:
-            raise ValueError("no robots to report on")
+            raise ConfigError("no robots to report on")
 
 
 # A configuration small enough for a test: every section, every figure, in about a minute.

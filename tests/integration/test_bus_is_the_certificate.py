@@ -1,38 +1,66 @@
 """The certificate is what the robot does: a gait run by the executor over CAN, on firmware_sim's
-MuJoCo plant in lock-step, covers the distance and keeps the line as its certified replay says.
+MuJoCo plant in lock-step, commands the certified replay's set-points, moves its joints as the
+replay does, covers the distance, and (where the path is not chaotic) keeps the line as its
+replay says.
 
 This caught a law mismatch: the executor sent the gait's rate as the MIT velocity feed-forward,
 kd (v − q̇), which the studio's replay (and so certification) does not model; the searched SEELS
-gait then ran 1.05 m off the line on the bus where its certificate says 0.14 m."""
+gait then ran 1.05 m off the line on the bus where its certificate says 0.14 m.
+
+Tolerances, from measurement (2026-12-20):
+
+* set-points: the bus's start pose is a reply, quantised to the MIT position field (p = 0
+  decodes to +0.00019 rad), so the ramp-in differs by 1.9e-4 rad; after it, by 1e-13.
+* joint angles: 0.010 rad (SEELS) and 0.044 rad (EELS) at most over the run: quantised p_des,
+  kp and kd, and 2 ms at zero gains while arming, grow in the contact dynamics.  With the
+  feed-forward mismatch above the same runs differ by 0.26 and 0.23 rad (and 1.016 of the
+  distance, 0.98 and 0.89 m off the line): the bounds, 0.03 and 0.1 rad, part the two.
+* distance: 0.995 and 0.999 of the replay's.
+* lateral divergence: SEELS 0.158 m against 0.141 m.  An open-loop EELS gait's is chaotic: its
+  heading is set by microslip, and the same bus run with 1, 5 or 20 ms more at rest before the
+  ramp-in ends 2.19, 2.31, 2.24 m off against 2.28 m (replay: 2.13 m).  A line the gait does not
+  hold cannot measure the law to 0.15 m, so the EELS row's law check is the joint angles.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from shared.gaitfile import load_gait
 from shared.robot import load_robot
-from studio.demo import lockstep_bus_run
+from studio.sim.busrun import lockstep_bus_run
 from studio.sim.replay import replay_gait
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.mark.parametrize(
-    ("gait", "robot", "duration"),
+    ("gait", "robot", "duration", "joint_tolerance", "lateral_tolerance"),
     [
-        ("studio/zoo/gaits/seels-straight-k2h-cma.json", "seels", 17.2),
-        ("gaits/eels-learned-fourier-k4h.json", "eels", 20.0),
+        ("studio/zoo/gaits/seels-straight-k2h-cma.json", "seels", 17.2, 0.03, 0.15),
+        ("gaits/eels-learned-fourier-k4h.json", "eels", 20.0, 0.1, None),
     ],
 )
 def test_the_bus_run_in_lock_step_is_the_certified_replay(
-    gait: str, robot: str, duration: float
+    gait: str, robot: str, duration: float, joint_tolerance: float, lateral_tolerance: float | None
 ) -> None:
     description, loaded = load_robot(robot), load_gait(ROOT / gait)
     bus = lockstep_bus_run(description, loaded, duration)
-    replay = replay_gait(loaded, description, duration=duration).metrics()
-    # Measured: distance 0.999 and 0.996 of the replay's, lateral within 0.12 m (0.01 for SEELS).
-    assert bus["distance"] == pytest.approx(replay.distance, rel=0.02)
-    assert bus["lateral_divergence"] == pytest.approx(replay.lateral_divergence, abs=0.15)
-    assert bus["duration"] == pytest.approx(replay.duration, abs=0.02)
+    replay = replay_gait(loaded, description, duration=duration)
+    metrics = replay.metrics()
+    cycles = min(len(bus.setpoint), len(replay.setpoint) - 1)
+    assert cycles >= int(duration * description.control.command_rate_hz)
+    # Row k of the bus run is row k + 1 of the replay (row 0 is the pose before the ramp-in).
+    setpoint_gap = np.abs(bus.setpoint[:cycles] - replay.setpoint[1 : cycles + 1]).max()
+    assert setpoint_gap < 4e-4  # one LSB of the reply's position field: the start pose
+    joint_gap = np.abs(bus.position[:cycles] - replay.position[1 : cycles + 1]).max()
+    assert joint_gap < joint_tolerance
+    assert bus.metrics["distance"] == pytest.approx(metrics.distance, rel=0.02)
+    if lateral_tolerance is not None:
+        assert bus.metrics["lateral_divergence"] == pytest.approx(
+            metrics.lateral_divergence, abs=lateral_tolerance
+        )
+    assert bus.metrics["duration"] == pytest.approx(metrics.duration, abs=0.02)

@@ -1,0 +1,94 @@
+"""The bus run in lock-step: ``snakegait-onboard``'s executor and firmware_sim's MuJoCo plant on
+one python-can virtual bus, firmware_sim stepped to each cycle's deadline, every frame crossing
+the bus as in the demo and no command landing late; and the path metrics of link centres, which
+the demo's real-time bus run shares.
+
+Used by ``tests/integration/test_bus_is_the_certificate.py`` and ``benchmarks/bus_fidelity.py``
+to hold a bus run against the certified replay (``studio.sim.replay``).  Units: m, s, rad.
+"""
+
+from __future__ import annotations
+
+import uuid
+from dataclasses import dataclass
+
+import can
+import numpy as np
+import numpy.typing as npt
+
+from firmware_sim.bus import FirmwareSim
+from firmware_sim.plants.mujoco_plant import MujocoPlant
+from onboard.executor import Executor
+from shared.gaitfile import GaitFile
+from shared.robot import RobotDescription
+from studio.sim.physics import SnakePhysics
+from studio.sim.replay import line_coordinates, link_centre
+
+FloatArray = npt.NDArray[np.float64]
+
+
+def path_metrics(links: npt.ArrayLike, masses: FloatArray, duration: float) -> dict[str, float]:
+    """Distance along the line, speed and lateral divergence of link centres (time, link, 3)
+    over ``duration`` s; the line starts at the first sample's chassis origin."""
+    along, across = line_coordinates(link_centre(np.asarray(links), masses))
+    return {
+        "duration": duration,
+        "distance": float(along[-1]),
+        "speed": float(along[-1]) / duration,
+        "lateral_divergence": float(np.abs(across).max()),
+    }
+
+
+@dataclass(frozen=True)
+class BusRun:
+    """What a lock-step bus run did, one row per command cycle from arming, ``(time, ...)``."""
+
+    metrics: dict[str, float]  # path_metrics of the plant's ground truth
+    setpoint: FloatArray  # (cycle, joint) rad, the executor's guarded set-points as sent
+    position: FloatArray  # (cycle, joint) rad, the plant's joint angles at each cycle's end
+
+
+def lockstep_bus_run(
+    robot: RobotDescription, gait: GaitFile, duration: float | None = None
+) -> BusRun:
+    """Run ``gait`` for ``duration`` s of gait (default: the file's) over the bus in lock-step.
+
+    Row k of the set-points is cycle k's command and row k of the positions the plant's angles
+    one period later, as row k + 1 of a :class:`~studio.sim.replay.Replay` is; the metrics are
+    sampled every cycle from arming, so they compare with the gait's certified replay.  Raises
+    ``onboard.executor.FaultError`` if the executor faults (after its safe stop)."""
+    channel = f"lockstep-{uuid.uuid4()}"
+    host = can.Bus(interface="virtual", channel=channel)
+    firmware = can.Bus(interface="virtual", channel=channel)
+    setpoints: list[FloatArray] = []
+    positions: list[FloatArray] = []
+    try:
+        plant = MujocoPlant(robot)
+        sim = FirmwareSim(robot, firmware, plant, physics_dt=plant.timestep)
+        links: list[FloatArray] = []
+
+        def sample(executor: Executor) -> None:
+            links.append(np.array(plant.ground_truth()["links"]))
+            setpoints.append(np.array(executor.command))
+
+        def advance_to(deadline: float) -> None:
+            sim.advance_to(deadline)
+            if len(positions) < len(setpoints):
+                positions.append(np.array(plant.position))
+
+        executor = Executor(
+            robot, gait, host, clock=lambda: sim.time, wait=advance_to, on_cycle=sample
+        )
+        executor.arm()
+        links.append(np.array(plant.ground_truth()["links"]))
+        executor.run(duration=duration)
+    finally:
+        host.shutdown()
+        firmware.shutdown()
+    count = len(positions)
+    masses = SnakePhysics(robot).link_masses()
+    return BusRun(
+        metrics=path_metrics(links, masses, executor.stats.cycles * executor.dt),
+        setpoint=np.array(setpoints[:count]),
+        position=np.array(positions),
+    )
