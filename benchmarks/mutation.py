@@ -15,7 +15,7 @@ survivors that are argued equivalent in ``benchmarks/mutation_equivalent_*.toml`
 module, each entry with its reason, reviewed like code).  The score is killed / (mutants −
 equivalent).  Exit 1 when a survivor is neither killed nor argued, an argued entry names no
 mutant or a killed one (mutmut numbers mutants within a function: an edit moves the names), or
-the score is under 95 % (the goal of issue 17).
+the score is under 95 % (the project's mutation-score goal).
 
 A mutant's name is ``module.function__mutmut_N``; ``mutmut show NAME`` prints its diff.
 """

@@ -1,4 +1,4 @@
-"""Direct search in the certified space: CMA-ES over a gait's coefficients (issue 16).
+"""Direct search in the certified space: CMA-ES over a gait's coefficients.
 
 The obvious reviewer's question of the method — is RL needed, or only a good start? — and a way
 to close the distillation gap: start from a gait (the distilled RL gait, a tuned serpentoid, the

@@ -6,8 +6,8 @@ physics step whatever step training used, its friction, no start yaw) is distill
 harmonics of one fundamental), certified and replayed by :mod:`studio.gaits.pipeline`;
 ``eval_draws`` more rollouts draw friction µ ∈ U(0.8, 1.2) and the start yaw, and the policy is
 judged on the *worst* of them (a gait that only keeps the line on one draw is no gait).  The
-smoothness figures of issue 15 are recorded too: the share of guard-clamped joint-cycles, and
-the share of the set-points' power below 2 Hz.
+smoothness figures are recorded too: the share of guard-clamped joint-cycles, and the share of
+the set-points' power below 2 Hz.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from studio.task.rollout import Rollout, record_rollout, rollout_report
 LOW_POWER_HZ = 2.0
 DRAW_FRICTION = (0.8, 1.2)
 TARGET_DIVERGENCE = 0.5  # m: the lateral divergence a kept policy aims to stay within
-TARGET_DISTANCE = 21.0  # m along the line in a 600-step (30 s) episode: 0.7 m/s (issue 15)
+TARGET_DISTANCE = 21.0  # m along the line in a 600-step (30 s) episode: 0.7 m/s
 
 
 @dataclass(frozen=True)
@@ -72,7 +72,7 @@ class Evaluation:
         covers the target distance; then the smaller worst divergence (past the distance
         target speed buys nothing, margin on the line does: a rule that preferred the faster
         keeper kept a 0.45 m policy over a 0.36 m one).  The policy's robustness, for a robot
-        whose open-loop formula cannot hold the line whatever the policy (EELS, issue 15): the
+        whose open-loop formula cannot hold the line whatever the policy (EELS): the
         distillation columns are still recorded.  A run whose goal ends episodes short of the
         target distance (SEELS's 20 m) has no keeper: the straightest passing one wins."""
         if not (self.report.passes and self.draws_pass):

@@ -113,7 +113,7 @@ class LineFollowConfig:
     # "state": the paper's (eq. 7, the table in ``studio.task.line_follow``).  "clock": only
     # sin, cos of a clock at ``clock_hz`` that starts at 0 on reset.  The policy is then a
     # function of the phase alone, so its motion is periodic by construction, at harmonics of
-    # clock_hz: a gait, which the fit carries whole (issue 15).  It cannot steer by feedback,
+    # clock_hz: a gait, which the fit carries whole.  It cannot steer by feedback,
     # so only a gait that is straight by itself keeps to the line.  Actions stay set-points.
     observation: Literal["state", "clock"] = "state"
     clock_hz: float = 0.5

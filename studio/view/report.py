@@ -1,6 +1,6 @@
 """``snakegait-studio report``: the paper's comparison, regenerated from the committed artefacts.
 
-One command writes ``DIR/REPORT.md`` and its PNG figures (issue 16).  Per robot, one row per
+One command writes ``DIR/REPORT.md`` and its PNG figures.  Per robot, one row per
 gait, every gait judged the same way — certified by :func:`studio.gaits.certify.certify` (bounds and
 the closed-loop replay through the onboard guards) and measured over the RL rollout's own span
 from rest (600 policy steps of 50 ms = 30 s, or less where the policy's episode ended at its
@@ -118,7 +118,7 @@ DEFAULT_CASES = (
 class ReportSettings:
     cases: tuple[RobotCase, ...] = DEFAULT_CASES
     steps: int = 600  # policy steps of the RL rollout
-    harmonic: int = 4  # the chosen harmonic K (issue 15's evaluation)
+    harmonic: int = 4  # the chosen harmonic K (the paper-formulation evaluation's)
     independent: int = 8  # the chosen independent top-K
     harmonic_ks: tuple[int, ...] = tuple(range(1, 17))
     independent_ks: tuple[int, ...] = (1, 2, 3, 4, 6, 8, 12, 16, 24, 32, 48, 64, 75)
@@ -482,7 +482,7 @@ def figure_ablation(result: RobotResults, out: Path) -> str:
         ks = sorted(rows)
         right.plot(ks, [_ratio(rows[k], reference) for k in ks], "o-", label=name)
     right.axhline(1.0, color="grey", lw=0.8)
-    right.axhline(0.95, color="grey", lw=0.8, ls="--", label="0.95 (issue 15's goal)")
+    right.axhline(0.95, color="grey", lw=0.8, ls="--", label="0.95 (the distillation goal)")
     right.set_xscale("log")
     right.set(
         xlabel="K",

@@ -1,4 +1,4 @@
-"""Tests written to kill mutmut survivors in ``onboard/guards.py`` (issue 17).
+"""Tests written to kill mutmut survivors in ``onboard/guards.py`` (benchmarks/mutation.py).
 
 Each group pins a documented behaviour the older tests left loose: errors that name the
 argument at fault, the boundaries of every comparison (a value equal to a limit is allowed

@@ -1,4 +1,4 @@
-"""Tests written to kill mutmut survivors in ``shared/minisign.py`` (issue 17).
+"""Tests written to kill mutmut survivors in ``shared/minisign.py`` (benchmarks/mutation.py).
 
 Each group pins a documented behaviour the older tests (``test_minisign.py``) left loose: the
 byte layouts of minisign's public keys, secret keys and signatures, built here from the format

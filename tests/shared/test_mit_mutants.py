@@ -1,4 +1,4 @@
-"""MIT codec behaviour that mutation testing (mutmut 3, issue 17) found untested.
+"""MIT codec behaviour that mutation testing (mutmut 3, benchmarks/mutation.py) found untested.
 
 Each test here was written to kill mutants of ``shared/mit.py`` that survived the other tests:
 mostly code that those tests only ran at import time (module-level ``MitRanges.from_model``,

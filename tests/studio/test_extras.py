@@ -19,8 +19,6 @@ from studio.extras import CORE, OPTIONAL, StudioDependencyError, check_core, req
 REPO = Path(__file__).resolve().parents[2]
 STUDIO = REPO / "studio"
 MISSING = "snakegait_no_such_module"
-# The file another change of issue 18 is editing: it follows the rule once the change listed in
-# that hand-off lands, and this test then asks for the entry to go.
 
 
 def test_require_returns_the_module() -> None:
