@@ -78,10 +78,18 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--max-children", type=int, default=2, help="parallel mutants (default 2)")
     parser.add_argument("--no-run", action="store_true", help="only report the last results")
+    parser.add_argument(
+        "--mutants",
+        nargs="+",
+        metavar="NAME",
+        default=[],
+        help="run only these mutants (e.g. onboard.guards.x_envelope_guard__mutmut_1), as a "
+        "quick check that the run works; the report then covers what mutmut has results for",
+    )
     args = parser.parse_args()
     if not args.no_run:
         print("mutmut run ... (minutes; resumable)", flush=True)
-        done = mutmut("run", "--max-children", str(args.max_children))
+        done = mutmut("run", "--max-children", str(args.max_children), *args.mutants)
         if done.returncode != 0:
             print(done.stdout[-2000:], done.stderr[-2000:], sep="\n")
             return 1

@@ -56,7 +56,11 @@ def gait_dict(k: int, ramp: float = 0.2) -> dict[str, Any]:
             "joint": j.name,
             "offset": 0.0,
             "components": [
-                {"amplitude": 0.3 / k, "frequency_hz": 0.5 * (c + 1) / k, "phase": 0.3 * n + c}
+                {
+                    "amplitude": 0.3 / k,
+                    "frequency_hz": 0.5 * (c + 1) / k,
+                    "phase": (0.3 * n + c) % (2 * math.pi),
+                }
                 for c in range(k)
             ],
         }

@@ -140,7 +140,9 @@ def main() -> int:
     started = time.monotonic()
     try:
         while onboard.poll() is None:
-            time.sleep(max(0.0, started + 60 * (minute + 1) - time.monotonic()))
+            boundary = started + 60 * (minute + 1)
+            while onboard.poll() is None and time.monotonic() < boundary:  # a short run ends early
+                time.sleep(min(1.0, max(0.0, boundary - time.monotonic())))
             minute += 1
             if onboard.poll() is not None:
                 break

@@ -468,7 +468,7 @@ def finish_fit(projected: ProjectedFit, amplitude_scale: float = 1.0) -> tuple[F
 
 def fourier_form(c: GaitCoefficients, names: tuple[str, ...]) -> FourierForm:
     """The gait file's fourier form of ``c`` (joints ``names`` in order): each joint's sines
-    strongest first, the ones of zero amplitude (padding) left out."""
+    strongest first, the ones of zero amplitude (padding) left out, phases within [0, 2π)."""
     return FourierForm(
         kind="fourier",
         joints=tuple(
@@ -479,7 +479,9 @@ def fourier_form(c: GaitCoefficients, names: tuple[str, ...]) -> FourierForm:
                     FourierComponent(
                         amplitude=float(c.amplitude[j, i]),
                         frequency_hz=float(c.frequency_hz[j, i]),
-                        phase=float(c.phase[j, i]),
+                        # Within one turn, as the schema has it: a search or a sensitivity
+                        # draw that moves a phase past 2π means the same sine.
+                        phase=float(c.phase[j, i] % (2.0 * np.pi)),
                     )
                     for i in np.argsort(-c.amplitude[j])
                     if c.amplitude[j, i] > 0.0

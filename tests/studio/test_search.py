@@ -12,7 +12,7 @@ from shared.gaiteval import GaitCoefficients, coefficients, gait_bounds, positio
 from shared.gaitfile import load_gait
 from shared.robot import load_robot
 from studio.cli.app import main
-from studio.gaits.distill import scale_into_limits
+from studio.gaits.distill import fourier_form, scale_into_limits
 from studio.gaits.search import SearchSettings, candidate, evaluate_gait, gait_with, search
 
 ROBOT = load_robot("seels")
@@ -121,3 +121,18 @@ def test_with_frictions_a_candidate_scores_its_worst_replay(repo: Path) -> None:
     assert evaluate_gait(start, ROBOT, replace(short, frictions=(1.0,))) == each[1]
     with pytest.raises(ValueError, match="frictions"):
         SearchSettings(frictions=(0.0,))
+
+
+def test_a_phase_moved_past_a_turn_is_written_within_one() -> None:
+    # benchmarks/gait_sensitivity.py crashed: a draw moved a phase to 6.91 rad, which the gait
+    # schema refuses (phases are within one turn); the same sine is written as 6.91 − 2π.
+    c = GaitCoefficients(
+        np.zeros(ROBOT.n_joints),
+        np.full((ROBOT.n_joints, 1), 0.3),
+        np.full((ROBOT.n_joints, 1), 0.5),
+        np.full((ROBOT.n_joints, 1), 6.911347152278166),
+    )
+    form = fourier_form(c, ROBOT.joint_names)
+    phase = form.joints[0].components[0].phase
+    assert 0.0 <= phase < 2 * np.pi
+    assert phase == pytest.approx(6.911347152278166 - 2 * np.pi)

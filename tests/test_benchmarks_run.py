@@ -1,0 +1,105 @@
+"""Every script in benchmarks/ runs, on a tiny budget, and prints its table: a figure in the
+docs is only as good as the script that reproduces it.
+
+Before, ``benchmarks/onboard_speed.py`` crashed (``Executor`` had no ``_ramp_start`` outside
+``run``), so the README's executor figure could not be reproduced and nothing noticed.  A new
+script must get a row here (the first test fails until it does)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+BENCHMARKS = ROOT / "benchmarks"
+ROLLOUT = "{tmp}/rollout.npz"  # made by the fixture below, for the scripts that fit one
+
+# script → (arguments for a tiny budget, a line its output must hold)
+TINY: dict[str, tuple[list[str], str]] = {
+    "bus_fidelity.py": (["gaits/seels-serpentoid.json:seels:2"], "seels-serpentoid"),
+    "can_transports.py": (["--cycles", "20", "--rounds", "1"], "virtual"),
+    "demo_reliability.py": (["--runs", "1", "--robot", "seels", "--duration", "2"], "1 of 1"),
+    "env_speed.py": (["--steps", "40", "--repeats", "1"], "steps/s"),
+    "fault_properties.py": (["--scenarios", "4"], "violations"),
+    "fit_distance.py": ([ROLLOUT, "--k", "1", "--modes", "harmonic", "--no-serpentoid"], "K"),
+    "fuzz_gait.py": (["--inputs", "40"], "findings: 0"),
+    "fwsim_speed.py": ([], "commands handled/s"),
+    "gait_sensitivity.py": (
+        [
+            "gaits/seels-serpentoid.json",
+            "--robot",
+            "seels",
+            "--draws",
+            "1",
+            "--frictions",
+            "0.9",
+            "--ramps",
+            "0.5",
+            "--duration",
+            "3",
+        ],
+        "heading",
+    ),
+    "mutation.py": (["--mutants", "onboard.guards.x_envelope_guard__mutmut_1"], "score:"),
+    "onboard_rt_options.py": (["--rate", "100", "--seconds", "0.5"], "Hz"),
+    "onboard_speed.py": (["--hold-seconds", "0.5", "--rates", "100"], "K = 75"),
+    "physics_step.py": (["--steps", "20"], "steps/s"),
+    "process_faults.py": (["--trials", "2"], "passed 2 of 2"),
+    "soak.py": (["--minutes", "0.05"], "onboard exit 0"),
+    "train_speed.py": (
+        ["--config", "studio/configs/default.toml", "--robot", "seels", "--steps", "256"],
+        "steps/s",
+    ),
+    "view_speed.py": (["--minutes", "0.02", "--robot", "seels"], ".rrd"),
+    "zoo_robustness.py": (["--entries", "seels-robust", "--seeds", "1"], "seels-robust"),
+}
+
+
+# Scripts whose exit status is a verdict on a goal a tiny budget cannot reach (exit 1): the
+# mutation score of one mutant, the RSS growth of a soak shorter than its two samples.
+VERDICT_EXIT = {"mutation.py": {0, 1}, "soak.py": {0, 1}}
+
+
+def test_every_benchmark_has_a_tiny_run() -> None:
+    scripts = sorted(p.name for p in BENCHMARKS.glob("*.py"))
+    assert scripts == sorted(TINY), "add the new script's tiny budget to TINY"
+
+
+@pytest.fixture(scope="module")
+def rollout(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    folder = tmp_path_factory.mktemp("bench")
+    subprocess.run(
+        [
+            *(sys.executable, "-m", "studio", "rollout", "openloop", "--robot", "seels"),
+            *("--steps", "120", "--out", str(folder / "rollout.npz")),
+        ],
+        cwd=ROOT,
+        check=True,
+        capture_output=True,
+        timeout=300,
+    )
+    return folder
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("script", sorted(TINY))
+def test_the_benchmark_runs_on_a_tiny_budget(script: str, rollout: Path) -> None:
+    arguments, expected = TINY[script]
+    arguments = [a.replace("{tmp}", str(rollout)) for a in arguments]
+    done = subprocess.run(
+        [sys.executable, str(BENCHMARKS / script), *arguments],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=False,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+    )
+    assert done.returncode in VERDICT_EXIT.get(script, {0}), (
+        done.stdout[-2000:] + done.stderr[-3000:]
+    )
+    assert expected in done.stdout, done.stdout[-3000:]
