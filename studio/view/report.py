@@ -32,8 +32,11 @@ Every number comes from a run this command makes, from an artefact whose SHA-256
 from __future__ import annotations
 
 import csv
+import importlib.metadata
 import json
 import math
+import os
+import platform
 import subprocess
 import sys
 import time
@@ -594,6 +597,36 @@ def figure_training(cases: Sequence[RobotCase], out: Path) -> str:
 # --- the document ----------------------------------------------------------------------------
 
 
+def _machine() -> str:
+    """CPU model and the numeric libraries' versions: the RL rows depend on them."""
+    model = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    versions = []
+    for name in ("numpy", "torch", "mujoco"):
+        try:
+            versions.append(f"{name} {importlib.metadata.version(name)}")
+        except importlib.metadata.PackageNotFoundError:
+            continue
+    return f"{model}, {os.cpu_count()} cores; {', '.join(versions)}"
+
+
+MACHINE_NOTE = (
+    "Which rows depend on the machine: those of the RL policy's rollout — the policy row, its "
+    "distillations and the K ablation. On one machine they repeat to the last digit (the "
+    "rollout of `zoo/eels-smooth` is bit-identical run after run, with 1 or 2 torch threads), "
+    "but torch's CPU kernels differ in the last bits between CPU models, and the contact "
+    "dynamics amplify that: the same rollout went 38.72 m on the VM of 2026-12-15 and 38.70 m "
+    "on that of 2026-12-20, and the fits downstream of it moved by up to 0.2 of the RL "
+    "distance. The other rows replay committed formulas, with no policy in the loop."
+)
+
+
 def _commit() -> str:
     try:
         done = subprocess.run(
@@ -772,6 +805,8 @@ def write_report(
         "than the set-point rate limit allows over its interval (for ACF: between keyframes; "
         "for the RL policy: between its 50 ms steps, before the executor's rate guard, which "
         "clamps them).",
+        "",
+        f"Machine: {_machine()}. {MACHINE_NOTE}",
         "",
         "## Artefacts",
         "",
