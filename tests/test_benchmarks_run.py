@@ -49,6 +49,7 @@ TINY: dict[str, tuple[list[str], str]] = {
     "onboard_speed.py": (["--hold-seconds", "0.5", "--rates", "100"], "K = 75"),
     "physics_step.py": (["--steps", "20"], "steps/s"),
     "process_faults.py": (["--trials", "2"], "passed 2 of 2"),
+    "steering_hold.py": (["--draws", "1", "--duration", "3"], "draws within 0.5 m"),
     "soak.py": (["--minutes", "0.05"], "onboard exit 0"),
     "train_speed.py": (
         ["--config", "studio/configs/default.toml", "--robot", "seels", "--steps", "256"],

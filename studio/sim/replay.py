@@ -20,7 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from onboard.schedule import DONE, PhaseStepper, RampWindows, schedule_target
+from onboard.schedule import DONE, RAMP_OUT, RUNNING, PhaseStepper, RampWindows, schedule_target
+from onboard.steering import amplitude_taper, steer_targets
 from shared.gaiteval import coefficients, evaluate
 from shared.gaitfile import GaitFile, ReplayMetrics
 from shared.robot import RobotDescription
@@ -62,6 +63,7 @@ class Replay:
     chassis_origin: FloatArray  # (T, 3) m
     guard_clamps: int
     diverged: str | None
+    steering: FloatArray | None = None  # (T,) the steering input u, when the replay steered
 
     def metrics(self) -> ReplayMetrics:
         along, across = line_coordinates(self.chassis_origin)
@@ -83,12 +85,17 @@ def replay_gait(
     duration: float | None = None,
     variant: ModelVariant | None = None,
     observer: Callable[[SnakePhysics], None] | None = None,
+    steering: Callable[[SnakePhysics], tuple[float, float]] | None = None,
 ) -> Replay:
     """Ramp-in, ``duration`` s of gait (default: the file's, or 30 s when periodic), ramp-out.
 
     ``variant``: a perturbed model (``studio.sim.physics.ModelVariant``); None, the description's.
     ``observer`` is called with the physics once per row of the returned replay (the state
     before the ramp-in, then after every command cycle), to record what the replay does not.
+    ``steering``, when given, is asked for the steering input (u, u̇) at every RUNNING cycle (from
+    the physics as it stands, as a controller on the robot reads its sensors); the gait's
+    set-points then go through ``onboard.steering.steer_targets`` (the amplitude taper), and u
+    is held through the ramp-out.  Its values are in the replay's ``steering`` column.
     """
     if duration is None:
         duration = gait.duration if isinstance(gait.duration, float) else DEFAULT_DURATION
@@ -107,10 +114,13 @@ def replay_gait(
         "q": [start],
         "tau": [np.zeros(robot.n_joints)],
         "origin": [link_centre(physics.link_positions(), masses)],
+        "u": [0.0],
     }
     if observer is not None:
         observer(physics)
     diverged = None
+    taper = amplitude_taper([j.kind for j in robot.joints])
+    u, u_dot = 0.0, 0.0
     k = 0
     while True:
         t = k * dt
@@ -120,6 +130,12 @@ def replay_gait(
             break
         phase = schedule.phase
         phi, phi_dot = evaluate(c, t)
+        if steering is not None:
+            if phase == RUNNING:
+                u, u_dot = steering(physics)
+            elif phase == RAMP_OUT:
+                u_dot = 0.0
+            phi, phi_dot = steer_targets(phi, phi_dot, c.offset, taper, u, u_dot)
         target, _ = schedule_target(
             phase, phi, phi_dot, start, schedule.t_ramp(t), gait.ramp_in, gait.ramp_out, windows
         )
@@ -134,6 +150,7 @@ def replay_gait(
         rows["q"].append(physics.joint_positions())
         rows["tau"].append(physics.joint_torques())
         rows["origin"].append(link_centre(physics.link_positions(), masses))
+        rows["u"].append(u)
         if observer is not None:
             observer(physics)
     counts = physics.guard_counts
@@ -147,4 +164,5 @@ def replay_gait(
         chassis_origin=np.array(rows["origin"]).reshape(-1, 3),
         guard_clamps=counts.envelope + counts.rate_limit,
         diverged=diverged,
+        steering=np.array(rows["u"], dtype=np.float64) if steering is not None else None,
     )
