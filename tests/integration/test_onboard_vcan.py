@@ -14,11 +14,27 @@ import pytest
 
 from shared.gaitsig import sign_gait
 from shared.minisign import generate_key, write_key_pair
+from shared.robot import description_hash, load_robot
 
 from ..onboard.test_verify import certify_by_hand
 
 pytestmark = pytest.mark.vcan
 BIN = Path(sys.executable).parent
+SLOW_RATE_HZ = 25.0  # UML gives both processes one slow-syscall CPU (see _start_fwsim)
+
+
+def _slow_eels(folder: Path) -> Path:
+    """EELS described at a 25 Hz command rate, in ``folder``: the executor runs only at its
+    description's rate (the rate is part of what a certificate proves), so a slow loop is a
+    description of its own, with a hash of its own that the test's gait names."""
+    path = folder / "eels-25hz.toml"
+    if not path.exists():
+        text = (Path(__file__).resolve().parents[2] / "shared/robots/eels.toml").read_text()
+        assert "command_rate_hz = 100.0" in text
+        path.write_text(
+            text.replace("command_rate_hz = 100.0", f"command_rate_hz = {SLOW_RATE_HZ}")
+        )
+    return path
 
 
 def _start_fwsim(channel: str, tmp_path: Path) -> subprocess.Popen[str]:
@@ -26,7 +42,7 @@ def _start_fwsim(channel: str, tmp_path: Path) -> subprocess.Popen[str]:
         [
             str(BIN / "snakegait-fwsim"),
             "--robot",
-            "eels",
+            str(_slow_eels(tmp_path)),
             "--interface",
             "socketcan",
             "--channel",
@@ -51,7 +67,9 @@ def _signed_gait(tmp_path: Path, data: dict[str, Any]) -> tuple[Path, Path]:
     write_key_pair(key, tmp_path / "keys", "studio")
     (tmp_path / "keys" / "studio.key").unlink()
     path = tmp_path / "gait.json"
-    path.write_text(json.dumps(certify_by_hand(dict(data, ramp_in=0.5, ramp_out=0.5))))
+    robot = {"name": "eels", "description_hash": description_hash(load_robot(_slow_eels(tmp_path)))}
+    data = dict(data, ramp_in=0.5, ramp_out=0.5, robot=robot)
+    path.write_text(json.dumps(certify_by_hand(data)))
     sign_gait(path, key)
     return path, tmp_path / "keys"
 
@@ -65,13 +83,11 @@ def _onboard(gait: Path, keys: Path, channel: str, *extra: str) -> subprocess.Po
             "--keys",
             str(keys),
             "--robot",
-            "eels",
+            str(_slow_eels(gait.parent)),
             "--interface",
             "socketcan",
             "--channel",
             channel,
-            "--rate-hz",
-            "25",
             *extra,
         ],
         stdout=subprocess.PIPE,
