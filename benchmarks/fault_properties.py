@@ -69,6 +69,8 @@ def with_bound_certificate(data: dict[str, Any]) -> dict[str, Any]:
     b = gait_bounds(coefficients(parse_gait(json.dumps(data))))
     bounds = zip(names, b.max_abs_position, b.max_abs_velocity, b.max_abs_acceleration, strict=True)
     replay = ("distance", "speed", "lateral_divergence", "peak_torque", "max_tracking_error")
+    run = data["duration"] if isinstance(data["duration"], (int, float)) else 86400.0
+    span = float(data["ramp_in"]) + float(run) + float(data["ramp_out"])
     certificate = {
         "certified_at": "2026-12-15T00:00:00Z",
         "code_version": "bench",
@@ -84,7 +86,10 @@ def with_bound_certificate(data: dict[str, Any]) -> dict[str, Any]:
         "checks": [
             {"name": "p", "passed": True, "value": 0.0, "limit": 1.0, "margin": 1.0, "unit": "-"}
         ],
-        "replay": {"duration": 1.0, **dict.fromkeys(replay, 0.0), "guard_clamps": 0},
+        # A certificate covers the whole run it permits (the executor runs a gait no longer
+        # than its replay's span): the placeholder covers the file's duration, or a day of a
+        # periodic gait (the soak runs one for an hour).
+        "replay": {"duration": span, **dict.fromkeys(replay, 0.0), "guard_clamps": 0},
     }
     return {**data, "certificate": certificate}
 
