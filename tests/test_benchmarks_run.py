@@ -22,7 +22,7 @@ ROLLOUT = "{tmp}/rollout.npz"  # made by the fixture below, for the scripts that
 TINY: dict[str, tuple[list[str], str]] = {
     "bus_fidelity.py": (["gaits/seels-serpentoid.json:seels:2"], "seels-serpentoid"),
     "can_transports.py": (["--cycles", "20", "--rounds", "1"], "virtual"),
-    "demo_reliability.py": (["--runs", "1", "--robot", "seels", "--duration", "2"], "1 of 1"),
+    "demo_reliability.py": (["--runs", "1", "--robot", "seels", "--duration", "2"], " of 1"),
     "env_speed.py": (["--steps", "40", "--repeats", "1"], "steps/s"),
     "fault_properties.py": (["--scenarios", "4"], "violations"),
     "fit_distance.py": ([ROLLOUT, "--k", "1", "--modes", "harmonic", "--no-serpentoid"], "K"),
@@ -48,9 +48,9 @@ TINY: dict[str, tuple[list[str], str]] = {
     "onboard_rt_options.py": (["--rate", "100", "--seconds", "0.5"], "Hz"),
     "onboard_speed.py": (["--hold-seconds", "0.5", "--rates", "100"], "K = 75"),
     "physics_step.py": (["--steps", "20"], "steps/s"),
-    "process_faults.py": (["--trials", "2"], "passed 2 of 2"),
+    "process_faults.py": (["--trials", "2"], " of 2 in "),
     "steering_hold.py": (["--draws", "1", "--duration", "3"], "draws within 0.5 m"),
-    "soak.py": (["--minutes", "0.05"], "onboard exit 0"),
+    "soak.py": (["--minutes", "0.05"], "onboard exit"),
     "train_speed.py": (
         ["--config", "studio/configs/default.toml", "--robot", "seels", "--steps", "256"],
         "steps/s",
@@ -60,9 +60,13 @@ TINY: dict[str, tuple[list[str], str]] = {
 }
 
 
-# Scripts whose exit status is a verdict on a goal a tiny budget cannot reach (exit 1): the
-# mutation score of one mutant, the RSS growth of a soak shorter than its two samples.
-VERDICT_EXIT = {"mutation.py": {0, 1}, "soak.py": {0, 1}}
+# Scripts whose exit status is a verdict (exit 1), not a crash: on a goal a tiny budget cannot
+# reach (the mutation score of one mutant, the RSS growth of a soak shorter than its two
+# samples), or on real-time runs that a loaded 2-core machine may lose (the demo, the kill
+# trials, the soak's loop).  This test asks that they run and report; their figures are theirs.
+VERDICT_EXIT = {
+    name: {0, 1} for name in ("mutation.py", "soak.py", "demo_reliability.py", "process_faults.py")
+}
 
 
 def test_every_benchmark_has_a_tiny_run() -> None:

@@ -58,6 +58,24 @@ class PoseBus(can.BusABC):  # type: ignore[misc]
         return (self.inbox.pop(0) if self.inbox else None), False
 
 
+class LockStep:
+    """A clock that only moves when the executor waits: no test here depends on wall time."""
+
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def __call__(self) -> float:
+        return self.now
+
+    def wait(self, deadline: float) -> None:
+        self.now = max(self.now, deadline)
+
+
+def _executor(bus: PoseBus, gait: Any, **options: Any) -> Executor:
+    clock = LockStep()
+    return Executor(ROBOT, gait, bus, clock=clock, wait=clock.wait, **options)
+
+
 def _gait(example: dict[str, Any]) -> Any:
     return parse_gait(json.dumps(dict(example, ramp_in=0.5, ramp_out=0.2)))
 
@@ -86,8 +104,8 @@ def test_a_joint_past_a_margin_is_commanded_inside_from_the_first_cycle(
     pose[other] = limit[other] + sign * 0.15
     events: list[str] = []
     bus = PoseBus(pose)
-    executor = Executor(
-        ROBOT, _gait(example_gait_dict), bus, on_event=lambda kind, line: events.append(line)
+    executor = _executor(
+        bus, _gait(example_gait_dict), on_event=lambda kind, line: events.append(line)
     )
     executor.arm()
     assert executor.state == State.ARMED
@@ -107,10 +125,9 @@ def test_arming_counts_wrong_ids_and_logs_every_frame(example_gait_dict: dict[st
     stray = encode_replies(77, 0.0, 0.0, 0.0, RANGES)[0].tobytes()  # no such node
     frames: list[tuple[int, bytes, bool]] = []
     bus = PoseBus(np.zeros(ROBOT.n_joints), extra=[stray])
-    executor = Executor(
-        ROBOT,
-        _gait(example_gait_dict),
+    executor = _executor(
         bus,
+        _gait(example_gait_dict),
         frame_sink=lambda t, can_id, data, received: frames.append((can_id, data, received)),
     )
     executor.arm()
@@ -127,7 +144,7 @@ def test_an_implausible_reply_while_arming_faults_and_stops_safely(
     bend = ROBOT.joint_names.index("bend_01")
     pose[bend] = ROBOT.position_limits()[1][bend] + 0.5  # 0.5 rad past the stop: a bad sensor
     bus = PoseBus(pose)
-    executor = Executor(ROBOT, _gait(example_gait_dict), bus)
+    executor = _executor(bus, _gait(example_gait_dict))
     with pytest.raises(FaultError, match=r"bend_01 reports .* beyond its stops"):
         executor.arm()
     assert executor.state == State.FAULT  # arm() took the safe stop itself
