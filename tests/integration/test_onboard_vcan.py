@@ -20,20 +20,25 @@ from ..onboard.test_verify import certify_by_hand
 
 pytestmark = pytest.mark.vcan
 BIN = Path(sys.executable).parent
-SLOW_RATE_HZ = 25.0  # UML gives both processes one slow-syscall CPU (see _start_fwsim)
+# UML gives both processes one slow-syscall CPU, which stalls now and then for tens of ms (78 ms
+# seen): a 25 Hz loop faulted on 5 overruns in a row in 2 of 6 runs of this file on 2026-12-20.
+# These tests are about the processes' lifecycle, not the rate: 10 Hz, with the actuators'
+# watchdog at 300 ms to match (3 periods, as 100 ms is 10 periods of the real 100 Hz loop).
+SLOW_RATE_HZ = 10.0
+WATCHDOG_MS = 300.0
 
 
 def _slow_eels(folder: Path) -> Path:
-    """EELS described at a 25 Hz command rate, in ``folder``: the executor runs only at its
-    description's rate (the rate is part of what a certificate proves), so a slow loop is a
-    description of its own, with a hash of its own that the test's gait names."""
-    path = folder / "eels-25hz.toml"
+    """EELS described at the slow command rate and watchdog above, in ``folder``: the executor
+    runs only at its description's rate (the rate is part of what a certificate proves), so a
+    slow loop is a description of its own, with a hash of its own that the test's gait names."""
+    path = folder / "eels-slow.toml"
     if not path.exists():
         text = (Path(__file__).resolve().parents[2] / "shared/robots/eels.toml").read_text()
         assert "command_rate_hz = 100.0" in text
-        path.write_text(
-            text.replace("command_rate_hz = 100.0", f"command_rate_hz = {SLOW_RATE_HZ}")
-        )
+        assert "timeout_ms = 100.0" in text
+        text = text.replace("command_rate_hz = 100.0", f"command_rate_hz = {SLOW_RATE_HZ}")
+        path.write_text(text.replace("timeout_ms = 100.0", f"timeout_ms = {WATCHDOG_MS}"))
     return path
 
 
@@ -49,8 +54,8 @@ def _start_fwsim(channel: str, tmp_path: Path) -> subprocess.Popen[str]:
             channel,
             "--monitor",
             str(tmp_path / "bus.jsonl"),
-            # UML gives both processes one slow-syscall CPU: a 250 Hz plant and a 25 Hz
-            # executor keep the closed loop in real time there.
+            # UML gives both processes one slow-syscall CPU: a 250 Hz plant and a slow
+            # executor (SLOW_RATE_HZ) keep the closed loop in real time there.
             "--physics-hz",
             "250",
         ],
@@ -149,13 +154,14 @@ def test_sigkill_leaves_the_actuators_to_their_watchdog(
         time.sleep(0.5)
         onboard.kill()
         onboard.wait(timeout=10)
-        time.sleep(1.0)  # 10 watchdog timeouts
+        time.sleep(1.0)  # 3 watchdog timeouts
     finally:
         summary = _stop(fwsim)
     # every node's last word in fwsim's exit summary: its watchdog took it to damping
     lines = [line for line in summary.splitlines() if "watchdog trips" in line]
     assert len(lines) == 20, summary
-    assert all(line.endswith("motor -> damping: no command for 100 ms") for line in lines)
+    ending = f"motor -> damping: no command for {WATCHDOG_MS:.0f} ms"
+    assert all(line.endswith(ending) for line in lines)
 
 
 def test_a_refused_gait_sends_nothing(vcan0: str, tmp_path: Path, example_gait_dict) -> None:  # type: ignore[no-untyped-def]
