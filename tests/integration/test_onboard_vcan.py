@@ -101,8 +101,10 @@ def _onboard(gait: Path, keys: Path, channel: str, *extra: str) -> subprocess.Po
     )
 
 
-def _wait_until_running(process: subprocess.Popen[str], timeout: float = 20.0) -> list[str]:
-    """The onboard's output lines up to its RUNNING transition (or its end, or the timeout)."""
+def _wait_until_running(process: subprocess.Popen[str], timeout: float = 90.0) -> list[str]:
+    """The onboard's output lines up to its RUNNING transition (or its end, or the timeout).
+    Generous: under UML the first run of a file starts slowly (a cold start once took over
+    20 s between the onboard's first line and its arming, 2026-12-20)."""
     assert process.stdout is not None
     deadline = time.monotonic() + timeout
     lines: list[str] = []
