@@ -21,7 +21,7 @@ from shared.gaitfile import parse_gait
 from shared.robot import description_hash, load_robot
 
 from .test_executor import EchoBus
-from .test_executor_arming import PoseBus
+from .test_executor_arming import LockStep, PoseBus
 from .test_verify import certify_by_hand
 
 ROBOT = load_robot("eels")
@@ -69,7 +69,7 @@ def test_a_periodic_gait_ends_at_its_certified_span(example_gait_dict: dict[str,
     gait = parse_gait(json.dumps(_certified(example_gait_dict, "periodic", 2.5)))
     assert gait.certified_span == pytest.approx(0.5)
     phases: list[str] = []
-    clock = _Clock()
+    clock = LockStep()
     bus = PoseBus(np.zeros(ROBOT.n_joints))  # an ideal actuator: follows every command
     executor = Executor(
         ROBOT, gait, bus, clock=clock, wait=clock.wait, on_event=lambda k, line: phases.append(line)
@@ -80,17 +80,6 @@ def test_a_periodic_gait_ends_at_its_certified_span(example_gait_dict: dict[str,
     # 1 s ramp-in + 0.5 s of gait + 1 s ramp-out, at 100 Hz (+1 cycle per phase boundary).
     assert executor.stats.cycles == pytest.approx(250, abs=3)
     assert any("-> RAMP_OUT" in line for line in phases)
-
-
-class _Clock:
-    def __init__(self) -> None:
-        self.now = 0.0
-
-    def __call__(self) -> float:
-        return self.now
-
-    def wait(self, deadline: float) -> None:
-        self.now = max(self.now, deadline)
 
 
 def test_certified_span_needs_a_certificate(example_gait_dict: dict[str, Any]) -> None:
