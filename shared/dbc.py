@@ -6,13 +6,19 @@ message on the host ID.  Signals are Motorola (big-endian) with ``factor = span 
 and ``offset = min``, so a DBC-reading tool decodes exactly what :mod:`shared.mit` encodes.  A tool
 decodes a code to ``offset + code * factor``, which is the codec's ``uint_to_float``.
 
-``python -m shared.dbc [ROBOT] > shared/actuator.dbc`` regenerates the file.
+``shared/imu.dbc`` is :func:`build_imu_dbc`: the IMU's two frames (``shared.imu``), signed
+Motorola signals whose most negative code is the not-available value (a ``VAL_`` entry names
+it; a DBC tool decodes the code itself, the codec NaN).
+
+``python -m shared.dbc [ROBOT] > shared/actuator.dbc`` and
+``python -m shared.dbc --imu [ROBOT] > shared/imu.dbc`` regenerate the files.
 """
 
 from __future__ import annotations
 
 import sys
 
+from shared import imu
 from shared.robot import ActuatorModel, RobotDescription, load_robot
 
 # (signal, field, DBC start bit of the MSB in Motorola "sawtooth" numbering, bits, unit)
@@ -71,9 +77,59 @@ def build_dbc(robot: RobotDescription) -> str:
     return "\n".join(lines)
 
 
+def _motorola_start(position: int) -> int:
+    """DBC start bit (sawtooth numbering) of the field whose MSB is message bit ``position``
+    (0 = the MSB of byte 0)."""
+    return (position // 8) * 8 + 7 - position % 8
+
+
+def build_imu_dbc(robot: RobotDescription) -> str:
+    """DBC text for the IMU frames of ``robot``; raises ValueError when it names no IMU."""
+    if robot.imu is None:
+        raise ValueError(f"robot {robot.name} names no IMU")
+    q_bits, q_na = imu.QUATERNION_BITS, imu.QUATERNION_NA
+    q_factor = 1.0 / imu.QUATERNION_SCALE
+    q_top = (2 ** (q_bits - 1) - 1) * q_factor
+    lines = ['VERSION ""', "", "NS_ :", "", "BS_:", "", "BU_: Host Imu", ""]
+    lines.append(f"BO_ {robot.imu.can_id} IMU_Orientation: 8 Imu")
+    for k, axis in enumerate("wxyz"):
+        start = _motorola_start(k * q_bits)
+        lines.append(
+            f" SG_ Q_{axis} : {start}|{q_bits}@0- ({q_factor!r},0) [{-q_top!r}|{q_top!r}] "
+            '"" Host'
+        )
+    seq_start = _motorola_start(4 * q_bits)
+    lines.append(f' SG_ Seq : {seq_start}|{imu.SEQ_BITS_ORIENTATION}@0+ (1,0) [0|15] "" Host')
+    lines.append("")
+    r_bits, r_top = imu.RATE_BITS, (2 ** (imu.RATE_BITS - 1) - 1) * imu.RATE_LSB
+    lines.append(f"BO_ {robot.imu.can_id + 1} IMU_Rate: 8 Imu")
+    for k, axis in enumerate("xyz"):
+        start = _motorola_start(k * r_bits)
+        lines.append(
+            f" SG_ W_{axis} : {start}|{r_bits}@0- ({imu.RATE_LSB!r},0) [{-r_top!r}|{r_top!r}] "
+            '"rad/s" Host'
+        )
+    lines.append(f' SG_ Seq : {_motorola_start(3 * r_bits)}|8@0+ (1,0) [0|255] "" Host')
+    lines.append("")
+    lines.append(
+        f'CM_ BO_ {robot.imu.can_id} "Attitude of link {robot.imu.link} in the world; '
+        'the rate frame follows on the next ID with the same sample counter.";'
+    )
+    for can_id, names, na in (
+        (robot.imu.can_id, [f"Q_{a}" for a in "wxyz"], q_na),
+        (robot.imu.can_id + 1, [f"W_{a}" for a in "xyz"], imu.RATE_NA),
+    ):
+        lines.extend(f'VAL_ {can_id} {name} {na} "not available" ;' for name in names)
+    lines.append("")
+    return "\n".join(lines)
+
+
 def main() -> None:
-    robot = load_robot(sys.argv[1] if len(sys.argv) > 1 else "eels")
-    sys.stdout.write(build_dbc(robot))
+    args = sys.argv[1:]
+    want_imu = "--imu" in args
+    args = [a for a in args if a != "--imu"]
+    robot = load_robot(args[0] if args else "eels")
+    sys.stdout.write(build_imu_dbc(robot) if want_imu else build_dbc(robot))
 
 
 if __name__ == "__main__":

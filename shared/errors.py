@@ -28,6 +28,10 @@ class MitCodecError(SnakegaitError, ValueError):
     """A value cannot be encoded in, or bytes cannot be decoded from, an MIT actuator frame."""
 
 
+class ImuCodecError(SnakegaitError, ValueError):
+    """Bytes that are not an IMU frame, or a value of the wrong shape to encode in one."""
+
+
 def printable(text: str) -> str:
     """``text`` with every control or non-printable character escaped (``\\n``, ``\\x91``): a
     field name or value from a hostile file must not break an error message's one line."""

@@ -132,6 +132,25 @@ class ActuatorModel(BaseModel):
         return self
 
 
+class Imu(BaseModel):
+    """The robot's heading sensor: an IMU fixed to one link, on the bus (``shared.imu``).
+
+    It reports that link's orientation in the world (its own fusion: yaw drifts with the gyro's
+    bias, as a six-axis unit's does) and its angular rate; the onboard turns the orientation and
+    the measured joint angles into the virtual chassis heading (``shared.chassis``).
+    """
+
+    model_config = _CONFIG
+
+    link: Annotated[int, Field(ge=0)]  # the link it is fixed to, 0 = head, axes = the link's
+    # Standard CAN ID of the orientation frame; the angular-rate frame is on can_id + 1.
+    can_id: Annotated[int, Field(ge=1, le=0x7FE)]
+    rate_hz: Positive  # Hz, samples per second (at least the command rate)
+    max_angular_rate: Positive  # rad/s: a sample claiming more is garbage, never fed on
+    # Cycles without an accepted sample before steering lets go (holds u, then ramps it to 0).
+    stale_cycles: Annotated[int, Field(ge=1)]
+
+
 class Joint(BaseModel):
     """One actuated revolute joint, in chain order."""
 
@@ -192,6 +211,7 @@ class RobotDescription(BaseModel):
     safety: Safety
     actuators: dict[Identifier, ActuatorModel]
     joints: tuple[Joint, ...]
+    imu: Imu | None = None  # None: no heading sensor, every gait runs open-loop
 
     @model_validator(mode="after")
     def _consistent(self) -> Self:
@@ -218,7 +238,24 @@ class RobotDescription(BaseModel):
             )
         for joint in self.joints:
             self._check_joint_fits_actuator(joint)
+        if self.imu is not None:
+            self._check_imu(self.imu, set(ids))
         return self
+
+    def _check_imu(self, imu: Imu, joint_ids: set[int]) -> None:
+        if imu.link >= self.links.count:
+            raise ValueError(f"imu.link {imu.link}: the chain has links 0..{self.links.count - 1}")
+        for can_id in (imu.can_id, imu.can_id + 1):
+            if can_id in joint_ids or can_id == self.host_can_id:
+                raise ValueError(
+                    f"imu.can_id {imu.can_id}: its frames use IDs {imu.can_id} and "
+                    f"{imu.can_id + 1}, and {can_id} is taken by a joint or the host"
+                )
+        if imu.rate_hz < self.control.command_rate_hz:
+            raise ValueError(
+                f"imu.rate_hz {imu.rate_hz:g} is below the command rate "
+                f"{self.control.command_rate_hz:g} Hz: steering reads a sample every cycle"
+            )
 
     def _check_joint_fits_actuator(self, joint: Joint) -> None:
         model = self.actuators.get(joint.actuator)

@@ -46,7 +46,7 @@ from studio.gaits.distill import (
     project,
 )
 from studio.gaits.fit import Fit, fit_fourier
-from studio.sim.kinematics import chain_points
+from shared.kinematics import chain_points
 from studio.task.openloop import SidewindingWave
 
 FloatArray = npt.NDArray[np.float64]
@@ -200,7 +200,7 @@ def fit_chain(
     max_iterations: int = 200,
 ) -> ChainFit:
     """Annealed chain fitting at one keyframe: the joint angles (rad) that put the chain's joint
-    points (``studio.sim.kinematics.chain_points``) on ``curve`` (points (n, 3), m, the polyline
+    points (``shared.kinematics.chain_points``) on ``curve`` (points (n, 3), m, the polyline
     through them; its start is the head, its start frame the body frame).
 
     ``initial`` (joint,) rad warm-starts the fit (default: straight); ``window`` assemblies are

@@ -25,7 +25,7 @@ import numpy.typing as npt
 from shared.gaitfile import GaitFile
 from shared.robot import RobotDescription
 from studio.errors import StudioError
-from studio.sim.chassis import virtual_chassis
+from shared.chassis import chassis_heading, virtual_chassis
 from studio.sim.physics import ModelVariant, SnakePhysics
 from studio.sim.replay import line_coordinates, replay_gait
 
@@ -89,16 +89,13 @@ def wrap_angle(angle: float) -> float:
 
 def body_heading(points: FloatArray, masses: FloatArray | None = None) -> float:
     """Heading of a body with module positions ``points`` (module, 3), m: the yaw about world +z
-    (counter-clockwise from world x, rad) of the virtual chassis's axis 0, the long axis pointing
-    from the tail module towards the head (``studio.sim.chassis``'s first-frame convention, so a
-    heading does not depend on what the body did before), projected onto the ground.
-
-    Raises ValueError where that axis is vertical.
+    of its virtual chassis's long axis (:func:`shared.chassis.chassis_heading`, the function
+    the robot computes its heading with).  Raises StudioError where that axis is vertical.
     """
-    axis = virtual_chassis(points, masses).axes[0]
-    if math.hypot(axis[0], axis[1]) < 1e-9:
-        raise StudioError("the body's long axis is vertical: no heading")
-    return math.atan2(float(axis[1]), float(axis[0]))
+    try:
+        return chassis_heading(points, masses)
+    except ValueError as exc:
+        raise StudioError(str(exc)) from exc
 
 
 def heading_change(start: FloatArray, end: FloatArray, masses: FloatArray | None = None) -> float:

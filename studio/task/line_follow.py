@@ -54,7 +54,7 @@ from gymnasium import spaces
 from onboard.schedule import RampWindows, smoothstep
 from shared.robot import RobotDescription, load_robot
 from studio.errors import ConfigError
-from studio.sim.chassis import ChassisFrame, roll_increment, virtual_chassis
+from shared.chassis import ChassisFrame, roll_increment, virtual_chassis
 from studio.sim.physics import DivergenceError, SnakePhysics
 from studio.task.config import LineFollowConfig
 from studio.task.openloop import FREQUENCY_HZ as BASE_FREQUENCY_HZ

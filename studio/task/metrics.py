@@ -13,7 +13,7 @@ from itertools import pairwise
 import numpy as np
 import numpy.typing as npt
 
-from studio.sim.chassis import roll_increment
+from shared.chassis import roll_increment
 
 FloatArray = npt.NDArray[np.float64]
 

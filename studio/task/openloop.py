@@ -27,7 +27,7 @@ from shared.gaiteval import coefficients, positions
 from shared.gaitfile import GaitFile, Provenance, RobotRef, SerpentoidForm, SerpentoidJoint
 from shared.robot import RobotDescription, description_hash
 from studio.errors import StudioError
-from studio.sim.chassis import virtual_chassis
+from shared.chassis import virtual_chassis
 from studio.sim.physics import SnakePhysics
 
 FloatArray = npt.NDArray[np.float64]

@@ -11,7 +11,7 @@ RUN is one of
   firmware_sim's ground truth (``telemetry.jsonl``), aligned to the bus by the measured angles.
 
 Entities: ``world/body`` (line strip through the joints, forward kinematics of the measured angles,
-``studio.sim.kinematics``), ``world/links`` (link centres), ``world/chassis`` (axes as arrows),
+``shared.kinematics``), ``world/links`` (link centres), ``world/chassis`` (axes as arrows),
 ``world/line`` and ``world/goal``, ``world/com_path``; ``joints/<bend|twist>/commanded``,
 ``.../measured`` and ``.../torque`` (one ``Scalars`` entity of all joints of a kind, sent with
 ``send_columns``); ``events`` (``TextLog``).  Timelines ``t`` (duration, s) and ``cycle``.  The
@@ -37,8 +37,8 @@ from shared.mit import MitRanges, decode_commands, decode_replies
 from shared.robot import RobotDescription, load_robot
 from studio.errors import StudioError
 from studio.extras import require
-from studio.sim.chassis import virtual_chassis
-from studio.sim.kinematics import chain_points, link_centres
+from shared.chassis import virtual_chassis
+from shared.kinematics import chain_points, link_centres
 from studio.task.config import LineFollowConfig
 from studio.task.rollout import load_rollout
 

@@ -90,7 +90,7 @@ def test_hash_is_pinned() -> None:
     # A deliberate change to a bundled description must update this pin (and invalidates every
     # gait certified for the old one): the hash is part of the contract.
     assert description_hash(load_robot("eels")) == (
-        "sha256:554812b3ac3ed9c317becbc21a117ae4096273c19a494f2fb6436c7b8eb10cc0"
+        "sha256:5515536ccfb004776fa02330d85618d5115a53faed9d3681a5fe0dd62291811f"
     )
 
 
@@ -158,7 +158,8 @@ def test_a_new_chain_is_a_new_toml_file() -> None:
     text = (ROBOTS_DIR / "seels.toml").read_text()
     head, _, joints = text.partition("[[joints]]")
     first_two = "[[joints]]" + "[[joints]]".join(joints.split("[[joints]]")[:2])
-    robot = parse_robot(head.replace("count = 11", "count = 2") + first_two)
+    head = head.replace("count = 11", "count = 2").replace("link = 5 ", "link = 0 ")
+    robot = parse_robot(head + first_two)
     assert robot.joint_names == ("pitch_00", "yaw_00")
     assert robot.position_limits()[0].shape == (2,)
 

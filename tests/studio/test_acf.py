@@ -29,7 +29,7 @@ from studio.gaits.acf import (
     windup_events,
 )
 from studio.gaits.certify import certify
-from studio.sim.kinematics import chain_points
+from shared.kinematics import chain_points
 from studio.task.openloop import universal_joint_sidewinding
 
 EELS = load_robot("eels")

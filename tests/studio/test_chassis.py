@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from shared.robot import load_robot
-from studio.sim.chassis import ChassisFrame, chassis_track, virtual_chassis
+from shared.chassis import ChassisFrame, chassis_track, virtual_chassis
 from studio.task.openloop import run_open_loop, serpentoid_sidewinding
 
 

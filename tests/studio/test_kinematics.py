@@ -1,4 +1,4 @@
-"""studio.sim.kinematics against MuJoCo's own link positions."""
+"""shared.kinematics against MuJoCo's own link positions."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from shared.robot import load_robot
-from studio.sim.kinematics import chain_points, link_centres
+from shared.kinematics import chain_points, link_centres
 from studio.sim.physics import SnakePhysics
 
 

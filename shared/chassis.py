@@ -173,6 +173,21 @@ def chassis_track(
     return origins, axes
 
 
+def chassis_heading(points: FloatArray, masses: FloatArray | None = None) -> float:
+    """Heading of a body with module positions ``points`` (module, 3), m: the yaw about world +z
+    (counter-clockwise from world x, rad, in (−π, π]) of the virtual chassis's axis 0, the long
+    axis pointing from the tail module towards the head (the first-frame convention, so a
+    heading does not depend on what the body did before), projected onto the ground.  The one
+    definition the studio measures and the robot steers by.
+
+    Raises ValueError where that axis is vertical.
+    """
+    axis = virtual_chassis(points, masses).axes[0]
+    if math.hypot(axis[0], axis[1]) < 1e-9:
+        raise ValueError("the body's long axis is vertical: no heading")
+    return math.atan2(float(axis[1]), float(axis[0]))
+
+
 def roll_increment(previous_axes: FloatArray, axes: FloatArray) -> float:
     """Rotation about the long axis from one frame to the next, rad (right-handed about axis 0)."""
     before, after, long_axis = previous_axes[2], axes[2], axes[0]
