@@ -14,13 +14,14 @@ import heapq
 import threading
 import time
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import can
 import numpy as np
 import numpy.typing as npt
 
 from firmware_sim.faults import FaultInjector
+from firmware_sim.imu import ImuErrors, ImuSim
 from firmware_sim.node import ActuatorNode
 from shared.robot import RobotDescription
 
@@ -41,11 +42,21 @@ class Plant(Protocol):
     def hold(self, joint: int, position: float) -> None: ...
 
 
+@runtime_checkable
+class BodyPlant(Protocol):
+    """A plant that knows where its links are, so an IMU can be fixed to one."""
+
+    def link_attitude(self, link: int) -> FloatArray: ...  # (w, x, y, z) in the world
+
+    def link_angular_velocity(self, link: int) -> FloatArray: ...  # rad/s, link axes
+
+
 @dataclass
 class BusCounters:
     frames: int = 0
     not_for_us: int = 0
     replies_sent: int = 0
+    imu_frames_sent: int = 0
     lost_to_bus_off: int = 0
     send_errors: int = 0
 
@@ -63,6 +74,7 @@ class FirmwareSim:
     # Listeners that see every frame read from the bus and every reply sent (a lossless tap:
     # a second socket can drop frames when its receive buffer overflows).
     taps: list[can.Listener] = field(default_factory=list)
+    imu_errors: ImuErrors = field(default_factory=ImuErrors)
 
     def __post_init__(self) -> None:
         if not self.physics_dt > 0:
@@ -77,10 +89,15 @@ class FirmwareSim:
         ]
         self._by_id = {node.can_id: index for index, node in enumerate(self.nodes)}
         self.torque = np.zeros(self.robot.n_joints)
-        self._pending: list[tuple[float, int, bytes]] = []  # delayed replies (due, seq, data)
+        # Frames held back (delayed replies, the IMU's latency): (due, seq, CAN ID, data).
+        self._pending: list[tuple[float, int, int, bytes]] = []
         self._sequence = 0
         self._frozen: dict[int, float] = {}  # encoder faults: joint -> reported position
         self._locked: dict[int, float] = {}  # locked joints: joint -> held position
+        # The IMU: on whenever the description names one and the plant has bodies.
+        self.imu: ImuSim | None = None
+        if self.robot.imu is not None and isinstance(self.plant, BodyPlant):
+            self.imu = ImuSim(self.robot.imu, self.imu_errors, self.faults)
 
     # --- frames ------------------------------------------------------------------------------
 
@@ -89,19 +106,22 @@ class FirmwareSim:
             return self._frozen[index], 0.0
         return float(self.plant.position[index]), float(self.plant.velocity[index])
 
-    def _send(self, data: bytes) -> None:
+    def _send(self, data: bytes, arbitration_id: int | None = None) -> None:
         if self.faults is not None and self.faults.bus_off(self.time):
             self.counters.lost_to_bus_off += 1
             return
         message = can.Message(
-            arbitration_id=self.robot.host_can_id,
+            arbitration_id=self.robot.host_can_id if arbitration_id is None else arbitration_id,
             data=data,
             is_extended_id=False,
             timestamp=time.time(),
         )
         try:
             self.bus.send(message)
-            self.counters.replies_sent += 1
+            if arbitration_id is None:
+                self.counters.replies_sent += 1
+            else:
+                self.counters.imu_frames_sent += 1
         except can.CanError:
             self.counters.send_errors += 1
             return
@@ -110,8 +130,8 @@ class FirmwareSim:
 
     def _flush_due(self) -> None:
         while self._pending and self._pending[0][0] <= self.time:
-            _, _, data = heapq.heappop(self._pending)
-            self._send(data)
+            _, _, can_id, data = heapq.heappop(self._pending)
+            self._send(data, None if can_id < 0 else can_id)
 
     def poll(self) -> int:
         """Handle every frame waiting on the bus now; returns how many were read."""
@@ -150,7 +170,7 @@ class FirmwareSim:
             reply, delay = altered
         if delay > 0.0:
             self._sequence += 1
-            heapq.heappush(self._pending, (self.time + delay, self._sequence, reply))
+            heapq.heappush(self._pending, (self.time + delay, self._sequence, -1, reply))
         else:
             self._send(reply)
 
@@ -179,6 +199,20 @@ class FirmwareSim:
         for index, held in self._locked.items():
             self.plant.hold(index, held)
         self.time += self.physics_dt
+        self._sample_imu()
+
+    def _sample_imu(self) -> None:
+        imu, plant = self.imu, self.plant
+        if imu is None or self.robot.imu is None or not isinstance(plant, BodyPlant):
+            return
+        if self.time + 1e-12 < imu.next_due:
+            return
+        link = self.robot.imu.link
+        frames = imu.sample(self.time, plant.link_attitude(link), plant.link_angular_velocity(link))
+        for due, can_id, data in frames:
+            self._sequence += 1
+            heapq.heappush(self._pending, (due, self._sequence, can_id, data))
+        self._flush_due()
 
     def advance(self, duration: float) -> None:
         """Lock-step: poll the bus, then one physics step, for ``duration`` seconds."""

@@ -19,6 +19,7 @@ import can
 
 from firmware_sim.bus import FirmwareSim, Plant
 from firmware_sim.faults import FaultInjector, load_faults
+from firmware_sim.imu import ImuErrors
 from firmware_sim.monitor import BusMonitor, Record
 from firmware_sim.plants import IdealPlant
 from shared import __version__
@@ -68,6 +69,42 @@ def build_parser() -> argparse.ArgumentParser:
         help="stop when the process that started this one goes away (however it ended: a "
         "killed demo or test leaves no simulated actuators running)",
     )
+    imu = parser.add_argument_group(
+        "IMU",
+        "with --plant mujoco and a description that names an IMU, its frames are always on the "
+        "bus (firmware_sim/imu.py); these set its errors",
+    )
+    defaults = ImuErrors()
+    imu.add_argument(
+        "--imu-noise",
+        type=float,
+        default=defaults.attitude_noise,
+        metavar="RAD",
+        help=f"attitude noise, 1σ per axis (default {defaults.attitude_noise:g})",
+    )
+    imu.add_argument(
+        "--imu-rate-noise",
+        type=float,
+        default=defaults.rate_noise,
+        metavar="RAD_S",
+        help=f"rate noise, 1σ (default {defaults.rate_noise:g})",
+    )
+    imu.add_argument(
+        "--imu-bias-walk",
+        type=float,
+        default=defaults.bias_walk,
+        metavar="RAD_S_SQRT_S",
+        help=f"yaw gyro bias random walk per √s (default {defaults.bias_walk:g}); "
+        "the attitude's yaw drifts by its integral",
+    )
+    imu.add_argument(
+        "--imu-latency",
+        type=float,
+        default=defaults.latency,
+        metavar="S",
+        help=f"measurement to bus (default {defaults.latency:g})",
+    )
+    imu.add_argument("--imu-seed", type=int, default=0, help="seed of its errors (default 0)")
     parser.add_argument(
         "--physics-hz",
         type=float,
@@ -139,6 +176,19 @@ def _setup(
     return robot, faults, plant, dt
 
 
+def _imu_errors(args: argparse.Namespace) -> ImuErrors:
+    try:
+        return ImuErrors(
+            attitude_noise=args.imu_noise,
+            rate_noise=args.imu_rate_noise,
+            bias_walk=args.imu_bias_walk,
+            latency=args.imu_latency,
+            seed=args.imu_seed,
+        )
+    except ValueError as exc:
+        raise SnakegaitError(str(exc)) from exc
+
+
 def _print_summary(robot: RobotDescription, sim: FirmwareSim) -> None:
     for joint, node in zip(robot.joints, sim.nodes, strict=True):
         n = node.counters
@@ -168,6 +218,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         robot, faults, plant, dt = _setup(args)
+        imu_errors = _imu_errors(args)
     except (SnakegaitError, ImportError) as exc:
         print(f"snakegait-fwsim: {exc}", file=sys.stderr)
         return 2
@@ -186,7 +237,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
-    sim = FirmwareSim(robot, bus, plant, physics_dt=dt, faults=faults)
+    sim = FirmwareSim(robot, bus, plant, physics_dt=dt, faults=faults, imu_errors=imu_errors)
     monitor_file = telemetry = None
     try:
         if args.monitor:

@@ -37,6 +37,12 @@ byte = 3
 kind = "bus_off"               # the whole simulated bus side neither receives nor sends
 start = 1.0
 duration = 0.5
+
+[[fault]]
+kind = "imu"                   # the IMU (firmware_sim/imu.py) misbehaves from `start` s on
+mode = "silent"                # silent | stuck (repeats its last frames) | nan | non_unit |
+start = 8.0                    #   spin (an impossible rate) | wrong_id (sends on `wrong_id`)
+duration = 2.0                 # s (default: until the end)
 ```
 """
 
@@ -121,8 +127,19 @@ class BusOff(BaseModel):
     duration: Seconds
 
 
+class ImuFault(BaseModel):
+    model_config = _CONFIG
+    kind: Literal["imu"]
+    mode: Literal["silent", "stuck", "nan", "non_unit", "spin", "wrong_id"]
+    start: Seconds = 0.0
+    duration: Seconds | None = None  # None: until the end
+    wrong_id: Annotated[int, Field(ge=1, le=0x7FE)] = 0x300  # its frames' ID (mode wrong_id)
+
+
+ImuMode = Literal["silent", "stuck", "nan", "non_unit", "spin", "wrong_id"]
+
 Fault = Annotated[
-    DropReplies | DelayReplies | Dead | Stuck | WrongId | Corrupt | BusOff,
+    DropReplies | DelayReplies | Dead | Stuck | WrongId | Corrupt | BusOff | ImuFault,
     Field(discriminator="kind"),
 ]
 
@@ -184,6 +201,17 @@ class FaultInjector:
             if isinstance(f, Stuck) and _applies(f.nodes, can_id) and now >= f.after:
                 return f.mode
         return None
+
+    def imu(self, now: float) -> tuple[ImuMode | None, int]:
+        """The IMU's fault mode at ``now`` (None: healthy) and the ID a wrong-ID fault uses."""
+        for f in self.faults.fault:
+            if (
+                isinstance(f, ImuFault)
+                and f.start <= now
+                and (f.duration is None or now < f.start + f.duration)
+            ):
+                return f.mode, f.wrong_id
+        return None, 0
 
     def reply(self, can_id: int, data: bytes, now: float) -> tuple[bytes, float] | None:
         """The reply as it leaves the node (possibly altered) and its delay, or None if dropped."""

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import ctypes
+import math
 import os
 import signal
 import sys
@@ -79,6 +80,24 @@ def build_parser() -> argparse.ArgumentParser:
         help="µs to busy-wait before each deadline instead of sleeping, at most a fifth of the "
         "period (default 1000): trades that much CPU for on-time cycles",
     )
+    steer = run.add_argument_group(
+        "steering",
+        "a gait with a steering block (schema 2) on a robot with an IMU steers on heading by "
+        "default: it holds the gait's line, as the chassis heading was at arming",
+    )
+    steer.add_argument(
+        "--heading",
+        type=float,
+        default=0.0,
+        metavar="DEG",
+        help="travel this many degrees counter-clockwise of the gait's line (default 0: the "
+        "line itself)",
+    )
+    steer.add_argument(
+        "--no-steer",
+        action="store_true",
+        help="run the formula open-loop (refused for a gait that requires steering)",
+    )
     span = run.add_mutually_exclusive_group()
     span.add_argument("--duration", type=float, help="seconds of RUNNING (default: the gait's)")
     span.add_argument("--cycles", type=int, help="control cycles of RUNNING instead of seconds")
@@ -129,10 +148,33 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
+def steering_line(gait: GaitFile, robot: RobotDescription, config: ExecutorConfig) -> str:
+    """How this run will steer, in one line; raises ExecutorConfigError where it cannot run."""
+    block = gait.steering
+    if block is None:
+        return "open-loop (the gait has no steering block)"
+    if block.required and (not config.steer or robot.imu is None):
+        why = "--no-steer" if not config.steer else f"{robot.name} has no IMU"
+        raise ExecutorConfigError(f"gait {gait.gait_id} requires steering, and {why}")
+    if not config.steer:
+        return "open-loop (--no-steer)"
+    if robot.imu is None:
+        return f"open-loop ({robot.name} names no IMU)"
+    return (
+        f"steering on heading: the gait's line {math.degrees(config.heading_offset):+.1f}°, "
+        f"|u| ≤ {block.u_max:g}, IMU on link {robot.imu.link} (CAN {robot.imu.can_id:#x})"
+    )
+
+
 def run_gait(args: argparse.Namespace) -> int:
     """``run``: verify, open the bus, arm, run; signals end it gracefully, twice immediately."""
     robot = load_robot(args.robot)
-    config = ExecutorConfig(rate_hz=args.rate_hz, spin=args.spin_us * 1e-6)
+    config = ExecutorConfig(
+        rate_hz=args.rate_hz,
+        spin=args.spin_us * 1e-6,
+        steer=not args.no_steer,
+        heading_offset=math.radians(args.heading),
+    )
     if config.rate_hz is not None and config.rate_hz != robot.control.command_rate_hz:
         raise ExecutorConfigError(
             f"--rate-hz {config.rate_hz:g}: {robot.name}'s gaits are certified at "
@@ -141,6 +183,7 @@ def run_gait(args: argparse.Namespace) -> int:
         )
     report = verify_gait_file(args.gait, args.keys, robot)  # before the bus is even opened
     print(report.summary().splitlines()[0], flush=True)
+    print(f"snakegait-onboard: {steering_line(report.gait, robot, config)}", flush=True)
     record = RunRecord(args.log_dir) if args.log_dir else None
     if record is not None and (line := record.check(args.acknowledge_fault)) is not None:
         print(f"snakegait-onboard: {line}", flush=True)

@@ -19,8 +19,17 @@ the run ends with the reason.  Every exception that leaves the loop (a bus error
 of a period): a stall of the executor's own process sends nothing, and the late cycles right
 after it drain before the nodes could answer, so a stall shows as overruns (``overrun`` events
 with their lateness), not as silence.
-Events reach ``on_event`` typed: ``(kind, line)`` with kind ``lifecycle``, ``guard`` or
-``overrun``.  Units: rad, rad/s, s.
+With a steering block in the gait and an IMU in the description (and ``steer`` left on), the
+cycle also reads the IMU's frames (``onboard.heading``: garbage rejected with an event, never fed
+on), computes the virtual chassis heading from the measured joints and the IMU link's attitude,
+and steers through ``onboard.steering.Steerer`` (the studio's replay runs the same path): the
+reference is the gait's line, taken at arming from the first accepted sample, turned by
+``heading_offset``.  No heading at arming, or none for the IMU's ``stale_cycles`` while
+RUNNING: the gait runs on open-loop with an event, or, when the gait requires steering, the run
+takes the safe stop.
+
+Events reach ``on_event`` typed: ``(kind, line)`` with kind ``lifecycle``, ``guard``,
+``overrun`` or ``steering``.  Units: rad, rad/s, s.
 """
 
 from __future__ import annotations
@@ -44,7 +53,9 @@ from onboard.guards import (
     tracking_error,
     twist_windup,
 )
+from onboard.heading import ChassisHeading, ImuReceiver
 from onboard.schedule import DONE, RAMP_OUT, RUNNING, PhaseStepper, RampWindows, schedule_target
+from onboard.steering import Steerer
 from shared.errors import SnakegaitError
 from shared.gaiteval import GaitClock, coefficients
 from shared.gaitfile import GaitFile
@@ -56,6 +67,7 @@ from shared.mit import (
     decode_replies,
 )
 from shared.robot import RobotDescription
+from shared.steering import TaperShape
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -98,6 +110,10 @@ class ExecutorConfig:
     reply_tolerance: float = 0.2  # rad beyond the hard stops a reply may claim before it's insane
     gc_slack: float = 0.004  # s left before a deadline that is worth a young-generation collect
     start_history: int = 8192  # cycle start times kept for the loop statistics (a ring)
+    # Steer a gait that has a steering block (False: run its formula open-loop, as --no-steer).
+    steer: bool = True
+    # rad: the direction to hold, counter-clockwise from the gait's line as it is at arming.
+    heading_offset: float = 0.0
 
     def __post_init__(self) -> None:
         if self.rate_hz is not None and not (math.isfinite(self.rate_hz) and self.rate_hz > 0):
@@ -112,6 +128,8 @@ class ExecutorConfig:
             )
         if self.start_history < 2:
             raise ExecutorConfigError(f"start_history must be ≥ 2, got {self.start_history}")
+        if not math.isfinite(self.heading_offset):
+            raise ExecutorConfigError(f"heading_offset must be finite, got {self.heading_offset}")
 
     def period_spin(self, rate_hz: float) -> float:
         """s actually spun before each deadline at ``rate_hz``: ``spin``, at most ``spin_share``
@@ -134,6 +152,8 @@ class Stats:
     overruns: int = 0
     clamps: int = 0
     wrong_id_replies: int = 0
+    imu_accepted: int = 0
+    imu_rejected: int = 0
     worst_lateness: float = 0.0  # s
 
 
@@ -201,6 +221,101 @@ class Executor:
             can.Message(arbitration_id=can_id, data=bytes(8), is_extended_id=False)
             for can_id in self.robot.can_ids()
         ]
+        self._setup_steering()
+
+    # --- steering ----------------------------------------------------------------------------
+
+    def _setup_steering(self) -> None:
+        """The steering path, when the gait has a block, the robot an IMU and ``steer`` is on."""
+        block, imu = self.gait.steering, self.robot.imu
+        self.u, self.u_dot = 0.0, 0.0
+        self.steerer: Steerer | None = None
+        self.imu_receiver: ImuReceiver | None = None
+        if block is None:
+            return
+        if block.required and not self.config.steer:
+            raise ExecutorConfigError(
+                f"gait {self.gait.gait_id} requires steering: it does not run open-loop"
+            )
+        if imu is None:
+            if block.required:
+                raise ExecutorConfigError(
+                    f"gait {self.gait.gait_id} requires steering; {self.robot.name} has no IMU"
+                )
+            return
+        if not self.config.steer:
+            return
+        self.imu_receiver = ImuReceiver(imu)
+        self.chassis = ChassisHeading(self.robot)
+        self.taper = TaperShape.of(block)
+        self.steerer = Steerer(
+            block,
+            self.dt,
+            imu.stale_cycles,
+            on_event=lambda text: self._event("steering", text),
+        )
+        self._rejecting = False
+
+    def _feed_imu(self, arbitration_id: int, data: bytes) -> None:
+        receiver = self.imu_receiver
+        if receiver is None:
+            return
+        reason = receiver.feed(arbitration_id, data)
+        if reason is not None:
+            self.stats.imu_rejected += 1
+            if not self._rejecting:  # one event per streak of rejected samples
+                self._event("steering", f"IMU sample rejected: {reason}")
+            self._rejecting = True
+        elif receiver.last_reason is None and self._rejecting and receiver.accepted:
+            self._rejecting = False
+            self._event("steering", "IMU samples accepted again")
+
+    def _heading(self) -> float | None:
+        """This cycle's chassis heading, from the newest accepted IMU sample (None: none new)."""
+        if self.imu_receiver is None:
+            return None
+        attitude = self.imu_receiver.take()
+        if attitude is None:
+            return None
+        self.stats.imu_accepted += 1
+        try:
+            return self.chassis(self.measured, attitude)
+        except ValueError:  # the chassis stands on end: no heading this cycle
+            return None
+
+    def _take_reference(self) -> None:
+        """Arming: the gait's line from the heading at rest, or no steering (with an event)."""
+        steerer = self.steerer
+        if steerer is None:
+            return
+        heading = self._heading()
+        if heading is None:
+            if steerer.steering.required:
+                raise FaultError("arming: no IMU sample, and the gait requires steering")
+            self._event("steering", "no IMU sample at arming: the gait runs open-loop")
+            self.steerer = None
+            return
+        steerer.hold_line(heading, self.config.heading_offset)
+        self._event(
+            "steering",
+            f"holding the gait's line: reference {math.degrees(steerer.reference or 0.0):+.1f}° "
+            f"(chassis {math.degrees(heading):+.1f}° at arming)",
+        )
+
+    def _steer(
+        self, phi: FloatArray, phi_dot: FloatArray, phase: State
+    ) -> tuple[FloatArray, FloatArray]:
+        steerer = self.steerer
+        if steerer is None:
+            return phi, phi_dot
+        heading = self._heading()
+        self.u, self.u_dot = steerer.update(phase.value, heading)
+        if steerer.let_go and steerer.steering.required:
+            raise FaultError(
+                f"no accepted IMU sample for {steerer.missing} cycles, and the gait requires "
+                "steering"
+            )
+        return self.taper.targets(phi, phi_dot, self.coefficients.offset, self.u, self.u_dot)
 
     # --- bus ---------------------------------------------------------------------------------
 
@@ -239,6 +354,8 @@ class Executor:
             if sink is not None:
                 sink(message.timestamp, message.arbitration_id, bytes(message.data), True)
             if message.arbitration_id != host or len(message.data) != 6:
+                if self.imu_receiver is not None and self.imu_receiver.owns(message.arbitration_id):
+                    self._feed_imu(message.arbitration_id, bytes(message.data))
                 continue
             index = self.index_of.get(message.data[0])
             if index is None:
@@ -285,8 +402,10 @@ class Executor:
         self._send_special(ENTER_MOTOR_MODE)
         heard = np.zeros(self.robot.n_joints, dtype=bool)
         deadline = self.clock() + self.config.arm_timeout
-        while not heard.all():
+        while not heard.all() or self._imu_owed():
             if self.clock() > deadline:
+                if heard.all():
+                    break  # every node answered; the IMU did not (_take_reference says so)
                 silent = [self.robot.joints[i].name for i in np.flatnonzero(~heard)]
                 raise FaultError(f"arming: no reply from {', '.join(silent)}")
             if self.wait is not None:
@@ -304,10 +423,16 @@ class Executor:
             )
         self.command = inside
         self._ramp_start = np.array(inside)
+        self._take_reference()
         self._transition(State.ARMED, "every node answered")
 
+    def _imu_owed(self) -> bool:
+        """Arming waits for an accepted IMU sample too, when the run steers."""
+        receiver = self.imu_receiver
+        return self.steerer is not None and receiver is not None and receiver.accepted == 0
+
     def _target(self, t_ramp: float, t_gait: float, phase: State) -> tuple[FloatArray, FloatArray]:
-        phi, phi_dot = self.gait_clock(t_gait)
+        phi, phi_dot = self._steer(*self.gait_clock(t_gait), phase)
         return schedule_target(
             phase.value,
             phi,

@@ -1,111 +1,129 @@
-"""Steering a periodic gait on heading: the shape a steering input acts through, and the slow
-heading controller — pure functions and one small state machine, shared by the studio's steered
-replay and (next) the executor, as ``onboard.schedule`` is.
+"""Steering a certified gait on heading: the slow heading controller and the one steering path
+that the executor and the studio's steered replay both run (as they share ``onboard.schedule``).
 
 Why: on flat isotropic ground an open-loop formula's heading is neutral — whatever its ramp-in
 left, drifting with 0.025 rad of its coefficients or 10 % of the friction — so a formula cannot
-hold a line.  A steering input ``u`` (dimensionless, ``|u| ≤ u_max``, ``|u̇| ≤ u_rate_max`` per
-s) changes the set-points through a per-joint **amplitude taper**: each joint's oscillation
-about its offset is scaled by ``1 + u·s_n``, with ``s_n`` running linearly from −1 at the head
-to +1 at the tail on the bends and 0 on the twists (Locomotion Reduction, Xiao et al. 2015: a
-steering law substituted into a basis gait).  Measured on the searched EELS formula it turns
-the robot monotonically in ``u`` (−1.8 … +0.3 °/s for u = −0.2 … +0.2), where constant offsets
-on the bends or twists turn it non-monotonically.
+hold a line.  A gait file's steering block (schema v2) declares an input u that tapers the
+swings of the joints (``shared.steering``); this module closes one slow loop through it.
 
-The controller closes one slow loop: the heading error averaged over one gait period (so the
-gait's own wobble does not enter), PI with anti-windup (the integral stops while the output is
-saturated), the output limited to ``±u_max`` and its rate to ``u_rate_max``.  Units: rad, s.
+:class:`HeadingController`: the heading error (reference − chassis heading − travel angle)
+averaged over one gait period (the gait's own wobble does not enter), PI with anti-windup (the
+integral stops while the request is saturated), the request limited to ±u_max.
+
+:class:`Steerer`, cycle by cycle, by phase: RAMP_IN keeps u at 0; RUNNING steers while headings
+arrive; a heading missing for ``stale_cycles`` cycles in a row lets go (u held until then, then
+shaped to 0 within the certified rate and acceleration, the gait running open-loop on; it takes
+control again when headings come back); RAMP_OUT holds u.  Every u it returns comes through
+:class:`~shared.steering.InputShaper`, so it is admissible for the certificate.  Units: rad, s.
 """
 
 from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-import numpy as np
-import numpy.typing as npt
+from shared.gaitfile import Steering
+from shared.steering import InputShaper, wrap_angle
 
-FloatArray = npt.NDArray[np.float64]
-
-
-def wrap_angle(angle: float) -> float:
-    """``angle`` in [−π, π) rad."""
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
-
-
-def amplitude_taper(kinds: Sequence[str]) -> FloatArray:
-    """Per joint, the taper ``s_n``: linear from −1 (first bend) to +1 (last bend), 0 on every
-    twist; (joint,).  A chain with one bend gets 0 there (no taper to lean on)."""
-    kinds = list(kinds)
-    bends = [j for j, kind in enumerate(kinds) if kind == "bend"]
-    weights = np.zeros(len(kinds))
-    if len(bends) > 1:
-        weights[bends] = np.linspace(-1.0, 1.0, len(bends))
-    return weights
-
-
-def steer_targets(
-    phi: FloatArray,
-    phi_dot: FloatArray,
-    offset: FloatArray,
-    taper: FloatArray,
-    u: float,
-    u_dot: float = 0.0,
-) -> tuple[FloatArray, FloatArray]:
-    """The gait's set-point and rate (joint,) under steering input ``u`` (rate ``u_dot``, 1/s):
-    ``β + (1 + u·s)(φ − β)`` and its time derivative.  ``offset`` is β, each joint's DC term."""
-    gain = 1.0 + u * taper
-    swing = phi - offset
-    return offset + gain * swing, gain * phi_dot + u_dot * taper * swing
-
-
-@dataclass(frozen=True)
-class SteeringGains:
-    """The heading controller's settings."""
-
-    kp: float  # u per rad of period-averaged heading error
-    ki: float  # u per rad·s of integrated error
-    u_max: float  # |u| bound (the certified envelope)
-    u_rate_max: float  # |u̇| bound, 1/s
-    period: float  # s: the gait period the error is averaged over
-
-    def __post_init__(self) -> None:
-        values = (self.kp, self.ki, self.u_max, self.u_rate_max, self.period)
-        if not all(math.isfinite(v) and v >= 0 for v in values):
-            raise ValueError(f"steering gains must be finite and ≥ 0, got {self}")
-        if self.period <= 0 or self.u_rate_max <= 0:
-            raise ValueError("steering period and u_rate_max must be positive")
+RAMP_IN, RUNNING, RAMP_OUT = "RAMP_IN", "RUNNING", "RAMP_OUT"
 
 
 @dataclass
 class HeadingController:
-    """Period-averaged heading error → u, PI with anti-windup, limited in value and rate.
+    """Period-averaged heading error → requested u (PI, anti-windup, |u| ≤ u_max).
 
-    Call :meth:`update` once per command cycle with the heading error (reference − measured,
-    rad, wrapped) and the cycle's dt; it returns (u, u̇)."""
+    :meth:`update` takes the heading error (rad, wrapped) once per command cycle of ``dt`` s."""
 
-    gains: SteeringGains
-    u: float = 0.0
+    kp: float  # u per rad
+    ki: float  # u per rad·s
+    u_max: float
+    period: float  # s averaged over
     integral: float = 0.0  # rad·s
     _window: deque[float] = field(default_factory=deque)
     _sum: float = 0.0
 
-    def update(self, error: float, dt: float) -> tuple[float, float]:
-        g = self.gains
+    def __post_init__(self) -> None:
+        values = (self.kp, self.ki, self.u_max, self.period)
+        if not all(math.isfinite(v) and v >= 0 for v in values) or self.period <= 0:
+            raise ValueError(f"controller settings must be finite, ≥ 0, period > 0: {self}")
+
+    @classmethod
+    def of(cls, steering: Steering) -> HeadingController:
+        return cls(steering.kp, steering.ki, steering.u_max, steering.period)
+
+    def reset(self) -> None:
+        self.integral, self._sum = 0.0, 0.0
+        self._window.clear()
+
+    def update(self, error: float, dt: float) -> float:
         self._window.append(error)
         self._sum += error
-        if len(self._window) > max(1, round(g.period / dt)):
+        if len(self._window) > max(1, round(self.period / dt)):
             self._sum -= self._window.popleft()
         mean = self._sum / len(self._window)
-        wanted = g.kp * mean + g.ki * self.integral
-        saturated = abs(wanted) >= g.u_max and math.copysign(1.0, wanted) == math.copysign(
-            1.0, mean
-        )
-        if not saturated:  # anti-windup: no integration while pushing against the limit
+        wanted = self.kp * mean + self.ki * self.integral
+        pushing = abs(wanted) >= self.u_max and (wanted > 0) == (mean > 0)
+        if not pushing:  # anti-windup: no integration while pushing against the limit
             self.integral += mean * dt
-        wanted = max(-g.u_max, min(g.u_max, g.kp * mean + g.ki * self.integral))
-        step = max(-g.u_rate_max * dt, min(g.u_rate_max * dt, wanted - self.u))
-        self.u += step
-        return self.u, step / dt
+        wanted = self.kp * mean + self.ki * self.integral
+        return max(-self.u_max, min(self.u_max, wanted))
+
+
+@dataclass
+class Steerer:
+    """The steering path of one run: heading (or None) in, admissible (u, u̇) out."""
+
+    steering: Steering
+    dt: float  # s, the command period
+    stale_cycles: int  # cycles without a heading before letting go
+    reference: float | None = None  # rad: heading the chassis + travel angle is held on
+    on_event: object = None  # callable(str) told when steering lets go or takes over again
+    missing: int = 0
+    let_go: bool = False
+    error: float = math.nan  # rad, the last heading error (reference − heading − α)
+    controller: HeadingController = field(init=False)
+    shaper: InputShaper = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.controller = HeadingController.of(self.steering)
+        self.shaper = InputShaper.of(self.steering)
+
+    def hold_line(self, heading_at_arming: float, offset: float = 0.0) -> None:
+        """Reference: the gait's line (its ``line_heading`` from the chassis heading measured
+        at arming), turned by ``offset`` rad (an operator's heading relative to the line)."""
+        self.reference = wrap_angle(heading_at_arming + self.steering.line_heading + offset)
+
+    def turn(self, change: float) -> None:
+        """Move the reference by ``change`` rad (a commanded heading change)."""
+        if self.reference is None:
+            raise RuntimeError("no reference to turn: hold_line first")
+        self.reference = wrap_angle(self.reference + change)
+
+    def _tell(self, text: str) -> None:
+        if callable(self.on_event):
+            self.on_event(text)
+
+    def update(self, phase: str, heading: float | None) -> tuple[float, float]:
+        """One cycle in ``phase`` with this cycle's chassis heading (None: none accepted)."""
+        shaper = self.shaper
+        if phase == RAMP_IN or self.reference is None:
+            return shaper.step(0.0, self.dt)
+        if phase != RUNNING:  # RAMP_OUT: hold what it has
+            return shaper.step(shaper.u, self.dt)
+        if heading is None:
+            self.missing += 1
+            if self.missing >= self.stale_cycles and not self.let_go:
+                self.let_go = True
+                self._tell(
+                    f"no heading for {self.missing} cycles: steering lets go (u "
+                    f"{shaper.u:+.3f} → 0 within the certified rate), the gait runs open-loop"
+                )
+            return shaper.step(0.0 if self.let_go else shaper.u, self.dt)
+        if self.let_go:
+            self._tell(f"heading back after {self.missing} cycles: steering takes over again")
+            self.let_go = False
+            self.controller.reset()
+        self.missing = 0
+        self.error = wrap_angle(self.reference - heading - self.steering.travel_angle)
+        return shaper.step(self.controller.update(self.error, self.dt), self.dt)

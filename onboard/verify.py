@@ -12,7 +12,9 @@ The order matters and is the contract (``snakegait-onboard verify`` and the star
 4. robot: its robot name and description hash match the description the daemon drives;
 5. certificate: present, and its claimed bounds are no smaller than the bounds re-derived here
    from the coefficients with the shared proved bounds (``shared.gaiteval.gait_bounds``: the
-   analytic ones, tightened by sampling one period when the gait has an exact period);
+   analytic ones, tightened by sampling one period when the gait has an exact period; for a
+   gait with a steering block, those of every admissible steering input,
+   ``shared.steering.envelope_bounds``); a gait that requires steering needs an IMU;
 6. limits: the re-derived bounds fit inside the robot's envelope (limits less margins; twist
    within ±(2π − margin)) and the set-point rate limit;
 7. span: the certificate's closed-loop replay covered the whole run the file asks for (a gait
@@ -29,11 +31,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from shared.errors import GaitFileError, SignatureError, SnakegaitError
-from shared.gaiteval import GaitBounds, coefficients, gait_bounds
+from shared.gaiteval import GaitBounds
 from shared.gaitfile import Certificate, GaitFile
 from shared.gaitsig import verify_gait
 from shared.minisign import Verified, load_revoked, load_trusted_keys
 from shared.robot import RobotDescription
+from shared.steering import envelope_bounds
 
 MAX_GAIT_BYTES = 1024 * 1024  # a K = 256, 20-joint gait is ~1 MB of JSON at most
 _SLACK = 1e-9  # rad, rad/s: float noise between the studio's and the robot's arithmetic
@@ -88,8 +91,11 @@ def verify_gait_file(
             f"{path}: its certificate's replay covered {span:.2f} s of gait, but the file runs "
             f"{gait.duration:.2f} s; certify it over its whole duration"
         )
-    c = coefficients(gait)
-    derived = gait_bounds(c)
+    if gait.steering is not None and gait.steering.required and robot.imu is None:
+        raise VerifyError(
+            f"{path}: the gait requires steering on heading, and robot {robot.name} names no IMU"
+        )
+    derived = envelope_bounds(gait, robot.control.command_rate_hz)
     _check_claims(path, certificate, derived)
     _check_limits(path, robot, derived)
     return VerifiedGaitReport(gait=gait, signature=verified.signature, bounds=derived)

@@ -95,8 +95,7 @@ def build_imu_dbc(robot: RobotDescription) -> str:
     for k, axis in enumerate("wxyz"):
         start = _motorola_start(k * q_bits)
         lines.append(
-            f" SG_ Q_{axis} : {start}|{q_bits}@0- ({q_factor!r},0) [{-q_top!r}|{q_top!r}] "
-            '"" Host'
+            f' SG_ Q_{axis} : {start}|{q_bits}@0- ({q_factor!r},0) [{-q_top!r}|{q_top!r}] "" Host'
         )
     seq_start = _motorola_start(4 * q_bits)
     lines.append(f' SG_ Seq : {seq_start}|{imu.SEQ_BITS_ORIENTATION}@0+ (1,0) [0|15] "" Host')

@@ -29,7 +29,9 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 from shared.errors import GaitFileError, one_line
 from shared.robot import RobotDescription, description_hash
 
-GAIT_SCHEMA_VERSION = 1
+GAIT_SCHEMA_VERSION = (
+    2  # 2 adds the optional steering block; version 1 files load and run as before
+)
 MAX_COMPONENTS = 256  # sines per joint: K beyond this is not a "small formula" any more
 SCHEMA_PATH = Path(__file__).resolve().parent / "gait.schema.json"
 
@@ -175,12 +177,64 @@ class Provenance(BaseModel):
     note: str = ""
 
 
-class GaitFile(BaseModel):
-    """A whole gait file (schema version 1)."""
+class TurnPoint(BaseModel):
+    """One point of a steering calibration: the gait held at a constant u."""
 
     model_config = _CONFIG
 
-    schema_version: Literal[1]
+    u: float  # steering input
+    turn_rate: float  # rad/s of virtual chassis heading, counter-clockwise positive
+    speed: float  # m/s of the chassis origin
+
+
+class Steering(BaseModel):
+    """Schema v2: the steering input u the executor may apply, and how it applies it.
+
+    Each joint's swing about its offset is scaled by ``1 + u·taper_positive`` for u ≥ 0 and
+    ``1 + u·taper_negative`` for u < 0 (``shared.steering``): one taper for both signs is a
+    symmetric taper; a taper that only ever shrinks (gain ≤ 1) needs no rate headroom.  u obeys
+    |u| ≤ u_max, |u̇| ≤ u_rate_max, |ü| ≤ u_accel_max, and the certificate's bounds hold for
+    every such u(t).  The controller holds the chassis heading plus ``travel_angle`` on the
+    reference, by default the gait's line: ``line_heading`` from the chassis heading measured
+    at arming.
+    """
+
+    model_config = _CONFIG
+
+    shape: Literal["amplitude_taper"]
+    taper_positive: Annotated[tuple[float, ...], Field(min_length=1)]  # per joint
+    taper_negative: Annotated[tuple[float, ...], Field(min_length=1)]  # per joint
+    u_max: Annotated[float, Field(gt=0.0, le=1.0)]
+    u_rate_max: Positive  # 1/s
+    u_accel_max: Positive  # 1/s²
+    kp: NonNegative  # u per rad of period-averaged heading error
+    ki: NonNegative  # u per rad·s of integrated error
+    period: Positive  # s the heading error is averaged over (the gait's period)
+    travel_angle: Angle  # rad: direction of travel minus chassis heading
+    line_heading: Angle  # rad: the gait's line minus the chassis heading at arming
+    required: bool = False  # True: no heading, no run (safe stop) instead of open-loop
+    calibration: tuple[TurnPoint, ...] = ()
+
+    @model_validator(mode="after")
+    def _gains_stay_positive(self) -> Self:
+        for name in ("taper_positive", "taper_negative"):
+            worst = max(abs(t) for t in getattr(self, name))
+            if self.u_max * worst >= 1.0:
+                raise ValueError(
+                    f"{name}: u_max·|taper| reaches {self.u_max * worst:.3f}; it must stay "
+                    "below 1 (a joint's swing would vanish or flip)"
+                )
+        if len(self.taper_positive) != len(self.taper_negative):
+            raise ValueError("taper_positive and taper_negative differ in length")
+        return self
+
+
+class GaitFile(BaseModel):
+    """A whole gait file (schema version 2; version 1 has no steering block)."""
+
+    model_config = _CONFIG
+
+    schema_version: Literal[1, 2]
     gait_id: GaitId
     robot: RobotRef
     form: GaitForm
@@ -189,6 +243,7 @@ class GaitFile(BaseModel):
     ramp_out: NonNegative  # s from the gait to the zero pose
     certificate: Certificate | None = None
     provenance: Provenance
+    steering: Steering | None = None  # schema 2 only; None: the gait runs open-loop
 
     @property
     def certified_span(self) -> float | None:
@@ -208,6 +263,13 @@ class GaitFile(BaseModel):
             bounded = tuple(b.joint for b in self.certificate.bounds)
             if bounded != names:
                 raise ValueError("certificate.bounds: joints differ from form.joints")
+        if self.steering is not None:
+            if self.schema_version < 2:
+                raise ValueError("steering: a steering block needs schema_version 2")
+            if len(self.steering.taper_positive) != len(names):
+                raise ValueError(
+                    f"steering: {len(self.steering.taper_positive)} tapers for {len(names)} joints"
+                )
         residuals = tuple(r.joint for r in self.provenance.fit_residuals)
         if residuals and residuals != names:
             raise ValueError("provenance.fit_residuals: joints differ from form.joints")
@@ -244,8 +306,12 @@ def load_gait(path: str | Path) -> GaitFile:
 
 
 def dump_gait(gait: GaitFile) -> str:
-    """The canonical text of a gait file: indented JSON with a trailing newline."""
-    return json.dumps(gait.model_dump(mode="json"), indent=2, allow_nan=False) + "\n"
+    """The canonical text of a gait file: indented JSON with a trailing newline.  A gait
+    without steering has no ``steering`` key, so a version 1 file stays a version 1 file."""
+    data = gait.model_dump(mode="json")
+    if data.get("steering") is None:
+        data.pop("steering", None)
+    return json.dumps(data, indent=2, allow_nan=False) + "\n"
 
 
 def save_gait(gait: GaitFile, path: str | Path) -> None:

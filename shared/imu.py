@@ -13,7 +13,8 @@ Angular rate (ID ``can_id + 1``): the link's angular velocity in its own axes, r
 
 Quaternion components are signed (two's complement) codes of ``1/16383``: ±1 is ±16383.  Each
 component saturates at ±1, but a quaternion's norm is not forced: a sensor that sends a non-unit
-one (half of a unit quaternion, or all four at 1) is seen by the receiver to be sending garbage.  Rates
+one (half of a unit quaternion, or all four at 1) is seen by the receiver to be sending
+garbage.  Rates
 are signed codes of 0.001 rad/s (±32.767 rad/s).  The most negative code of every signed field
 (−16384, −32768) means **not available** and decodes to NaN, as a sensor reports a failed
 measurement (the automotive convention), so NaN has a wire form.  ``seq`` counts samples (the
@@ -57,10 +58,10 @@ class ImuSample:
 
 def _signed_code(value: float, scale: float, bits: int) -> int:
     """Nearest signed code of ``value·scale``, saturated to the valid codes; NaN → not-available."""
-    na = -(2 ** (bits - 1))
+    na: int = -(1 << (bits - 1))
     if math.isnan(value):
         return na
-    top = 2 ** (bits - 1) - 1
+    top: int = (1 << (bits - 1)) - 1
     return int(max(-top, min(top, math.floor(value * scale + 0.5))))
 
 

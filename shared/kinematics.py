@@ -65,6 +65,30 @@ def chain_points(
     return np.stack(points, axis=1)
 
 
+def link_frames(robot: RobotDescription, joints: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Every link's centre (time, links, 3) and world-from-link rotation (time, links, 3, 3) for
+    ``joints`` (time, joint) rad, with the head at the origin along +x: the chain of
+    :func:`chain_points` (the same products, in the same order)."""
+    joints = np.atleast_2d(np.asarray(joints, dtype=np.float64))
+    steps = joints.shape[0]
+    position = np.zeros((steps, 3))
+    rotation = np.tile(np.eye(3), (steps, 1, 1))
+    length = robot.links.length
+    by_assembly: dict[int, list[int]] = {}
+    for index, joint in enumerate(robot.joints):
+        by_assembly.setdefault(joint.assembly, []).append(index)
+    centres, rotations = [], []
+    for link in range(robot.links.count):
+        step = length * rotation[:, :, 0]
+        centres.append(position + 0.5 * step)
+        rotations.append(rotation)
+        position = position + step
+        for index in by_assembly.get(link, []):
+            axis = np.asarray(robot.joints[index].axis, dtype=np.float64)
+            rotation = rotation @ _axis_rotation(axis, joints[:, index])
+    return np.stack(centres, axis=1), np.stack(rotations, axis=1)
+
+
 def link_centres(points: FloatArray) -> FloatArray:
     """Midpoints of the links, (time, links, 3), from :func:`chain_points`."""
     return 0.5 * (points[:, :-1] + points[:, 1:])

@@ -54,6 +54,13 @@ class MujocoPlant:
                 for k in range(robot.links.count)
             ]
         )
+        self._bodies = np.array(
+            [
+                mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, f"link_{k:02d}")
+                for k in range(robot.links.count)
+            ]
+        )
+        self._velocity = np.zeros(6)
         mujoco.mj_forward(self.model, self.data)
         self._substeps_left = 0.0
 
@@ -77,6 +84,18 @@ class MujocoPlant:
         if steps:
             mujoco.mj_step(self.model, self.data, nstep=steps)
             self._substeps_left -= steps
+
+    def link_attitude(self, link: int) -> FloatArray:
+        """World attitude of link ``link`` (w, x, y, z): what an IMU fixed to it senses."""
+        return np.array(self.data.xquat[self._bodies[link]])
+
+    def link_angular_velocity(self, link: int) -> FloatArray:
+        """Angular velocity of link ``link`` in its own axes, rad/s (a gyro's reading)."""
+        body = mujoco.mjtObj.mjOBJ_BODY
+        mujoco.mj_objectVelocity(
+            self.model, self.data, body, int(self._bodies[link]), self._velocity, 1
+        )
+        return np.array(self._velocity[:3])
 
     def hold(self, joint: int, position: float) -> None:
         self.data.qpos[self._qpos[joint]] = position

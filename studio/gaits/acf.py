@@ -34,6 +34,7 @@ import numpy.typing as npt
 
 from shared.gaiteval import positions
 from shared.gaitfile import GaitFile, dump_gait, parse_gait
+from shared.kinematics import chain_points
 from shared.robot import RobotDescription
 from studio.errors import FitError
 from studio.extras import require
@@ -46,7 +47,6 @@ from studio.gaits.distill import (
     project,
 )
 from studio.gaits.fit import Fit, fit_fourier
-from shared.kinematics import chain_points
 from studio.task.openloop import SidewindingWave
 
 FloatArray = npt.NDArray[np.float64]

@@ -22,12 +22,18 @@ Checks, each stored in the certificate with its value, limit and margin:
    (held for its cycle count) within 80 % of the executor's fault limit, the measured twist
    within the windup margin.  Distance, speed, lateral divergence, peak torque,
    tracking error and clamps are stored as the certificate's replay metrics.
+4. **Steering** (a gait with a steering block, schema v2): the bounds of 1 are those of every
+   admissible steering input (``shared.steering.envelope_bounds``: |u| ≤ u_max, |u̇|, |ü|
+   bounded), the replay of 3 is steered closed-loop on the gait's line, and the replay checks
+   run again under the worst patterns (:func:`worst_patterns`: full authority either way, and
+   reversing as fast as the limits allow).
 """
 
 from __future__ import annotations
 
 import datetime as _dt
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -41,12 +47,14 @@ from shared.gaitfile import (
     GaitFile,
     JointBounds,
     ReplayMetrics,
+    Steering,
     check_gait_for_robot,
     dump_gait,
     parse_gait,
 )
 from shared.robot import RobotDescription, description_hash
-from studio.sim.replay import DEFAULT_DURATION, Replay, replay_gait
+from shared.steering import envelope_bounds
+from studio.sim.replay import DEFAULT_DURATION, Replay, SteeringRun, replay_gait
 
 SAMPLE_RATE_HZ = 1000.0
 TRACKING_SHARE = 0.8  # of the executor's tracking-error fault limit a replay may use
@@ -107,8 +115,7 @@ def _check(
 
 
 def bound_checks(gait: GaitFile, robot: RobotDescription) -> list[CheckResult]:
-    c = coefficients(gait)
-    b = gait_bounds(c)
+    b = envelope_bounds(gait, robot.control.command_rate_hz)
     lower, upper = robot.safe_position_limits()
     rates = robot.velocity_limits()
     accel = acceleration_limits(robot)
@@ -247,6 +254,31 @@ def replay_checks(replay: Replay, robot: RobotDescription) -> list[CheckResult]:
     ]
 
 
+def worst_patterns(steering: Steering, span: float) -> dict[str, Callable[[float], float]]:
+    """The steering requests certification replays besides the closed loop: full authority
+    either way, and full authority reversed as fast as the input's limits allow (a square wave
+    whose half period is the time to sweep from −u_max to +u_max at the rate limit)."""
+    u_max = steering.u_max
+    sweep = 2.0 * u_max / steering.u_rate_max + steering.u_rate_max / steering.u_accel_max
+    return {
+        "u=+max": lambda t: u_max,
+        "u=-max": lambda t: -u_max,
+        "reversing": lambda t: u_max if math.floor(t / sweep) % 2 == 0 else -u_max,
+    }
+
+
+def steering_checks(gait: GaitFile, robot: RobotDescription, span: float) -> list[CheckResult]:
+    """The replay checks (clamps, tracking, twist, divergence) under each worst pattern."""
+    if gait.steering is None:
+        return []
+    checks: list[CheckResult] = []
+    for name, request in worst_patterns(gait.steering, span).items():
+        replay = replay_gait(gait, robot, duration=span, steering=SteeringRun(request=request))
+        for check in replay_checks(replay, robot):
+            checks.append(check.model_copy(update={"name": f"steering {name}:{check.name}"}))
+    return checks
+
+
 def retarget(gait: GaitFile, robot: RobotDescription) -> GaitFile:
     """``gait`` re-addressed to ``robot``'s current description (its hash), uncertified: for a
     gait made for an earlier revision of the same robot (same name, same joints in the same
@@ -296,12 +328,15 @@ def certify(
     checks.append(sampled_check(gait))
     if not all(c.passed for c in checks):
         return Certification(gait, tuple(checks), None, None)
-    replay = replay_gait(gait, robot, duration=span)
+    steering = SteeringRun() if gait.steering is not None else None
+    replay = replay_gait(gait, robot, duration=span, steering=steering)
     checks.extend(replay_checks(replay, robot))
+    if gait.steering is not None:
+        checks.extend(steering_checks(gait, robot, span))
     metrics = replay.metrics() if replay.time.size > 1 else None
     if metrics is None or not all(c.passed for c in checks):
         return Certification(gait, tuple(checks), replay, metrics)
-    b = gait_bounds(coefficients(gait))
+    b = envelope_bounds(gait, robot.control.command_rate_hz)
     certificate = Certificate(
         certified_at=now_utc(),
         code_version=__version__,

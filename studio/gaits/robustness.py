@@ -22,10 +22,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
+from shared.chassis import chassis_heading
 from shared.gaitfile import GaitFile
 from shared.robot import RobotDescription
 from studio.errors import StudioError
-from shared.chassis import chassis_heading, virtual_chassis
 from studio.sim.physics import ModelVariant, SnakePhysics
 from studio.sim.replay import line_coordinates, replay_gait
 

@@ -1,64 +1,279 @@
-"""Heading hold in the studio's replay: the gait's direction of travel relative to its virtual
-chassis, and a controller (``onboard.steering``) that steers the chassis heading onto a line.
+"""Giving a gait a steering block and calibrating it (``snakegait-studio steer``), and running
+it steered against a line in worlds the model does not know.
 
-The heading a robot can measure without a pose source is its virtual chassis's (joint angles and
-an IMU on one link; here, the simulated link positions): the yaw of the long axis.  A sidewinder
-travels at an angle to that axis, the gait's **travel angle** α, measured once on the nominal
-replay (:func:`travel_angle`); the controller then holds ``chassis heading + α`` on the line's
-direction.  No cross-track feedback: that needs a pose source.
+A steering block (gait schema v2, ``shared.steering``) is made in four steps by
+:func:`add_steering`:
+
+1. **the shape**: an amplitude taper on the bends, linear from −1 at the head to +1 at the tail
+   (``symmetric``), or its shrink-only half (``shrink``, the default: for u > 0 the head's
+   bends shrink, for u < 0 the tail's, so no joint ever swings wider than the gait and it needs
+   no rate headroom beyond the input's own rate);
+2. **headroom**: the proved bounds of the steered set-points (``shared.steering.steered_bounds``)
+   must fit the robot's rate limit; where they do not, the gait's frequencies are scaled down by
+   the smallest factor that makes them fit (the gait runs that much slower; the CLI says so);
+3. **calibration**: constant-u replays over [−u_max, u_max] measure the turn rate of the
+   chassis heading and the speed for each u, and the travel angle (direction of travel less the
+   chassis heading) at u = 0; if u > 0 turns the robot clockwise the tapers are mirrored, so
+   that a positive u always turns it counter-clockwise;
+4. **gains**: proportional gain for a closed-loop time constant of ``settle_periods`` gait
+   periods from the calibrated slope (rad/s per unit u), an integral for the drift at u = 0.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
 
-from onboard.steering import HeadingController, SteeringGains, wrap_angle
-from shared.gaitfile import GaitFile
+from shared.gaiteval import coefficients, common_period, gait_bounds
+from shared.gaitfile import (
+    FourierComponent,
+    FourierForm,
+    FourierJoint,
+    GaitFile,
+    SerpentoidForm,
+    Steering,
+    TurnPoint,
+)
 from shared.robot import RobotDescription
-from studio.gaits.robustness import body_heading
+from shared.steering import steered_bounds, symmetric_bend_taper, wrap_angle
+from studio.errors import StudioError
 from studio.sim.physics import ModelVariant, SnakePhysics
-from studio.sim.replay import LINE_YAW_OFFSET, Replay, line_coordinates, replay_gait
+from studio.sim.replay import (
+    LINE_YAW_OFFSET,
+    Replay,
+    SteeringRun,
+    line_coordinates,
+    replay_gait,
+)
 
 FloatArray = npt.NDArray[np.float64]
+Shape = Literal["shrink", "symmetric"]
+CALIBRATION_POINTS = 5
+HEADROOM = 0.995  # the steered rate bound is fitted to this share of the rate limit
 
 
 def _circular_mean(angles: FloatArray) -> float:
     return math.atan2(float(np.sin(angles).mean()), float(np.cos(angles).mean()))
 
 
-def travel_angle(gait: GaitFile, robot: RobotDescription, duration: float = 30.0) -> float:
-    """α, rad: the direction of the chassis origin's travel over the RUNNING phase of the
-    nominal replay, less the circular mean of the chassis heading over it."""
-    headings: list[float] = []
+def tapers(kinds: tuple[str, ...], shape: Shape) -> tuple[FloatArray, FloatArray]:
+    """(taper_positive, taper_negative) per joint for ``shape``."""
+    s = symmetric_bend_taper(kinds)
+    if shape == "symmetric":
+        return s, s
+    return np.minimum(s, 0.0), np.maximum(s, 0.0)
 
-    def record(physics: SnakePhysics) -> None:
-        headings.append(body_heading(physics.link_positions(), physics.link_masses()))
 
-    replay = replay_gait(gait, robot, duration=duration, observer=record)
-    running = replay.phase == "RUNNING"
-    origins = replay.chassis_origin[running]
-    travel = origins[-1, :2] - origins[0, :2]
-    return wrap_angle(
-        math.atan2(float(travel[1]), float(travel[0])) - _circular_mean(np.array(headings)[running])
+def gait_period(gait: GaitFile) -> float:
+    """s: the gait's exact period, or that of its slowest moving sine."""
+    c = coefficients(gait)
+    period = common_period(c)
+    if period is not None:
+        return period
+    moving = c.frequency_hz[(c.amplitude > 0) & (c.frequency_hz > 0)]
+    if moving.size == 0:
+        raise StudioError(f"gait {gait.gait_id} does not move: nothing to steer")
+    return float(1.0 / moving.min())
+
+
+def time_scaled(gait: GaitFile, factor: float) -> GaitFile:
+    """The gait with every frequency × ``factor`` (a slower gait for factor < 1)."""
+    form = gait.form
+    if isinstance(form, SerpentoidForm):
+        new_form: FourierForm | SerpentoidForm = form.model_copy(
+            update={"omega_t": form.omega_t * factor}
+        )
+    else:
+        new_form = FourierForm(
+            kind="fourier",
+            joints=tuple(
+                FourierJoint(
+                    joint=j.joint,
+                    offset=j.offset,
+                    components=tuple(
+                        FourierComponent(
+                            amplitude=k.amplitude,
+                            frequency_hz=k.frequency_hz * factor,
+                            phase=k.phase,
+                        )
+                        for k in j.components
+                    ),
+                )
+                for j in form.joints
+            ),
+        )
+    return gait.model_copy(update={"form": new_form, "certificate": None})
+
+
+def headroom_factor(gait: GaitFile, robot: RobotDescription, block: Steering) -> float:
+    """The largest factor ≤ 1 on the gait's frequencies that fits its steered rate bound
+    into :data:`HEADROOM` of every joint's rate limit.  Raises StudioError when none does."""
+    c = coefficients(gait)
+    dt = 1.0 / robot.control.command_rate_hz
+    limit = HEADROOM * robot.velocity_limits()
+    factor = 1.0
+    for _ in range(50):  # the rate bound is linear in the factor but for the input's term
+        scaled = steered_bounds(
+            gait_bounds(coefficients(time_scaled(gait, factor))), c.offset, block, dt
+        )
+        worst = float(np.max(scaled.max_abs_velocity / limit))
+        if worst <= 1.0:
+            return factor
+        factor *= 1.0 / worst if worst < 1.5 else 0.7
+    raise StudioError(
+        f"gait {gait.gait_id}: no time scale fits its steered rate bound; lower u_rate_max"
     )
 
 
-@dataclass
-class HeadingHold:
-    """The replay's steering hook: chassis heading + α held on ``reference`` (world yaw, rad)."""
+@dataclass(frozen=True)
+class Calibration:
+    points: tuple[TurnPoint, ...]
+    travel_angle: float  # rad
+    line_heading: float  # rad, the nominal line from the chassis heading at arming
+    slope: float  # rad/s of turn per unit u, least squares over the points
 
-    controller: HeadingController
-    alpha: float
-    reference: float
-    dt: float
 
-    def __call__(self, physics: SnakePhysics) -> tuple[float, float]:
-        heading = body_heading(physics.link_positions(), physics.link_masses()) + self.alpha
-        return self.controller.update(wrap_angle(self.reference - heading), self.dt)
+def _heading_track(replay: Replay, headings: list[float]) -> tuple[FloatArray, FloatArray]:
+    running = replay.phase == "RUNNING"
+    return replay.time[running], np.unwrap(np.array(headings)[running])
+
+
+def _constant(value: float) -> Callable[[float], float]:
+    return lambda t: value
+
+
+def calibrate(
+    gait: GaitFile, robot: RobotDescription, block: Steering, duration: float = 20.0
+) -> Calibration:
+    """Constant-u replays (:data:`CALIBRATION_POINTS` over [−u_max, u_max]) of ``gait`` with
+    ``block``: turn rate and speed per u, the travel angle at u = 0."""
+    imu = robot.imu
+    if imu is None:
+        raise StudioError(f"robot {robot.name} names no IMU: it cannot steer")
+    from onboard.heading import ChassisHeading  # noqa: PLC0415 - beside its only use
+
+    chassis = ChassisHeading(robot)
+    points: list[TurnPoint] = []
+    travel = math.nan
+    line_heading = math.nan
+    for u in np.linspace(-block.u_max, block.u_max, CALIBRATION_POINTS):
+        headings: list[float] = []
+
+        def record(physics: SnakePhysics, out: list[float] = headings) -> None:
+            out.append(chassis(physics.joint_positions(), physics.link_attitudes()[imu.link]))
+
+        request = float(u)
+        replay = replay_gait(
+            gait,
+            robot,
+            duration=duration,
+            observer=record,
+            steering=SteeringRun(request=_constant(request), block=block),
+        )
+        if replay.diverged:
+            raise StudioError(f"calibration at u = {u:+.3f}: {replay.diverged}")
+        t, heading = _heading_track(replay, headings)
+        rate = float(np.polyfit(t, heading, 1)[0])
+        running = replay.phase == "RUNNING"
+        origins = replay.chassis_origin[running]
+        step = origins[-1, :2] - origins[0, :2]
+        speed = float(np.hypot(*step) / (t[-1] - t[0]))
+        points.append(TurnPoint(u=request, turn_rate=rate, speed=speed))
+        if abs(request) < 1e-12:
+            travel = wrap_angle(
+                math.atan2(float(step[1]), float(step[0]))
+                - _circular_mean(np.array(headings)[running])
+            )
+            line_heading = wrap_angle(LINE_YAW_OFFSET - headings[0])
+    us = np.array([p.u for p in points])
+    rates = np.array([p.turn_rate for p in points])
+    slope = float(np.polyfit(us, rates, 1)[0])
+    return Calibration(tuple(points), travel, line_heading, slope)
+
+
+def add_steering(
+    gait: GaitFile,
+    robot: RobotDescription,
+    shape: Shape = "shrink",
+    u_max: float = 0.3,
+    u_rate_max: float = 0.05,
+    u_accel_max: float = 0.1,
+    settle_periods: float = 3.0,
+    duration: float = 20.0,
+    required: bool = False,
+) -> tuple[GaitFile, Calibration, float]:
+    """``gait`` with a calibrated steering block (module docstring), uncertified, as schema 2;
+    returns it, its calibration and the time-scale factor applied for headroom."""
+    if robot.imu is None:
+        raise StudioError(f"robot {robot.name} names no IMU: a steered gait could not run")
+    kinds = tuple(j.kind for j in robot.joints)
+    positive, negative = tapers(kinds, shape)
+    if not np.any(positive) and not np.any(negative):
+        raise StudioError(f"robot {robot.name} has fewer than two bends: nothing to taper")
+    block = Steering(
+        shape="amplitude_taper",
+        taper_positive=tuple(float(x) for x in positive),
+        taper_negative=tuple(float(x) for x in negative),
+        u_max=u_max,
+        u_rate_max=u_rate_max,
+        u_accel_max=u_accel_max,
+        kp=0.0,
+        ki=0.0,
+        period=1.0,
+        travel_angle=0.0,
+        line_heading=0.0,
+        required=required,
+    )
+    factor = headroom_factor(gait, robot, block)
+    base = time_scaled(gait, factor) if factor < 1.0 else gait
+    calibration = calibrate(base, robot, block, duration)
+    if calibration.slope < 0:  # mirror, so that u > 0 turns counter-clockwise
+        block = block.model_copy(
+            update={
+                "taper_positive": tuple(-x for x in block.taper_negative),
+                "taper_negative": tuple(-x for x in block.taper_positive),
+            }
+        )
+        calibration = Calibration(
+            tuple(
+                TurnPoint(u=-p.u, turn_rate=p.turn_rate, speed=p.speed)
+                for p in reversed(calibration.points)
+            ),
+            calibration.travel_angle,
+            calibration.line_heading,
+            -calibration.slope,
+        )
+    if calibration.slope <= 1e-6:
+        raise StudioError(
+            f"gait {gait.gait_id}: u does not turn it (slope {calibration.slope:.2e})"
+        )
+    period = gait_period(base)
+    tau = settle_periods * period
+    kp = 1.0 / (calibration.slope * tau)
+    block = block.model_copy(
+        update={
+            "kp": kp,
+            "ki": kp / (3.0 * tau),
+            "period": period,
+            "travel_angle": calibration.travel_angle,
+            "line_heading": calibration.line_heading,
+            "calibration": calibration.points,
+        }
+    )
+    steered = base.model_copy(
+        update={
+            "schema_version": 2,
+            "gait_id": f"{gait.gait_id}-steer"[:64],
+            "steering": block,
+            "certificate": None,
+        }
+    )
+    return GaitFile.model_validate(steered.model_dump()), calibration, factor
 
 
 @dataclass(frozen=True)
@@ -73,20 +288,17 @@ class SteeredRun:
 def run_on_line(
     gait: GaitFile,
     robot: RobotDescription,
-    gains: SteeringGains | None,
-    alpha: float,
-    line_yaw: float = LINE_YAW_OFFSET,
+    steer: bool,
+    line_offset: float = 0.0,
     variant: ModelVariant | None = None,
     duration: float = 30.0,
 ) -> SteeredRun:
-    """Replay ``gait`` against a line through the start at world yaw ``line_yaw`` (the robot
-    starts along world x), steered with ``gains`` (None: open-loop), on ``variant``'s model."""
-    hook = None
-    if gains is not None:
-        dt = 1.0 / robot.control.command_rate_hz
-        hook = HeadingHold(HeadingController(gains), alpha, line_yaw, dt)
-    replay = replay_gait(gait, robot, duration=duration, variant=variant, steering=hook)
-    along, across = line_coordinates(replay.chassis_origin, line_yaw)
+    """Replay ``gait`` against a line through the start at ``line_offset`` rad from the gait's
+    nominal line (the robot starts along world x, so it must turn onto it), steered on the
+    line's heading (``steer``) or open-loop, on ``variant``'s model."""
+    run = SteeringRun(heading_offset=line_offset) if steer else None
+    replay = replay_gait(gait, robot, duration=duration, variant=variant, steering=run)
+    along, across = line_coordinates(replay.chassis_origin, LINE_YAW_OFFSET + line_offset)
     used = 0.0 if replay.steering is None else float(np.abs(replay.steering).max())
     lateral = np.abs(across)
     return SteeredRun(float(along[-1]), float(lateral.max()), float(across[-1]), used, replay)

@@ -273,6 +273,11 @@ class SnakePhysics:
         """Unit long axis (body x, the capsule's axis) of every link in the world, (link, 3)."""
         return np.array(self.data.xmat[self._link_bodies].reshape(-1, 3, 3)[:, :, 0])
 
+    def link_attitudes(self) -> FloatArray:
+        """World attitude of every link as a unit quaternion (w, x, y, z), (link, 4): what an
+        IMU fixed to a link reports, before its errors."""
+        return np.array(self.data.xquat[self._link_bodies])
+
     def link_velocities(self) -> tuple[FloatArray, FloatArray]:
         """Angular (rad/s) and linear velocity (m/s, of the link's centre) of every link in the
         world frame, each (link, 3); from the same forward pass as :meth:`link_positions`."""

@@ -20,11 +20,13 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from onboard.schedule import DONE, RAMP_OUT, RUNNING, PhaseStepper, RampWindows, schedule_target
-from onboard.steering import amplitude_taper, steer_targets
+from onboard.heading import ChassisHeading
+from onboard.schedule import DONE, RUNNING, PhaseStepper, RampWindows, schedule_target
+from onboard.steering import Steerer
 from shared.gaiteval import coefficients, evaluate
-from shared.gaitfile import GaitFile, ReplayMetrics
+from shared.gaitfile import GaitFile, ReplayMetrics, Steering
 from shared.robot import RobotDescription
+from shared.steering import TaperShape
 from studio.sim.physics import DivergenceError, ModelVariant, SnakePhysics
 
 FloatArray = npt.NDArray[np.float64]
@@ -49,6 +51,20 @@ def line_coordinates(
     along = relative @ direction
     across = relative[:, 1] * direction[0] - relative[:, 0] * direction[1]
     return along, across
+
+
+@dataclass(frozen=True)
+class SteeringRun:
+    """How a replay steers a gait with a steering block (``onboard.steering.Steerer``, the
+    executor's path).  Closed loop by default: the heading (the IMU link's attitude and the
+    joint angles, ``onboard.heading``, without sensor errors) held on the gait's line turned by
+    ``heading_offset`` rad.  With ``request``, u*(t) (t in s since the ramp-in began) is asked
+    of the input shaper instead of the controller, in RUNNING: calibration and the worst
+    admissible patterns of certification.  ``block`` replaces the gait's steering block."""
+
+    heading_offset: float = 0.0
+    request: Callable[[float], float] | None = None
+    block: Steering | None = None
 
 
 @dataclass(frozen=True)
@@ -79,23 +95,49 @@ class Replay:
         )
 
 
+def _steerer(
+    gait: GaitFile,
+    robot: RobotDescription,
+    physics: SnakePhysics,
+    steering: SteeringRun | None,
+    dt: float,
+) -> tuple[Steerer | None, TaperShape | None, Callable[[SnakePhysics], float]]:
+    """The steering path of a replay, its reference set from the pose at arming."""
+    imu = robot.imu
+    block = None if steering is None else (steering.block or gait.steering)
+    if steering is None or block is None or imu is None:
+        if steering is not None:
+            raise ValueError(
+                f"gait {gait.gait_id} cannot steer: "
+                + ("it has no steering block" if block is None else f"{robot.name} has no IMU")
+            )
+        return None, None, lambda physics: 0.0
+    chassis = ChassisHeading(robot)
+
+    def heading(p: SnakePhysics) -> float:
+        return chassis(p.joint_positions(), p.link_attitudes()[imu.link])
+
+    steerer = Steerer(block, dt, imu.stale_cycles)
+    steerer.hold_line(heading(physics), steering.heading_offset)
+    return steerer, TaperShape.of(block), heading
+
+
 def replay_gait(
     gait: GaitFile,
     robot: RobotDescription,
     duration: float | None = None,
     variant: ModelVariant | None = None,
     observer: Callable[[SnakePhysics], None] | None = None,
-    steering: Callable[[SnakePhysics], tuple[float, float]] | None = None,
+    steering: SteeringRun | None = None,
 ) -> Replay:
     """Ramp-in, ``duration`` s of gait (default: the file's, or 30 s when periodic), ramp-out.
 
     ``variant``: a perturbed model (``studio.sim.physics.ModelVariant``); None, the description's.
     ``observer`` is called with the physics once per row of the returned replay (the state
     before the ramp-in, then after every command cycle), to record what the replay does not.
-    ``steering``, when given, is asked for the steering input (u, u̇) at every RUNNING cycle (from
-    the physics as it stands, as a controller on the robot reads its sensors); the gait's
-    set-points then go through ``onboard.steering.steer_targets`` (the amplitude taper), and u
-    is held through the ramp-out.  Its values are in the replay's ``steering`` column.
+    ``steering`` steers the gait by its steering block (:class:`SteeringRun`; the robot needs
+    an IMU), from the physics as it stands at each cycle, as the executor reads its sensors;
+    u is in the replay's ``steering`` column.  Raises ValueError when it cannot steer.
     """
     if duration is None:
         duration = gait.duration if isinstance(gait.duration, float) else DEFAULT_DURATION
@@ -119,7 +161,7 @@ def replay_gait(
     if observer is not None:
         observer(physics)
     diverged = None
-    taper = amplitude_taper([j.kind for j in robot.joints])
+    steerer, shape, heading = _steerer(gait, robot, physics, steering, dt)
     u, u_dot = 0.0, 0.0
     k = 0
     while True:
@@ -130,12 +172,12 @@ def replay_gait(
             break
         phase = schedule.phase
         phi, phi_dot = evaluate(c, t)
-        if steering is not None:
-            if phase == RUNNING:
-                u, u_dot = steering(physics)
-            elif phase == RAMP_OUT:
-                u_dot = 0.0
-            phi, phi_dot = steer_targets(phi, phi_dot, c.offset, taper, u, u_dot)
+        if steerer is not None and shape is not None and steering is not None:
+            if steering.request is not None and phase == RUNNING:
+                u, u_dot = steerer.shaper.step(steering.request(t), dt)
+            else:
+                u, u_dot = steerer.update(phase, heading(physics))
+            phi, phi_dot = shape.targets(phi, phi_dot, c.offset, u, u_dot)
         target, _ = schedule_target(
             phase, phi, phi_dot, start, schedule.t_ramp(t), gait.ramp_in, gait.ramp_out, windows
         )

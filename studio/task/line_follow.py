@@ -52,9 +52,9 @@ import numpy.typing as npt
 from gymnasium import spaces
 
 from onboard.schedule import RampWindows, smoothstep
+from shared.chassis import ChassisFrame, roll_increment, virtual_chassis
 from shared.robot import RobotDescription, load_robot
 from studio.errors import ConfigError
-from shared.chassis import ChassisFrame, roll_increment, virtual_chassis
 from studio.sim.physics import DivergenceError, SnakePhysics
 from studio.task.config import LineFollowConfig
 from studio.task.openloop import FREQUENCY_HZ as BASE_FREQUENCY_HZ

@@ -23,11 +23,11 @@ import numpy as np
 import numpy.typing as npt
 
 from onboard.schedule import RampWindows, smoothstep
+from shared.chassis import virtual_chassis
 from shared.gaiteval import coefficients, positions
 from shared.gaitfile import GaitFile, Provenance, RobotRef, SerpentoidForm, SerpentoidJoint
 from shared.robot import RobotDescription, description_hash
 from studio.errors import StudioError
-from shared.chassis import virtual_chassis
 from studio.sim.physics import SnakePhysics
 
 FloatArray = npt.NDArray[np.float64]

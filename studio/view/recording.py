@@ -32,13 +32,13 @@ import numpy as np
 import numpy.typing as npt
 
 from onboard.logs import read_can_log
+from shared.chassis import virtual_chassis
 from shared.gaitfile import load_gait
+from shared.kinematics import chain_points, link_centres
 from shared.mit import MitRanges, decode_commands, decode_replies
 from shared.robot import RobotDescription, load_robot
 from studio.errors import StudioError
 from studio.extras import require
-from shared.chassis import virtual_chassis
-from shared.kinematics import chain_points, link_centres
 from studio.task.config import LineFollowConfig
 from studio.task.rollout import load_rollout
 

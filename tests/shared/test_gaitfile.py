@@ -94,7 +94,7 @@ def _set(data: dict[str, Any], path: str, value: Any) -> dict[str, Any]:
         ("ramp_in", -1.0, "ramp_in"),
         ("duration", "forever", "duration"),
         ("duration", 0.0, "duration"),
-        ("schema_version", 2, "schema_version"),
+        ("schema_version", 3, "schema_version"),
         ("gait_id", "has space", "gait_id"),
         ("robot.description_hash", "md5:abc", "description_hash"),
         ("form.kind", "spline", "form"),

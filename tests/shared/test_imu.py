@@ -1,5 +1,6 @@
 """The IMU frames: golden bytes, round trips within half a code, the not-available code for NaN,
-the description's [imu] table checked, and cantools decoding ``shared/imu.dbc`` as the codec does."""
+the description's [imu] table checked, and cantools decoding ``shared/imu.dbc`` as the codec
+does."""
 
 from __future__ import annotations
 
@@ -125,14 +126,26 @@ def _eels_text(imu_table: str) -> str:
 @pytest.mark.parametrize(
     ("table", "message"),
     [
-        ("[imu]\nlink = 11\ncan_id = 256\nrate_hz = 100.0\nmax_angular_rate = 30.0\n"
-         "stale_cycles = 10", "links 0..10"),
-        ("[imu]\nlink = 5\ncan_id = 19\nrate_hz = 100.0\nmax_angular_rate = 30.0\n"
-         "stale_cycles = 10", "taken by a joint"),
-        ("[imu]\nlink = 5\ncan_id = 256\nrate_hz = 50.0\nmax_angular_rate = 30.0\n"
-         "stale_cycles = 10", "below the command rate"),
-        ("[imu]\nlink = 5\ncan_id = 2047\nrate_hz = 100.0\nmax_angular_rate = 30.0\n"
-         "stale_cycles = 10", "can_id"),
+        (
+            "[imu]\nlink = 11\ncan_id = 256\nrate_hz = 100.0\nmax_angular_rate = 30.0\n"
+            "stale_cycles = 10",
+            "links 0..10",
+        ),
+        (
+            "[imu]\nlink = 5\ncan_id = 19\nrate_hz = 100.0\nmax_angular_rate = 30.0\n"
+            "stale_cycles = 10",
+            "taken by a joint",
+        ),
+        (
+            "[imu]\nlink = 5\ncan_id = 256\nrate_hz = 50.0\nmax_angular_rate = 30.0\n"
+            "stale_cycles = 10",
+            "below the command rate",
+        ),
+        (
+            "[imu]\nlink = 5\ncan_id = 2047\nrate_hz = 100.0\nmax_angular_rate = 30.0\n"
+            "stale_cycles = 10",
+            "can_id",
+        ),
     ],
 )
 def test_description_refuses_a_bad_imu(table: str, message: str) -> None:

@@ -16,6 +16,7 @@ import pytest
 
 from shared.gaiteval import coefficients
 from shared.gaitfile import check_gait_for_robot, dump_gait, parse_gait
+from shared.kinematics import chain_points
 from shared.robot import load_robot
 from studio.gaits.acf import (
     ACFResult,
@@ -29,7 +30,6 @@ from studio.gaits.acf import (
     windup_events,
 )
 from studio.gaits.certify import certify
-from shared.kinematics import chain_points
 from studio.task.openloop import universal_joint_sidewinding
 
 EELS = load_robot("eels")

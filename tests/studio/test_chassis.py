@@ -3,8 +3,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from shared.robot import load_robot
 from shared.chassis import ChassisFrame, chassis_track, virtual_chassis
+from shared.robot import load_robot
 from studio.task.openloop import run_open_loop, serpentoid_sidewinding
 
 

@@ -6,8 +6,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from shared.robot import load_robot
 from shared.kinematics import chain_points, link_centres
+from shared.robot import load_robot
 from studio.sim.physics import SnakePhysics
 
 

@@ -1,0 +1,116 @@
+"""The robot's heading from its own sensors: the IMU's frames checked, and the virtual chassis
+heading from the measured joint angles and the IMU link's orientation.
+
+:class:`ImuReceiver` pairs the IMU's two frames by their sample counter (``shared.imu``) and
+accepts a sample only when it is whole and sane; garbage is rejected with a reason and never
+reaches the controller:
+
+* a component that is not available (the sensor's NaN);
+* a quaternion whose norm is off 1 by more than :data:`NORM_TOLERANCE`;
+* an angular rate over the description's ``imu.max_angular_rate`` (no link of the robot turns
+  that fast);
+* a sample counter that did not move (a sensor that repeats its last frames is stuck).
+
+:class:`ChassisHeading` places the chain by forward kinematics of the measured joint angles
+(``shared.kinematics``), turns it so that the IMU link has the measured orientation, and takes
+the heading of its virtual chassis (``shared.chassis.chassis_heading``), the definition the
+studio measures every replay by.  numpy only.  Units: rad, rad/s.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from shared.chassis import chassis_heading
+from shared.imu import decode_orientation, decode_rate
+from shared.kinematics import link_frames, quaternion_matrix
+from shared.robot import Imu, RobotDescription
+
+FloatArray = npt.NDArray[np.float64]
+NORM_TOLERANCE = 0.01  # |‖q‖ − 1| a sample may be off by (the codec's rounding is 1e-4)
+
+
+@dataclass
+class ImuReceiver:
+    """Frames in (:meth:`feed`), the newest accepted orientation out (:meth:`take`)."""
+
+    imu: Imu
+    accepted: int = 0
+    rejected: int = 0
+    last_reason: str | None = None  # why the newest complete sample was rejected, or None
+    _pending: tuple[FloatArray, int] | None = None
+    _last_seq: int | None = None
+    _fresh: FloatArray | None = field(default=None, repr=False)
+
+    def owns(self, arbitration_id: int) -> bool:
+        return arbitration_id in (self.imu.can_id, self.imu.can_id + 1)
+
+    def feed(self, arbitration_id: int, data: bytes) -> str | None:
+        """One frame on either IMU ID; returns the reason a completed sample was rejected, or
+        None (accepted, or not complete yet).  A malformed frame is a rejected sample."""
+        try:
+            if arbitration_id == self.imu.can_id:
+                self._pending = decode_orientation(bytes(data))
+                return None
+            rate, seq = decode_rate(bytes(data))
+        except ValueError as exc:
+            return self._reject(str(exc))
+        if self._pending is None or self._pending[1] != seq % 16:
+            self._pending = None
+            return self._reject(f"rate frame {seq} has no orientation frame to pair with")
+        quaternion, _ = self._pending
+        self._pending = None
+        reason = self._check(quaternion, rate, seq)
+        if reason is not None:
+            return self._reject(reason)
+        self._last_seq = seq
+        self.accepted += 1
+        self.last_reason = None
+        self._fresh = quaternion / math.sqrt(float(quaternion @ quaternion))
+        return None
+
+    def _check(self, quaternion: FloatArray, rate: FloatArray, seq: int) -> str | None:
+        if not (np.all(np.isfinite(quaternion)) and np.all(np.isfinite(rate))):
+            return "a component is not available (NaN)"
+        norm = math.sqrt(float(quaternion @ quaternion))
+        if abs(norm - 1.0) > NORM_TOLERANCE:
+            return f"non-unit quaternion (norm {norm:.4f})"
+        speed = math.sqrt(float(rate @ rate))
+        if speed > self.imu.max_angular_rate:
+            return f"angular rate {speed:.2f} rad/s, over {self.imu.max_angular_rate:g}"
+        if seq == self._last_seq:
+            return f"stale sample counter ({seq} again)"
+        return None
+
+    def _reject(self, reason: str) -> str:
+        self.rejected += 1
+        self.last_reason = reason
+        return reason
+
+    def take(self) -> FloatArray | None:
+        """The orientation (w, x, y, z, unit) accepted since the last call, or None."""
+        fresh, self._fresh = self._fresh, None
+        return fresh
+
+
+class ChassisHeading:
+    """Virtual chassis heading (rad, (−π, π]) of the robot from measured joint angles (joint,)
+    and the IMU link's world orientation (w, x, y, z)."""
+
+    def __init__(self, robot: RobotDescription) -> None:
+        if robot.imu is None:
+            raise ValueError(f"robot {robot.name} names no IMU: it has no heading")
+        self.robot = robot
+        self.link = robot.imu.link
+
+    def __call__(self, joints: FloatArray, quaternion: FloatArray) -> float:
+        """Raises ValueError where the chassis's long axis is vertical."""
+        centres, rotations = link_frames(self.robot, np.asarray(joints, dtype=np.float64)[None])
+        # World-from-head rotation: the IMU link's measured attitude, less the chain's own
+        # rotation from the head to that link.
+        base = quaternion_matrix(quaternion) @ rotations[0, self.link].T
+        return chassis_heading(centres[0] @ base.T)
