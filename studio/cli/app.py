@@ -158,6 +158,9 @@ def build_parser() -> argparse.ArgumentParser:
     from studio.cli.gait import add_commands
 
     add_commands(commands, robots)
+    from studio.cli.steer import add_steer_command
+
+    add_steer_command(commands)
     add_demo_command(commands, robots)
     return parser
 
@@ -221,6 +224,12 @@ def _report(args: argparse.Namespace) -> int:
     return main_report(args.out, args.quick, args.workers)
 
 
+def _steer(args: argparse.Namespace) -> int:
+    from studio.cli.steer import main_steer
+
+    return main_steer(args)
+
+
 def _demo(args: argparse.Namespace) -> int:
     from studio.demo import DemoSettings, main_demo
 
@@ -250,6 +259,7 @@ HANDLERS = {
     "distill": _gait,
     "search": _gait,
     "tune": _gait,
+    "steer": _steer,
     "demo": _demo,
     "view": _view,
     "report": _report,

@@ -17,8 +17,10 @@ import numpy as np
 import numpy.typing as npt
 
 from firmware_sim.bus import FirmwareSim
+from firmware_sim.faults import FaultInjector, FaultsFile
+from firmware_sim.imu import ImuErrors
 from firmware_sim.plants.mujoco_plant import MujocoPlant
-from onboard.executor import Executor
+from onboard.executor import Executor, ExecutorConfig, FaultError
 from shared.gaitfile import GaitFile
 from shared.robot import RobotDescription
 from studio.sim.physics import SnakePhysics
@@ -46,17 +48,30 @@ class BusRun:
     metrics: dict[str, float]  # path_metrics of the plant's ground truth
     setpoint: FloatArray  # (cycle, joint) rad, the executor's guarded set-points as sent
     position: FloatArray  # (cycle, joint) rad, the plant's joint angles at each cycle's end
+    steering: FloatArray  # (cycle,) the steering input u the executor applied (0: open-loop)
+    links: FloatArray  # (cycle + 1, link, 3) m, the plant's link centres from arming on
+    events: tuple[tuple[str, str], ...]  # the executor's (kind, line) events
+    fault: str | None  # the FAULT's reason, when the run ended in one (after its safe stop)
 
 
 def lockstep_bus_run(
-    robot: RobotDescription, gait: GaitFile, duration: float | None = None
+    robot: RobotDescription,
+    gait: GaitFile,
+    duration: float | None = None,
+    config: ExecutorConfig | None = None,
+    imu_errors: ImuErrors | None = None,
+    faults: FaultsFile | None = None,
+    raise_fault: bool = True,
 ) -> BusRun:
     """Run ``gait`` for ``duration`` s of gait (default: the file's) over the bus in lock-step.
 
     Row k of the set-points is cycle k's command and row k of the positions the plant's angles
     one period later, as row k + 1 of a :class:`~studio.sim.replay.Replay` is; the metrics are
-    sampled every cycle from arming, so they compare with the gait's certified replay.  Raises
-    ``onboard.executor.FaultError`` if the executor faults (after its safe stop)."""
+    sampled every cycle from arming, so they compare with the gait's certified replay.
+    ``config`` is the executor's (steering on by default); ``imu_errors`` and ``faults`` are
+    firmware_sim's (its IMU is on whenever the description names one).  Raises
+    ``onboard.executor.FaultError`` if the executor faults (after its safe stop), unless
+    ``raise_fault`` is False: then the run's ``fault`` says why."""
     channel = f"lockstep-{uuid.uuid4()}"
     host = can.Bus(interface="virtual", channel=channel)
     firmware = can.Bus(interface="virtual", channel=channel)
@@ -64,12 +79,22 @@ def lockstep_bus_run(
     positions: list[FloatArray] = []
     try:
         plant = MujocoPlant(robot)
-        sim = FirmwareSim(robot, firmware, plant, physics_dt=plant.timestep)
+        sim = FirmwareSim(
+            robot,
+            firmware,
+            plant,
+            physics_dt=plant.timestep,
+            faults=None if faults is None else FaultInjector(faults),
+            imu_errors=imu_errors or ImuErrors(),
+        )
         links: list[FloatArray] = []
+        steering: list[float] = []
+        events: list[tuple[str, str]] = []
 
         def sample(executor: Executor) -> None:
             links.append(np.array(plant.ground_truth()["links"]))
             setpoints.append(np.array(executor.command))
+            steering.append(executor.u)
 
         def advance_to(deadline: float) -> None:
             sim.advance_to(deadline)
@@ -77,18 +102,35 @@ def lockstep_bus_run(
                 positions.append(np.array(plant.position))
 
         executor = Executor(
-            robot, gait, host, clock=lambda: sim.time, wait=advance_to, on_cycle=sample
+            robot,
+            gait,
+            host,
+            config=config or ExecutorConfig(),
+            clock=lambda: sim.time,
+            wait=advance_to,
+            on_cycle=sample,
+            on_event=lambda kind, line: events.append((kind, line)),
         )
-        executor.arm()
-        links.append(np.array(plant.ground_truth()["links"]))
-        executor.run(duration=duration)
+        fault = None
+        try:
+            executor.arm()
+            links.append(np.array(plant.ground_truth()["links"]))
+            executor.run(duration=duration)
+        except FaultError as exc:
+            if raise_fault:
+                raise
+            fault = str(exc)
     finally:
         host.shutdown()
         firmware.shutdown()
     count = len(positions)
     masses = SnakePhysics(robot).link_masses()
     return BusRun(
-        metrics=path_metrics(links, masses, executor.stats.cycles * executor.dt),
+        metrics=path_metrics(links, masses, max(executor.stats.cycles, 1) * executor.dt),
         setpoint=np.array(setpoints[:count]),
         position=np.array(positions),
+        steering=np.array(steering),
+        links=np.array(links),
+        events=tuple(events),
+        fault=fault,
     )

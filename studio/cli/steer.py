@@ -1,0 +1,106 @@
+"""``snakegait-studio steer``: give a gait a calibrated steering block, certify it, write it."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+from shared.gaitfile import GaitFile, load_gait, save_gait
+from shared.robot import load_robot
+from studio.cli.args import add_robot
+from studio.errors import ConfigError
+from studio.gaits.certify import certify
+from studio.gaits.pipeline import certification_summary
+from studio.gaits.steering import Calibration, add_steering
+
+
+def add_steer_command(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    steer = commands.add_parser(
+        "steer",
+        help="give a gait a calibrated steering block (schema 2) and certify it",
+        description=(
+            "Adds a steering input u to GAIT: an amplitude taper on the bends (shrink: for u > 0 "
+            "the head's bends shrink, for u < 0 the tail's; symmetric: the other end grows too), "
+            "|u| ≤ --u-max, |u̇| ≤ --u-rate, |ü| ≤ --u-accel. Slows the gait just enough for "
+            "the steered set-points' proved rate bound to fit the robot's limit, measures turn "
+            "rate and speed at constant u over [-u_max, u_max] and the travel angle in the "
+            "replay, picks PI gains for a closed loop of --settle-periods gait periods, "
+            "certifies the steered gait over every admissible u(t) and writes it. Sign it next."
+        ),
+        epilog="example: snakegait-studio steer gaits/eels-learned-fourier-k4h.json --robot eels",
+    )
+    steer.add_argument("gait", type=Path, help="gait .json to steer (any schema)")
+    add_robot(steer)
+    steer.add_argument("--out", type=Path, help="where to write (default: GAIT-steer.json)")
+    steer.add_argument("--shape", choices=("shrink", "symmetric"), default="shrink")
+    steer.add_argument("--u-max", type=float, default=0.3, help="|u| bound (default 0.3)")
+    steer.add_argument("--u-rate", type=float, default=0.05, help="|u̇| bound, 1/s (0.05)")
+    steer.add_argument("--u-accel", type=float, default=0.1, help="|ü| bound, 1/s² (0.1)")
+    steer.add_argument(
+        "--settle-periods",
+        type=float,
+        default=3.0,
+        help="closed-loop time constant in gait periods (default 3)",
+    )
+    steer.add_argument(
+        "--calibrate-s", type=float, default=20.0, help="s of gait per calibration replay (20)"
+    )
+    steer.add_argument(
+        "--required",
+        action="store_true",
+        help="the gait may not run without a heading: the executor takes the safe stop instead",
+    )
+    steer.add_argument("--replay-duration", type=float, help="certify: s of a periodic gait")
+
+
+def calibration_table(calibration: Calibration) -> str:
+    lines = [f"{'u':>7} {'turn °/s':>9} {'speed m/s':>10}"]
+    for point in calibration.points:
+        lines.append(
+            f"{point.u:>+7.3f} {math.degrees(point.turn_rate):>+9.2f} {point.speed:>10.3f}"
+        )
+    lines.append(
+        f"slope {math.degrees(calibration.slope):+.2f} °/s per unit u; travel angle "
+        f"{math.degrees(calibration.travel_angle):+.1f}° from the chassis axis; the line "
+        f"{math.degrees(calibration.line_heading):+.1f}° from the chassis heading at arming"
+    )
+    return "\n".join(lines)
+
+
+def main_steer(args: argparse.Namespace) -> int:
+    robot = load_robot(args.robot)
+    gait = load_gait(args.gait)
+    out = args.out or args.gait.with_name(f"{args.gait.stem}-steer.json")
+    if out.exists():
+        raise ConfigError(f"{out} exists; give another --out or remove it")
+    print(f"steer {gait.gait_id} on {robot.name}: calibrating ({5} constant-u replays) …")
+    steered, calibration, factor = add_steering(
+        gait,
+        robot,
+        shape=args.shape,
+        u_max=args.u_max,
+        u_rate_max=args.u_rate,
+        u_accel_max=args.u_accel,
+        settle_periods=args.settle_periods,
+        duration=args.calibrate_s,
+        required=args.required,
+    )
+    print(calibration_table(calibration))
+    if factor < 1.0:
+        print(f"frequencies × {factor:.4f}: the headroom the steered rate bound needs")
+    block = steered.steering
+    if block is None:
+        raise ConfigError(f"{steered.gait_id}: no steering block was made")
+    print(
+        f"gains kp {block.kp:.3f} /rad, ki {block.ki:.4f} /(rad·s), averaged over "
+        f"{block.period:.3f} s; certifying over every admissible u(t) …"
+    )
+    result = certify(steered, robot, replay_duration=args.replay_duration)
+    print(certification_summary(result))
+    if not result.passed:
+        raise ConfigError(f"{steered.gait_id} not certified: " + "; ".join(result.reasons[:3]))
+    certified: GaitFile = result.gait
+    save_gait(certified, out)
+    print(f"wrote {out} (certified; sign it: snakegait-studio sign {out} --key KEY)")
+    return 0
