@@ -1,15 +1,18 @@
 #!/usr/bin/env python3
-"""Heading hold in worlds the model does not know: a formula open-loop and steered, side by side.
+"""Heading hold in worlds the model does not know: a steered gait open-loop and steered.
 
     .venv/bin/python benchmarks/steering_hold.py [GAIT] [--robot eels] [--draws 10] [--seed 0]
-        [--kp 2.0] [--ki 0.0] [--u-max 0.2] [--u-rate 0.2] [--duration 30] [--capsules]
+        [--duration 30] [--yaw 15] [--capsules] [--exact-imu]
 
-Each draw: µ ∈ U(0.8, 1.2), every link's mass × U(0.9, 1.1), and the line fixed in the world at
-the nominal line's direction + U(−15°, 15°) (``--yaw``; the robot starts along world x, so the
-controller must turn onto it).  The steering is ``onboard.steering``'s amplitude taper and heading
-controller, the heading the virtual chassis's plus the gait's travel angle measured once on the
-nominal model (``studio.gaits.steering``); no pose source, no cross-track feedback.  Prints, per
-draw, distance along the line and the largest lateral divergence, open-loop and steered.
+GAIT is a gait with a steering block (``snakegait-studio steer``; default the committed
+``studio/zoo/gaits/eels-smooth-k4h-cma-steer.json``).  Each draw: µ ∈ U(0.8, 1.2), every link's
+mass × U(0.9, 1.1), the line fixed in the world at the gait's line + U(−yaw, yaw) degrees (the
+robot starts as it always does, so the controller must turn onto it; the operator gives the
+line's heading, as ``snakegait-onboard run --heading``), and the IMU's errors at
+firmware_sim's defaults (noise, bias walk, latency; seed = draw) unless ``--exact-imu``.  The
+steering is the executor's own path (``onboard.steering``) in the studio's replay; no pose
+source, no cross-track feedback.  Prints, per draw, distance along the line and the largest
+lateral divergence, open-loop (``--no-steer``) and steered, and the count within 0.5 m.
 """
 
 from __future__ import annotations
@@ -21,14 +24,16 @@ from pathlib import Path
 
 import numpy as np
 
-from onboard.steering import SteeringGains
+from firmware_sim.imu import ImuErrors
 from shared.gaitfile import load_gait
 from shared.robot import load_robot
-from studio.gaits.steering import run_on_line, travel_angle
+from studio.gaits.steering import run_on_line
 from studio.sim.physics import ModelVariant
-from studio.sim.replay import LINE_YAW_OFFSET
 
-DEFAULT_GAIT = Path(__file__).resolve().parent.parent / "studio/zoo/gaits/eels-smooth-k4h-cma.json"
+DEFAULT_GAIT = (
+    Path(__file__).resolve().parent.parent / "studio/zoo/gaits/eels-smooth-k4h-cma-steer.json"
+)
+BAR = 0.5  # m of lateral divergence the issue asks for
 
 
 def main() -> None:
@@ -37,28 +42,25 @@ def main() -> None:
     parser.add_argument("--robot", default="eels")
     parser.add_argument("--draws", type=int, default=10)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--kp", type=float, default=2.0, help="u per rad of heading error")
-    parser.add_argument("--ki", type=float, default=0.0, help="u per rad·s")
-    parser.add_argument("--u-max", type=float, default=0.2)
-    parser.add_argument("--u-rate", type=float, default=0.2, help="|u̇| bound, 1/s")
-    parser.add_argument("--period", type=float, default=2.0, help="s the error is averaged over")
     parser.add_argument("--duration", type=float, default=30.0, help="s of gait")
-    parser.add_argument("--capsules", action="store_true", help="one-link-long capsules too")
+    parser.add_argument("--capsules", action="store_true", help="one-link-long capsules")
     parser.add_argument(
         "--yaw", type=float, default=15.0, help="° the line's draw spans either side (default 15)"
     )
+    parser.add_argument("--exact-imu", action="store_true", help="no IMU errors")
     args = parser.parse_args()
     robot, gait = load_robot(args.robot), load_gait(args.gait)
-    gains = SteeringGains(args.kp, args.ki, args.u_max, args.u_rate, args.period)
+    block = gait.steering
+    if block is None:
+        raise SystemExit(f"{args.gait}: no steering block; make one with snakegait-studio steer")
     started = time.perf_counter()
-    alpha = travel_angle(gait, robot, args.duration)
     print(
-        f"# {args.gait.name} on {args.robot}, {args.duration:g} s of gait; travel angle "
-        f"{math.degrees(alpha):+.1f}° from the chassis axis; gains kp {args.kp:g}, ki {args.ki:g}, "
-        f"|u| ≤ {args.u_max:g}, |u̇| ≤ {args.u_rate:g}/s, period {args.period:g} s"
+        f"# {args.gait.name} on {args.robot}, {args.duration:g} s of gait; |u| ≤ {block.u_max:g}, "
+        f"kp {block.kp:.3f}, ki {block.ki:.4f}; IMU {'exact' if args.exact_imu else 'defaults'}"
+        f"{'; one-link capsules' if args.capsules else ''}"
     )
     print(
-        "| draw | µ | mass × | line yaw ° | open-loop m along / lateral m "
+        "| draw | µ | mass × | line ° | open-loop m along / lateral m "
         "| steered m along / lateral m | max |u| |"
     )
     print("|---|---|---|---|---|---|---|")
@@ -73,9 +75,10 @@ def main() -> None:
             mass_scale=mass,
             capsules="link" if args.capsules else "overlap",
         )
-        line = LINE_YAW_OFFSET + math.radians(yaw)
-        free = run_on_line(gait, robot, None, alpha, line, variant, args.duration)
-        held = run_on_line(gait, robot, gains, alpha, line, variant, args.duration)
+        imu = None if args.exact_imu else ImuErrors(seed=draw)
+        offset = math.radians(yaw)
+        free = run_on_line(gait, robot, False, offset, variant, args.duration)
+        held = run_on_line(gait, robot, True, offset, variant, args.duration, imu=imu)
         open_lateral.append(free.lateral_max)
         steered_lateral.append(held.lateral_max)
         ratios.append(held.distance / max(free.distance, 1e-9))
@@ -85,12 +88,13 @@ def main() -> None:
             f"{held.u_max_used:.3f} |",
             flush=True,
         )
-    kept = sum(lateral <= 0.5 for lateral in steered_lateral)
+    kept = sum(lateral <= BAR for lateral in steered_lateral)
+    kept_open = sum(lateral <= BAR for lateral in open_lateral)
     print(
-        f"steered: {kept} of {args.draws} draws within 0.5 m (lateral {min(steered_lateral):.2f}–"
-        f"{max(steered_lateral):.2f} m; open-loop {min(open_lateral):.2f}–"
-        f"{max(open_lateral):.2f} m); distance {min(ratios):.3f}–{max(ratios):.3f} of open-loop's; "
-        f"{time.perf_counter() - started:.0f} s"
+        f"steered: {kept} of {args.draws} draws within {BAR} m (lateral "
+        f"{min(steered_lateral):.2f}–{max(steered_lateral):.2f} m); open-loop {kept_open} of "
+        f"{args.draws} ({min(open_lateral):.2f}–{max(open_lateral):.2f} m); steered distance "
+        f"{min(ratios):.3f}–{max(ratios):.3f} of open-loop's; {time.perf_counter() - started:.0f} s"
     )
 
 

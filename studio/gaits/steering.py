@@ -14,13 +14,16 @@ A steering block (gait schema v2, ``shared.steering``) is made in four steps by
 3. **calibration**: constant-u replays over [−u_max, u_max] measure the turn rate of the
    chassis heading and the speed for each u, and the travel angle (direction of travel less the
    chassis heading) at u = 0; if u > 0 turns the robot clockwise the tapers are mirrored, so
-   that a positive u always turns it counter-clockwise;
+   that a positive u always turns it counter-clockwise; a turn rate that is not monotone in u
+   is refused (measured: the shrink taper on ``gaits/eels-learned-fourier-k4h.json`` turns
+   +0.26, +0.20, −0.25, +0.30, +0.59 °/s for u = −0.3 … 0.3, the symmetric one −0.45 … +0.35);
 4. **gains**: proportional gain for a closed-loop time constant of ``settle_periods`` gait
    periods from the calibrated slope (rad/s per unit u), an integral for the drift at u = 0.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -29,6 +32,7 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
+from firmware_sim.imu import ImuErrors
 from shared.gaiteval import coefficients, common_period, gait_bounds
 from shared.gaitfile import (
     FourierComponent,
@@ -248,9 +252,13 @@ def add_steering(
             calibration.line_heading,
             -calibration.slope,
         )
-    if calibration.slope <= 1e-6:
+    rates = [p.turn_rate for p in calibration.points]
+    if any(b <= a for a, b in itertools.pairwise(rates)):
+        table = ", ".join(f"{math.degrees(p.turn_rate):+.2f}" for p in calibration.points)
         raise StudioError(
-            f"gait {gait.gait_id}: u does not turn it (slope {calibration.slope:.2e})"
+            f"gait {gait.gait_id}: with the {shape} taper its turn rate is not monotone in u "
+            f"({table} °/s for u = {-u_max:g} … {u_max:g}), so no controller can lean on it; "
+            "try the other --shape or a smaller --u-max"
         )
     period = gait_period(base)
     tau = settle_periods * period
@@ -292,11 +300,13 @@ def run_on_line(
     line_offset: float = 0.0,
     variant: ModelVariant | None = None,
     duration: float = 30.0,
+    imu: ImuErrors | None = None,
 ) -> SteeredRun:
     """Replay ``gait`` against a line through the start at ``line_offset`` rad from the gait's
     nominal line (the robot starts along world x, so it must turn onto it), steered on the
-    line's heading (``steer``) or open-loop, on ``variant``'s model."""
-    run = SteeringRun(heading_offset=line_offset) if steer else None
+    line's heading (``steer``) or open-loop, on ``variant``'s model; the heading exact, or
+    through a simulated IMU with ``imu``'s errors."""
+    run = SteeringRun(heading_offset=line_offset, imu=imu) if steer else None
     replay = replay_gait(gait, robot, duration=duration, variant=variant, steering=run)
     along, across = line_coordinates(replay.chassis_origin, LINE_YAW_OFFSET + line_offset)
     used = 0.0 if replay.steering is None else float(np.abs(replay.steering).max())

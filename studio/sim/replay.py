@@ -20,11 +20,13 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from onboard.heading import ChassisHeading
+from firmware_sim.imu import ImuErrors, ImuSim
+from onboard.heading import ChassisHeading, ImuReceiver
 from onboard.schedule import DONE, RUNNING, PhaseStepper, RampWindows, schedule_target
 from onboard.steering import Steerer
 from shared.gaiteval import coefficients, evaluate
 from shared.gaitfile import GaitFile, ReplayMetrics, Steering
+from shared.kinematics import quaternion_matrix
 from shared.robot import RobotDescription
 from shared.steering import TaperShape
 from studio.sim.physics import DivergenceError, ModelVariant, SnakePhysics
@@ -65,6 +67,9 @@ class SteeringRun:
     heading_offset: float = 0.0
     request: Callable[[float], float] | None = None
     block: Steering | None = None
+    # The heading through a simulated IMU (firmware_sim.imu: noise, bias walk, latency, the
+    # codec's quantisation, the robot's receiver checks) instead of the exact attitude.
+    imu: ImuErrors | None = None
 
 
 @dataclass(frozen=True)
@@ -101,7 +106,7 @@ def _steerer(
     physics: SnakePhysics,
     steering: SteeringRun | None,
     dt: float,
-) -> tuple[Steerer | None, TaperShape | None, Callable[[SnakePhysics], float]]:
+) -> tuple[Steerer | None, TaperShape | None, Callable[[SnakePhysics], float | None]]:
     """The steering path of a replay, its reference set from the pose at arming."""
     imu = robot.imu
     block = None if steering is None else (steering.block or gait.steering)
@@ -114,12 +119,42 @@ def _steerer(
         return None, None, lambda physics: 0.0
     chassis = ChassisHeading(robot)
 
-    def heading(p: SnakePhysics) -> float:
+    def exact(p: SnakePhysics) -> float | None:
         return chassis(p.joint_positions(), p.link_attitudes()[imu.link])
 
+    heading = exact if steering.imu is None else _imu_heading(robot, chassis, steering.imu)
+
     steerer = Steerer(block, dt, imu.stale_cycles)
-    steerer.hold_line(heading(physics), steering.heading_offset)
+    at_arming = exact(physics)
+    if at_arming is None:  # pragma: no cover - exact() always has a heading for a flat start
+        raise ValueError("no heading at arming")
+    steerer.hold_line(at_arming, steering.heading_offset)
     return steerer, TaperShape.of(block), heading
+
+
+def _imu_heading(
+    robot: RobotDescription, chassis: ChassisHeading, errors: ImuErrors
+) -> Callable[[SnakePhysics], float | None]:
+    """The heading as the robot gets it: firmware_sim's IMU frames, due after their latency,
+    through the executor's receiver (``onboard.heading``), then the chassis."""
+    imu = robot.imu
+    if imu is None:  # pragma: no cover - checked by the caller
+        raise ValueError(f"{robot.name} has no IMU")
+    sim, receiver = ImuSim(imu, errors), ImuReceiver(imu)
+    queue: list[tuple[float, int, bytes]] = []
+
+    def heading(p: SnakePhysics) -> float | None:
+        attitude = p.link_attitudes()[imu.link]
+        world_rate, _ = p.link_velocities()
+        rate = quaternion_matrix(attitude).T @ world_rate[imu.link]
+        queue.extend(sim.sample(p.time, attitude, rate))
+        while queue and queue[0][0] <= p.time + 1e-12:
+            _, can_id, data = queue.pop(0)
+            receiver.feed(can_id, data)
+        sample = receiver.take()
+        return None if sample is None else chassis(p.joint_positions(), sample)
+
+    return heading
 
 
 def replay_gait(

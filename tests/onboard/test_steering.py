@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import pytest
@@ -77,7 +78,7 @@ def test_steerer_lets_go_within_the_rate_and_takes_over_again() -> None:
     trace = [steerer.update("RUNNING", None)[0] for _ in range(600)]
     assert steerer.let_go and "lets go" in events[0]
     assert abs(trace[-1]) < 1e-6  # shaped back to zero
-    rates = [abs(b - a) / 0.01 for a, b in zip(trace, trace[1:], strict=False)]
+    rates = [abs(b - a) / 0.01 for a, b in itertools.pairwise(trace)]
     assert max(rates) <= 0.1 + 1e-9
     steerer.update("RUNNING", 2.0)
     assert not steerer.let_go and "takes over" in events[-1]

@@ -93,9 +93,7 @@ def test_shaper_keeps_every_limit_and_settles_on_the_request() -> None:
     assert shaper.u == pytest.approx(0.1, abs=1e-6) and abs(shaper.u_dot) < 1e-9
 
 
-def _random_inputs(
-    rng: np.random.Generator, block: Steering, steps: int, dt: float
-) -> np.ndarray:
+def _random_inputs(rng: np.random.Generator, block: Steering, steps: int, dt: float) -> np.ndarray:
     shaper = InputShaper.of(block)
     out = np.empty(steps)
     request = 0.0

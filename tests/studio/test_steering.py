@@ -1,54 +1,119 @@
-"""The replay's steering hook and studio.gaits.steering: u = 0 is the gait as it is, a constant u
-turns the robot as measured, and the heading hold steers the right way."""
+"""studio.gaits.steering and the steered replay: u = 0 is the gait as it is, a constant u turns
+the robot as calibrated, a non-monotone family is refused, the heading hold steers onto a turned
+line, and certification covers the worst steering patterns."""
 
 from __future__ import annotations
 
+import itertools
 import math
 from pathlib import Path
 
 import numpy as np
+import pytest
 
-from onboard.steering import SteeringGains
-from shared.gaitfile import load_gait
+from shared.gaitfile import GaitFile, load_gait
 from shared.robot import load_robot
-from studio.gaits.robustness import body_heading
-from studio.gaits.steering import run_on_line, travel_angle
-from studio.sim.physics import SnakePhysics
-from studio.sim.replay import LINE_YAW_OFFSET, replay_gait
+from studio.errors import StudioError
+from studio.gaits.certify import certify, worst_patterns
+from studio.gaits.steering import add_steering, run_on_line, tapers, time_scaled
+from studio.sim.replay import SteeringRun, replay_gait
 
 ROOT = Path(__file__).resolve().parents[2]
 EELS = load_robot("eels")
 GAIT = load_gait(ROOT / "studio/zoo/gaits/eels-smooth-k4h-cma.json")
 
 
+def _steered(**overrides: object) -> GaitFile:
+    positive, negative = tapers(tuple(j.kind for j in EELS.joints), "shrink")
+    values: dict[str, object] = {
+        "shape": "amplitude_taper",
+        "taper_positive": tuple(float(x) for x in positive),
+        "taper_negative": tuple(float(x) for x in negative),
+        "u_max": 0.3,
+        "u_rate_max": 0.05,
+        "u_accel_max": 0.1,
+        "kp": 4.63,
+        "ki": 0.465,
+        "period": 1.106,
+        "travel_angle": math.radians(-91.8),
+        "line_heading": -math.pi / 2,
+    } | overrides
+    data = GAIT.model_dump() | {"schema_version": 2, "steering": values, "certificate": None}
+    return GaitFile.model_validate(data)
+
+
 def test_u_zero_is_the_gait_as_it_is() -> None:
     plain = replay_gait(GAIT, EELS, duration=2.0)
-    steered = replay_gait(GAIT, EELS, duration=2.0, steering=lambda physics: (0.0, 0.0))
+    steered = replay_gait(
+        _steered(), EELS, duration=2.0, steering=SteeringRun(request=lambda t: 0.0)
+    )
     np.testing.assert_array_equal(plain.setpoint, steered.setpoint)
     assert plain.steering is None and steered.steering is not None
 
 
-def _turn_rate(u: float) -> float:
-    headings: list[float] = []
-
-    def record(physics: SnakePhysics) -> None:
-        headings.append(body_heading(physics.link_positions(), physics.link_masses()))
-
-    replay = replay_gait(GAIT, EELS, duration=10.0, observer=record, steering=lambda p: (u, 0.0))
-    running = replay.phase == "RUNNING"
-    return float(np.polyfit(replay.time[running], np.unwrap(headings)[running], 1)[0])
+def test_a_replay_cannot_steer_a_gait_without_a_block() -> None:
+    with pytest.raises(ValueError, match="no steering block"):
+        replay_gait(GAIT, EELS, duration=1.0, steering=SteeringRun())
 
 
-def test_a_constant_steering_input_turns_the_robot() -> None:
-    # Measured over 20 s: -1.74 °/s at u = -0.2 against -0.48 °/s at u = 0 (the gait's drift).
-    assert math.degrees(_turn_rate(-0.2) - _turn_rate(0.0)) < -0.5
+def test_time_scaling_slows_every_sine() -> None:
+    slow = time_scaled(GAIT, 0.5)
+    fast = [c.frequency_hz for j in GAIT.form.joints for c in j.components]  # type: ignore[union-attr]
+    half = [c.frequency_hz for j in slow.form.joints for c in j.components]  # type: ignore[union-attr]
+    assert half == pytest.approx([f / 2 for f in fast]) and slow.certificate is None
+
+
+def test_calibration_measures_a_monotone_turn_and_gains_follow_it() -> None:
+    steered, calibration, factor = add_steering(GAIT, EELS, duration=8.0)
+    rates = [p.turn_rate for p in calibration.points]
+    assert all(b > a for a, b in itertools.pairwise(rates))
+    assert calibration.slope > 0 and factor == 1.0
+    block = steered.steering
+    assert block is not None and steered.schema_version == 2 and steered.certificate is None
+    # The loop's time constant is three gait periods at the calibrated slope.
+    assert block.kp * calibration.slope * 3 * block.period == pytest.approx(1.0)
+    assert math.degrees(block.travel_angle) == pytest.approx(-92, abs=3)
+
+
+def test_a_family_that_does_not_turn_monotonically_is_refused() -> None:
+    learned = load_gait(ROOT / "gaits/eels-learned-fourier-k4h.json")
+    with pytest.raises(StudioError, match="not monotone"):
+        add_steering(learned, EELS, shape="shrink", duration=20.0)
 
 
 def test_the_heading_hold_steers_onto_a_turned_line() -> None:
-    alpha = travel_angle(GAIT, EELS, duration=10.0)
-    line = LINE_YAW_OFFSET + math.radians(-10.0)
-    gains = SteeringGains(kp=2.0, ki=0.0, u_max=0.2, u_rate_max=0.2, period=2.0)
-    free = run_on_line(GAIT, EELS, None, alpha, line, duration=10.0)
-    held = run_on_line(GAIT, EELS, gains, alpha, line, duration=10.0)
+    gait = _steered()
+    offset = math.radians(-10.0)
+    free = run_on_line(gait, EELS, False, offset, duration=12.0)
+    held = run_on_line(gait, EELS, True, offset, duration=12.0)
     assert held.lateral_max < free.lateral_max
-    assert held.u_max_used > 0.0
+    assert held.u_max_used > 0.1
+
+
+def test_worst_patterns_reach_full_authority_both_ways() -> None:
+    block = _steered().steering
+    assert block is not None
+    patterns = worst_patterns(block, 30.0)
+    t = np.linspace(0, 30, 3001)
+    reversing = np.array([patterns["reversing"](x) for x in t])
+    assert reversing.max() == block.u_max and reversing.min() == -block.u_max
+    assert patterns["u=+max"](3.0) == block.u_max and patterns["u=-max"](3.0) == -block.u_max
+
+
+def test_certification_runs_the_worst_patterns_and_claims_the_steered_bounds() -> None:
+    gait = _steered()
+    short = gait.model_copy(update={"duration": 6.0})
+    result = certify(GaitFile.model_validate(short.model_dump()), EELS)
+    names = [c.name for c in result.checks]
+    for pattern in ("u=+max", "u=-max", "reversing"):
+        assert f"steering {pattern}:replay:guard_clamps" in names
+    assert result.passed, result.reasons
+    assert result.gait.certificate is not None
+
+
+def test_an_envelope_past_the_rate_limit_is_refused() -> None:
+    s = tuple(float(x) for x in tapers(tuple(j.kind for j in EELS.joints), "symmetric")[0])
+    gait = _steered(taper_positive=s, taper_negative=s).model_copy(update={"duration": 6.0})
+    result = certify(GaitFile.model_validate(gait.model_dump()), EELS)
+    assert not result.passed
+    assert any("velocity" in reason for reason in result.reasons)
