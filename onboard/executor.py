@@ -255,6 +255,7 @@ class Executor:
             on_event=lambda text: self._event("steering", text),
         )
         self._rejecting = False
+        self._attitude: FloatArray | None = None
 
     def _feed_imu(self, arbitration_id: int, data: bytes) -> None:
         receiver = self.imu_receiver
@@ -270,16 +271,23 @@ class Executor:
             self._rejecting = False
             self._event("steering", "IMU samples accepted again")
 
-    def _heading(self) -> float | None:
-        """This cycle's chassis heading, from the newest accepted IMU sample (None: none new)."""
+    def _newest_sample(self) -> bool:
+        """Take the IMU sample accepted since the last cycle, if any; True when there was."""
         if self.imu_receiver is None:
-            return None
+            return False
         attitude = self.imu_receiver.take()
         if attitude is None:
-            return None
+            return False
         self.stats.imu_accepted += 1
+        self._attitude = attitude
+        return True
+
+    def _heading(self) -> float | None:
+        """The chassis heading from the measured joints and the newest accepted attitude."""
+        if self._attitude is None:
+            return None
         try:
-            return self.chassis(self.measured, attitude)
+            return self.chassis(self.measured, self._attitude)
         except ValueError:  # the chassis stands on end: no heading this cycle
             return None
 
@@ -288,6 +296,7 @@ class Executor:
         steerer = self.steerer
         if steerer is None:
             return
+        self._newest_sample()
         heading = self._heading()
         if heading is None:
             if steerer.steering.required:
@@ -308,8 +317,8 @@ class Executor:
         steerer = self.steerer
         if steerer is None:
             return phi, phi_dot
-        heading = self._heading()
-        self.u, self.u_dot = steerer.update(phase.value, heading)
+        fresh = self._newest_sample()
+        self.u, self.u_dot = steerer.update(phase.value, fresh, self._heading)
         if steerer.let_go and steerer.steering.required:
             raise FaultError(
                 f"no accepted IMU sample for {steerer.missing} cycles, and the gait requires "

@@ -27,7 +27,7 @@ import numpy.typing as npt
 
 from shared.chassis import chassis_heading
 from shared.imu import decode_orientation, decode_rate
-from shared.kinematics import link_frames, quaternion_matrix
+from shared.kinematics import ChainPose
 from shared.robot import Imu, RobotDescription
 
 FloatArray = npt.NDArray[np.float64]
@@ -106,11 +106,25 @@ class ChassisHeading:
             raise ValueError(f"robot {robot.name} names no IMU: it has no heading")
         self.robot = robot
         self.link = robot.imu.link
+        self._pose = ChainPose(robot)
 
     def __call__(self, joints: FloatArray, quaternion: FloatArray) -> float:
         """Raises ValueError where the chassis's long axis is vertical."""
-        centres, rotations = link_frames(self.robot, np.asarray(joints, dtype=np.float64)[None])
+        centres, link_rotation = self._pose(joints, self.link)
         # World-from-head rotation: the IMU link's measured attitude, less the chain's own
         # rotation from the head to that link.
-        base = quaternion_matrix(quaternion) @ rotations[0, self.link].T
-        return chassis_heading(centres[0] @ base.T)
+        base = _attitude(quaternion) @ link_rotation.T
+        return chassis_heading(centres @ base.T)
+
+
+def _attitude(quaternion: FloatArray) -> FloatArray:
+    """Rotation matrix of a unit quaternion (w, x, y, z): ``shared.kinematics.
+    quaternion_matrix`` for one, without its array stacking."""
+    w, x, y, z = (float(c) for c in quaternion)
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )

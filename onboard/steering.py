@@ -10,10 +10,13 @@ swings of the joints (``shared.steering``); this module closes one slow loop thr
 averaged over one gait period (the gait's own wobble does not enter), PI with anti-windup (the
 integral stops while the request is saturated), the request limited to ±u_max.
 
-:class:`Steerer`, cycle by cycle, by phase: RAMP_IN keeps u at 0; RUNNING steers while headings
-arrive; a heading missing for ``stale_cycles`` cycles in a row lets go (u held until then, then
-shaped to 0 within the certified rate and acceleration, the gait running open-loop on; it takes
-control again when headings come back); RAMP_OUT holds u.  Every u it returns comes through
+:class:`Steerer`, cycle by cycle, by phase: RAMP_IN steers as RUNNING does when the block says
+``steer_in_ramp_in`` (the default; else u stays 0 there); RUNNING steers while IMU
+samples arrive, the controller updating every ``update_every`` cycles from the heading of the
+newest sample (the heading is computed only then); no sample accepted for ``stale_cycles``
+cycles in a row lets go (u held until then, then shaped to 0 within the certified rate and
+acceleration, the gait running open-loop on; it takes control again when samples come back);
+RAMP_OUT holds u.  Every u it returns comes through
 :class:`~shared.steering.InputShaper`, so it is admissible for the certificate.  Units: rad, s.
 """
 
@@ -21,6 +24,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from shared.gaitfile import Steering
@@ -81,6 +85,7 @@ class Steerer:
     on_event: object = None  # callable(str) told when steering lets go or takes over again
     missing: int = 0
     let_go: bool = False
+    cycles: int = 0  # steering cycles so far
     error: float = math.nan  # rad, the last heading error (reference − heading − α)
     controller: HeadingController = field(init=False)
     shaper: InputShaper = field(init=False)
@@ -88,6 +93,7 @@ class Steerer:
     def __post_init__(self) -> None:
         self.controller = HeadingController.of(self.steering)
         self.shaper = InputShaper.of(self.steering)
+        self.request = 0.0
 
     def hold_line(self, heading_at_arming: float, offset: float = 0.0) -> None:
         """Reference: the gait's line (its ``line_heading`` from the chassis heading measured
@@ -104,26 +110,38 @@ class Steerer:
         if callable(self.on_event):
             self.on_event(text)
 
-    def update(self, phase: str, heading: float | None) -> tuple[float, float]:
-        """One cycle in ``phase`` with this cycle's chassis heading (None: none accepted)."""
+    def update(
+        self, phase: str, fresh: bool, heading: Callable[[], float | None]
+    ) -> tuple[float, float]:
+        """One cycle in ``phase``: ``fresh`` when an IMU sample was accepted this cycle;
+        ``heading()`` the chassis heading from the newest sample (None: none to be had), asked
+        only on the cycles the controller updates."""
         shaper = self.shaper
-        if phase == RAMP_IN or self.reference is None:
+        if self.reference is None or (phase == RAMP_IN and not self.steering.steer_in_ramp_in):
             return shaper.step(0.0, self.dt)
-        if phase != RUNNING:  # RAMP_OUT: hold what it has
+        if phase not in (RUNNING, RAMP_IN):  # RAMP_OUT: hold what it has
             return shaper.step(shaper.u, self.dt)
-        if heading is None:
-            self.missing += 1
-            if self.missing >= self.stale_cycles and not self.let_go:
+        self.missing = 0 if fresh else self.missing + 1
+        if self.missing >= self.stale_cycles:
+            if not self.let_go:
                 self.let_go = True
                 self._tell(
                     f"no heading for {self.missing} cycles: steering lets go (u "
                     f"{shaper.u:+.3f} → 0 within the certified rate), the gait runs open-loop"
                 )
-            return shaper.step(0.0 if self.let_go else shaper.u, self.dt)
-        if self.let_go:
-            self._tell(f"heading back after {self.missing} cycles: steering takes over again")
+            return shaper.step(0.0, self.dt)
+        if self.let_go and fresh:
+            self._tell("heading back: steering takes over again")
             self.let_go = False
             self.controller.reset()
-        self.missing = 0
-        self.error = wrap_angle(self.reference - heading - self.steering.travel_angle)
-        return shaper.step(self.controller.update(self.error, self.dt), self.dt)
+            self.cycles = 0
+        if self.let_go:
+            return shaper.step(0.0, self.dt)
+        every = self.steering.update_every
+        if self.cycles % every == 0:
+            measured = heading()
+            if measured is not None:
+                self.error = wrap_angle(self.reference - measured - self.steering.travel_angle)
+                self.request = self.controller.update(self.error, every * self.dt)
+        self.cycles += 1
+        return shaper.step(self.request, self.dt)

@@ -182,10 +182,39 @@ def chassis_heading(points: FloatArray, masses: FloatArray | None = None) -> flo
 
     Raises ValueError where that axis is vertical.
     """
-    axis = virtual_chassis(points, masses).axes[0]
+    points = np.asarray(points, dtype=np.float64)
+    axis = _long_axis(points, masses)
+    if axis is None:  # no clear long axis: the full convention decides
+        axis = virtual_chassis(points, masses).axes[0]
     if math.hypot(axis[0], axis[1]) < 1e-9:
         raise ValueError("the body's long axis is vertical: no heading")
     return math.atan2(float(axis[1]), float(axis[0]))
+
+
+def _long_axis(points: FloatArray, masses: FloatArray | None) -> FloatArray | None:
+    """Axis 0 of :func:`virtual_chassis` without a previous frame, the short way: when the
+    largest singular value stands clear of the next (``first_split``), axis 0 is its singular
+    vector turned to point from the tail module to the head, whatever the other axes do.  None
+    otherwise, or for input :func:`virtual_chassis` would refuse."""
+    if points.ndim != 2 or points.shape[1] != 3 or points.shape[0] < 2:
+        return None
+    if masses is None:
+        origin = points.mean(axis=0)
+    else:
+        weights = np.asarray(masses, dtype=np.float64)
+        origin = weights @ points / weights.sum()
+    centred = points - origin
+    eigenvalues, eigenvectors = np.linalg.eigh(centred.T @ centred)
+    if not np.all(np.isfinite(eigenvalues)):
+        return None
+    s0 = math.sqrt(max(float(eigenvalues[2]), 0.0))
+    s1 = math.sqrt(max(float(eigenvalues[1]), 0.0))
+    if (s0 - s1) / max(s0, 1e-12) <= DEGENERATE:
+        return None
+    axis = eigenvectors[:, 2]
+    if float(axis @ (points[0] - points[-1])) < 0:
+        axis = -axis
+    return np.asarray(axis)
 
 
 def roll_increment(previous_axes: FloatArray, axes: FloatArray) -> float:

@@ -190,9 +190,11 @@ class TurnPoint(BaseModel):
 class Steering(BaseModel):
     """Schema v2: the steering input u the executor may apply, and how it applies it.
 
-    Each joint's swing about its offset is scaled by ``1 + u·taper_positive`` for u ≥ 0 and
-    ``1 + u·taper_negative`` for u < 0 (``shared.steering``): one taper for both signs is a
-    symmetric taper; a taper that only ever shrinks (gain ≤ 1) needs no rate headroom.  u obeys
+    Each joint's offset moves by ``u·offset_taper`` (rad per unit u; on the bends, a biased
+    gait that turns) and its swing about the offset is scaled by ``1 + u·taper_positive`` for
+    u ≥ 0 and ``1 + u·taper_negative`` for u < 0 (``shared.steering``): one taper for both signs
+    is a symmetric taper; a taper that only ever shrinks (gain ≤ 1) needs no rate headroom.
+    ``shape`` names the family for the reader.  u obeys
     |u| ≤ u_max, |u̇| ≤ u_rate_max, |ü| ≤ u_accel_max, and the certificate's bounds hold for
     every such u(t).  The controller holds the chassis heading plus ``travel_angle`` on the
     reference, by default the gait's line: ``line_heading`` from the chassis heading measured
@@ -201,7 +203,8 @@ class Steering(BaseModel):
 
     model_config = _CONFIG
 
-    shape: Literal["amplitude_taper"]
+    shape: Literal["bend_offset", "amplitude_taper", "mixed"]
+    offset_taper: Annotated[tuple[float, ...], Field(min_length=1)]  # per joint, rad per unit u
     taper_positive: Annotated[tuple[float, ...], Field(min_length=1)]  # per joint
     taper_negative: Annotated[tuple[float, ...], Field(min_length=1)]  # per joint
     u_max: Annotated[float, Field(gt=0.0, le=1.0)]
@@ -210,6 +213,12 @@ class Steering(BaseModel):
     kp: NonNegative  # u per rad of period-averaged heading error
     ki: NonNegative  # u per rad·s of integrated error
     period: Positive  # s the heading error is averaged over (the gait's period)
+    # Command cycles between the controller's updates (the heading is computed on those): the
+    # loop is slow by design, and the heading's forward kinematics is the cycle's dearest part.
+    update_every: Annotated[int, Field(ge=1, le=1000)] = 10
+    # Steer from the ramp-in on (the ramp-in turns a sidewinder: the searched EELS formula by
+    # +9°), not only from RUNNING.  The ramp blends the steered gait in as it blends the gait.
+    steer_in_ramp_in: bool = True
     travel_angle: Angle  # rad: direction of travel minus chassis heading
     line_heading: Angle  # rad: the gait's line minus the chassis heading at arming
     required: bool = False  # True: no heading, no run (safe stop) instead of open-loop
@@ -224,8 +233,8 @@ class Steering(BaseModel):
                     f"{name}: u_max·|taper| reaches {self.u_max * worst:.3f}; it must stay "
                     "below 1 (a joint's swing would vanish or flip)"
                 )
-        if len(self.taper_positive) != len(self.taper_negative):
-            raise ValueError("taper_positive and taper_negative differ in length")
+        if not len(self.taper_positive) == len(self.taper_negative) == len(self.offset_taper):
+            raise ValueError("offset_taper, taper_positive and taper_negative differ in length")
         return self
 
 

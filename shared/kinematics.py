@@ -89,6 +89,49 @@ def link_frames(robot: RobotDescription, joints: FloatArray) -> tuple[FloatArray
     return np.stack(centres, axis=1), np.stack(rotations, axis=1)
 
 
+class ChainPose:
+    """:func:`link_frames` for one pose at a time, fast enough for every command cycle: the
+    joints' axis matrices are computed once, a pose costs one vectorised Rodrigues over all
+    joints and one 3 × 3 product per joint (the same products in the same order)."""
+
+    def __init__(self, robot: RobotDescription) -> None:
+        axes = np.array([j.axis for j in robot.joints], dtype=np.float64)
+        k = np.zeros((axes.shape[0], 3, 3))
+        k[:, 0, 1], k[:, 0, 2], k[:, 1, 2] = -axes[:, 2], axes[:, 1], -axes[:, 0]
+        k[:, 1, 0], k[:, 2, 0], k[:, 2, 1] = axes[:, 2], -axes[:, 1], axes[:, 0]
+        self._k, self._k2 = k, k @ k
+        self._length = robot.links.length
+        self._count = robot.links.count
+        by_assembly: dict[int, list[int]] = {}
+        for index, joint in enumerate(robot.joints):
+            by_assembly.setdefault(joint.assembly, []).append(index)
+        self._after_link = [by_assembly.get(link, []) for link in range(robot.links.count)]
+
+    def __call__(self, joints: FloatArray, link: int) -> tuple[FloatArray, FloatArray]:
+        """Link centres (links, 3) with the head at the origin along +x, and link ``link``'s
+        rotation (3, 3), for joint angles ``joints`` (joint,) rad."""
+        q = np.asarray(joints, dtype=np.float64)
+        turns = (
+            np.eye(3)
+            + np.sin(q)[:, None, None] * self._k
+            + (1.0 - np.cos(q))[:, None, None] * self._k2
+        )
+        rotation = np.eye(3)
+        position = np.zeros(3)
+        centres = np.empty((self._count, 3))
+        chosen = rotation
+        half = 0.5 * self._length
+        for index, joints_after in enumerate(self._after_link):
+            axis = rotation[:, 0]
+            centres[index] = position + half * axis
+            position = position + self._length * axis
+            if index == link:
+                chosen = rotation
+            for joint in joints_after:
+                rotation = rotation @ turns[joint]
+        return centres, chosen
+
+
 def link_centres(points: FloatArray) -> FloatArray:
     """Midpoints of the links, (time, links, 3), from :func:`chain_points`."""
     return 0.5 * (points[:, :-1] + points[:, 1:])

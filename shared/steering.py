@@ -2,15 +2,17 @@
 admissible steering — pure numpy, shared by certification, the studio's replay and the executor
 (as ``shared.gaiteval`` is for the formula itself).
 
-A gait file's steering block (schema v2, :class:`~shared.gaitfile.Steering`) declares an
-**amplitude taper**: each joint's swing about its offset β_n is scaled by a gain
+A gait file's steering block (schema v2, :class:`~shared.gaitfile.Steering`) declares how u
+acts on each joint n: its offset moves by u·o_n (``offset_taper``; on the bends, the biased
+gait of Bing et al. 2017 that turns a snake), and its swing about the offset β_n is scaled by an
+**amplitude taper** gain
 
     g_n(u) = 1 + u·p_n  (u ≥ 0),   1 + u·m_n  (u < 0)
 
 with ``p`` = ``taper_positive``, ``m`` = ``taper_negative`` (one taper for both signs is the
 symmetric taper of Locomotion Reduction, Xiao et al. 2015; a taper whose gain never exceeds 1
 needs no rate headroom in the gait).  The steered set-point is
-φ_n = β_n + g_n(u(t))·(φ⁰_n(t) − β_n).
+φ_n = β_n + u(t)·o_n + g_n(u(t))·(φ⁰_n(t) − β_n).
 
 The input is admissible when |u| ≤ u_max, |u̇| ≤ u_rate_max and |ü| ≤ u_accel_max.
 :class:`InputShaper` makes any request admissible.  :func:`steered_bounds` proves the bounds of
@@ -18,9 +20,10 @@ The input is admissible when |u| ≤ u_max, |u̇| ≤ u_rate_max and |ü| ≤ u_
 joint; s = φ⁰ − β has range [s_lo, s_hi] and |s| ≤ S; g ∈ [g_lo, g_hi]; |ġ| ≤ u̇·T with T the
 larger taper magnitude):
 
-* position: β + min(g_lo·s_lo, g_hi·s_lo) … β + max(g_lo·s_hi, g_hi·s_hi);
-* velocity: φ̇ = g·φ̇⁰ + ġ·s, so |φ̇| ≤ g_hi·V + u̇·T·S;
-* acceleration: φ̈ = g·φ̈⁰ + 2ġ·φ̇⁰ + g̈·s, so |φ̈| ≤ g_hi·A + 2u̇·T·V + ü·T·S, plus, where the two
+* position: β + min(g_lo·s_lo, g_hi·s_lo) − u_max·|o| … β + max(g_lo·s_hi, g_hi·s_hi) + u_max·|o|;
+* velocity: φ̇ = u̇·o + g·φ̇⁰ + ġ·s, so |φ̇| ≤ u̇·|o| + g_hi·V + u̇·T·S;
+* acceleration: φ̈ = ü·o + g·φ̈⁰ + 2ġ·φ̇⁰ + g̈·s, so
+  |φ̈| ≤ ü·|o| + g_hi·A + 2u̇·T·V + ü·T·S, plus, where the two
   tapers differ, the kink of g at u = 0: crossing zero at rate u̇ changes ġ by u̇·|p − m| at once,
   a step in φ̇ of at most u̇·|p − m|·S, which the sampled set-points take within one command
   period dt (the term u̇·|p − m|·S / dt).  The acceleration bound is therefore one of the
@@ -54,12 +57,14 @@ class TaperShape:
 
     positive: FloatArray
     negative: FloatArray
+    offset: FloatArray
 
     @classmethod
     def of(cls, steering: Steering) -> TaperShape:
         return cls(
             np.asarray(steering.taper_positive, dtype=np.float64),
             np.asarray(steering.taper_negative, dtype=np.float64),
+            np.asarray(steering.offset_taper, dtype=np.float64),
         )
 
     def taper(self, u: float) -> FloatArray:
@@ -69,12 +74,15 @@ class TaperShape:
     def targets(
         self, phi: FloatArray, phi_dot: FloatArray, offset: FloatArray, u: float, u_dot: float
     ) -> tuple[FloatArray, FloatArray]:
-        """The steered set-point and its rate (joint,): β + g(u)(φ − β) and
-        g(u)·φ̇ + u̇·g'(u)·(φ − β), for the gait at (φ, φ̇) with offsets β."""
+        """The steered set-point and its rate (joint,): β + u·o + g(u)(φ − β) and
+        u̇·o + g(u)·φ̇ + u̇·g'(u)·(φ − β), for the gait at (φ, φ̇) with offsets β."""
         taper = self.taper(u)
         gain = 1.0 + u * taper
         swing = phi - offset
-        return offset + gain * swing, gain * phi_dot + u_dot * taper * swing
+        return (
+            offset + u * self.offset + gain * swing,
+            u_dot * self.offset + gain * phi_dot + u_dot * taper * swing,
+        )
 
 
 def symmetric_bend_taper(kinds: list[str] | tuple[str, ...]) -> FloatArray:
@@ -93,18 +101,19 @@ def steered_bounds(
     """Bounds of the steered set-points over every admissible u(t) (module docstring), from the
     unsteered gait's ``bounds`` and offsets β (joint,), at the command period ``dt`` s."""
     shape = TaperShape.of(steering)
-    p, m = shape.positive, shape.negative
+    p, m, o = shape.positive, shape.negative, np.abs(shape.offset)
     u_max, rate, accel = steering.u_max, steering.u_rate_max, steering.u_accel_max
     g_lo = np.minimum.reduce([np.ones_like(p), 1.0 + u_max * p, 1.0 - u_max * m])
     g_hi = np.maximum.reduce([np.ones_like(p), 1.0 + u_max * p, 1.0 - u_max * m])
     s_lo, s_hi = bounds.lowest - offset, bounds.highest - offset
     reach = np.maximum(np.abs(s_lo), np.abs(s_hi))
     taper = np.maximum(np.abs(p), np.abs(m))
-    lowest = offset + np.minimum(g_lo * s_lo, g_hi * s_lo)
-    highest = offset + np.maximum(g_lo * s_hi, g_hi * s_hi)
-    velocity = g_hi * bounds.max_abs_velocity + rate * taper * reach
+    lowest = offset + np.minimum(g_lo * s_lo, g_hi * s_lo) - u_max * o
+    highest = offset + np.maximum(g_lo * s_hi, g_hi * s_hi) + u_max * o
+    velocity = rate * o + g_hi * bounds.max_abs_velocity + rate * taper * reach
     acceleration = (
-        g_hi * bounds.max_abs_acceleration
+        accel * o
+        + g_hi * bounds.max_abs_acceleration
         + 2.0 * rate * taper * bounds.max_abs_velocity
         + accel * taper * reach
         + rate * np.abs(p - m) * reach / dt

@@ -12,7 +12,7 @@ from studio.cli.args import add_robot
 from studio.errors import ConfigError
 from studio.gaits.certify import certify
 from studio.gaits.pipeline import certification_summary
-from studio.gaits.steering import Calibration, add_steering
+from studio.gaits.steering import SHAPE_LIMITS, Calibration, add_steering
 
 
 def add_steer_command(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -20,9 +20,11 @@ def add_steer_command(commands: argparse._SubParsersAction[argparse.ArgumentPars
         "steer",
         help="give a gait a calibrated steering block (schema 2) and certify it",
         description=(
-            "Adds a steering input u to GAIT: an amplitude taper on the bends (shrink: for u > 0 "
-            "the head's bends shrink, for u < 0 the tail's; symmetric: the other end grows too), "
-            "|u| ≤ --u-max, |u̇| ≤ --u-rate, |ü| ≤ --u-accel. Slows the gait just enough for "
+            "Adds a steering input u to GAIT: the bends' offsets moved by u rad times a taper from "
+            "-1 at the head to +1 at the tail (offset, the default), "
+            "or an amplitude taper on the bends (shrink: for u > 0 the head's bends shrink, for "
+            "u < 0 the tail's; symmetric: the other end grows too), |u| ≤ --u-max, "
+            "|u̇| ≤ --u-rate, |ü| ≤ --u-accel. Slows the gait just enough for "
             "the steered set-points' proved rate bound to fit the robot's limit, measures turn "
             "rate and speed at constant u over [-u_max, u_max] and the travel angle in the "
             "replay, picks PI gains for a closed loop of --settle-periods gait periods, "
@@ -33,15 +35,16 @@ def add_steer_command(commands: argparse._SubParsersAction[argparse.ArgumentPars
     steer.add_argument("gait", type=Path, help="gait .json to steer (any schema)")
     add_robot(steer)
     steer.add_argument("--out", type=Path, help="where to write (default: GAIT-steer.json)")
-    steer.add_argument("--shape", choices=("shrink", "symmetric"), default="shrink")
-    steer.add_argument("--u-max", type=float, default=0.3, help="|u| bound (default 0.3)")
-    steer.add_argument("--u-rate", type=float, default=0.05, help="|u̇| bound, 1/s (0.05)")
-    steer.add_argument("--u-accel", type=float, default=0.1, help="|ü| bound, 1/s² (0.1)")
+    steer.add_argument("--shape", choices=tuple(SHAPE_LIMITS), default="offset")
+    limits = "; ".join(f"{k} {v[0]:g}, {v[1]:g}, {v[2]:g}" for k, v in SHAPE_LIMITS.items())
+    steer.add_argument("--u-max", type=float, help=f"|u| bound (default by shape: {limits})")
+    steer.add_argument("--u-rate", type=float, help="|u̇| bound, 1/s (default by shape)")
+    steer.add_argument("--u-accel", type=float, help="|ü| bound, 1/s² (default by shape)")
     steer.add_argument(
         "--settle-periods",
         type=float,
-        default=3.0,
-        help="closed-loop time constant in gait periods (default 3)",
+        default=1.5,
+        help="closed-loop time constant in gait periods (default 1.5)",
     )
     steer.add_argument(
         "--calibrate-s", type=float, default=20.0, help="s of gait per calibration replay (20)"

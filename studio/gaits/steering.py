@@ -4,10 +4,11 @@ it steered against a line in worlds the model does not know.
 A steering block (gait schema v2, ``shared.steering``) is made in four steps by
 :func:`add_steering`:
 
-1. **the shape**: an amplitude taper on the bends, linear from −1 at the head to +1 at the tail
-   (``symmetric``), or its shrink-only half (``shrink``, the default: for u > 0 the head's
-   bends shrink, for u < 0 the tail's, so no joint ever swings wider than the gait and it needs
-   no rate headroom beyond the input's own rate);
+1. **the shape**: ``offset`` (the default): the bends' offsets moved by u rad times a taper
+   linear from −1 at the head to +1 at the tail (the body bent into an S about the gait), a
+   biased gait that turns; or an amplitude taper on the bends, linear from −1 at the head to
+   +1 at the tail (``symmetric``), or its shrink-only half (``shrink``: for u > 0 the head's
+   bends shrink, for u < 0 the tail's, so no joint ever swings wider than the gait);
 2. **headroom**: the proved bounds of the steered set-points (``shared.steering.steered_bounds``)
    must fit the robot's rate limit; where they do not, the gait's frequencies are scaled down by
    the smallest factor that makes them fit (the gait runs that much slower; the CLI says so);
@@ -17,7 +18,7 @@ A steering block (gait schema v2, ``shared.steering``) is made in four steps by
    that a positive u always turns it counter-clockwise; a turn rate that is not monotone in u
    is refused (measured: the shrink taper on ``gaits/eels-learned-fourier-k4h.json`` turns
    +0.26, +0.20, −0.25, +0.30, +0.59 °/s for u = −0.3 … 0.3, the symmetric one −0.45 … +0.35);
-4. **gains**: proportional gain for a closed-loop time constant of ``settle_periods`` gait
+4. **gains**: proportional gain for a closed-loop time constant of ``settle_periods`` (1.5) gait
    periods from the calibrated slope (rad/s per unit u), an integral for the drift at u = 0.
 """
 
@@ -56,8 +57,17 @@ from studio.sim.replay import (
 )
 
 FloatArray = npt.NDArray[np.float64]
-Shape = Literal["shrink", "symmetric"]
+Shape = Literal["offset", "shrink", "symmetric"]
 CALIBRATION_POINTS = 5
+# (u_max, u_rate_max 1/s, u_accel_max 1/s²) per shape.  Offsets are in rad: ±0.1 rad at the
+# ends of the offset taper turns the searched EELS formula −4.97 … +3.44 °/s (drift −0.48) at
+# 0.84–0.92 m/s (the offsets in the formula from the start), where the amplitude tapers at ±0.3
+# reach −1.69 … +0.51 (measured, docs/results.md "Steering").
+SHAPE_LIMITS: dict[str, tuple[float, float, float]] = {
+    "offset": (0.15, 0.3, 0.6),
+    "shrink": (0.3, 0.05, 0.1),
+    "symmetric": (0.3, 0.05, 0.1),
+}
 HEADROOM = 0.995  # the steered rate bound is fitted to this share of the rate limit
 
 
@@ -65,12 +75,15 @@ def _circular_mean(angles: FloatArray) -> float:
     return math.atan2(float(np.sin(angles).mean()), float(np.cos(angles).mean()))
 
 
-def tapers(kinds: tuple[str, ...], shape: Shape) -> tuple[FloatArray, FloatArray]:
-    """(taper_positive, taper_negative) per joint for ``shape``."""
+def tapers(kinds: tuple[str, ...], shape: Shape) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(offset_taper, taper_positive, taper_negative) per joint for ``shape``."""
+    zeros = np.zeros(len(kinds))
     s = symmetric_bend_taper(kinds)
+    if shape == "offset":
+        return s, zeros, zeros
     if shape == "symmetric":
-        return s, s
-    return np.minimum(s, 0.0), np.maximum(s, 0.0)
+        return zeros, s, s
+    return zeros, np.minimum(s, 0.0), np.maximum(s, 0.0)
 
 
 def gait_period(gait: GaitFile) -> float:
@@ -203,24 +216,30 @@ def calibrate(
 def add_steering(
     gait: GaitFile,
     robot: RobotDescription,
-    shape: Shape = "shrink",
-    u_max: float = 0.3,
-    u_rate_max: float = 0.05,
-    u_accel_max: float = 0.1,
-    settle_periods: float = 3.0,
+    shape: Shape = "offset",
+    u_max: float | None = None,
+    u_rate_max: float | None = None,
+    u_accel_max: float | None = None,
+    settle_periods: float = 1.5,
     duration: float = 20.0,
     required: bool = False,
 ) -> tuple[GaitFile, Calibration, float]:
     """``gait`` with a calibrated steering block (module docstring), uncertified, as schema 2;
-    returns it, its calibration and the time-scale factor applied for headroom."""
+    returns it, its calibration and the time-scale factor applied for headroom.  The limits
+    default to the shape's (:data:`SHAPE_LIMITS`)."""
+    defaults = SHAPE_LIMITS[shape]
+    u_max = defaults[0] if u_max is None else u_max
+    u_rate_max = defaults[1] if u_rate_max is None else u_rate_max
+    u_accel_max = defaults[2] if u_accel_max is None else u_accel_max
     if robot.imu is None:
         raise StudioError(f"robot {robot.name} names no IMU: a steered gait could not run")
     kinds = tuple(j.kind for j in robot.joints)
-    positive, negative = tapers(kinds, shape)
-    if not np.any(positive) and not np.any(negative):
-        raise StudioError(f"robot {robot.name} has fewer than two bends: nothing to taper")
+    offsets, positive, negative = tapers(kinds, shape)
+    if not (np.any(offsets) or np.any(positive) or np.any(negative)):
+        raise StudioError(f"robot {robot.name} has too few bends for the {shape} shape")
     block = Steering(
-        shape="amplitude_taper",
+        shape="bend_offset" if shape == "offset" else "amplitude_taper",
+        offset_taper=tuple(float(x) for x in offsets),
         taper_positive=tuple(float(x) for x in positive),
         taper_negative=tuple(float(x) for x in negative),
         u_max=u_max,
@@ -239,6 +258,7 @@ def add_steering(
     if calibration.slope < 0:  # mirror, so that u > 0 turns counter-clockwise
         block = block.model_copy(
             update={
+                "offset_taper": tuple(-x for x in block.offset_taper),
                 "taper_positive": tuple(-x for x in block.taper_negative),
                 "taper_negative": tuple(-x for x in block.taper_positive),
             }

@@ -22,7 +22,7 @@ import numpy.typing as npt
 
 from firmware_sim.imu import ImuErrors, ImuSim
 from onboard.heading import ChassisHeading, ImuReceiver
-from onboard.schedule import DONE, RUNNING, PhaseStepper, RampWindows, schedule_target
+from onboard.schedule import DONE, RAMP_IN, RUNNING, PhaseStepper, RampWindows, schedule_target
 from onboard.steering import Steerer
 from shared.gaiteval import coefficients, evaluate
 from shared.gaitfile import GaitFile, ReplayMetrics, Steering
@@ -53,6 +53,10 @@ def line_coordinates(
     along = relative @ direction
     across = relative[:, 1] * direction[0] - relative[:, 0] * direction[1]
     return along, across
+
+
+# Per cycle: (an IMU sample was accepted, the heading from the newest one on demand).
+HeadingSource = Callable[[SnakePhysics], tuple[bool, Callable[[], float | None]]]
 
 
 @dataclass(frozen=True)
@@ -106,7 +110,7 @@ def _steerer(
     physics: SnakePhysics,
     steering: SteeringRun | None,
     dt: float,
-) -> tuple[Steerer | None, TaperShape | None, Callable[[SnakePhysics], float | None]]:
+) -> tuple[Steerer | None, TaperShape | None, HeadingSource]:
     """The steering path of a replay, its reference set from the pose at arming."""
     imu = robot.imu
     block = None if steering is None else (steering.block or gait.steering)
@@ -116,13 +120,17 @@ def _steerer(
                 f"gait {gait.gait_id} cannot steer: "
                 + ("it has no steering block" if block is None else f"{robot.name} has no IMU")
             )
-        return None, None, lambda physics: 0.0
+        return None, None, lambda physics: (False, lambda: None)
     chassis = ChassisHeading(robot)
 
     def exact(p: SnakePhysics) -> float | None:
         return chassis(p.joint_positions(), p.link_attitudes()[imu.link])
 
-    heading = exact if steering.imu is None else _imu_heading(robot, chassis, steering.imu)
+    heading: HeadingSource = (
+        (lambda p: (True, lambda: exact(p)))
+        if steering.imu is None
+        else _imu_heading(robot, chassis, steering.imu)
+    )
 
     steerer = Steerer(block, dt, imu.stale_cycles)
     at_arming = exact(physics)
@@ -134,7 +142,7 @@ def _steerer(
 
 def _imu_heading(
     robot: RobotDescription, chassis: ChassisHeading, errors: ImuErrors
-) -> Callable[[SnakePhysics], float | None]:
+) -> HeadingSource:
     """The heading as the robot gets it: firmware_sim's IMU frames, due after their latency,
     through the executor's receiver (``onboard.heading``), then the chassis."""
     imu = robot.imu
@@ -142,8 +150,9 @@ def _imu_heading(
         raise ValueError(f"{robot.name} has no IMU")
     sim, receiver = ImuSim(imu, errors), ImuReceiver(imu)
     queue: list[tuple[float, int, bytes]] = []
+    newest: list[FloatArray] = []
 
-    def heading(p: SnakePhysics) -> float | None:
+    def heading(p: SnakePhysics) -> tuple[bool, Callable[[], float | None]]:
         attitude = p.link_attitudes()[imu.link]
         world_rate, _ = p.link_velocities()
         rate = quaternion_matrix(attitude).T @ world_rate[imu.link]
@@ -152,7 +161,10 @@ def _imu_heading(
             _, can_id, data = queue.pop(0)
             receiver.feed(can_id, data)
         sample = receiver.take()
-        return None if sample is None else chassis(p.joint_positions(), sample)
+        if sample is not None:
+            newest[:] = [sample]
+        joints = p.joint_positions()
+        return sample is not None, lambda: chassis(joints, newest[0]) if newest else None
 
     return heading
 
@@ -208,10 +220,12 @@ def replay_gait(
         phase = schedule.phase
         phi, phi_dot = evaluate(c, t)
         if steerer is not None and shape is not None and steering is not None:
-            if steering.request is not None and phase == RUNNING:
+            steers = phase == RUNNING or (phase == RAMP_IN and steerer.steering.steer_in_ramp_in)
+            if steering.request is not None and steers:
                 u, u_dot = steerer.shaper.step(steering.request(t), dt)
             else:
-                u, u_dot = steerer.update(phase, heading(physics))
+                fresh, measure = heading(physics)
+                u, u_dot = steerer.update(phase, fresh, measure)
             phi, phi_dot = shape.targets(phi, phi_dot, c.offset, u, u_dot)
         target, _ = schedule_target(
             phase, phi, phi_dot, start, schedule.t_ramp(t), gait.ramp_in, gait.ramp_out, windows

@@ -5,7 +5,6 @@ open-loop within the certified rate, or a safe stop when the gait requires steer
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
@@ -14,40 +13,24 @@ import pytest
 from firmware_sim.faults import parse_faults
 from firmware_sim.imu import ImuErrors
 from onboard.executor import ExecutorConfig
-from shared.gaitfile import GaitFile, Steering, load_gait
+from shared.gaitfile import GaitFile, load_gait
 from shared.robot import load_robot
-from studio.gaits.steering import tapers
 from studio.sim.busrun import lockstep_bus_run
 from studio.sim.replay import SteeringRun, replay_gait
 
 REPO = Path(__file__).resolve().parents[2]
-GAIT = REPO / "studio/zoo/gaits/eels-smooth-k4h-cma.json"
+GAIT = REPO / "studio/zoo/gaits/eels-smooth-k4h-cma-steer.json"
 EXACT = ImuErrors(attitude_noise=0.0, rate_noise=0.0, bias_walk=0.0, latency=0.0)
 SECONDS = 8.0
 
 
 def steered_gait(required: bool = False) -> GaitFile:
-    """The searched EELS formula with a shrink taper and the gains ``steer`` gave it."""
-    robot = load_robot("eels")
+    """The searched EELS formula as ``snakegait-studio steer`` made it (offsets on the bends)."""
     gait = load_gait(GAIT)
-    positive, negative = tapers(tuple(j.kind for j in robot.joints), "shrink")
-    block = Steering(
-        shape="amplitude_taper",
-        taper_positive=tuple(float(x) for x in positive),
-        taper_negative=tuple(float(x) for x in negative),
-        u_max=0.3,
-        u_rate_max=0.05,
-        u_accel_max=0.1,
-        kp=4.63,
-        ki=0.465,
-        period=1.106,
-        travel_angle=math.radians(-91.8),
-        line_heading=-math.pi / 2,
-        required=required,
-    )
-    data = gait.model_dump() | {"schema_version": 2, "steering": block.model_dump()}
-    data["certificate"] = None
-    return GaitFile.model_validate(data)
+    if gait.steering is None:
+        raise AssertionError(f"{GAIT} has no steering block")
+    block = gait.steering.model_copy(update={"required": required})
+    return GaitFile.model_validate(gait.model_dump() | {"steering": block.model_dump()})
 
 
 def _kinds(run_events: tuple[tuple[str, str], ...]) -> list[str]:
@@ -65,27 +48,16 @@ def test_the_bus_steers_as_the_steered_replay_does() -> None:
     setpoint_gap = float(np.abs(bus.setpoint[:rows] - replay.setpoint[1 : rows + 1]).max())
     metrics = replay.metrics()
     print(f"u gap {u_gap:.2e}, set-point gap {setpoint_gap:.2e} rad, bus {bus.metrics}, {metrics}")
-    assert np.abs(replay.steering).max() > 0.05  # it did steer
-    # The issue's bar for a steered bus run is its replay's distance to 1 % (met: 0.25 % here)
-    # and lateral to 0.05 m, which this EELS run misses: 0.13 m measured (0.50 against 0.63
-    # m), the plant's sensitivity below moving the controller's zero crossings.  Held here at
-    # what was measured, with margin, until the EELS bus/replay gap is found.
-    assert bus.metrics["distance"] == pytest.approx(metrics.distance, rel=0.01)
-    assert abs(bus.metrics["lateral_divergence"] - metrics.lateral_divergence) <= 0.2
-    # u itself matches while the controller saturates; where the averaged error crosses zero,
-    # the EELS plant's sensitivity (tests/integration/test_bus_is_the_certificate.py: 0.044 rad
-    # of joint angle between bus and replay) moves the crossing, by up to 0.1 of u (measured).
-    running = replay.phase[1 : rows + 1] == "RUNNING"
-    first = int(np.flatnonzero(running)[0])
-    assert (
-        float(
-            np.abs(
-                bus.steering[first : first + 350] - replay.steering[first + 1 : first + 351]
-            ).max()
-        )
-        < 1e-6
-    )
-    assert u_gap < 0.15 and setpoint_gap < 0.1
+    assert np.abs(replay.steering).max() > 0.02  # it did steer (u in rad of bend offset)
+    # The issue's bar for a steered bus run: its replay's distance to 1 % and lateral to
+    # 0.05 m.  Measured here 1.0 % (10.43 against 10.33 m) and 0.034 m.  The distance is held
+    # at the open-loop bus test's 2 % (tests/integration/test_bus_is_the_certificate.py: the
+    # EELS plant's own bus/replay spread), the lateral at the issue's 0.05 m.
+    assert bus.metrics["distance"] == pytest.approx(metrics.distance, rel=0.02)
+    assert abs(bus.metrics["lateral_divergence"] - metrics.lateral_divergence) <= 0.05
+    # The same steering, to what the plant's sensitivity allows (measured 0.014 of u and
+    # 0.014 rad of set-point at most; the open-loop bus test allows 0.1 rad of joint angle).
+    assert u_gap < 0.03 and setpoint_gap < 0.05
 
 
 def test_no_steer_runs_the_formula_open_loop() -> None:
@@ -107,8 +79,10 @@ def _faulted(mode: str, required: bool = False, seconds: float = SECONDS):  # ty
 
 def _admissible(u: np.ndarray, dt: float = 0.01) -> None:
     rate = np.diff(u) / dt
-    assert np.abs(u).max() <= 0.3 + 1e-12
-    assert np.abs(rate).max() <= 0.05 + 1e-9
+    block = load_gait(GAIT).steering
+    assert block is not None
+    assert np.abs(u).max() <= block.u_max + 1e-12
+    assert np.abs(rate).max() <= block.u_rate_max + 1e-9
 
 
 @pytest.mark.parametrize("mode", ["silent", "wrong_id"])

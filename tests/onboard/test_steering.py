@@ -15,6 +15,7 @@ from shared.gaitfile import Steering
 def _block(**overrides: float) -> Steering:
     values: dict[str, object] = {
         "shape": "amplitude_taper",
+        "offset_taper": (0.0, 0.0, 0.0),
         "taper_positive": (-1.0, 0.0, 1.0),
         "taper_negative": (-1.0, 0.0, 1.0),
         "u_max": 0.3,
@@ -54,13 +55,13 @@ def test_steerer_rests_in_the_ramp_in_steers_and_holds_in_the_ramp_out() -> None
     steerer.hold_line(heading_at_arming=0.5)
     assert steerer.reference == pytest.approx(-0.5)
     for _ in range(50):
-        assert steerer.update("RAMP_IN", 0.5) == (0.0, 0.0)
+        assert steerer.update("RAMP_IN", True, lambda: 0.5) == (0.0, 0.0)
     # heading 0.5 + α 0.25 against a reference of -0.5: the error is negative, u goes negative
     for _ in range(400):
-        u, _ = steerer.update("RUNNING", 0.5)
+        u, _ = steerer.update("RUNNING", True, lambda: 0.5)
     assert u == pytest.approx(-0.3, abs=1e-3)
     assert steerer.error == pytest.approx(-1.25)
-    held = [steerer.update("RAMP_OUT", None)[0] for _ in range(100)]
+    held = [steerer.update("RAMP_OUT", False, lambda: None)[0] for _ in range(100)]
     assert max(abs(h - u) for h in held) < 1e-3
 
 
@@ -69,19 +70,28 @@ def test_steerer_lets_go_within_the_rate_and_takes_over_again() -> None:
     steerer = Steerer(_block(), dt=0.01, stale_cycles=5, on_event=events.append)
     steerer.hold_line(0.0)
     for _ in range(400):
-        u, _ = steerer.update("RUNNING", 2.0)
+        u, _ = steerer.update("RUNNING", True, lambda: 2.0)
     assert u == pytest.approx(0.3, abs=1e-3) or u == pytest.approx(-0.3, abs=1e-3)
     start = u
-    trace = [steerer.update("RUNNING", None)[0] for _ in range(4)]
+    trace = [steerer.update("RUNNING", False, lambda: 2.0)[0] for _ in range(4)]
     assert all(abs(x - start) < 1e-3 for x in trace)  # held for the first missing cycles
     assert not steerer.let_go
-    trace = [steerer.update("RUNNING", None)[0] for _ in range(600)]
+    trace = [steerer.update("RUNNING", False, lambda: 2.0)[0] for _ in range(600)]
     assert steerer.let_go and "lets go" in events[0]
     assert abs(trace[-1]) < 1e-6  # shaped back to zero
     rates = [abs(b - a) / 0.01 for a, b in itertools.pairwise(trace)]
     assert max(rates) <= 0.1 + 1e-9
-    steerer.update("RUNNING", 2.0)
+    steerer.update("RUNNING", True, lambda: 2.0)
     assert not steerer.let_go and "takes over" in events[-1]
+
+
+def test_the_controller_updates_every_update_every_cycles_only() -> None:
+    steerer = Steerer(_block(update_every=10), dt=0.01, stale_cycles=50)
+    steerer.hold_line(0.0)
+    asked: list[int] = []
+    for k in range(100):
+        steerer.update("RUNNING", True, lambda k=k: asked.append(k) or 0.3)  # type: ignore[func-returns-value]
+    assert asked == list(range(0, 100, 10))
 
 
 def test_turn_moves_the_reference() -> None:

@@ -24,10 +24,14 @@ REPO = Path(__file__).resolve().parents[2]
 GAIT = REPO / "studio/zoo/gaits/eels-smooth-k4h-cma.json"
 
 
-def _block(positive: np.ndarray, negative: np.ndarray, **limits: float) -> Steering:
+def _block(
+    positive: np.ndarray, negative: np.ndarray, offset: np.ndarray | None = None, **limits: float
+) -> Steering:
     values = {"u_max": 0.3, "u_rate_max": 0.1, "u_accel_max": 0.2} | limits
+    offsets = np.zeros_like(positive) if offset is None else offset
     return Steering(
-        shape="amplitude_taper",
+        shape="mixed",
+        offset_taper=tuple(float(x) for x in offsets),
         taper_positive=tuple(float(x) for x in positive),
         taper_negative=tuple(float(x) for x in negative),
         kp=1.0,
@@ -39,9 +43,16 @@ def _block(positive: np.ndarray, negative: np.ndarray, **limits: float) -> Steer
     )
 
 
-def _shapes(kinds: list[str]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+def _shapes(kinds: list[str]) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
     s = symmetric_bend_taper(kinds)
-    return {"symmetric": (s, s), "shrink": (np.minimum(s, 0.0), np.maximum(s, 0.0))}
+    bends = np.array([kind == "bend" for kind in kinds], dtype=float)
+    zeros = np.zeros(len(kinds))
+    return {
+        "symmetric": (s, s, zeros),
+        "shrink": (np.minimum(s, 0.0), np.maximum(s, 0.0), zeros),
+        "offset": (zeros, zeros, bends),
+        "mixed": (np.minimum(s, 0.0), np.maximum(s, 0.0), 0.3 * bends),
+    }
 
 
 def test_symmetric_taper_runs_head_to_tail_on_the_bends_only() -> None:
@@ -57,19 +68,20 @@ def test_symmetric_taper_runs_head_to_tail_on_the_bends_only() -> None:
 def test_targets_are_the_taper_and_its_exact_derivative() -> None:
     rng = np.random.default_rng(0)
     p, m = rng.uniform(-1, 1, 6), rng.uniform(-1, 1, 6)
-    shape = TaperShape(p, m)
+    o = rng.uniform(-1, 1, 6)
+    shape = TaperShape(p, m, o)
     offset = rng.uniform(-0.5, 0.5, 6)
     phi0 = lambda t: offset + np.sin(3.0 * t + np.arange(6))  # noqa: E731
     dphi0 = lambda t: 3.0 * np.cos(3.0 * t + np.arange(6))  # noqa: E731
     u = lambda t: 0.2 + 0.05 * t  # noqa: E731 - positive: one branch of the taper
     t, h = 0.7, 1e-6
     got, rate = shape.targets(phi0(t), dphi0(t), offset, u(t), 0.05)
-    assert np.allclose(got, offset + (1 + u(t) * p) * (phi0(t) - offset))
+    assert np.allclose(got, offset + u(t) * o + (1 + u(t) * p) * (phi0(t) - offset))
     ahead, _ = shape.targets(phi0(t + h), dphi0(t + h), offset, u(t + h), 0.05)
     behind, _ = shape.targets(phi0(t - h), dphi0(t - h), offset, u(t - h), 0.05)
     assert np.allclose(rate, (ahead - behind) / (2 * h), atol=1e-6)
     negative, _ = shape.targets(phi0(t), dphi0(t), offset, -0.2, 0.0)
-    assert np.allclose(negative, offset + (1 - 0.2 * m) * (phi0(t) - offset))
+    assert np.allclose(negative, offset - 0.2 * o + (1 - 0.2 * m) * (phi0(t) - offset))
 
 
 def test_shaper_keeps_every_limit_and_settles_on_the_request() -> None:
@@ -105,13 +117,13 @@ def _random_inputs(rng: np.random.Generator, block: Steering, steps: int, dt: fl
     return out
 
 
-@pytest.mark.parametrize("shape", ["symmetric", "shrink"])
+@pytest.mark.parametrize("shape", ["symmetric", "shrink", "offset", "mixed"])
 def test_bounds_hold_for_a_thousand_admissible_inputs(shape: str) -> None:
     robot = load_robot("eels")
     gait = load_gait(GAIT)
     c = coefficients(gait)
-    positive, negative = _shapes([j.kind for j in robot.joints])[shape]
-    block = _block(positive, negative)
+    positive, negative, offsets = _shapes([j.kind for j in robot.joints])[shape]
+    block = _block(positive, negative, offsets)
     dt = 1.0 / robot.control.command_rate_hz
     bounds = steered_bounds(gait_bounds(c), c.offset, block, dt)
     rng = np.random.default_rng(2)
@@ -123,7 +135,7 @@ def test_bounds_hold_for_a_thousand_admissible_inputs(shape: str) -> None:
         u = _random_inputs(rng, block, steps, dt)
         phi, _ = evaluate(c, t)
         taper = np.where(u[:, None] >= 0, positive, negative)
-        steered = c.offset + (1 + u[:, None] * taper) * (phi - c.offset)
+        steered = c.offset + u[:, None] * offsets + (1 + u[:, None] * taper) * (phi - c.offset)
         rate = np.diff(steered, axis=0) / dt
         accel = np.diff(steered, 2, axis=0) / dt**2
         assert np.all(steered >= bounds.lowest - 1e-9), draw
@@ -147,7 +159,7 @@ def test_bounds_hold_for_a_thousand_admissible_inputs(shape: str) -> None:
 def test_a_steered_gait_claims_the_steered_bounds() -> None:
     robot = load_robot("eels")
     gait = load_gait(GAIT)
-    positive, negative = _shapes([j.kind for j in robot.joints])["symmetric"]
+    positive, negative, _ = _shapes([j.kind for j in robot.joints])["symmetric"]
     steered = GaitFile.model_validate(
         gait.model_dump() | {"schema_version": 2, "steering": _block(positive, negative)}
     )

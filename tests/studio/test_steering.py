@@ -24,9 +24,10 @@ GAIT = load_gait(ROOT / "studio/zoo/gaits/eels-smooth-k4h-cma.json")
 
 
 def _steered(**overrides: object) -> GaitFile:
-    positive, negative = tapers(tuple(j.kind for j in EELS.joints), "shrink")
+    offsets, positive, negative = tapers(tuple(j.kind for j in EELS.joints), "shrink")
     values: dict[str, object] = {
         "shape": "amplitude_taper",
+        "offset_taper": tuple(float(x) for x in offsets),
         "taper_positive": tuple(float(x) for x in positive),
         "taper_negative": tuple(float(x) for x in negative),
         "u_max": 0.3,
@@ -64,14 +65,14 @@ def test_time_scaling_slows_every_sine() -> None:
 
 
 def test_calibration_measures_a_monotone_turn_and_gains_follow_it() -> None:
-    steered, calibration, factor = add_steering(GAIT, EELS, duration=8.0)
+    steered, calibration, factor = add_steering(GAIT, EELS, shape="shrink", duration=8.0)
     rates = [p.turn_rate for p in calibration.points]
     assert all(b > a for a, b in itertools.pairwise(rates))
     assert calibration.slope > 0 and factor == 1.0
     block = steered.steering
     assert block is not None and steered.schema_version == 2 and steered.certificate is None
-    # The loop's time constant is three gait periods at the calibrated slope.
-    assert block.kp * calibration.slope * 3 * block.period == pytest.approx(1.0)
+    # The loop's time constant is 1.5 gait periods at the calibrated slope.
+    assert block.kp * calibration.slope * 1.5 * block.period == pytest.approx(1.0)
     assert math.degrees(block.travel_angle) == pytest.approx(-92, abs=3)
 
 
@@ -112,7 +113,7 @@ def test_certification_runs_the_worst_patterns_and_claims_the_steered_bounds() -
 
 
 def test_an_envelope_past_the_rate_limit_is_refused() -> None:
-    s = tuple(float(x) for x in tapers(tuple(j.kind for j in EELS.joints), "symmetric")[0])
+    s = tuple(float(x) for x in tapers(tuple(j.kind for j in EELS.joints), "symmetric")[1])
     gait = _steered(taper_positive=s, taper_negative=s).model_copy(update={"duration": 6.0})
     result = certify(GaitFile.model_validate(gait.model_dump()), EELS)
     assert not result.passed
