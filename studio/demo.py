@@ -4,12 +4,16 @@
    residual-action one in ``studio/zoo/ROBOT-residual/``) or the hand-made gait (``--policy
    openloop``, and the last fallback): the first whose distillation certifies is used, and the
    demo says which;
-2. distill (fit → certify → sign) with a demo key generated into the output folder;
+2. distill (fit → certify), then give the formula a calibrated steering block and certify it
+   over its whole steering envelope (``snakegait-studio steer``; ``--no-steer`` skips it, and
+   a formula whose turn is not monotone in the steering input runs open-loop, the demo says
+   why), and sign it with a demo key generated into the output folder;
 3. firmware_sim with the MuJoCo plant in a process of its own, and ``snakegait-onboard run`` on
    the signed gait in another — on SocketCAN ``vcan0`` when the kernel has it, else on the
    ``unixcan`` python-can interface (shared/unixcan.py) between the two processes;
-4. the bus run measured from firmware_sim's ground truth with the same function as the studio's
-   replay (``studio.sim.replay.line_coordinates``), and the two compared.
+4. the bus run (steering on firmware_sim's IMU) measured from firmware_sim's ground truth with
+   the same function as the studio's replay (``studio.sim.replay.line_coordinates``), beside
+   the steered replay and the open-loop one.
 
 Everything goes under ``--out``: rollout.npz, gait.json(.minisig), keys/ (the DEMO secret key),
 trusted-keys/ (its public half, what the robot would hold), onboard/ (can.log, events.jsonl),
@@ -20,6 +24,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
+import math
 import shutil
 import socket
 import subprocess
@@ -39,7 +44,8 @@ from shared.gaitfile import GaitFile, check_gait_for_robot, load_gait, save_gait
 from shared.gaitsig import sign_gait
 from shared.minisign import generate_key, write_key_pair
 from shared.robot import RobotDescription, load_robot
-from studio.errors import ConfigError
+from studio.errors import ConfigError, StudioError
+from studio.gaits.certify import certify, periodic_span
 from studio.gaits.distill import Form
 from studio.gaits.pipeline import (
     DEFAULT_FORM,
@@ -50,10 +56,11 @@ from studio.gaits.pipeline import (
     fit_summary,
     gait_id,
 )
+from studio.gaits.steering import add_steering
 from studio.learn.policy import policy_in_env
 from studio.sim.busrun import path_metrics
 from studio.sim.physics import SnakePhysics
-from studio.sim.replay import replay_gait
+from studio.sim.replay import SteeringRun, replay_gait
 from studio.task.rollout import file_hash, load_rollout, record_rollout, save_rollout
 
 ZOO = Path(__file__).resolve().parent / "zoo"
@@ -61,6 +68,9 @@ VCAN = "vcan0"
 # The simulated actuators stand in for hardware, which a busy workstation never slows: favour
 # them where the kernel allows it (as root); elsewhere they run at the default priority.
 FIRMWARE_NICE = -10
+# The steered formula the demo runs when the distilled one does not certify with steering: the
+# searched formula of the same learned motion, with its steering block (snakegait-studio steer).
+STEERED_FALLBACK = {"eels": "eels-smooth-k4h-cma-steer.json"}
 DEMO_KEY_NOTE = (
     "DEMO KEY made by `snakegait-studio demo`: its secret half is in this folder, unprotected.\n"
     "Never put its public key among a robot's trusted keys.\n"
@@ -121,6 +131,7 @@ class DemoSettings:
     harmonic: bool = DEFAULT_HARMONIC
     duration: float = 20.0  # s of gait on the bus
     out: Path | None = None  # None: a new ./snakegait-demo-* folder
+    steer: bool = True  # give the formula a steering block (False: run it open-loop)
 
 
 def _distill(
@@ -332,6 +343,16 @@ def main_demo(args: DemoSettings) -> int:
     _say(f"demo key {key.key_id_hex} in {out / 'keys'} (DEMO KEY: not for a real robot)")
 
     gait, source = _gait_to_run(robot, args, duration, out)
+    if args.steer and gait.steering is None:
+        gait = _with_steering(gait, robot, duration)
+        fallback = ZOO / "gaits" / STEERED_FALLBACK.get(robot.name, "")
+        if gait.steering is None and args.gait is None and fallback.is_file():
+            _say(f"steering: running the committed steered formula {fallback} instead")
+            chosen = _certified_gait(robot, fallback)
+            if not isinstance(chosen, str):
+                gait, source = chosen[0], str(fallback)
+    ran = min(duration, gait.duration) if isinstance(gait.duration, float) else duration
+    open_loop = replay_gait(gait, robot, duration=ran).metrics()
     gait_path = out / "gait.json"
     save_gait(gait, gait_path)
     signature = sign_gait(gait_path, key)
@@ -346,11 +367,7 @@ def main_demo(args: DemoSettings) -> int:
         (e for e in reversed(events) if e.get("kind") == "summary"), {}
     )
     faults = [e.get("reason", "") for e in events if e.get("kind") == "fault"]
-    replay = gait.certificate.replay if gait.certificate else None
-    ran = min(duration, gait.duration) if isinstance(gait.duration, float) else duration
-    if replay is not None and abs(replay.duration - (gait.ramp_in + ran + gait.ramp_out)) > 0.02:
-        # A gait file certified over another span: the studio's replay over the bus run's.
-        replay = replay_gait(gait, robot, duration=ran).metrics()
+    replay = _replay_metrics(gait, robot, duration)
     bus = bus_metrics(bus_run.telemetry, robot, run_start=0.0)
     frames_sent = sum(1 for message in read_can_log(bus_run.logs) if not message.is_rx)
     ratio = bus["distance"] / replay.distance if replay and replay.distance else float("nan")
@@ -362,6 +379,8 @@ def main_demo(args: DemoSettings) -> int:
         "gait": gait.gait_id,
         "bus_run": bus,
         "replay": replay.model_dump() if replay else None,
+        "steered": gait.steering is not None,
+        "open_loop_replay": open_loop.model_dump(),
         "distance_ratio": ratio,
         "frames_sent": frames_sent,
         "clamps": summary_event.get("clamps"),
@@ -373,37 +392,81 @@ def main_demo(args: DemoSettings) -> int:
         "wall_s": round(time.monotonic() - started, 1),
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    _print_table(summary, out, replay is not None)
+    _print_table(summary, out)
     return 0 if bus_run.onboard_exit == 0 and not faults else 1
 
 
-def _print_table(s: dict[str, Any], out: Path, has_replay: bool) -> None:
+def _replay_metrics(gait: GaitFile, robot: RobotDescription, duration: float) -> Any:
+    """The gait's certified replay metrics over the bus run's span (replayed afresh when the
+    certificate covered another span)."""
+    replay = gait.certificate.replay if gait.certificate else None
+    ran = min(duration, gait.duration) if isinstance(gait.duration, float) else duration
+    if replay is not None and abs(replay.duration - (gait.ramp_in + ran + gait.ramp_out)) > 0.02:
+        steering = SteeringRun() if gait.steering is not None else None
+        replay = replay_gait(gait, robot, duration=ran, steering=steering).metrics()
+    return replay
+
+
+def _with_steering(gait: GaitFile, robot: RobotDescription, duration: float) -> GaitFile:
+    """The gait with a calibrated steering block, certified; or the gait as it is, with why."""
+    _say("steering: calibrating the formula's turn against its steering input …")
+    try:
+        steered, calibration, factor = add_steering(gait, robot)
+    except StudioError as exc:
+        _say(f"steering: {exc}; the formula runs open-loop")
+        return gait
+    result = certify(steered, robot, replay_duration=periodic_span(steered, duration))
+    print(certification_summary(result), flush=True)
+    if not result.passed:
+        _say(f"steering: not certified ({'; '.join(result.reasons[:2])}); runs open-loop")
+        return gait
+    block = result.gait.steering
+    slope = math.degrees(calibration.slope)
+    _say(
+        f"steering: {block.shape if block else '?'} family, {slope:+.1f} °/s per unit u"
+        + (f", frequencies × {factor:.3f} for headroom" if factor < 1 else "")
+        + "; certified over every admissible u(t)"
+    )
+    return result.gait
+
+
+def _print_table(s: dict[str, Any], out: Path) -> None:
     bus, replay = s["bus_run"], s["replay"] or {}
+    free = s.get("open_loop_replay") or {}
+    steered = s.get("steered", False)
+    nan = float("nan")
+
+    def row(name: str, key: str, digits: int) -> tuple[str, str, str, str]:
+        return (
+            name,
+            f"{bus[key]:.{digits}f}",
+            f"{replay.get(key, nan):.{digits}f}",
+            f"{free.get(key, nan):.{digits}f}" if steered else "",
+        )
+
     rows = [
-        ("", "bus (firmware_sim)", "studio replay"),
         (
-            "distance along the line, m",
-            f"{bus['distance']:.2f}",
-            f"{replay.get('distance', float('nan')):.2f}",
+            "",
+            "bus (firmware_sim)",
+            "steered replay" if steered else "studio replay",
+            "open-loop replay" if steered else "",
         ),
-        ("speed, m/s", f"{bus['speed']:.3f}", f"{replay.get('speed', float('nan')):.3f}"),
-        (
-            "lateral divergence, m",
-            f"{bus['lateral_divergence']:.2f}",
-            f"{replay.get('lateral_divergence', float('nan')):.2f}",
-        ),
-        (
-            "simulated time, s",
-            f"{bus['duration']:.1f}",
-            f"{replay.get('duration', float('nan')):.1f}",
-        ),
+        row("distance along the line, m", "distance", 2),
+        row("speed, m/s", "speed", 3),
+        row("lateral divergence, m", "lateral_divergence", 2),
+        row("simulated time, s", "duration", 1),
     ]
     width = max(len(r[0]) for r in rows)
     print()
     print(f"snakegait demo: {s['robot']}, gait {s['gait']} from {s['source']}")
     print(f"  bus: {s['bus']}; firmware_sim in its {s['firmware_sim']}")
-    for name, a, b in rows:
-        print(f"  {name:<{width}}  {a:>18}  {b:>14}")
+    print(
+        "  steering on heading (firmware_sim's IMU), holding the gait's line"
+        if steered
+        else "  open-loop (no steering block)"
+    )
+    for name, a, b, c in rows:
+        print(f"  {name:<{width}}  {a:>18}  {b:>14}  {c:>16}")
     print(f"  bus / replay distance: {s['distance_ratio']:.3f} (goal ≥ 0.95)")
     print(
         f"  onboard: {s['frames_sent']} frames sent, {s['cycles']} cycles, {s['overruns']} "

@@ -42,6 +42,13 @@ def add_demo_command(
     add_formula(demo)
     demo.add_argument("--duration", type=float, default=20.0, help="s of gait on the bus (20)")
     demo.add_argument("--out", type=Path, help="output folder (default: a new ./demo-* folder)")
+    demo.add_argument(
+        "--no-steer",
+        dest="steer",
+        action="store_false",
+        help="run the formula open-loop (by default it gets a steering block and holds its "
+        "line on firmware_sim's IMU)",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -243,6 +250,7 @@ def _demo(args: argparse.Namespace) -> int:
             harmonic=args.harmonic,
             duration=args.duration,
             out=args.out,
+            steer=args.steer,
         )
     )
 

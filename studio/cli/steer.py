@@ -54,6 +54,12 @@ def add_steer_command(commands: argparse._SubParsersAction[argparse.ArgumentPars
         action="store_true",
         help="the gait may not run without a heading: the executor takes the safe stop instead",
     )
+    steer.add_argument(
+        "--from-running",
+        action="store_true",
+        help="steer from RUNNING on, not from the ramp-in (a gait whose ramp-in does not "
+        "certify with steering)",
+    )
     steer.add_argument("--replay-duration", type=float, help="certify: s of a periodic gait")
 
 
@@ -88,6 +94,7 @@ def main_steer(args: argparse.Namespace) -> int:
         settle_periods=args.settle_periods,
         duration=args.calibrate_s,
         required=args.required,
+        steer_in_ramp_in=not args.from_running,
     )
     print(calibration_table(calibration))
     if factor < 1.0:

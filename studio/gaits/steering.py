@@ -223,6 +223,7 @@ def add_steering(
     settle_periods: float = 1.5,
     duration: float = 20.0,
     required: bool = False,
+    steer_in_ramp_in: bool = True,
 ) -> tuple[GaitFile, Calibration, float]:
     """``gait`` with a calibrated steering block (module docstring), uncertified, as schema 2;
     returns it, its calibration and the time-scale factor applied for headroom.  The limits
@@ -251,6 +252,7 @@ def add_steering(
         travel_angle=0.0,
         line_heading=0.0,
         required=required,
+        steer_in_ramp_in=steer_in_ramp_in,
     )
     factor = headroom_factor(gait, robot, block)
     base = time_scaled(gait, factor) if factor < 1.0 else gait
