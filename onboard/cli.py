@@ -286,14 +286,34 @@ def _run_on_bus(
 
 
 class _Pace:
-    """Once a second: pet systemd's watchdog and log the loop statistics."""
+    """Once a second: pet systemd's watchdog and log the loop statistics; when the run steers,
+    each controller update's state as a ``steer`` event (u, heading error, reference; a few a
+    second), which the rerun view plots."""
 
     def __init__(self, log: RunLog | None, systemd: Notifier) -> None:
         self.log, self.systemd = log, systemd
         self.next = time.monotonic() + 1.0
         self.cycles = self.overruns = 0
+        self._steered = -1
+
+    def _steering(self, executor: Executor) -> None:
+        steerer = executor.steerer
+        if self.log is None or steerer is None or steerer.reference is None:
+            return
+        if steerer.cycles == self._steered or steerer.cycles % steerer.steering.update_every != 1:
+            return
+        self._steered = steerer.cycles
+        self.log.event(
+            "steer",
+            t=executor.clock(),
+            u=round(executor.u, 6),
+            heading_error=round(steerer.error, 6) if math.isfinite(steerer.error) else None,
+            reference=round(steerer.reference, 6),
+            let_go=steerer.let_go,
+        )
 
     def __call__(self, executor: Executor) -> None:
+        self._steering(executor)
         now = time.monotonic()
         if now < self.next:
             return

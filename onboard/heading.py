@@ -70,16 +70,19 @@ class ImuReceiver:
         self._last_seq = seq
         self.accepted += 1
         self.last_reason = None
-        self._fresh = quaternion / math.sqrt(float(quaternion @ quaternion))
+        self._fresh = quaternion / float(np.linalg.norm(quaternion))
         return None
 
     def _check(self, quaternion: FloatArray, rate: FloatArray, seq: int) -> str | None:
-        if not (np.all(np.isfinite(quaternion)) and np.all(np.isfinite(rate))):
+        # Plain floats: four- and three-vectors cost more as numpy calls than as arithmetic.
+        w, x, y, z = (float(c) for c in quaternion)
+        a, b, c = (float(v) for v in rate)
+        if any(math.isnan(v) for v in (w, x, y, z, a, b, c)):
             return "a component is not available (NaN)"
-        norm = math.sqrt(float(quaternion @ quaternion))
+        norm = math.sqrt(w * w + x * x + y * y + z * z)
         if abs(norm - 1.0) > NORM_TOLERANCE:
             return f"non-unit quaternion (norm {norm:.4f})"
-        speed = math.sqrt(float(rate @ rate))
+        speed = math.sqrt(a * a + b * b + c * c)
         if speed > self.imu.max_angular_rate:
             return f"angular rate {speed:.2f} rad/s, over {self.imu.max_angular_rate:g}"
         if seq == self._last_seq:

@@ -86,6 +86,7 @@ class Steerer:
     missing: int = 0
     let_go: bool = False
     cycles: int = 0  # steering cycles so far
+    turned: bool = False  # a heading change was commanded
     error: float = math.nan  # rad, the last heading error (reference − heading − α)
     controller: HeadingController = field(init=False)
     shaper: InputShaper = field(init=False)
@@ -105,6 +106,7 @@ class Steerer:
         if self.reference is None:
             raise RuntimeError("no reference to turn: hold_line first")
         self.reference = wrap_angle(self.reference + change)
+        self.turned = True
 
     def _tell(self, text: str) -> None:
         if callable(self.on_event):

@@ -215,7 +215,7 @@ class Steering(BaseModel):
     period: Positive  # s the heading error is averaged over (the gait's period)
     # Command cycles between the controller's updates (the heading is computed on those): the
     # loop is slow by design, and the heading's forward kinematics is the cycle's dearest part.
-    update_every: Annotated[int, Field(ge=1, le=1000)] = 10
+    update_every: Annotated[int, Field(ge=1, le=1000)] = 20
     # Steer from the ramp-in on (the ramp-in turns a sidewinder: the searched EELS formula by
     # +9°), not only from RUNNING.  The ramp blends the steered gait in as it blends the gait.
     steer_in_ramp_in: bool = True

@@ -59,6 +59,12 @@ class TaperShape:
     negative: FloatArray
     offset: FloatArray
 
+    def __post_init__(self) -> None:
+        # Offsets alone (the default family) steer in two array operations a cycle.
+        object.__setattr__(
+            self, "_offsets_only", not (np.any(self.positive) or np.any(self.negative))
+        )
+
     @classmethod
     def of(cls, steering: Steering) -> TaperShape:
         return cls(
@@ -76,6 +82,8 @@ class TaperShape:
     ) -> tuple[FloatArray, FloatArray]:
         """The steered set-point and its rate (joint,): β + u·o + g(u)(φ − β) and
         u̇·o + g(u)·φ̇ + u̇·g'(u)·(φ − β), for the gait at (φ, φ̇) with offsets β."""
+        if self.__dict__["_offsets_only"]:
+            return phi + u * self.offset, phi_dot + u_dot * self.offset
         taper = self.taper(u)
         gain = 1.0 + u * taper
         swing = phi - offset

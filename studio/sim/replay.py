@@ -71,6 +71,8 @@ class SteeringRun:
     heading_offset: float = 0.0
     request: Callable[[float], float] | None = None
     block: Steering | None = None
+    # (t s since the ramp-in began, rad): a commanded heading change, as an operator turns it.
+    turn: tuple[float, float] | None = None
     # The heading through a simulated IMU (firmware_sim.imu: noise, bias walk, latency, the
     # codec's quantisation, the robot's receiver checks) instead of the exact attitude.
     imu: ImuErrors | None = None
@@ -89,6 +91,8 @@ class Replay:
     guard_clamps: int
     diverged: str | None
     steering: FloatArray | None = None  # (T,) the steering input u, when the replay steered
+    # (T,) rad: reference − heading − travel angle, as the controller last saw it (NaN before)
+    heading_error: FloatArray | None = None
 
     def metrics(self) -> ReplayMetrics:
         along, across = line_coordinates(self.chassis_origin)
@@ -169,6 +173,25 @@ def _imu_heading(
     return heading
 
 
+def _steer_cycle(
+    steerer: Steerer,
+    steering: SteeringRun,
+    heading: HeadingSource,
+    physics: SnakePhysics,
+    phase: str,
+    t: float,
+    dt: float,
+) -> tuple[float, float]:
+    """One cycle's (u, u̇): a commanded turn when due, then the request pattern or the loop."""
+    if steering.turn is not None and t >= steering.turn[0] and not steerer.turned:
+        steerer.turn(steering.turn[1])
+    steers = phase == RUNNING or (phase == RAMP_IN and steerer.steering.steer_in_ramp_in)
+    if steering.request is not None and steers:
+        return steerer.shaper.step(steering.request(t), dt)
+    fresh, measure = heading(physics)
+    return steerer.update(phase, fresh, measure)
+
+
 def replay_gait(
     gait: GaitFile,
     robot: RobotDescription,
@@ -204,12 +227,13 @@ def replay_gait(
         "tau": [np.zeros(robot.n_joints)],
         "origin": [link_centre(physics.link_positions(), masses)],
         "u": [0.0],
+        "error": [math.nan],
     }
     if observer is not None:
         observer(physics)
     diverged = None
     steerer, shape, heading = _steerer(gait, robot, physics, steering, dt)
-    u, u_dot = 0.0, 0.0
+    u = 0.0
     k = 0
     while True:
         t = k * dt
@@ -220,12 +244,7 @@ def replay_gait(
         phase = schedule.phase
         phi, phi_dot = evaluate(c, t)
         if steerer is not None and shape is not None and steering is not None:
-            steers = phase == RUNNING or (phase == RAMP_IN and steerer.steering.steer_in_ramp_in)
-            if steering.request is not None and steers:
-                u, u_dot = steerer.shaper.step(steering.request(t), dt)
-            else:
-                fresh, measure = heading(physics)
-                u, u_dot = steerer.update(phase, fresh, measure)
+            u, u_dot = _steer_cycle(steerer, steering, heading, physics, phase, t, dt)
             phi, phi_dot = shape.targets(phi, phi_dot, c.offset, u, u_dot)
         target, _ = schedule_target(
             phase, phi, phi_dot, start, schedule.t_ramp(t), gait.ramp_in, gait.ramp_out, windows
@@ -242,6 +261,7 @@ def replay_gait(
         rows["tau"].append(physics.joint_torques())
         rows["origin"].append(link_centre(physics.link_positions(), masses))
         rows["u"].append(u)
+        rows["error"].append(steerer.error if steerer is not None else math.nan)
         if observer is not None:
             observer(physics)
     counts = physics.guard_counts
@@ -256,4 +276,5 @@ def replay_gait(
         guard_clamps=counts.envelope + counts.rate_limit,
         diverged=diverged,
         steering=np.array(rows["u"], dtype=np.float64) if steering is not None else None,
+        heading_error=np.array(rows["error"], dtype=np.float64) if steering is not None else None,
     )

@@ -14,8 +14,10 @@ Entities: ``world/body`` (line strip through the joints, forward kinematics of t
 ``shared.kinematics``), ``world/links`` (link centres), ``world/chassis`` (axes as arrows),
 ``world/line`` and ``world/goal``, ``world/com_path``; ``joints/<bend|twist>/commanded``,
 ``.../measured`` and ``.../torque`` (one ``Scalars`` entity of all joints of a kind, sent with
-``send_columns``); ``events`` (``TextLog``).  Timelines ``t`` (duration, s) and ``cycle``.  The
-blueprint puts the 3-D view left, bend and twist plots right, events below.
+``send_columns``); ``steering/u``, ``steering/heading``, ``steering/reference`` (degrees; from
+the onboard ``steer`` events, when the run steered); ``events`` (``TextLog``).  Timelines ``t``
+(duration, s) and ``cycle``.  The blueprint puts the 3-D view left, bend, twist and steering
+plots right, events below.
 """
 
 from __future__ import annotations
@@ -74,6 +76,9 @@ class RunData:
     goal_distance: float | None = None
     events: list[tuple[float, str, str]] = field(default_factory=list)  # (t, level, text)
     source: str = ""
+    # The steering state at each controller update (onboard ``steer`` events): (t s, u,
+    # heading error rad, reference rad), or None for a run that did not steer.
+    steering: FloatArray | None = None
 
 
 # --- loading ----------------------------------------------------------------------------------
@@ -187,6 +192,7 @@ def _from_onboard_log(logs: Path, robot: RobotDescription) -> RunData:
         commanded=_hold_last(commanded),
         torque=np.nan_to_num(torque),
         events=_events(logs / "events.jsonl", origin),
+        steering=_steering(logs / "events.jsonl", origin),
         source=f"onboard log {logs}",
     )
 
@@ -221,12 +227,36 @@ def _events(path: Path, origin: float) -> list[tuple[float, str, str]]:
             continue
         event = json.loads(line)
         kind = event.get("kind", "")
-        if kind == "loop":
-            continue  # per-second statistics: plotted counts would be noise in a text log
+        if kind in ("loop", "steer"):
+            continue  # per-second statistics and the steering state are plotted, not logged
         level = {"fault": "ERROR", "guard": "WARN"}.get(kind, "INFO")
         text = event.get("text") or event.get("reason") or json.dumps(event)
         out.append((float(event.get("time", origin)) - origin, level, f"{kind}: {text}"))
     return out
+
+
+def _steering(path: Path, origin: float) -> FloatArray | None:
+    """(t, u, heading error, reference) rows of the onboard ``steer`` events (time from the
+    wall clock, as the other events), or None when there are none."""
+    if not path.exists():
+        return None
+    rows = []
+    for line in path.read_text().splitlines():
+        if '"steer"' not in line:
+            continue
+        event = json.loads(line)
+        if event.get("kind") != "steer":
+            continue
+        error = event.get("heading_error")
+        rows.append(
+            (
+                float(event["time"]) - origin,
+                float(event["u"]),
+                math.nan if error is None else float(error),
+                float(event["reference"]),
+            )
+        )
+    return np.array(rows) if rows else None
 
 
 def _from_demo(folder: Path) -> RunData:
@@ -287,6 +317,7 @@ def blueprint() -> rrb.Blueprint:
                 rrb.Vertical(
                     rrb.TimeSeriesView(origin="joints/bend", name="bend joints"),
                     rrb.TimeSeriesView(origin="joints/twist", name="twist joints"),
+                    rrb.TimeSeriesView(origin="steering", name="steering"),
                 ),
                 column_shares=[3, 2],
             ),
@@ -320,6 +351,14 @@ def write_recording(run: RunData, out: Path) -> None:
                 entity, indexes=times, columns=rr.Scalars.columns(scalars=values[:, index])
             )
     _log_world(rec, run)
+    if run.steering is not None:
+        steer_t = [rr.TimeColumn("t", duration=np.maximum(run.steering[:, 0], 0.0))]
+        for column, name in ((1, "u"), (2, "heading error °"), (3, "reference °")):
+            values = run.steering[:, column]
+            values = values if column == 1 else np.degrees(values)
+            entity = f"steering/{name.split()[0]}"
+            rec.log(entity, rr.SeriesLines(names=[name]), static=True)
+            rec.send_columns(entity, indexes=steer_t, columns=rr.Scalars.columns(scalars=values))
     for t, level, text in run.events:
         rec.set_time("t", duration=max(t, 0.0))
         rec.log("events", rr.TextLog(text, level=level))

@@ -179,3 +179,26 @@ def test_the_line_is_drawn_where_the_episode_drew_it(tmp_path: Path) -> None:
     assert run.goal_distance == 7.0
     default = LineFollowConfig().line_yaw_offset
     assert not np.allclose(run.line_direction, [np.cos(default), np.sin(default)])
+
+
+def test_steering_state_is_plotted_from_the_onboard_steer_events(tmp_path: Path) -> None:
+    # The events as onboard.logs.RunLog writes them (the writer the daemon uses), beside a log.
+    _write_log(tmp_path / "logs", cycles=20)
+    from onboard.logs import RunLog  # noqa: PLC0415 - the writer under test's input
+
+    writer = RunLog(tmp_path / "written")
+    states = [(0.1 * k, 0.01 * k, -0.02 * k, 1.5) for k in range(5)]
+    for t, u, error, reference in states:
+        writer.event("steer", t=t, u=u, heading_error=error, reference=reference, let_go=False)
+    writer.close()
+    with (tmp_path / "logs" / "events.jsonl").open("a") as events:
+        events.write((tmp_path / "written" / "events.jsonl").read_text())
+    out = tmp_path / "steer.rrd"
+    assert studio_main(["view", str(tmp_path / "logs"), "--robot", "seels", "--out", str(out)]) == 0
+    columns = _columns(out)
+    u = [row[0] for row in columns["/steering/u"].column("Scalars:scalars").to_pylist()]
+    error = [row[0] for row in columns["/steering/heading"].column("Scalars:scalars").to_pylist()]
+    assert u == pytest.approx([s[1] for s in states])
+    assert error == pytest.approx([np.degrees(s[2]) for s in states])
+    texts = [row[0] for row in columns["/events"].column("TextLog:text").to_pylist()]
+    assert not any(text.startswith("steer:") for text in texts)  # plotted, not logged as text
