@@ -12,7 +12,7 @@ from onboard.steering import HeadingController, Steerer
 from shared.gaitfile import Steering
 
 
-def _block(**overrides: float) -> Steering:
+def _block(**overrides: object) -> Steering:
     values: dict[str, object] = {
         "shape": "amplitude_taper",
         "offset_taper": (0.0, 0.0, 0.0),
@@ -50,8 +50,15 @@ def test_controller_does_not_wind_up_against_its_limit() -> None:
     assert outputs[-1] < 0.0
 
 
-def test_steerer_rests_in_the_ramp_in_steers_and_holds_in_the_ramp_out() -> None:
+def test_steerer_steers_from_the_ramp_in_when_the_block_says_so() -> None:
     steerer = Steerer(_block(), dt=0.01, stale_cycles=5)
+    steerer.hold_line(heading_at_arming=0.5)
+    outputs = [steerer.update("RAMP_IN", True, lambda: 0.5)[0] for _ in range(100)]
+    assert outputs[-1] < -0.05  # it started turning before RUNNING
+
+
+def test_steerer_rests_in_the_ramp_in_steers_and_holds_in_the_ramp_out() -> None:
+    steerer = Steerer(_block(steer_in_ramp_in=False), dt=0.01, stale_cycles=5)
     steerer.hold_line(heading_at_arming=0.5)
     assert steerer.reference == pytest.approx(-0.5)
     for _ in range(50):
