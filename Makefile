@@ -34,7 +34,7 @@ vectors:
 	python3 tools/gen_mit_vectors.py
 dbc: setup
 	.venv/bin/python -m shared.dbc eels > shared/actuator.dbc
-	.venv/bin/python -m shared.dbc --imu eels > shared/imu.dbc
+	.venv/bin/python -m shared.dbc --sensors eels > shared/sensors.dbc
 
 clean:
 	rm -rf .venv .venv-robot build .pytest_cache .mypy_cache .ruff_cache .hypothesis

@@ -2,7 +2,7 @@
 """Heading hold in worlds the model does not know: a steered gait open-loop and steered.
 
     .venv/bin/python benchmarks/steering_hold.py [GAIT] [--robot eels] [--draws 10] [--seed 0]
-        [--duration 30] [--yaw 15] [--capsules] [--exact-imu]
+        [--duration 30] [--yaw 15] [--capsules] [--exact-imu] [--pose]
 
 GAIT is a gait with a steering block (``snakegait-studio steer``; default the committed
 ``studio/zoo/gaits/eels-smooth-k4h-cma-steer.json``).  Each draw: µ ∈ U(0.8, 1.2), every link's
@@ -11,8 +11,10 @@ robot starts as it always does, so the controller must turn onto it; the operato
 line's heading, as ``snakegait-onboard run --heading``), and the IMU's errors at
 firmware_sim's defaults (noise, bias walk, latency; seed = draw) unless ``--exact-imu``.  The
 steering is the executor's own path (``onboard.steering``) in the studio's replay; no pose
-source, no cross-track feedback.  Prints, per draw, distance along the line and the largest
-lateral divergence, open-loop (``--no-steer``) and steered, and the count within 0.5 m.
+source, no cross-track feedback, unless ``--pose``: line following on firmware_sim's position
+source (plant truth, its default noise and latency; the bar is then 0.25 m).  Prints, per draw,
+distance along the line and the largest lateral divergence, open-loop (``--no-steer``) and
+steered, and the count within the bar.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from firmware_sim.imu import ImuErrors
+from firmware_sim.pose import PoseErrors
 from shared.gaitfile import load_gait
 from shared.robot import load_robot
 from studio.gaits.steering import run_on_line
@@ -33,7 +36,8 @@ from studio.sim.physics import ModelVariant
 DEFAULT_GAIT = (
     Path(__file__).resolve().parent.parent / "studio/zoo/gaits/eels-smooth-k4h-cma-steer.json"
 )
-BAR = 0.5  # m of lateral divergence the issue asks for
+BAR = 0.5  # m of lateral divergence the issue asks for, heading hold
+POSE_BAR = 0.25  # m, with a pose source
 
 
 def main() -> None:
@@ -48,6 +52,7 @@ def main() -> None:
         "--yaw", type=float, default=15.0, help="° the line's draw spans either side (default 15)"
     )
     parser.add_argument("--exact-imu", action="store_true", help="no IMU errors")
+    parser.add_argument("--pose", action="store_true", help="follow the line on position fixes")
     args = parser.parse_args()
     robot, gait = load_robot(args.robot), load_gait(args.gait)
     block = gait.steering
@@ -58,6 +63,7 @@ def main() -> None:
         f"# {args.gait.name} on {args.robot}, {args.duration:g} s of gait; |u| ≤ {block.u_max:g}, "
         f"kp {block.kp:.3f}, ki {block.ki:.4f}; IMU {'exact' if args.exact_imu else 'defaults'}"
         f"{'; one-link capsules' if args.capsules else ''}"
+        f"{'; line following on position fixes' if args.pose else ''}"
     )
     print(
         "| draw | µ | mass × | line ° | open-loop m along / lateral m "
@@ -78,7 +84,8 @@ def main() -> None:
         imu = None if args.exact_imu else ImuErrors(seed=draw)
         offset = math.radians(yaw)
         free = run_on_line(gait, robot, False, offset, variant, args.duration)
-        held = run_on_line(gait, robot, True, offset, variant, args.duration, imu=imu)
+        pose = PoseErrors(seed=draw) if args.pose else None
+        held = run_on_line(gait, robot, True, offset, variant, args.duration, imu=imu, pose=pose)
         open_lateral.append(free.lateral_max)
         steered_lateral.append(held.lateral_max)
         ratios.append(held.distance / max(free.distance, 1e-9))
@@ -88,10 +95,11 @@ def main() -> None:
             f"{held.u_max_used:.3f} |",
             flush=True,
         )
-    kept = sum(lateral <= BAR for lateral in steered_lateral)
-    kept_open = sum(lateral <= BAR for lateral in open_lateral)
+    bar = POSE_BAR if args.pose else BAR
+    kept = sum(lateral <= bar for lateral in steered_lateral)
+    kept_open = sum(lateral <= bar for lateral in open_lateral)
     print(
-        f"steered: {kept} of {args.draws} draws within {BAR} m (lateral "
+        f"steered: {kept} of {args.draws} draws within {bar} m (lateral "
         f"{min(steered_lateral):.2f}–{max(steered_lateral):.2f} m); open-loop {kept_open} of "
         f"{args.draws} ({min(open_lateral):.2f}–{max(open_lateral):.2f} m); steered distance "
         f"{min(ratios):.3f}–{max(ratios):.3f} of open-loop's; {time.perf_counter() - started:.0f} s"

@@ -23,6 +23,7 @@ import numpy.typing as npt
 from firmware_sim.faults import FaultInjector
 from firmware_sim.imu import ImuErrors, ImuSim
 from firmware_sim.node import ActuatorNode
+from firmware_sim.pose import PoseErrors, PoseSim
 from shared.robot import RobotDescription
 
 FloatArray = npt.NDArray[np.float64]
@@ -50,6 +51,8 @@ class BodyPlant(Protocol):
 
     def link_angular_velocity(self, link: int) -> FloatArray: ...  # rad/s, link axes
 
+    def chassis_origin(self) -> FloatArray: ...  # m, the links' mean centre in the world
+
 
 @dataclass
 class BusCounters:
@@ -75,6 +78,8 @@ class FirmwareSim:
     # a second socket can drop frames when its receive buffer overflows).
     taps: list[can.Listener] = field(default_factory=list)
     imu_errors: ImuErrors = field(default_factory=ImuErrors)
+    # The position source (a localization system stand-in): None, the default, sends nothing.
+    pose_errors: PoseErrors | None = None
 
     def __post_init__(self) -> None:
         if not self.physics_dt > 0:
@@ -96,8 +101,12 @@ class FirmwareSim:
         self._locked: dict[int, float] = {}  # locked joints: joint -> held position
         # The IMU: on whenever the description names one and the plant has bodies.
         self.imu: ImuSim | None = None
-        if self.robot.imu is not None and isinstance(self.plant, BodyPlant):
+        self._bodies = isinstance(self.plant, BodyPlant)  # once: the check is slow per step
+        if self.robot.imu is not None and self._bodies:
             self.imu = ImuSim(self.robot.imu, self.imu_errors, self.faults)
+        self.pose: PoseSim | None = None
+        if self.robot.pose is not None and self._bodies and self.pose_errors is not None:
+            self.pose = PoseSim(self.robot.pose, self.pose_errors, self.faults)
 
     # --- frames ------------------------------------------------------------------------------
 
@@ -199,16 +208,26 @@ class FirmwareSim:
         for index, held in self._locked.items():
             self.plant.hold(index, held)
         self.time += self.physics_dt
-        self._sample_imu()
+        self._sample_sensors()
 
-    def _sample_imu(self) -> None:
-        imu, plant = self.imu, self.plant
-        if imu is None or self.robot.imu is None or not isinstance(plant, BodyPlant):
+    def _sample_sensors(self) -> None:
+        imu, pose, plant = self.imu, self.pose, self.plant
+        if not self._bodies or not isinstance(plant, BodyPlant):  # (the second for mypy)
             return
-        if self.time + 1e-12 < imu.next_due:
+        if (imu is None or self.time + 1e-12 < imu.next_due) and (
+            pose is None or self.time + 1e-12 < pose.next_due
+        ):
             return
-        link = self.robot.imu.link
-        frames = imu.sample(self.time, plant.link_attitude(link), plant.link_angular_velocity(link))
+        frames: list[tuple[float, int, bytes]] = []
+        if imu is not None and self.robot.imu is not None and self.time + 1e-12 >= imu.next_due:
+            link = self.robot.imu.link
+            frames += imu.sample(
+                self.time, plant.link_attitude(link), plant.link_angular_velocity(link)
+            )
+        if pose is not None and self.time + 1e-12 >= pose.next_due:
+            frames += pose.sample(self.time, plant.chassis_origin())
+        if not frames:
+            return
         for due, can_id, data in frames:
             self._sequence += 1
             heapq.heappush(self._pending, (due, self._sequence, can_id, data))

@@ -22,6 +22,7 @@ from firmware_sim.faults import FaultInjector, load_faults
 from firmware_sim.imu import ImuErrors
 from firmware_sim.monitor import BusMonitor, Record
 from firmware_sim.plants import IdealPlant
+from firmware_sim.pose import PoseErrors
 from shared import __version__
 from shared.errors import SnakegaitError
 from shared.robot import RobotDescription, bundled_robots, load_robot
@@ -105,6 +106,27 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"measurement to bus (default {defaults.latency:g})",
     )
     imu.add_argument("--imu-seed", type=int, default=0, help="seed of its errors (default 0)")
+    pose = parser.add_argument_group(
+        "position source",
+        "with --plant mujoco and a description that names a pose source: send the plant's "
+        "chassis origin as its fixes (firmware_sim/pose.py), as a localization system would",
+    )
+    pose_defaults = PoseErrors()
+    pose.add_argument("--pose-source", action="store_true", help="send position fixes")
+    pose.add_argument(
+        "--pose-noise",
+        type=float,
+        default=pose_defaults.noise,
+        metavar="M",
+        help=f"1σ per axis (default {pose_defaults.noise:g})",
+    )
+    pose.add_argument(
+        "--pose-latency",
+        type=float,
+        default=pose_defaults.latency,
+        metavar="S",
+        help=f"truth to bus (default {pose_defaults.latency:g})",
+    )
     parser.add_argument(
         "--physics-hz",
         type=float,
@@ -176,6 +198,15 @@ def _setup(
     return robot, faults, plant, dt
 
 
+def _pose_errors(args: argparse.Namespace) -> PoseErrors | None:
+    if not args.pose_source:
+        return None
+    try:
+        return PoseErrors(noise=args.pose_noise, latency=args.pose_latency, seed=args.imu_seed)
+    except ValueError as exc:
+        raise SnakegaitError(str(exc)) from exc
+
+
 def _imu_errors(args: argparse.Namespace) -> ImuErrors:
     try:
         return ImuErrors(
@@ -219,6 +250,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         robot, faults, plant, dt = _setup(args)
         imu_errors = _imu_errors(args)
+        pose_errors = _pose_errors(args)
     except (SnakegaitError, ImportError) as exc:
         print(f"snakegait-fwsim: {exc}", file=sys.stderr)
         return 2
@@ -237,7 +269,15 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
-    sim = FirmwareSim(robot, bus, plant, physics_dt=dt, faults=faults, imu_errors=imu_errors)
+    sim = FirmwareSim(
+        robot,
+        bus,
+        plant,
+        physics_dt=dt,
+        faults=faults,
+        imu_errors=imu_errors,
+        pose_errors=pose_errors,
+    )
     monitor_file = telemetry = None
     try:
         if args.monitor:

@@ -43,6 +43,12 @@ kind = "imu"                   # the IMU (firmware_sim/imu.py) misbehaves from `
 mode = "silent"                # silent | stuck (repeats its last frames) | nan | non_unit |
 start = 8.0                    #   spin (an impossible rate) | wrong_id (sends on `wrong_id`)
 duration = 2.0                 # s (default: until the end)
+
+[[fault]]
+kind = "pose"                  # the position source (firmware_sim/pose.py) misbehaves
+mode = "jump"                  # silent | stuck (repeats its last frame) | jump (5 m off) | nan
+start = 8.0
+duration = 0.5
 ```
 """
 
@@ -137,9 +143,19 @@ class ImuFault(BaseModel):
 
 
 ImuMode = Literal["silent", "stuck", "nan", "non_unit", "spin", "wrong_id"]
+PoseMode = Literal["silent", "stuck", "jump", "nan"]
+
+
+class PoseFault(BaseModel):
+    model_config = _CONFIG
+    kind: Literal["pose"]
+    mode: PoseMode
+    start: Seconds = 0.0
+    duration: Seconds | None = None  # None: until the end
+
 
 Fault = Annotated[
-    DropReplies | DelayReplies | Dead | Stuck | WrongId | Corrupt | BusOff | ImuFault,
+    DropReplies | DelayReplies | Dead | Stuck | WrongId | Corrupt | BusOff | ImuFault | PoseFault,
     Field(discriminator="kind"),
 ]
 
@@ -212,6 +228,17 @@ class FaultInjector:
             ):
                 return f.mode, f.wrong_id
         return None, 0
+
+    def pose(self, now: float) -> PoseMode | None:
+        """The position source's fault mode at ``now`` (None: healthy)."""
+        for f in self.faults.fault:
+            if (
+                isinstance(f, PoseFault)
+                and f.start <= now
+                and (f.duration is None or now < f.start + f.duration)
+            ):
+                return f.mode
+        return None
 
     def reply(self, can_id: int, data: bytes, now: float) -> tuple[bytes, float] | None:
         """The reply as it leaves the node (possibly altered) and its delay, or None if dropped."""

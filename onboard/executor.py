@@ -53,7 +53,7 @@ from onboard.guards import (
     tracking_error,
     twist_windup,
 )
-from onboard.heading import ChassisHeading, ImuReceiver
+from onboard.heading import ChassisHeading, ImuReceiver, PoseReceiver
 from onboard.schedule import DONE, RAMP_OUT, RUNNING, PhaseStepper, RampWindows, schedule_target
 from onboard.steering import Steerer
 from shared.errors import SnakegaitError
@@ -231,6 +231,7 @@ class Executor:
         self.u, self.u_dot = 0.0, 0.0
         self.steerer: Steerer | None = None
         self.imu_receiver: ImuReceiver | None = None
+        self.pose_receiver: PoseReceiver | None = None
         if block is None:
             return
         if block.required and not self.config.steer:
@@ -246,6 +247,8 @@ class Executor:
         if not self.config.steer:
             return
         self.imu_receiver = ImuReceiver(imu)
+        self.pose_receiver = None if self.robot.pose is None else PoseReceiver(self.robot.pose)
+        self._pose_rejecting = False
         self.chassis = ChassisHeading(self.robot)
         self.taper = TaperShape.of(block)
         self.steerer = Steerer(
@@ -270,6 +273,21 @@ class Executor:
         elif receiver.last_reason is None and self._rejecting and receiver.accepted:
             self._rejecting = False
             self._event("steering", "IMU samples accepted again")
+
+    def _feed_pose(self, data: bytes) -> None:
+        receiver = self.pose_receiver
+        if receiver is None:
+            return
+        reason = receiver.feed(data, self.clock())
+        if reason is not None and not self._pose_rejecting:
+            self._event("steering", f"position fix rejected: {reason}")
+        elif reason is None and self._pose_rejecting:
+            self._event("steering", "position fixes accepted again")
+        self._pose_rejecting = reason is not None
+
+    def _position(self) -> tuple[float, float] | None:
+        receiver = self.pose_receiver
+        return None if receiver is None else receiver.newest(self.clock(), self.dt)
 
     def _newest_sample(self) -> bool:
         """Take the IMU sample accepted since the last cycle, if any; True when there was."""
@@ -318,7 +336,7 @@ class Executor:
         if steerer is None:
             return phi, phi_dot
         fresh = self._newest_sample()
-        self.u, self.u_dot = steerer.update(phase.value, fresh, self._heading)
+        self.u, self.u_dot = steerer.update(phase.value, fresh, self._heading, self._position)
         if steerer.let_go and steerer.steering.required:
             raise FaultError(
                 f"no accepted IMU sample for {steerer.missing} cycles, and the gait requires "
@@ -365,6 +383,10 @@ class Executor:
             if message.arbitration_id != host or len(message.data) != 6:
                 if self.imu_receiver is not None and self.imu_receiver.owns(message.arbitration_id):
                     self._feed_imu(message.arbitration_id, bytes(message.data))
+                elif self.pose_receiver is not None and self.pose_receiver.owns(
+                    message.arbitration_id
+                ):
+                    self._feed_pose(bytes(message.data))
                 continue
             index = self.index_of.get(message.data[0])
             if index is None:

@@ -28,10 +28,12 @@ import numpy.typing as npt
 from shared.chassis import chassis_heading
 from shared.imu import decode_orientation, decode_rate
 from shared.kinematics import ChainPose
-from shared.robot import Imu, RobotDescription
+from shared.pose import decode_position
+from shared.robot import Imu, Pose, RobotDescription
 
 FloatArray = npt.NDArray[np.float64]
 NORM_TOLERANCE = 0.01  # |‖q‖ − 1| a sample may be off by (the codec's rounding is 1e-4)
+JUMP_SLACK = 0.3  # m a position fix may move beyond max_speed × the time since the last
 
 
 @dataclass
@@ -131,3 +133,51 @@ def _attitude(quaternion: FloatArray) -> FloatArray:
             [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
         ]
     )
+
+
+@dataclass
+class PoseReceiver:
+    """Position frames in (:meth:`feed`), the newest accepted fix out (:meth:`newest`).
+
+    Rejected with a reason: a coordinate not available (NaN), a counter that did not move (a
+    stuck source), and a jump: a fix farther from the last accepted one than ``max_speed`` could
+    carry the robot in the time between them, plus :data:`JUMP_SLACK` for the fixes' noise."""
+
+    pose: Pose
+    accepted: int = 0
+    rejected: int = 0
+    _last: tuple[float, float, float] | None = None  # (x, y, clock s) of the last accepted fix
+    _last_seq: int | None = None
+
+    def owns(self, arbitration_id: int) -> bool:
+        return arbitration_id == self.pose.can_id
+
+    def feed(self, data: bytes, now: float) -> str | None:
+        """One frame at clock ``now`` (s); the reason it was rejected, or None."""
+        try:
+            x, y, seq = decode_position(bytes(data))
+        except ValueError as exc:
+            self.rejected += 1
+            return str(exc)
+        reason = None
+        if math.isnan(x) or math.isnan(y):
+            reason = "a coordinate is not available (NaN)"
+        elif seq == self._last_seq:
+            reason = f"stale fix counter ({seq} again)"
+        elif self._last is not None:
+            jump = math.hypot(x - self._last[0], y - self._last[1])
+            allowed = self.pose.max_speed * max(now - self._last[2], 0.0) + JUMP_SLACK
+            if jump > allowed:
+                reason = f"the fix jumped {jump:.2f} m (at most {allowed:.2f} m since the last)"
+        if reason is not None:
+            self.rejected += 1
+            return reason
+        self._last, self._last_seq = (x, y, now), seq
+        self.accepted += 1
+        return None
+
+    def newest(self, now: float, dt: float) -> tuple[float, float] | None:
+        """The last accepted fix, if it is younger than the description's ``stale_cycles``."""
+        if self._last is None or now - self._last[2] > self.pose.stale_cycles * dt:
+            return None
+        return self._last[0], self._last[1]

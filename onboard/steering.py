@@ -16,7 +16,9 @@ samples arrive, the controller updating every ``update_every`` cycles from the h
 newest sample (the heading is computed only then); no sample accepted for ``stale_cycles``
 cycles in a row lets go (u held until then, then shaped to 0 within the certified rate and
 acceleration, the gait running open-loop on; it takes control again when samples come back);
-RAMP_OUT holds u.  Every u it returns comes through
+RAMP_OUT holds u.  With position fixes (a pose source), the heading it holds is the line's
+turned toward the line by atan(cross-track / lookahead): line following; without them, the
+line's heading alone.  Every u it returns comes through
 :class:`~shared.steering.InputShaper`, so it is admissible for the certificate.  Units: rad, s.
 """
 
@@ -87,6 +89,9 @@ class Steerer:
     let_go: bool = False
     cycles: int = 0  # steering cycles so far
     turned: bool = False  # a heading change was commanded
+    line_origin: tuple[float, float] | None = None  # m: the line's start, from the first fix
+    cross_track: float = math.nan  # m, left of the line positive, at the last update
+    following: bool = False  # the last update used a position fix
     error: float = math.nan  # rad, the last heading error (reference − heading − α)
     controller: HeadingController = field(init=False)
     shaper: InputShaper = field(init=False)
@@ -112,12 +117,35 @@ class Steerer:
         if callable(self.on_event):
             self.on_event(text)
 
+    def _reference(self, position: tuple[float, float] | None) -> float:
+        """The heading to hold: the line's, turned toward the line by the cross-track error
+        when there is a position fix (the first fix sets where the line starts)."""
+        reference = self.reference if self.reference is not None else 0.0
+        if position is None:
+            if self.following:
+                self._tell("no position fix: steering holds the line's heading only")
+            self.following = False
+            return reference
+        if self.line_origin is None:
+            self.line_origin = position
+        if not self.following:
+            self._tell("position fixes: steering follows the line by its cross-track error")
+        self.following = True
+        dx, dy = position[0] - self.line_origin[0], position[1] - self.line_origin[1]
+        self.cross_track = math.cos(reference) * dy - math.sin(reference) * dx
+        return reference - math.atan(self.cross_track / self.steering.lookahead)
+
     def update(
-        self, phase: str, fresh: bool, heading: Callable[[], float | None]
+        self,
+        phase: str,
+        fresh: bool,
+        heading: Callable[[], float | None],
+        position: Callable[[], tuple[float, float] | None] | None = None,
     ) -> tuple[float, float]:
         """One cycle in ``phase``: ``fresh`` when an IMU sample was accepted this cycle;
-        ``heading()`` the chassis heading from the newest sample (None: none to be had), asked
-        only on the cycles the controller updates."""
+        ``heading()`` the chassis heading from the newest sample (None: none to be had), and
+        ``position()`` the newest fresh position fix (None: none), asked only on the cycles the
+        controller updates."""
         shaper = self.shaper
         if self.reference is None or (phase == RAMP_IN and not self.steering.steer_in_ramp_in):
             return shaper.step(0.0, self.dt)
@@ -143,7 +171,8 @@ class Steerer:
         if self.cycles % every == 0:
             measured = heading()
             if measured is not None:
-                self.error = wrap_angle(self.reference - measured - self.steering.travel_angle)
+                reference = self._reference(None if position is None else position())
+                self.error = wrap_angle(reference - measured - self.steering.travel_angle)
                 self.request = self.controller.update(self.error, every * self.dt)
         self.cycles += 1
         return shaper.step(self.request, self.dt)

@@ -6,19 +6,20 @@ message on the host ID.  Signals are Motorola (big-endian) with ``factor = span 
 and ``offset = min``, so a DBC-reading tool decodes exactly what :mod:`shared.mit` encodes.  A tool
 decodes a code to ``offset + code * factor``, which is the codec's ``uint_to_float``.
 
-``shared/imu.dbc`` is :func:`build_imu_dbc`: the IMU's two frames (``shared.imu``), signed
-Motorola signals whose most negative code is the not-available value (a ``VAL_`` entry names
-it; a DBC tool decodes the code itself, the codec NaN).
+``shared/sensors.dbc`` is :func:`build_sensor_dbc`: the IMU's two frames (``shared.imu``) and
+the position source's (``shared.pose``), signed Motorola signals whose most negative code is the
+not-available value (a ``VAL_`` entry names it; a DBC tool decodes the code itself, the codec
+NaN).
 
 ``python -m shared.dbc [ROBOT] > shared/actuator.dbc`` and
-``python -m shared.dbc --imu [ROBOT] > shared/imu.dbc`` regenerate the files.
+``python -m shared.dbc --sensors [ROBOT] > shared/sensors.dbc`` regenerate the files.
 """
 
 from __future__ import annotations
 
 import sys
 
-from shared import imu
+from shared import imu, pose
 from shared.robot import ActuatorModel, RobotDescription, load_robot
 
 # (signal, field, DBC start bit of the MSB in Motorola "sawtooth" numbering, bits, unit)
@@ -83,14 +84,15 @@ def _motorola_start(position: int) -> int:
     return (position // 8) * 8 + 7 - position % 8
 
 
-def build_imu_dbc(robot: RobotDescription) -> str:
-    """DBC text for the IMU frames of ``robot``; raises ValueError when it names no IMU."""
+def build_sensor_dbc(robot: RobotDescription) -> str:
+    """DBC text for the IMU frames of ``robot`` and its position source's (when it names one);
+    raises ValueError when it names no IMU."""
     if robot.imu is None:
         raise ValueError(f"robot {robot.name} names no IMU")
     q_bits, q_na = imu.QUATERNION_BITS, imu.QUATERNION_NA
     q_factor = 1.0 / imu.QUATERNION_SCALE
     q_top = (2 ** (q_bits - 1) - 1) * q_factor
-    lines = ['VERSION ""', "", "NS_ :", "", "BS_:", "", "BU_: Host Imu", ""]
+    lines = ['VERSION ""', "", "NS_ :", "", "BS_:", "", "BU_: Host Imu Localization", ""]
     lines.append(f"BO_ {robot.imu.can_id} IMU_Orientation: 8 Imu")
     for k, axis in enumerate("wxyz"):
         start = _motorola_start(k * q_bits)
@@ -110,6 +112,17 @@ def build_imu_dbc(robot: RobotDescription) -> str:
         )
     lines.append(f' SG_ Seq : {_motorola_start(3 * r_bits)}|8@0+ (1,0) [0|255] "" Host')
     lines.append("")
+    if robot.pose is not None:
+        p_top = (2 ** (pose.BITS - 1) - 1) * pose.LSB
+        lines.append(f"BO_ {robot.pose.can_id} Pose_Position: 8 Localization")
+        for k, axis in enumerate("XY"):
+            start = _motorola_start(k * pose.BITS)
+            lines.append(
+                f" SG_ {axis} : {start}|{pose.BITS}@0- ({pose.LSB!r},0) [{-p_top!r}|{p_top!r}] "
+                '"m" Host'
+            )
+        lines.append(f' SG_ Seq : {_motorola_start(2 * pose.BITS)}|8@0+ (1,0) [0|255] "" Host')
+        lines.append("")
     lines.append(
         f'CM_ BO_ {robot.imu.can_id} "Attitude of link {robot.imu.link} in the world; '
         'the rate frame follows on the next ID with the same sample counter.";'
@@ -119,16 +132,23 @@ def build_imu_dbc(robot: RobotDescription) -> str:
         (robot.imu.can_id + 1, [f"W_{a}" for a in "xyz"], imu.RATE_NA),
     ):
         lines.extend(f'VAL_ {can_id} {name} {na} "not available" ;' for name in names)
+    if robot.pose is not None:
+        lines.append(
+            f'CM_ BO_ {robot.pose.can_id} "The virtual chassis origin in the ground plane.";'
+        )
+        lines.extend(
+            f'VAL_ {robot.pose.can_id} {axis} {pose.NA} "not available" ;' for axis in "XY"
+        )
     lines.append("")
     return "\n".join(lines)
 
 
 def main() -> None:
     args = sys.argv[1:]
-    want_imu = "--imu" in args
-    args = [a for a in args if a != "--imu"]
+    sensors = "--sensors" in args
+    args = [a for a in args if a != "--sensors"]
     robot = load_robot(args[0] if args else "eels")
-    sys.stdout.write(build_imu_dbc(robot) if want_imu else build_dbc(robot))
+    sys.stdout.write(build_sensor_dbc(robot) if sensors else build_dbc(robot))
 
 
 if __name__ == "__main__":

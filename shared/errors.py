@@ -29,7 +29,7 @@ class MitCodecError(SnakegaitError, ValueError):
 
 
 class ImuCodecError(SnakegaitError, ValueError):
-    """Bytes that are not an IMU frame, or a value of the wrong shape to encode in one."""
+    """Bytes that are not a sensor frame (IMU or position), or a value of the wrong shape."""
 
 
 def printable(text: str) -> str:

@@ -219,6 +219,9 @@ class Steering(BaseModel):
     # Steer from the ramp-in on (the ramp-in turns a sidewinder: the searched EELS formula by
     # +9°), not only from RUNNING.  The ramp blends the steered gait in as it blends the gait.
     steer_in_ramp_in: bool = True
+    # m: with a position source the reference turns toward the line by atan(cross-track /
+    # lookahead), so the travel direction converges onto the line instead of only parallel.
+    lookahead: Positive = 3.0
     travel_angle: Angle  # rad: direction of travel minus chassis heading
     line_heading: Angle  # rad: the gait's line minus the chassis heading at arming
     required: bool = False  # True: no heading, no run (safe stop) instead of open-loop

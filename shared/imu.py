@@ -1,4 +1,4 @@
-"""The IMU's frames on the bus: pure encode / decode, no I/O (``shared/imu.dbc`` describes them).
+"""The IMU's frames on the bus: encode and decode, no I/O (in ``shared/sensors.dbc``).
 
 The robot description's ``[imu]`` names the link it is fixed to and the CAN ID of its first
 frame.  Each sample is two standard 8-byte frames, big-endian bit fields, sent back to back:

@@ -151,6 +151,20 @@ class Imu(BaseModel):
     stale_cycles: Annotated[int, Field(ge=1)]
 
 
+class Pose(BaseModel):
+    """A position source on the bus (a localization system's fixes, ``shared.pose``): where the
+    virtual chassis origin is in the ground plane.  With it a steered gait follows its line by
+    cross-track error, not only its heading."""
+
+    model_config = _CONFIG
+
+    can_id: Annotated[int, Field(ge=1, le=0x7FF)]  # standard ID of the position frame
+    rate_hz: Positive  # Hz, fixes per second
+    max_speed: Positive  # m/s: a fix implying a faster move than this (plus noise) is garbage
+    # Command cycles without an accepted fix before line following falls back to heading hold.
+    stale_cycles: Annotated[int, Field(ge=1)]
+
+
 class Joint(BaseModel):
     """One actuated revolute joint, in chain order."""
 
@@ -212,6 +226,7 @@ class RobotDescription(BaseModel):
     actuators: dict[Identifier, ActuatorModel]
     joints: tuple[Joint, ...]
     imu: Imu | None = None  # None: no heading sensor, every gait runs open-loop
+    pose: Pose | None = None  # None: no position source, steering holds a heading only
 
     @model_validator(mode="after")
     def _consistent(self) -> Self:
@@ -240,6 +255,14 @@ class RobotDescription(BaseModel):
             self._check_joint_fits_actuator(joint)
         if self.imu is not None:
             self._check_imu(self.imu, set(ids))
+        if self.pose is not None:
+            taken = set(ids) | {self.host_can_id}
+            if self.imu is not None:
+                taken |= {self.imu.can_id, self.imu.can_id + 1}
+            if self.pose.can_id in taken:
+                raise ValueError(
+                    f"pose.can_id {self.pose.can_id} is taken by a joint, the host or the IMU"
+                )
         return self
 
     def _check_imu(self, imu: Imu, joint_ids: set[int]) -> None:

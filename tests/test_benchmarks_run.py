@@ -49,7 +49,7 @@ TINY: dict[str, tuple[list[str], str]] = {
     "onboard_speed.py": (["--hold-seconds", "0.5", "--rates", "100"], "K = 75"),
     "physics_step.py": (["--steps", "20"], "steps/s"),
     "process_faults.py": (["--trials", "2"], " of 2 in "),
-    "steering_hold.py": (["--draws", "1", "--duration", "3"], "draws within 0.5 m"),
+    "steering_hold.py": (["--draws", "1", "--duration", "3"], "draws within"),
     "steering_cost.py": (["--cycles", "200", "--repeats", "1"], "with / without"),
     "steering_turn.py": (["--duration", "8", "--at", "1"], "turns settled"),
     "soak.py": (["--minutes", "0.05"], "onboard exit"),

@@ -97,6 +97,10 @@ class MujocoPlant:
         )
         return np.array(self._velocity[:3])
 
+    def chassis_origin(self) -> FloatArray:
+        """The links' mean centre in the world, m (what a localization system would report)."""
+        return np.array(self.data.site_xpos[self._sites].mean(axis=0))
+
     def hold(self, joint: int, position: float) -> None:
         self.data.qpos[self._qpos[joint]] = position
         self.data.qvel[self._qvel[joint]] = 0.0

@@ -34,6 +34,7 @@ import numpy as np
 import numpy.typing as npt
 
 from firmware_sim.imu import ImuErrors
+from firmware_sim.pose import PoseErrors
 from shared.gaiteval import coefficients, common_period, gait_bounds
 from shared.gaitfile import (
     FourierComponent,
@@ -323,12 +324,14 @@ def run_on_line(
     variant: ModelVariant | None = None,
     duration: float = 30.0,
     imu: ImuErrors | None = None,
+    pose: PoseErrors | None = None,
 ) -> SteeredRun:
     """Replay ``gait`` against a line through the start at ``line_offset`` rad from the gait's
     nominal line (the robot starts along world x, so it must turn onto it), steered on the
     line's heading (``steer``) or open-loop, on ``variant``'s model; the heading exact, or
-    through a simulated IMU with ``imu``'s errors."""
-    run = SteeringRun(heading_offset=line_offset, imu=imu) if steer else None
+    through a simulated IMU with ``imu``'s errors; with ``pose``, following the line on a
+    simulated position source's fixes."""
+    run = SteeringRun(heading_offset=line_offset, imu=imu, pose=pose) if steer else None
     replay = replay_gait(gait, robot, duration=duration, variant=variant, steering=run)
     along, across = line_coordinates(replay.chassis_origin, LINE_YAW_OFFSET + line_offset)
     used = 0.0 if replay.steering is None else float(np.abs(replay.steering).max())

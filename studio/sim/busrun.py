@@ -20,6 +20,7 @@ from firmware_sim.bus import FirmwareSim
 from firmware_sim.faults import FaultInjector, FaultsFile
 from firmware_sim.imu import ImuErrors
 from firmware_sim.plants.mujoco_plant import MujocoPlant
+from firmware_sim.pose import PoseErrors
 from onboard.executor import Executor, ExecutorConfig, FaultError
 from shared.gaitfile import GaitFile
 from shared.robot import RobotDescription
@@ -61,6 +62,7 @@ def lockstep_bus_run(
     config: ExecutorConfig | None = None,
     imu_errors: ImuErrors | None = None,
     faults: FaultsFile | None = None,
+    pose_errors: PoseErrors | None = None,
     raise_fault: bool = True,
 ) -> BusRun:
     """Run ``gait`` for ``duration`` s of gait (default: the file's) over the bus in lock-step.
@@ -69,7 +71,8 @@ def lockstep_bus_run(
     one period later, as row k + 1 of a :class:`~studio.sim.replay.Replay` is; the metrics are
     sampled every cycle from arming, so they compare with the gait's certified replay.
     ``config`` is the executor's (steering on by default); ``imu_errors`` and ``faults`` are
-    firmware_sim's (its IMU is on whenever the description names one).  Raises
+    firmware_sim's (its IMU is on whenever the description names one; ``pose_errors`` turns
+    its position source on).  Raises
     ``onboard.executor.FaultError`` if the executor faults (after its safe stop), unless
     ``raise_fault`` is False: then the run's ``fault`` says why."""
     channel = f"lockstep-{uuid.uuid4()}"
@@ -86,6 +89,7 @@ def lockstep_bus_run(
             physics_dt=plant.timestep,
             faults=None if faults is None else FaultInjector(faults),
             imu_errors=imu_errors or ImuErrors(),
+            pose_errors=pose_errors,
         )
         links: list[FloatArray] = []
         steering: list[float] = []

@@ -21,7 +21,8 @@ import numpy as np
 import numpy.typing as npt
 
 from firmware_sim.imu import ImuErrors, ImuSim
-from onboard.heading import ChassisHeading, ImuReceiver
+from firmware_sim.pose import PoseErrors, PoseSim
+from onboard.heading import ChassisHeading, ImuReceiver, PoseReceiver
 from onboard.schedule import DONE, RAMP_IN, RUNNING, PhaseStepper, RampWindows, schedule_target
 from onboard.steering import Steerer
 from shared.gaiteval import coefficients, evaluate
@@ -57,6 +58,8 @@ def line_coordinates(
 
 # Per cycle: (an IMU sample was accepted, the heading from the newest one on demand).
 HeadingSource = Callable[[SnakePhysics], tuple[bool, Callable[[], float | None]]]
+# Per cycle: the newest fresh position fix, on demand.
+PositionSource = Callable[[SnakePhysics], Callable[[], tuple[float, float] | None]]
 
 
 @dataclass(frozen=True)
@@ -73,6 +76,9 @@ class SteeringRun:
     block: Steering | None = None
     # (t s since the ramp-in began, rad): a commanded heading change, as an operator turns it.
     turn: tuple[float, float] | None = None
+    # Line following: position fixes from a simulated source (firmware_sim.pose: plant truth,
+    # noise, latency) through the robot's receiver; None: heading hold only.
+    pose: PoseErrors | None = None
     # The heading through a simulated IMU (firmware_sim.imu: noise, bias walk, latency, the
     # codec's quantisation, the robot's receiver checks) instead of the exact attitude.
     imu: ImuErrors | None = None
@@ -144,6 +150,26 @@ def _steerer(
     return steerer, TaperShape.of(block), heading
 
 
+def _pose_position(robot: RobotDescription, errors: PoseErrors, dt: float) -> PositionSource:
+    """Position fixes as the robot gets them: firmware_sim's source, due after its latency,
+    through the executor's receiver (``onboard.heading.PoseReceiver``)."""
+    pose = robot.pose
+    if pose is None:
+        raise ValueError(f"robot {robot.name} names no pose source: it cannot follow a line")
+    sim, receiver = PoseSim(pose, errors), PoseReceiver(pose)
+    queue: list[tuple[float, int, bytes]] = []
+
+    def position(p: SnakePhysics) -> Callable[[], tuple[float, float] | None]:
+        queue.extend(sim.sample(p.time, p.link_positions().mean(axis=0)))
+        while queue and queue[0][0] <= p.time + 1e-12:
+            _, _, data = queue.pop(0)
+            receiver.feed(data, p.time)
+        fix = receiver.newest(p.time, dt)
+        return lambda: fix
+
+    return position
+
+
 def _imu_heading(
     robot: RobotDescription, chassis: ChassisHeading, errors: ImuErrors
 ) -> HeadingSource:
@@ -177,6 +203,7 @@ def _steer_cycle(
     steerer: Steerer,
     steering: SteeringRun,
     heading: HeadingSource,
+    position: PositionSource | None,
     physics: SnakePhysics,
     phase: str,
     t: float,
@@ -189,7 +216,7 @@ def _steer_cycle(
     if steering.request is not None and steers:
         return steerer.shaper.step(steering.request(t), dt)
     fresh, measure = heading(physics)
-    return steerer.update(phase, fresh, measure)
+    return steerer.update(phase, fresh, measure, position(physics) if position else None)
 
 
 def replay_gait(
@@ -233,6 +260,9 @@ def replay_gait(
         observer(physics)
     diverged = None
     steerer, shape, heading = _steerer(gait, robot, physics, steering, dt)
+    position = None
+    if steering is not None and steering.pose is not None:
+        position = _pose_position(robot, steering.pose, dt)
     u = 0.0
     k = 0
     while True:
@@ -244,7 +274,7 @@ def replay_gait(
         phase = schedule.phase
         phi, phi_dot = evaluate(c, t)
         if steerer is not None and shape is not None and steering is not None:
-            u, u_dot = _steer_cycle(steerer, steering, heading, physics, phase, t, dt)
+            u, u_dot = _steer_cycle(steerer, steering, heading, position, physics, phase, t, dt)
             phi, phi_dot = shape.targets(phi, phi_dot, c.offset, u, u_dot)
         target, _ = schedule_target(
             phase, phi, phi_dot, start, schedule.t_ramp(t), gait.ramp_in, gait.ramp_out, windows

@@ -12,6 +12,7 @@ import pytest
 
 from firmware_sim.faults import parse_faults
 from firmware_sim.imu import ImuErrors
+from firmware_sim.pose import PoseErrors
 from onboard.executor import ExecutorConfig
 from shared.gaitfile import GaitFile, load_gait
 from shared.robot import load_robot
@@ -116,3 +117,43 @@ def test_garbage_is_rejected_with_an_event_and_never_steers(mode: str, reason: s
 def test_a_gait_that_requires_steering_takes_the_safe_stop() -> None:
     run = _faulted("silent", required=True, seconds=10.0)
     assert run.fault is not None and "requires steering" in run.fault
+
+
+def _with_pose(mode: str | None, seconds: float = 10.0):  # type: ignore[no-untyped-def]
+    faults = (
+        None
+        if mode is None
+        else parse_faults(f'[[fault]]\nkind = "pose"\nmode = "{mode}"\nstart = 5.0\n')
+    )
+    return lockstep_bus_run(
+        load_robot("eels"),
+        steered_gait(),
+        duration=seconds,
+        faults=faults,
+        pose_errors=PoseErrors(),
+        raise_fault=False,
+    )
+
+
+def test_with_position_fixes_the_bus_follows_the_line() -> None:
+    run = _with_pose(None)
+    lines = _kinds(run.events)
+    assert run.fault is None
+    assert any("follows the line" in line for line in lines), lines
+
+
+@pytest.mark.parametrize(
+    ("mode", "said"),
+    [
+        ("jump", "the fix jumped"),
+        ("nan", "not available"),
+        ("stuck", "stale fix counter"),
+        ("silent", "heading only"),
+    ],
+)
+def test_a_bad_position_source_falls_back_to_heading_hold(mode: str, said: str) -> None:
+    run = _with_pose(mode)
+    lines = _kinds(run.events)
+    assert run.fault is None
+    assert any(said in line for line in lines), lines
+    _admissible(run.steering)

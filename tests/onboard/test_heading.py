@@ -8,9 +8,10 @@ import math
 import numpy as np
 import pytest
 
-from onboard.heading import ChassisHeading, ImuReceiver
+from onboard.heading import ChassisHeading, ImuReceiver, PoseReceiver
 from shared.imu import encode_orientation, encode_rate
 from shared.kinematics import chain_points, link_centres, link_frames
+from shared.pose import encode_position
 from shared.robot import load_robot
 
 
@@ -109,3 +110,38 @@ def test_receiver_rejects_a_repeated_counter_and_an_unpaired_rate_frame() -> Non
     reason = receiver.feed(257, encode_rate(np.zeros(3), 8))  # no orientation frame first
     assert reason is not None and "pair" in reason
     assert receiver.feed(256, bytes(3)) is not None  # malformed: a rejected sample
+
+
+def _pose_receiver() -> PoseReceiver:
+    pose = load_robot("eels").pose
+    assert pose is not None
+    return PoseReceiver(pose)
+
+
+def test_pose_receiver_accepts_fixes_and_forgets_stale_ones() -> None:
+    receiver = _pose_receiver()
+    assert receiver.feed(encode_position(1.0, 2.0, 1), now=0.0) is None
+    assert receiver.newest(now=0.1, dt=0.01) == pytest.approx((1.0, 2.0), abs=1e-3)
+    assert receiver.newest(now=0.6, dt=0.01) is None  # 50 cycles of 10 ms later: stale
+
+
+@pytest.mark.parametrize(
+    ("fix", "reason"),
+    [
+        ((math.nan, 2.0, 2), "not available"),
+        ((1.0, 2.0, 1), "stale fix counter"),
+        ((6.0, 2.0, 2), "jumped"),
+    ],
+)
+def test_pose_receiver_rejects_garbage(fix: tuple[float, float, int], reason: str) -> None:
+    receiver = _pose_receiver()
+    receiver.feed(encode_position(1.0, 2.0, 1), now=0.0)
+    got = receiver.feed(encode_position(*fix), now=0.1)
+    assert got is not None and reason in got
+    assert receiver.newest(now=0.1, dt=0.01) == pytest.approx((1.0, 2.0), abs=1e-3)
+
+
+def test_a_fix_may_move_as_fast_as_the_robot_can() -> None:
+    receiver = _pose_receiver()
+    receiver.feed(encode_position(0.0, 0.0, 1), now=0.0)
+    assert receiver.feed(encode_position(3.0, 0.0, 2), now=1.0) is None  # 3 m/s for 1 s

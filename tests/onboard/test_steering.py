@@ -108,3 +108,23 @@ def test_turn_moves_the_reference() -> None:
     steerer.hold_line(0.0, offset=0.2)
     steerer.turn(math.pi / 2)
     assert steerer.reference == pytest.approx(-1.0 + 0.2 + math.pi / 2)
+
+
+def test_with_position_fixes_the_reference_turns_toward_the_line() -> None:
+    events: list[str] = []
+    steerer = Steerer(_block(), dt=0.01, stale_cycles=50, on_event=events.append)
+    steerer.hold_line(heading_at_arming=math.pi / 2 + 1.0)  # the line along world +y... + 1 rad
+    line = steerer.reference
+    assert line is not None
+    fixes = iter([(0.0, 0.0), (-3.0, 5.0)])  # the origin, then 3 m left of a line along +y
+    steerer.update("RUNNING", True, lambda: line - 0.25, lambda: next(fixes))
+    assert steerer.line_origin == (0.0, 0.0) and "follows the line" in events[-1]
+    for _ in range(19):
+        steerer.update("RUNNING", True, lambda: line - 0.25, lambda: (-3.0, 5.0))
+    steerer.update("RUNNING", True, lambda: line - 0.25, lambda: next(fixes))
+    # 3 m left of the line with a 3 m lookahead: the heading it holds turns 45° right.
+    assert steerer.cross_track == pytest.approx(3.0 * math.cos(line - math.pi / 2), abs=1e-9)
+    steerer.update("RUNNING", True, lambda: line - 0.25, lambda: None)
+    for _ in range(20):
+        steerer.update("RUNNING", True, lambda: line - 0.25, lambda: None)
+    assert "heading only" in events[-1] and not steerer.following

@@ -1,5 +1,5 @@
 """The IMU frames: golden bytes, round trips within half a code, the not-available code for NaN,
-the description's [imu] table checked, and cantools decoding ``shared/imu.dbc`` as the codec
+the description's [imu] table checked, and cantools decoding ``shared/sensors.dbc`` as the codec
 does."""
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from shared import imu
-from shared.dbc import build_imu_dbc
+from shared.dbc import build_sensor_dbc
 from shared.errors import ImuCodecError, RobotDescriptionError
 from shared.robot import ROBOTS_DIR, load_robot, parse_robot
 
@@ -80,8 +80,8 @@ def test_wrong_shapes_and_lengths_are_refused() -> None:
 
 @pytest.mark.parametrize("robot", ["eels", "seels"])
 def test_committed_imu_dbc_matches_the_builder(robot: str) -> None:
-    assert (SHARED / "imu.dbc").read_text() == build_imu_dbc(load_robot(robot)), (
-        "shared/imu.dbc is stale: regenerate with `make dbc`"
+    assert (SHARED / "sensors.dbc").read_text() == build_sensor_dbc(load_robot(robot)), (
+        "shared/sensors.dbc is stale: regenerate with `make dbc`"
     )
 
 
@@ -91,7 +91,7 @@ def test_committed_imu_dbc_matches_the_builder(robot: str) -> None:
     st.integers(0, 255),
 )
 def test_cantools_decodes_what_the_codec_encodes(q: list[float], w: list[float], seq: int) -> None:
-    db = cantools.database.load_file(str(SHARED / "imu.dbc"))
+    db = cantools.database.load_file(str(SHARED / "sensors.dbc"))
     robot = load_robot("eels")
     assert robot.imu is not None
     orientation = db.decode_message(
@@ -110,7 +110,7 @@ def test_cantools_decodes_what_the_codec_encodes(q: list[float], w: list[float],
 
 
 def test_cantools_names_the_not_available_code() -> None:
-    db = cantools.database.load_file(str(SHARED / "imu.dbc"))
+    db = cantools.database.load_file(str(SHARED / "sensors.dbc"))
     frame = imu.encode_orientation(np.array([math.nan, 0.0, 0.0, 0.0]), 0)
     decoded = db.decode_message(256, frame)
     assert str(decoded["Q_w"]) == "not available"

@@ -90,7 +90,7 @@ def test_hash_is_pinned() -> None:
     # A deliberate change to a bundled description must update this pin (and invalidates every
     # gait certified for the old one): the hash is part of the contract.
     assert description_hash(load_robot("eels")) == (
-        "sha256:5515536ccfb004776fa02330d85618d5115a53faed9d3681a5fe0dd62291811f"
+        "sha256:e1dd33893eb6767abbd5a6f3ab014441e24bae3550d3a8cd572a98097aa91475"
     )
 
 
