@@ -70,7 +70,10 @@ VCAN = "vcan0"
 FIRMWARE_NICE = -10
 # The steered formula the demo runs when the distilled one does not certify with steering: the
 # searched formula of the same learned motion, with its steering block (snakegait-studio steer).
-STEERED_FALLBACK = {"eels": "eels-smooth-k4h-cma-steer.json"}
+STEERED_FALLBACK = {
+    "eels": "eels-smooth-k4h-cma-steer.json",
+    "seels": "seels-straight-k2h-cma-steer.json",
+}
 DEMO_KEY_NOTE = (
     "DEMO KEY made by `snakegait-studio demo`: its secret half is in this folder, unprotected.\n"
     "Never put its public key among a robot's trusted keys.\n"

@@ -36,6 +36,12 @@ def add_steer_command(commands: argparse._SubParsersAction[argparse.ArgumentPars
     add_robot(steer)
     steer.add_argument("--out", type=Path, help="where to write (default: GAIT-steer.json)")
     steer.add_argument("--shape", choices=tuple(SHAPE_LIMITS), default="offset")
+    steer.add_argument(
+        "--axis",
+        choices=("y", "z"),
+        help="taper only the bends about this axis of their link (SEELS: z, its yaw joints; "
+        "default every bend)",
+    )
     limits = "; ".join(f"{k} {v[0]:g}, {v[1]:g}, {v[2]:g}" for k, v in SHAPE_LIMITS.items())
     steer.add_argument("--u-max", type=float, help=f"|u| bound (default by shape: {limits})")
     steer.add_argument("--u-rate", type=float, help="|u̇| bound, 1/s (default by shape)")
@@ -95,6 +101,7 @@ def main_steer(args: argparse.Namespace) -> int:
         duration=args.calibrate_s,
         required=args.required,
         steer_in_ramp_in=not args.from_running,
+        axis=args.axis,
     )
     print(calibration_table(calibration))
     if factor < 1.0:

@@ -76,10 +76,17 @@ def _circular_mean(angles: FloatArray) -> float:
     return math.atan2(float(np.sin(angles).mean()), float(np.cos(angles).mean()))
 
 
-def tapers(kinds: tuple[str, ...], shape: Shape) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """(offset_taper, taper_positive, taper_negative) per joint for ``shape``."""
+def tapers(
+    kinds: tuple[str, ...], shape: Shape, bends: tuple[bool, ...] | None = None
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(offset_taper, taper_positive, taper_negative) per joint for ``shape``, over the bends
+    ``bends`` selects (default: every bend)."""
     zeros = np.zeros(len(kinds))
-    s = symmetric_bend_taper(kinds)
+    chosen = tuple(
+        "bend" if kind == "bend" and (bends is None or bends[j]) else "other"
+        for j, kind in enumerate(kinds)
+    )
+    s = symmetric_bend_taper(chosen)
     if shape == "offset":
         return s, zeros, zeros
     if shape == "symmetric":
@@ -225,10 +232,12 @@ def add_steering(
     duration: float = 20.0,
     required: bool = False,
     steer_in_ramp_in: bool = True,
+    axis: Literal["y", "z"] | None = None,
 ) -> tuple[GaitFile, Calibration, float]:
     """``gait`` with a calibrated steering block (module docstring), uncertified, as schema 2;
     returns it, its calibration and the time-scale factor applied for headroom.  The limits
-    default to the shape's (:data:`SHAPE_LIMITS`)."""
+    default to the shape's (:data:`SHAPE_LIMITS`); ``axis`` tapers only the bends about that
+    axis of their link (SEELS: ``z``, its yaw joints; default every bend)."""
     defaults = SHAPE_LIMITS[shape]
     u_max = defaults[0] if u_max is None else u_max
     u_rate_max = defaults[1] if u_rate_max is None else u_rate_max
@@ -236,7 +245,13 @@ def add_steering(
     if robot.imu is None:
         raise StudioError(f"robot {robot.name} names no IMU: a steered gait could not run")
     kinds = tuple(j.kind for j in robot.joints)
-    offsets, positive, negative = tapers(kinds, shape)
+    selected = None
+    if axis is not None:
+        want = {"y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}[axis]
+        selected = tuple(j.axis == want for j in robot.joints)
+        if not any(selected):
+            raise StudioError(f"robot {robot.name} has no bend about {axis} to steer with")
+    offsets, positive, negative = tapers(kinds, shape, selected)
     if not (np.any(offsets) or np.any(positive) or np.any(negative)):
         raise StudioError(f"robot {robot.name} has too few bends for the {shape} shape")
     block = Steering(
