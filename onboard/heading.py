@@ -26,7 +26,7 @@ import numpy as np
 import numpy.typing as npt
 
 from shared.chassis import chassis_heading
-from shared.imu import decode_orientation, decode_rate
+from shared.imu import orientation_values, rate_values
 from shared.kinematics import ChainPose
 from shared.pose import decode_position
 from shared.robot import Imu, Pose, RobotDescription
@@ -44,7 +44,7 @@ class ImuReceiver:
     accepted: int = 0
     rejected: int = 0
     last_reason: str | None = None  # why the newest complete sample was rejected, or None
-    _pending: tuple[FloatArray, int] | None = None
+    _pending: tuple[float, float, float, float, int] | None = None
     _last_seq: int | None = None
     _fresh: FloatArray | None = field(default=None, repr=False)
 
@@ -56,35 +56,32 @@ class ImuReceiver:
         None (accepted, or not complete yet).  A malformed frame is a rejected sample."""
         try:
             if arbitration_id == self.imu.can_id:
-                self._pending = decode_orientation(bytes(data))
+                self._pending = orientation_values(bytes(data))
                 return None
-            rate, seq = decode_rate(bytes(data))
+            a, b, c, seq = rate_values(bytes(data))
         except ValueError as exc:
             return self._reject(str(exc))
-        if self._pending is None or self._pending[1] != seq % 16:
-            self._pending = None
+        pending, self._pending = self._pending, None
+        if pending is None or pending[4] != seq % 16:
             return self._reject(f"rate frame {seq} has no orientation frame to pair with")
-        quaternion, _ = self._pending
-        self._pending = None
-        reason = self._check(quaternion, rate, seq)
+        w, x, y, z, _ = pending
+        reason = self._check(w, x, y, z, math.sqrt(a * a + b * b + c * c), seq)
         if reason is not None:
             return self._reject(reason)
         self._last_seq = seq
         self.accepted += 1
         self.last_reason = None
-        self._fresh = quaternion / float(np.linalg.norm(quaternion))
+        norm = math.sqrt(w * w + x * x + y * y + z * z)
+        self._fresh = np.array((w / norm, x / norm, y / norm, z / norm))
         return None
 
-    def _check(self, quaternion: FloatArray, rate: FloatArray, seq: int) -> str | None:
+    def _check(self, w: float, x: float, y: float, z: float, speed: float, seq: int) -> str | None:
         # Plain floats: four- and three-vectors cost more as numpy calls than as arithmetic.
-        w, x, y, z = (float(c) for c in quaternion)
-        a, b, c = (float(v) for v in rate)
-        if any(math.isnan(v) for v in (w, x, y, z, a, b, c)):
+        if math.isnan(w + x + y + z + speed):
             return "a component is not available (NaN)"
         norm = math.sqrt(w * w + x * x + y * y + z * z)
         if abs(norm - 1.0) > NORM_TOLERANCE:
             return f"non-unit quaternion (norm {norm:.4f})"
-        speed = math.sqrt(a * a + b * b + c * c)
         if speed > self.imu.max_angular_rate:
             return f"angular rate {speed:.2f} rad/s, over {self.imu.max_angular_rate:g}"
         if seq == self._last_seq:

@@ -93,28 +93,40 @@ def encode_rate(angular_rate: FloatArray, seq: int) -> bytes:
     return b"".join(c.to_bytes(2, "big") for c in codes) + bytes([seq % SEQ_MODULUS, 0])
 
 
-def decode_orientation(data: bytes) -> tuple[FloatArray, int]:
-    """(quaternion (4,) with NaN for not-available components, 4-bit seq) of a frame."""
+def orientation_values(data: bytes) -> tuple[float, float, float, float, int]:
+    """(w, x, y, z, 4-bit seq) of an orientation frame as plain floats (NaN where not
+    available): :func:`decode_orientation` without arrays, for a receiver's every cycle."""
     if len(data) != FRAME_BYTES:
         raise ImuCodecError(f"an IMU orientation frame has 8 bytes, got {len(data)}")
     word = int.from_bytes(data, "big")
-    seq = word & ((1 << SEQ_BITS_ORIENTATION) - 1)
-    word >>= SEQ_BITS_ORIENTATION
-    mask = (1 << QUATERNION_BITS) - 1
-    values = []
-    for _ in range(4):
-        code = _from_code(word & mask, QUATERNION_BITS)
-        values.append(math.nan if code == QUATERNION_NA else code / QUATERNION_SCALE)
-        word >>= QUATERNION_BITS
-    return np.array(values[::-1]), seq
+    mask, sign, scale = (1 << QUATERNION_BITS) - 1, 1 << (QUATERNION_BITS - 1), QUATERNION_SCALE
+    out = []
+    for shift in (49, 34, 19, 4):
+        code = (word >> shift) & mask
+        code = code - (1 << QUATERNION_BITS) if code >= sign else code
+        out.append(math.nan if code == QUATERNION_NA else code / scale)
+    return out[0], out[1], out[2], out[3], word & 0xF
+
+
+def decode_orientation(data: bytes) -> tuple[FloatArray, int]:
+    """(quaternion (4,) with NaN for not-available components, 4-bit seq) of a frame."""
+    w, x, y, z, seq = orientation_values(data)
+    return np.array([w, x, y, z]), seq
+
+
+def rate_values(data: bytes) -> tuple[float, float, float, int]:
+    """(w_x, w_y, w_z rad/s, 8-bit seq) of a rate frame as plain floats (NaN where not
+    available): :func:`decode_rate` without arrays."""
+    if len(data) != FRAME_BYTES:
+        raise ImuCodecError(f"an IMU rate frame has 8 bytes, got {len(data)}")
+    out = []
+    for k in (0, 2, 4):
+        code = int.from_bytes(data[k : k + 2], "big", signed=True)
+        out.append(math.nan if code == RATE_NA else code * RATE_LSB)
+    return out[0], out[1], out[2], data[6]
 
 
 def decode_rate(data: bytes) -> tuple[FloatArray, int]:
     """(angular rate (3,) rad/s with NaN for not-available components, 8-bit seq) of a frame."""
-    if len(data) != FRAME_BYTES:
-        raise ImuCodecError(f"an IMU rate frame has 8 bytes, got {len(data)}")
-    values = []
-    for k in range(3):
-        code = _from_code(int.from_bytes(data[2 * k : 2 * k + 2], "big"), RATE_BITS)
-        values.append(math.nan if code == RATE_NA else code * RATE_LSB)
-    return np.array(values), data[6]
+    a, b, c, seq = rate_values(data)
+    return np.array([a, b, c]), seq
