@@ -1,4 +1,5 @@
-"""Run the demo N times and count the runs that pass (exit 0, no fault, bus / replay ≥ 0.95).
+"""Run the demo N times and count the runs that pass (exit 0, no fault, bus / replay ≥ 0.95,
+and, when the demo steered, the bus run within 0.5 m of its line by firmware_sim's ground truth).
 
     .venv/bin/python benchmarks/demo_reliability.py --runs 20
     .venv/bin/python benchmarks/demo_reliability.py --runs 20 --load
@@ -7,7 +8,8 @@
 processes are left free to run anywhere), as a second job would on a 2-core machine.  Each run
 is a fresh ``snakegait-studio demo`` in a process of its own, in its own output folder (under
 ``--keep DIR`` if given, else a temporary folder removed at the end).  Prints one row per run —
-bus, exit code, faults, overruns, worst lateness, bus / replay distance — then the pass count.
+bus, exit code, faults, overruns, worst lateness, bus / replay distance, lateral divergence —
+then the pass count.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 GOAL_RATIO = 0.95
+GOAL_LATERAL = 0.5  # m off the line, for a steered demo
 
 
 def _busy_loop(core: int) -> subprocess.Popen[bytes]:
@@ -42,7 +45,8 @@ def _one_run(out: Path, robot: str, duration: float | None, log: Path) -> dict[s
     if not summary_path.exists():
         lines = log.read_text().strip().splitlines()
         row.update(bus="-", faults=[lines[-1] if lines else "no output"], overruns=None)
-        row.update(ratio=float("nan"), worst_ms=float("nan"))
+        row.update(ratio=float("nan"), worst_ms=float("nan"), lateral=float("nan"))
+        row.update(steered=False)
         return row
     summary = json.loads(summary_path.read_text())
     events = [json.loads(line) for line in (out / "onboard" / "events.jsonl").open()]
@@ -53,6 +57,8 @@ def _one_run(out: Path, robot: str, duration: float | None, log: Path) -> dict[s
         overruns=summary["overruns"],
         ratio=summary["distance_ratio"],
         worst_ms=worst,
+        lateral=summary["bus_run"]["lateral_divergence"],
+        steered=bool(summary.get("steered")),
     )
     return row
 
@@ -78,7 +84,7 @@ def main() -> int:
         flush=True,
     )
     header = f"{'run':>3}  {'bus':<9} {'exit':>4}  {'overruns':>8}  {'worst late ms':>13}"
-    header += f"  {'bus/replay':>10}  {'wall s':>6}  faults"
+    header += f"  {'bus/replay':>10}  {'lateral m':>9}  {'wall s':>6}  faults"
     print(header, flush=True)
     passed = 0
     try:
@@ -86,11 +92,13 @@ def main() -> int:
             out = root / f"run-{run:02d}"
             row = _one_run(out, args.robot, args.duration, root / f"run-{run:02d}.log")
             ok = row["exit"] == 0 and not row["faults"] and row["ratio"] >= GOAL_RATIO
+            ok = ok and (not row["steered"] or row["lateral"] <= GOAL_LATERAL)
             passed += ok
             overruns = "-" if row["overruns"] is None else str(row["overruns"])
             print(
                 f"{run:>3}  {row['bus']:<9} {row['exit']:>4}  {overruns:>8}  "
-                f"{row['worst_ms']:>13.2f}  {row['ratio']:>10.3f}  {row['wall_s']:>6.0f}  "
+                f"{row['worst_ms']:>13.2f}  {row['ratio']:>10.3f}  {row['lateral']:>9.2f}  "
+                f"{row['wall_s']:>6.0f}  "
                 f"{'; '.join(row['faults']) or 'none'}{'' if ok else '  FAIL'}",
                 flush=True,
             )
@@ -98,7 +106,10 @@ def main() -> int:
         if load is not None:
             load.kill()
             load.wait()
-    print(f"passed {passed} of {args.runs} (exit 0, no fault, bus / replay ≥ {GOAL_RATIO})")
+    print(
+        f"passed {passed} of {args.runs} (exit 0, no fault, bus / replay ≥ {GOAL_RATIO}, "
+        f"steered: lateral ≤ {GOAL_LATERAL} m)"
+    )
     if args.keep is None:
         import shutil  # noqa: PLC0415
 
