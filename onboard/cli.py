@@ -94,6 +94,15 @@ def build_parser() -> argparse.ArgumentParser:
         "line itself)",
     )
     steer.add_argument(
+        "--turn",
+        action="append",
+        default=[],
+        type=_turn,
+        metavar="DEG@S",
+        help="a commanded heading change: DEG counter-clockwise, S seconds after the ramp-in "
+        "began (repeat for more), e.g. --turn 90@15",
+    )
+    steer.add_argument(
         "--no-steer",
         action="store_true",
         help="run the formula open-loop (refused for a gait that requires steering)",
@@ -148,6 +157,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
+def _turn(text: str) -> tuple[float, float]:
+    """``DEG@S`` → (s, rad)."""
+    degrees, _, seconds = text.partition("@")
+    try:
+        return float(seconds), math.radians(float(degrees))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: give DEG@S, e.g. 90@15") from None
+
+
 def steering_line(gait: GaitFile, robot: RobotDescription, config: ExecutorConfig) -> str:
     """How this run will steer, in one line; raises ExecutorConfigError where it cannot run."""
     block = gait.steering
@@ -174,6 +192,7 @@ def run_gait(args: argparse.Namespace) -> int:
         spin=args.spin_us * 1e-6,
         steer=not args.no_steer,
         heading_offset=math.radians(args.heading),
+        turns=tuple(sorted(args.turn)),
     )
     if config.rate_hz is not None and config.rate_hz != robot.control.command_rate_hz:
         raise ExecutorConfigError(

@@ -114,6 +114,8 @@ class ExecutorConfig:
     steer: bool = True
     # rad: the direction to hold, counter-clockwise from the gait's line as it is at arming.
     heading_offset: float = 0.0
+    # Commanded heading changes: (s since the ramp-in began, rad counter-clockwise), in order.
+    turns: tuple[tuple[float, float], ...] = ()
 
     def __post_init__(self) -> None:
         if self.rate_hz is not None and not (math.isfinite(self.rate_hz) and self.rate_hz > 0):
@@ -130,6 +132,11 @@ class ExecutorConfig:
             raise ExecutorConfigError(f"start_history must be ≥ 2, got {self.start_history}")
         if not math.isfinite(self.heading_offset):
             raise ExecutorConfigError(f"heading_offset must be finite, got {self.heading_offset}")
+        for at, change in self.turns:
+            if not (math.isfinite(at) and at >= 0 and math.isfinite(change)):
+                raise ExecutorConfigError(
+                    f"a turn needs a time ≥ 0 s and a finite angle: {at}, {change}"
+                )
 
     def period_spin(self, rate_hz: float) -> float:
         """s actually spun before each deadline at ``rate_hz``: ``spin``, at most ``spin_share``
@@ -229,6 +236,7 @@ class Executor:
         """The steering path, when the gait has a block, the robot an IMU and ``steer`` is on."""
         block, imu = self.gait.steering, self.robot.imu
         self.u, self.u_dot = 0.0, 0.0
+        self._turns_done = 0
         self.steerer: Steerer | None = None
         self.imu_receiver: ImuReceiver | None = None
         self.pose_receiver: PoseReceiver | None = None
@@ -259,6 +267,7 @@ class Executor:
         )
         self._rejecting = False
         self._attitude: FloatArray | None = None
+        self._turns_done = 0
 
     def _feed_imu(self, arbitration_id: int, data: bytes) -> None:
         receiver = self.imu_receiver
@@ -330,11 +339,18 @@ class Executor:
         )
 
     def _steer(
-        self, phi: FloatArray, phi_dot: FloatArray, phase: State
+        self, phi: FloatArray, phi_dot: FloatArray, phase: State, elapsed: float
     ) -> tuple[FloatArray, FloatArray]:
         steerer = self.steerer
         if steerer is None:
             return phi, phi_dot
+        turns = self.config.turns
+        if self._turns_done < len(turns) and elapsed >= turns[self._turns_done][0]:
+            change = turns[self._turns_done][1]
+            if steerer.reference is not None:
+                steerer.turn(change)
+                self._event("steering", f"turn {math.degrees(change):+.1f}° commanded")
+            self._turns_done += 1
         fresh = self._newest_sample()
         self.u, self.u_dot = steerer.update(phase.value, fresh, self._heading, self._position)
         if steerer.let_go and steerer.steering.required:
@@ -463,7 +479,7 @@ class Executor:
         return self.steerer is not None and receiver is not None and receiver.accepted == 0
 
     def _target(self, t_ramp: float, t_gait: float, phase: State) -> tuple[FloatArray, FloatArray]:
-        phi, phi_dot = self._steer(*self.gait_clock(t_gait), phase)
+        phi, phi_dot = self._steer(*self.gait_clock(t_gait), phase, t_gait)
         return schedule_target(
             phase.value,
             phi,

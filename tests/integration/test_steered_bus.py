@@ -5,6 +5,7 @@ open-loop within the certified rate, or a safe stop when the gait requires steer
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +15,7 @@ from firmware_sim.faults import parse_faults
 from firmware_sim.imu import ImuErrors
 from firmware_sim.pose import PoseErrors
 from onboard.executor import ExecutorConfig
+from shared.chassis import chassis_heading
 from shared.gaitfile import GaitFile, load_gait
 from shared.robot import load_robot
 from studio.sim.busrun import lockstep_bus_run
@@ -157,3 +159,19 @@ def test_a_bad_position_source_falls_back_to_heading_hold(mode: str, said: str) 
     assert run.fault is None
     assert any(said in line for line in lines), lines
     _admissible(run.steering)
+
+
+def test_a_commanded_turn_turns_the_robot_over_the_bus() -> None:
+    robot = load_robot("eels")
+    gait = steered_gait()
+    turn = (gait.ramp_in + 1.0, math.radians(-90.0))
+    run = lockstep_bus_run(
+        robot, gait, duration=14.0, config=ExecutorConfig(turns=(turn,)), imu_errors=EXACT
+    )
+    assert any("turn -90.0° commanded" in line for line in _kinds(run.events))
+    # The chassis heading at the end against at arming (the exact IMU's world): turned right.
+    masses = np.ones(robot.links.count)
+    start = chassis_heading(run.links[0], masses)
+    end = chassis_heading(run.links[-1], masses)
+    turned = math.degrees((end - start + math.pi) % (2 * math.pi) - math.pi)
+    assert turned < -60.0, turned
