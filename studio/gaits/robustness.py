@@ -22,12 +22,13 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
+from firmware_sim.imu import ImuErrors
 from shared.chassis import chassis_heading
 from shared.gaitfile import GaitFile
 from shared.robot import RobotDescription
 from studio.errors import StudioError
 from studio.sim.physics import ModelVariant, SnakePhysics
-from studio.sim.replay import line_coordinates, replay_gait
+from studio.sim.replay import SteeringRun, line_coordinates, replay_gait
 
 FloatArray = npt.NDArray[np.float64]
 _UP = np.array([0.0, 0.0, 1.0])
@@ -163,12 +164,19 @@ def replay_variant(
     until: float | None = None,
 ) -> VariantResult:
     """Replay ``gait`` (``duration`` s of it, between the file's ramps) on ``robot`` with
-    ``variant``'s model, measured over the whole replay or its first ``until`` s.  A divergence
-    ends the replay and is reported, not raised.  Raises ValueError on ``until`` ≤ 0."""
+    ``variant``'s model, measured over the whole replay or its first ``until`` s.  A gait with a
+    steering block steers as the executor would (heading hold on its line, the heading through
+    firmware_sim's IMU at its default errors, seed 0).  A divergence ends the replay and is
+    reported, not raised.  Raises ValueError on ``until`` ≤ 0."""
     if until is not None and not until > 0:
         raise StudioError(f"until must be positive s, got {until}")
     recorder = _LinkRecorder()
-    replay = replay_gait(gait, robot, duration=duration, variant=variant, observer=recorder)
+    steering = None
+    if gait.steering is not None and robot.imu is not None:
+        steering = SteeringRun(imu=ImuErrors())
+    replay = replay_gait(
+        gait, robot, duration=duration, variant=variant, observer=recorder, steering=steering
+    )
     if recorder.physics is None or len(recorder.positions) != replay.time.size:
         raise RuntimeError("the replay did not call its observer once per row")
     end = math.inf if until is None else until + 1e-9

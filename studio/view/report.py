@@ -94,6 +94,10 @@ DEFAULT_CASES = (
             ("tuned serpentoid (eq. 1, CMA-ES)", "studio/zoo/gaits/eels-serpentoid-tuned.json"),
             ("CMA-ES from RL + harmonic K = 4", "studio/zoo/gaits/eels-smooth-k4h-cma.json"),
             (
+                "the same, steered (bend offsets, heading hold)",
+                "studio/zoo/gaits/eels-smooth-k4h-cma-steer.json",
+            ),
+            (
                 "CMA-ES from the line-keeping RL (zoo/eels-smooth-robust) + harmonic K = 8",
                 "studio/zoo/gaits/eels-smooth-robust-k8h-cma.json",
             ),
@@ -107,6 +111,10 @@ DEFAULT_CASES = (
         (
             ("tuned serpentoid (eq. 1, CMA-ES)", "studio/zoo/gaits/seels-serpentoid-tuned.json"),
             ("CMA-ES from RL + harmonic K = 2", "studio/zoo/gaits/seels-straight-k2h-cma.json"),
+            (
+                "the same, steered (yaw offsets, heading hold)",
+                "studio/zoo/gaits/seels-straight-k2h-cma-steer.json",
+            ),
             (
                 "CMA-ES from the line-keeping RL (zoo/seels-robust) + harmonic K = 2",
                 "studio/zoo/gaits/seels-robust-k2h-cma.json",
