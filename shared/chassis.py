@@ -61,6 +61,23 @@ def _orthogonal_to(vector: FloatArray, reference: FloatArray, fallback: FloatArr
     return _unit(projected)
 
 
+def _scatter(
+    points: FloatArray, masses: FloatArray | None
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Origin (the weighted centre), and the eigenvalues (ascending) and eigenvectors (columns)
+    of the 3×3 scatter PᵀP of the centred points P.  The right singular vectors of P are those
+    eigenvectors and its singular values their square roots: the frame of an SVD of P at a
+    third of its cost (this runs every env step)."""
+    if masses is None:
+        origin = points.mean(axis=0)
+    else:
+        weights = np.asarray(masses, dtype=np.float64)
+        origin = weights @ points / weights.sum()
+    centred = points - origin
+    eigenvalues, eigenvectors = np.linalg.eigh(centred.T @ centred)
+    return origin, eigenvalues, eigenvectors
+
+
 def virtual_chassis(
     points: FloatArray,
     masses: FloatArray | None = None,
@@ -76,16 +93,7 @@ def virtual_chassis(
         raise ValueError(f"points must be (module >= 2, 3), got shape {points.shape}")
     if not np.isfinite(points.sum()):
         raise ValueError("points hold NaN or inf")
-    if masses is None:
-        origin = points.mean(axis=0)
-    else:
-        weights = np.asarray(masses, dtype=np.float64)
-        origin = weights @ points / weights.sum()
-    centred = points - origin
-    # The right singular vectors of P are the eigenvectors of the 3x3 scatter PᵀP, and the
-    # singular values the square roots of its eigenvalues: the same frame, at a third of the
-    # cost of an SVD of P (this runs every env step).
-    eigenvalues, eigenvectors = np.linalg.eigh(centred.T @ centred)
+    origin, eigenvalues, eigenvectors = _scatter(points, masses)
     singular = np.sqrt(np.maximum(eigenvalues[::-1], 0.0))
     axes = eigenvectors[:, ::-1].T
     s0, s1, s2 = float(singular[0]), float(singular[1]), float(singular[2])
@@ -198,13 +206,7 @@ def _long_axis(points: FloatArray, masses: FloatArray | None) -> FloatArray | No
     otherwise, or for input :func:`virtual_chassis` would refuse."""
     if points.ndim != 2 or points.shape[1] != 3 or points.shape[0] < 2:
         return None
-    if masses is None:
-        origin = points.mean(axis=0)
-    else:
-        weights = np.asarray(masses, dtype=np.float64)
-        origin = weights @ points / weights.sum()
-    centred = points - origin
-    eigenvalues, eigenvectors = np.linalg.eigh(centred.T @ centred)
+    _, eigenvalues, eigenvectors = _scatter(points, masses)
     if not np.all(np.isfinite(eigenvalues)):
         return None
     s0 = math.sqrt(max(float(eigenvalues[2]), 0.0))
