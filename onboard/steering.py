@@ -84,7 +84,9 @@ class Steerer:
     dt: float  # s, the command period
     stale_cycles: int  # cycles without a heading before letting go
     reference: float | None = None  # rad: heading the chassis + travel angle is held on
-    on_event: object = None  # callable(str) told when steering lets go or takes over again
+    # Told (one line) when steering lets go or takes over again, and when line following
+    # starts or stops.
+    on_event: Callable[[str], None] | None = None
     missing: int = 0
     let_go: bool = False
     cycles: int = 0  # steering cycles so far
@@ -114,7 +116,7 @@ class Steerer:
         self.turned = True
 
     def _tell(self, text: str) -> None:
-        if callable(self.on_event):
+        if self.on_event is not None:
             self.on_event(text)
 
     def _reference(self, position: tuple[float, float] | None) -> float:
@@ -160,13 +162,11 @@ class Steerer:
                     f"{shaper.u:+.3f} → 0 within the certified rate), the gait runs open-loop"
                 )
             return shaper.step(0.0, self.dt)
-        if self.let_go and fresh:
+        if self.let_go:  # a sample again (missing was reset): take over afresh
             self._tell("heading back: steering takes over again")
             self.let_go = False
             self.controller.reset()
             self.cycles = 0
-        if self.let_go:
-            return shaper.step(0.0, self.dt)
         every = self.steering.update_every
         if self.cycles % every == 0:
             measured = heading()
