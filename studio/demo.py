@@ -349,7 +349,8 @@ def main_demo(args: DemoSettings) -> int:
     if args.steer and gait.steering is None:
         gait = _with_steering(gait, robot, duration)
         fallback = ZOO / "gaits" / STEERED_FALLBACK.get(robot.name, "")
-        if gait.steering is None and args.gait is None and fallback.is_file():
+        default_source = args.gait is None and args.policy is None
+        if gait.steering is None and default_source and fallback.is_file():
             _say(f"steering: running the committed steered formula {fallback} instead")
             chosen = _certified_gait(robot, fallback)
             if not isinstance(chosen, str):
