@@ -59,7 +59,7 @@ class BusCounters:
     frames: int = 0
     not_for_us: int = 0
     replies_sent: int = 0
-    imu_frames_sent: int = 0
+    sensor_frames_sent: int = 0  # IMU and position-source frames
     lost_to_bus_off: int = 0
     send_errors: int = 0
 
@@ -130,7 +130,7 @@ class FirmwareSim:
             if arbitration_id is None:
                 self.counters.replies_sent += 1
             else:
-                self.counters.imu_frames_sent += 1
+                self.counters.sensor_frames_sent += 1
         except can.CanError:
             self.counters.send_errors += 1
             return
