@@ -40,13 +40,18 @@ def _executor(steer: bool) -> tuple[Executor, can.BusABC]:
     return executor, bus
 
 
+def imu_frames() -> list[tuple[bytes, bytes]]:
+    """One sample's (orientation, rate) frames for each counter value, at rest."""
+    return [
+        (encode_orientation(np.array([1.0, 0.0, 0.0, 0.0]), seq), encode_rate(np.zeros(3), seq))
+        for seq in range(256)
+    ]
+
+
 def per_cycle(executor: Executor, cycles: int) -> float:
     """µs per ``compute`` call in RUNNING, an IMU sample accepted before each when steering."""
     receiver = executor.imu_receiver
-    frames = [
-        (encode_orientation(np.array([0.0, 0.0, 0.0, 1.0]), seq), encode_rate(np.zeros(3), seq))
-        for seq in range(256)
-    ]
+    frames = imu_frames()
     robot = executor.robot
     imu_id = robot.imu.can_id if robot.imu is not None else 0
     total = 0.0
@@ -68,10 +73,7 @@ def feed_cost(cycles: int) -> float:
     robot = executor.robot
     if receiver is None or robot.imu is None:
         raise SystemExit("no IMU receiver: the description names no IMU")
-    frames = [
-        (encode_orientation(np.array([1.0, 0.0, 0.0, 0.0]), s), encode_rate(np.zeros(3), s))
-        for s in range(256)
-    ]
+    frames = imu_frames()
     started = time.perf_counter()
     for k in range(cycles):
         receiver.feed(robot.imu.can_id, frames[k % 256][0])

@@ -101,11 +101,13 @@ class FirmwareSim:
         self._locked: dict[int, float] = {}  # locked joints: joint -> held position
         # The IMU: on whenever the description names one and the plant has bodies.
         self.imu: ImuSim | None = None
-        self._bodies = isinstance(self.plant, BodyPlant)  # once: the check is slow per step
-        if self.robot.imu is not None and self._bodies:
+        # The plant as one with bodies, or None: checked once (the protocol check is slow and
+        # the sensors are sampled every physics step).
+        self._body: BodyPlant | None = self.plant if isinstance(self.plant, BodyPlant) else None
+        if self.robot.imu is not None and self._body is not None:
             self.imu = ImuSim(self.robot.imu, self.imu_errors, self.faults)
         self.pose: PoseSim | None = None
-        if self.robot.pose is not None and self._bodies and self.pose_errors is not None:
+        if self.robot.pose is not None and self._body is not None and self.pose_errors is not None:
             self.pose = PoseSim(self.robot.pose, self.pose_errors, self.faults)
 
     # --- frames ------------------------------------------------------------------------------
@@ -211,23 +213,19 @@ class FirmwareSim:
         self._sample_sensors()
 
     def _sample_sensors(self) -> None:
-        imu, pose, plant = self.imu, self.pose, self.plant
-        if not self._bodies or not isinstance(plant, BodyPlant):  # (the second for mypy)
-            return
-        if (imu is None or self.time + 1e-12 < imu.next_due) and (
-            pose is None or self.time + 1e-12 < pose.next_due
-        ):
+        imu, pose, plant, now = self.imu, self.pose, self._body, self.time + 1e-12
+        imu_due = imu is not None and now >= imu.next_due
+        pose_due = pose is not None and now >= pose.next_due
+        if plant is None or not (imu_due or pose_due):
             return
         frames: list[tuple[float, int, bytes]] = []
-        if imu is not None and self.robot.imu is not None and self.time + 1e-12 >= imu.next_due:
+        if imu is not None and imu_due and self.robot.imu is not None:
             link = self.robot.imu.link
             frames += imu.sample(
                 self.time, plant.link_attitude(link), plant.link_angular_velocity(link)
             )
-        if pose is not None and self.time + 1e-12 >= pose.next_due:
+        if pose is not None and pose_due:
             frames += pose.sample(self.time, plant.chassis_origin())
-        if not frames:
-            return
         for due, can_id, data in frames:
             self._sequence += 1
             heapq.heappush(self._pending, (due, self._sequence, can_id, data))

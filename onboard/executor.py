@@ -267,7 +267,6 @@ class Executor:
         )
         self._rejecting = False
         self._attitude: FloatArray | None = None
-        self._turns_done = 0
 
     def _feed_imu(self, arbitration_id: int, data: bytes) -> None:
         receiver = self.imu_receiver

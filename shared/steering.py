@@ -35,7 +35,7 @@ Units: rad, rad/s, rad/s², s; u is dimensionless.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
@@ -58,12 +58,12 @@ class TaperShape:
     positive: FloatArray
     negative: FloatArray
     offset: FloatArray
+    # Offsets alone (the default family) steer in two array operations a cycle.
+    offsets_only: bool = field(init=False)
 
     def __post_init__(self) -> None:
-        # Offsets alone (the default family) steer in two array operations a cycle.
-        object.__setattr__(
-            self, "_offsets_only", not (np.any(self.positive) or np.any(self.negative))
-        )
+        amplitude = bool(np.any(self.positive) or np.any(self.negative))
+        object.__setattr__(self, "offsets_only", not amplitude)
 
     @classmethod
     def of(cls, steering: Steering) -> TaperShape:
@@ -82,7 +82,7 @@ class TaperShape:
     ) -> tuple[FloatArray, FloatArray]:
         """The steered set-point and its rate (joint,): β + u·o + g(u)(φ − β) and
         u̇·o + g(u)·φ̇ + u̇·g'(u)·(φ − β), for the gait at (φ, φ̇) with offsets β."""
-        if self.__dict__["_offsets_only"]:
+        if self.offsets_only:
             return phi + u * self.offset, phi_dot + u_dot * self.offset
         taper = self.taper(u)
         gain = 1.0 + u * taper

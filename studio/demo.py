@@ -356,7 +356,8 @@ def main_demo(args: DemoSettings) -> int:
             if not isinstance(chosen, str):
                 gait, source = chosen[0], str(fallback)
     ran = min(duration, gait.duration) if isinstance(gait.duration, float) else duration
-    open_loop = replay_gait(gait, robot, duration=ran).metrics()
+    # The formula open-loop, beside the steered run (an open-loop gait's own replay is that).
+    open_loop = replay_gait(gait, robot, duration=ran).metrics() if gait.steering else None
     gait_path = out / "gait.json"
     save_gait(gait, gait_path)
     signature = sign_gait(gait_path, key)
@@ -384,7 +385,7 @@ def main_demo(args: DemoSettings) -> int:
         "bus_run": bus,
         "replay": replay.model_dump() if replay else None,
         "steered": gait.steering is not None,
-        "open_loop_replay": open_loop.model_dump(),
+        "open_loop_replay": open_loop.model_dump() if open_loop else None,
         "distance_ratio": ratio,
         "frames_sent": frames_sent,
         "clamps": summary_event.get("clamps"),
