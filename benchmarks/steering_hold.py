@@ -2,7 +2,7 @@
 """Heading hold in worlds the model does not know: a steered gait open-loop and steered.
 
     .venv/bin/python benchmarks/steering_hold.py [GAIT] [--robot eels] [--draws 10] [--seed 0]
-        [--duration 30] [--yaw 15] [--capsules] [--exact-imu] [--pose]
+        [--duration 30] [--yaw 15] [--capsules] [--exact-imu] [--pose] [--dead-reckoning on|off]
 
 GAIT is a gait with a steering block (``snakegait-studio steer``; default the committed
 ``studio/zoo/gaits/eels-smooth-k4h-cma-steer.json``).  Each draw: µ ∈ U(0.8, 1.2), every link's
@@ -12,7 +12,9 @@ line's heading, as ``snakegait-onboard run --heading``), and the IMU's errors at
 firmware_sim's defaults (noise, bias walk, latency; seed = draw) unless ``--exact-imu``.  The
 steering is the executor's own path (``onboard.steering``) in the studio's replay; no pose
 source, no cross-track feedback, unless ``--pose``: line following on firmware_sim's position
-source (plant truth, its default noise and latency; the bar is then 0.25 m).  Prints, per draw,
+source (plant truth, its default noise and latency; the bar is then 0.25 m).
+``--dead-reckoning on|off`` overrides the block's ``dead_reckoning`` (without fixes, the line held
+on a dead-reckoned cross-track instead of on heading alone).  Prints, per draw,
 distance along the line and the largest lateral divergence, open-loop (``--no-steer``) and
 steered, and the count within the bar.
 """
@@ -53,15 +55,24 @@ def main() -> None:
     )
     parser.add_argument("--exact-imu", action="store_true", help="no IMU errors")
     parser.add_argument("--pose", action="store_true", help="follow the line on position fixes")
+    parser.add_argument(
+        "--dead-reckoning",
+        choices=("on", "off"),
+        help="override the block's dead_reckoning (default: as the gait says)",
+    )
     args = parser.parse_args()
     robot, gait = load_robot(args.robot), load_gait(args.gait)
     block = gait.steering
     if block is None:
         raise SystemExit(f"{args.gait}: no steering block; make one with snakegait-studio steer")
+    if args.dead_reckoning is not None:
+        block = block.model_copy(update={"dead_reckoning": args.dead_reckoning == "on"})
+        gait = gait.model_copy(update={"steering": block})
     started = time.perf_counter()
     print(
         f"# {args.gait.name} on {args.robot}, {args.duration:g} s of gait; |u| ≤ {block.u_max:g}, "
         f"kp {block.kp:.3f}, ki {block.ki:.4f}; IMU {'exact' if args.exact_imu else 'defaults'}"
+        f"; dead reckoning {'on' if block.dead_reckoning else 'off'}"
         f"{'; one-link capsules' if args.capsules else ''}"
         f"{'; line following on position fixes' if args.pose else ''}"
     )

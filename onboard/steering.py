@@ -17,13 +17,19 @@ newest sample (the heading is computed only then); no sample accepted for ``stal
 cycles in a row lets go (u held until then, then shaped to 0 within the certified rate and
 acceleration, the gait running open-loop on; it takes control again when samples come back);
 RAMP_OUT holds u.  With position fixes (a pose source), the heading it holds is the line's
-turned toward the line by atan(cross-track / lookahead): line following; without them, the
-line's heading alone.  Every u it returns comes through
+turned toward the line by atan(cross-track / lookahead): line following.  Without them, the
+line's heading alone, or, when the block says ``dead_reckoning``, the same law on a dead-reckoned
+cross-track: from the newest fix (or from where RUNNING began) along the heading of travel at
+the calibration's speed for the present u.  That sees the offset the robot gathers while it
+turns onto its line (its heading cannot), though not a travel angle the world has changed.
+After a commanded turn the line starts afresh where the robot is once the heading has settled
+within 5° (heading only until then).  Every u it returns comes through
 :class:`~shared.steering.InputShaper`, so it is admissible for the certificate.  Units: rad, s.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections import deque
 from collections.abc import Callable
@@ -33,6 +39,22 @@ from shared.gaitfile import Steering
 from shared.steering import InputShaper, wrap_angle
 
 RAMP_IN, RUNNING, RAMP_OUT = "RAMP_IN", "RUNNING", "RAMP_OUT"
+SETTLED = math.radians(5.0)  # rad of heading error at which a commanded turn has its new line
+
+
+def calibrated_speed(steering: Steering, u: float) -> float | None:
+    """m/s the calibration measured at ``u`` (linear between its points, held beyond them);
+    None without a calibration."""
+    points = sorted(steering.calibration, key=lambda point: point.u)
+    if not points:
+        return None
+    if u <= points[0].u:
+        return points[0].speed
+    for low, high in itertools.pairwise(points):
+        if u <= high.u:
+            share = (u - low.u) / (high.u - low.u) if high.u > low.u else 1.0
+            return low.speed + share * (high.speed - low.speed)
+    return points[-1].speed
 
 
 @dataclass
@@ -91,9 +113,14 @@ class Steerer:
     let_go: bool = False
     cycles: int = 0  # steering cycles so far
     turned: bool = False  # a heading change was commanded
-    line_origin: tuple[float, float] | None = None  # m: the line's start, from the first fix
+    line_origin: tuple[float, float] | None = None  # m: the line's start (first fix or estimate)
+    # m: where the robot is, as the newest fix says or as dead-reckoned on from it (or from
+    # where RUNNING began); None while there is neither.
+    position: tuple[float, float] | None = None
     cross_track: float = math.nan  # m, left of the line positive, at the last update
     following: bool = False  # the last update used a position fix
+    reckoning: bool = False  # the last update used a dead-reckoned position
+    settling: bool = False  # a commanded turn has not yet settled within SETTLED
     error: float = math.nan  # rad, the last heading error (reference − heading − α)
     controller: HeadingController = field(init=False)
     shaper: InputShaper = field(init=False)
@@ -114,25 +141,55 @@ class Steerer:
             raise RuntimeError("no reference to turn: hold_line first")
         self.reference = wrap_angle(self.reference + change)
         self.turned = True
+        self.settling = True  # the new line starts where the robot is once it has turned
+        self.line_origin = None
 
     def _tell(self, text: str) -> None:
         if self.on_event is not None:
             self.on_event(text)
 
-    def _reference(self, position: tuple[float, float] | None) -> float:
+    def _estimate(
+        self, phase: str, fix: tuple[float, float] | None, heading: float
+    ) -> tuple[float, float] | None:
+        """The position to steer on: the fix, or the last position dead-reckoned
+        ``update_every`` cycles on along ``heading`` + the travel angle (RUNNING only, when the
+        block asks for it and has a calibration); None: heading only."""
+        if fix is not None:
+            self.position = fix
+            return fix
+        speed = calibrated_speed(self.steering, self.shaper.u)
+        if not self.steering.dead_reckoning or speed is None or phase != RUNNING:
+            return None
+        x, y = (0.0, 0.0) if self.position is None else self.position
+        step = speed * self.steering.update_every * self.dt
+        travel = heading + self.steering.travel_angle
+        self.position = (x + step * math.cos(travel), y + step * math.sin(travel))
+        return self.position
+
+    def _mode(self, following: bool, reckoning: bool) -> None:
+        if following and not self.following:
+            self._tell("position fixes: steering follows the line by its cross-track error")
+        elif reckoning and not self.reckoning:
+            self._tell("no position fix: steering holds the line on its dead-reckoned cross-track")
+        elif not (following or reckoning) and (self.following or self.reckoning):
+            self._tell("no position fix: steering holds the line's heading only")
+        self.following, self.reckoning = following, reckoning
+
+    def _reference(self, phase: str, fix: tuple[float, float] | None, heading: float) -> float:
         """The heading to hold: the line's, turned toward the line by the cross-track error
-        when there is a position fix (the first fix sets where the line starts)."""
+        when there is a position (a fix, or dead-reckoned); the first sets where the line
+        starts, and after a commanded turn the first once the heading has settled."""
         reference = self.reference if self.reference is not None else 0.0
+        position = self._estimate(phase, fix, heading)
+        self._mode(fix is not None, fix is None and position is not None)
         if position is None:
-            if self.following:
-                self._tell("no position fix: steering holds the line's heading only")
-            self.following = False
             return reference
+        if self.settling:
+            if abs(wrap_angle(reference - heading - self.steering.travel_angle)) > SETTLED:
+                return reference  # still turning onto the new heading
+            self.settling = False
         if self.line_origin is None:
             self.line_origin = position
-        if not self.following:
-            self._tell("position fixes: steering follows the line by its cross-track error")
-        self.following = True
         dx, dy = position[0] - self.line_origin[0], position[1] - self.line_origin[1]
         self.cross_track = math.cos(reference) * dy - math.sin(reference) * dx
         return reference - math.atan(self.cross_track / self.steering.lookahead)
@@ -171,7 +228,8 @@ class Steerer:
         if self.cycles % every == 0:
             measured = heading()
             if measured is not None:
-                reference = self._reference(None if position is None else position())
+                fix = None if position is None else position()
+                reference = self._reference(phase, fix, measured)
                 self.error = wrap_angle(reference - measured - self.steering.travel_angle)
                 self.request = self.controller.update(self.error, every * self.dt)
         self.cycles += 1

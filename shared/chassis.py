@@ -68,8 +68,8 @@ def _scatter(
     of the 3×3 scatter PᵀP of the centred points P.  The right singular vectors of P are those
     eigenvectors and its singular values their square roots: the frame of an SVD of P at a
     third of its cost (this runs every env step)."""
-    if masses is None:
-        origin = points.mean(axis=0)
+    if masses is None:  # np.mean's own sum and division, without its wrapper's cost
+        origin = np.add.reduce(points, axis=0) / points.shape[0]
     else:
         weights = np.asarray(masses, dtype=np.float64)
         origin = weights @ points / weights.sum()
@@ -207,10 +207,11 @@ def _long_axis(points: FloatArray, masses: FloatArray | None) -> FloatArray | No
     if points.ndim != 2 or points.shape[1] != 3 or points.shape[0] < 2:
         return None
     _, eigenvalues, eigenvectors = _scatter(points, masses)
-    if not np.all(np.isfinite(eigenvalues)):
+    lowest, middle, largest = eigenvalues.tolist()  # plain floats: cheaper than array calls
+    if not math.isfinite(lowest + middle + largest):
         return None
-    s0 = math.sqrt(max(float(eigenvalues[2]), 0.0))
-    s1 = math.sqrt(max(float(eigenvalues[1]), 0.0))
+    s0 = math.sqrt(max(largest, 0.0))
+    s1 = math.sqrt(max(middle, 0.0))
     if (s0 - s1) / max(s0, 1e-12) <= DEGENERATE:
         return None
     axis = eigenvectors[:, 2]

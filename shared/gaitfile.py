@@ -222,6 +222,11 @@ class Steering(BaseModel):
     # m: with a position source the reference turns toward the line by atan(cross-track /
     # lookahead), so the travel direction converges onto the line instead of only parallel.
     lookahead: Positive = 3.0
+    # Without position fixes, hold the line itself, not only its heading: the cross-track is
+    # dead-reckoned from the heading of travel at the calibration's speed for the current u
+    # (needs a calibration), so the offset the robot gathers while it turns onto its line is
+    # steered back.  False (and the default, as files written before it behave): heading only.
+    dead_reckoning: bool = False
     travel_angle: Angle  # rad: direction of travel minus chassis heading
     line_heading: Angle  # rad: the gait's line minus the chassis heading at arming
     required: bool = False  # True: no heading, no run (safe stop) instead of open-loop

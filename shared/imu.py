@@ -26,6 +26,7 @@ the range; NaN encodes to not-available.
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,6 +45,7 @@ RATE_LSB = 0.001  # rad/s per code
 RATE_NA = -(2 ** (RATE_BITS - 1))  # -32768
 SEQ_BITS_ORIENTATION = 4
 SEQ_MODULUS = 256  # the rate frame's 8-bit counter
+_RATE_FRAME = struct.Struct(">hhhB")  # the rate frame's three codes and its counter
 
 
 @dataclass(frozen=True)
@@ -119,11 +121,9 @@ def rate_values(data: bytes) -> tuple[float, float, float, int]:
     available): :func:`decode_rate` without arrays."""
     if len(data) != FRAME_BYTES:
         raise ImuCodecError(f"an IMU rate frame has 8 bytes, got {len(data)}")
-    out = []
-    for k in (0, 2, 4):
-        code = int.from_bytes(data[k : k + 2], "big", signed=True)
-        out.append(math.nan if code == RATE_NA else code * RATE_LSB)
-    return out[0], out[1], out[2], data[6]
+    codes = _RATE_FRAME.unpack_from(data)
+    a, b, c = (math.nan if code == RATE_NA else code * RATE_LSB for code in codes[:3])
+    return a, b, c, codes[3]
 
 
 def decode_rate(data: bytes) -> tuple[FloatArray, int]:

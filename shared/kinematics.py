@@ -106,6 +106,8 @@ class ChainPose:
         for index, joint in enumerate(robot.joints):
             by_assembly.setdefault(joint.assembly, []).append(index)
         self._after_link = [by_assembly.get(link, []) for link in range(robot.links.count)]
+        self._rotations = np.empty((self._count, 3, 3))  # scratch: each link's rotation
+        self._starts = np.zeros((self._count, 3))  # scratch: row 0 stays the head's start
 
     def __call__(self, joints: FloatArray, link: int) -> tuple[FloatArray, FloatArray]:
         """Link centres (links, 3) with the head at the origin along +x, and link ``link``'s
@@ -116,19 +118,19 @@ class ChainPose:
             + np.sin(q)[:, None, None] * self._k
             + (1.0 - np.cos(q))[:, None, None] * self._k2
         )
+        # Only the rotations are a chain of products; the positions are then sums over the
+        # links' axes in one go (the same additions in the same order as link by link).
         rotation = np.eye(3)
-        position = np.zeros(3)
-        centres = np.empty((self._count, 3))
-        chosen = rotation
-        half = 0.5 * self._length
+        rotations = self._rotations
         for index, joints_after in enumerate(self._after_link):
-            axis = rotation[:, 0]
-            centres[index] = position + half * axis
-            position = position + self._length * axis
-            if index == link:
-                chosen = rotation
+            rotations[index] = rotation
             for joint in joints_after:
                 rotation = rotation @ turns[joint]
+        axes = rotations[:, :, 0]
+        starts = self._starts
+        np.cumsum(self._length * axes[:-1], axis=0, out=starts[1:])
+        centres = starts + (0.5 * self._length) * axes
+        chosen = rotations[link].copy()
         return centres, chosen
 
 

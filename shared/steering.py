@@ -82,8 +82,8 @@ class TaperShape:
     ) -> tuple[FloatArray, FloatArray]:
         """The steered set-point and its rate (joint,): β + u·o + g(u)(φ − β) and
         u̇·o + g(u)·φ̇ + u̇·g'(u)·(φ − β), for the gait at (φ, φ̇) with offsets β."""
-        if self.offsets_only:
-            return phi + u * self.offset, phi_dot + u_dot * self.offset
+        if self.offsets_only:  # u̇ = 0 on most cycles (the shaper at rest on its request)
+            return phi + u * self.offset, (phi_dot + u_dot * self.offset if u_dot else phi_dot)
         taper = self.taper(u)
         gain = 1.0 + u * taper
         swing = phi - offset

@@ -50,7 +50,10 @@ TINY: dict[str, tuple[list[str], str]] = {
     "physics_step.py": (["--steps", "20"], "steps/s"),
     "process_faults.py": (["--trials", "2"], " of 2 in "),
     "steering_hold.py": (["--draws", "1", "--duration", "3"], "draws within"),
-    "steering_cost.py": (["--cycles", "200", "--repeats", "1"], "with / without"),
+    "steering_cost.py": (
+        ["--cycles", "200", "--paced-cycles", "20", "--repeats", "1"],
+        "with / without",
+    ),
     "steering_turn.py": (["--duration", "8", "--at", "1"], "turns settled"),
     "soak.py": (["--minutes", "0.05"], "onboard exit"),
     "train_speed.py": (

@@ -66,6 +66,12 @@ def add_steer_command(commands: argparse._SubParsersAction[argparse.ArgumentPars
         help="steer from RUNNING on, not from the ramp-in (a gait whose ramp-in does not "
         "certify with steering)",
     )
+    steer.add_argument(
+        "--heading-only",
+        action="store_true",
+        help="without position fixes hold the line's heading only (default: also its "
+        "dead-reckoned cross-track, so the offset gathered turning onto the line is steered back)",
+    )
     steer.add_argument("--replay-duration", type=float, help="certify: s of a periodic gait")
 
 
@@ -102,6 +108,7 @@ def main_steer(args: argparse.Namespace) -> int:
         required=args.required,
         steer_in_ramp_in=not args.from_running,
         axis=args.axis,
+        dead_reckoning=not args.heading_only,
     )
     print(calibration_table(calibration))
     if factor < 1.0:

@@ -233,11 +233,14 @@ def add_steering(
     required: bool = False,
     steer_in_ramp_in: bool = True,
     axis: Literal["y", "z"] | None = None,
+    dead_reckoning: bool = True,
 ) -> tuple[GaitFile, Calibration, float]:
     """``gait`` with a calibrated steering block (module docstring), uncertified, as schema 2;
     returns it, its calibration and the time-scale factor applied for headroom.  The limits
     default to the shape's (:data:`SHAPE_LIMITS`); ``axis`` tapers only the bends about that
-    axis of their link (SEELS: ``z``, its yaw joints; default every bend)."""
+    axis of their link (SEELS: ``z``, its yaw joints; default every bend).  ``dead_reckoning``:
+    without position fixes the executor holds the line on a dead-reckoned cross-track, not
+    only its heading (``onboard.steering``)."""
     defaults = SHAPE_LIMITS[shape]
     u_max = defaults[0] if u_max is None else u_max
     u_rate_max = defaults[1] if u_rate_max is None else u_rate_max
@@ -269,6 +272,7 @@ def add_steering(
         line_heading=0.0,
         required=required,
         steer_in_ramp_in=steer_in_ramp_in,
+        dead_reckoning=dead_reckoning,
     )
     factor = headroom_factor(gait, robot, block)
     base = time_scaled(gait, factor) if factor < 1.0 else gait

@@ -150,10 +150,11 @@ def test_with_position_fixes_the_bus_follows_the_line() -> None:
         ("jump", "the fix jumped"),
         ("nan", "not available"),
         ("stuck", "stale fix counter"),
-        ("silent", "heading only"),
+        # The committed gait dead-reckons without fixes (its block's dead_reckoning).
+        ("silent", "dead-reckoned cross-track"),
     ],
 )
-def test_a_bad_position_source_falls_back_to_heading_hold(mode: str, said: str) -> None:
+def test_a_bad_position_source_falls_back_to_dead_reckoning(mode: str, said: str) -> None:
     run = _with_pose(mode)
     lines = _kinds(run.events)
     assert run.fault is None

@@ -8,7 +8,7 @@ import math
 
 import pytest
 
-from onboard.steering import HeadingController, Steerer
+from onboard.steering import HeadingController, Steerer, calibrated_speed
 from shared.gaitfile import Steering
 
 
@@ -128,3 +128,64 @@ def test_with_position_fixes_the_reference_turns_toward_the_line() -> None:
     for _ in range(20):
         steerer.update("RUNNING", True, lambda: line - 0.25, lambda: None)
     assert "heading only" in events[-1] and not steerer.following
+
+
+def _calibrated(**overrides: object) -> Steering:
+    points = tuple({"u": u, "turn_rate": 0.1 * u, "speed": 1.0 + u} for u in (-0.3, 0.0, 0.3))
+    return _block(calibration=points, **overrides)
+
+
+def test_calibrated_speed_interpolates_and_holds_beyond_the_points() -> None:
+    block = _calibrated()
+    assert calibrated_speed(block, 0.15) == pytest.approx(1.15)
+    assert calibrated_speed(block, -0.6) == pytest.approx(0.7)
+    assert calibrated_speed(block, 0.6) == pytest.approx(1.3)
+    assert calibrated_speed(_block(), 0.0) is None
+
+
+def test_dead_reckoning_sees_the_offset_a_heading_error_gathers() -> None:
+    """Travelling 0.1 rad left of the line for 2 s at 1 m/s (u stays 0: kp = ki = 0) puts
+    the dead-reckoned robot 2·sin(0.1) m left of it; the heading it holds turns right by
+    atan(that / lookahead).  Without dead reckoning (the default) it holds the heading only."""
+    events: list[str] = []
+    block = _calibrated(dead_reckoning=True, kp=0.0, ki=0.0, lookahead=2.0)
+    steerer = Steerer(block, dt=0.01, stale_cycles=50, on_event=events.append)
+    steerer.hold_line(heading_at_arming=0.0)
+    line = steerer.reference
+    assert line is not None
+    travelling = line + 0.1 - block.travel_angle  # chassis heading: travel 0.1 rad left
+    steerer.update("RAMP_IN", True, lambda: travelling)
+    assert steerer.position is None  # no reckoning before RUNNING
+    for _ in range(200):
+        steerer.update("RUNNING", True, lambda: travelling)
+    assert "dead-reckoned" in events[-1] and steerer.reckoning
+    # 10 updates of 0.2 s, the first at the origin's edge: 10 × 0.2 m along the heading.
+    assert steerer.cross_track == pytest.approx(1.8 * math.sin(0.1), abs=1e-9)
+    expected = line - math.atan(steerer.cross_track / 2.0) - travelling - block.travel_angle
+    assert steerer.error == pytest.approx(expected, abs=1e-12)
+    plain = Steerer(_calibrated(kp=0.0, ki=0.0), dt=0.01, stale_cycles=50)
+    plain.hold_line(0.0)
+    for _ in range(200):
+        plain.update("RUNNING", True, lambda: travelling)
+    assert plain.position is None and plain.error == pytest.approx(-0.1)
+
+
+def test_after_a_commanded_turn_the_line_starts_once_the_heading_has_settled() -> None:
+    block = _calibrated(dead_reckoning=True, kp=0.0, ki=0.0)
+    steerer = Steerer(block, dt=0.01, stale_cycles=50)
+    steerer.hold_line(heading_at_arming=0.0)
+    assert steerer.reference is not None
+    on_line = steerer.reference - block.travel_angle
+    for _ in range(40):
+        steerer.update("RUNNING", True, lambda: on_line)
+    steerer.turn(math.pi / 2)
+    assert steerer.line_origin is None and steerer.settling
+    for _ in range(60):  # still along the old heading: 90° off, no line yet
+        steerer.update("RUNNING", True, lambda: on_line)
+    assert steerer.line_origin is None
+    turned = steerer.reference - block.travel_angle
+    for _ in range(40):
+        steerer.update("RUNNING", True, lambda: turned)
+    assert not steerer.settling and steerer.line_origin is not None
+    assert steerer.line_origin != (0.0, 0.0)  # where the robot was once it had turned
+    assert abs(steerer.cross_track) < 1e-9  # travelling along the new line since
