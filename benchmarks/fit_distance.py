@@ -1,12 +1,18 @@
 """Distillation fidelity: replayed distance of the fitted gait vs the rollout's, K = 1 … 16.
 
     python benchmarks/fit_distance.py ROLLOUT.npz [--k 1 2 4 8 16] [--modes harmonic independent]
+        [--steer [--axis y|z]]
 
 For each K and fourier mode (and the serpentoid once) it fits the rollout's guarded set-points
 (``studio.gaits.distill``), replays the gait closed-loop for the rollout's own duration
 (``studio.sim.replay``: executor schedule, onboard guards) and prints the distance along the line
 against the rollout's, with whether the gait would certify and the wall time of fit + certify
 (``studio.gaits.pipeline.distil``, the path every distillation takes).
+
+``--steer`` (the K ablation with steering on): each fit also gets a steering block
+(``studio.gaits.steering.add_steering``, the offset family; ``--axis z`` for SEELS's yaw joints)
+and is replayed holding the task's line on its heading, over the same span: its distance and
+lateral beside the open-loop ones, or why it could not be steered.
 """
 
 from __future__ import annotations
@@ -15,8 +21,11 @@ import argparse
 import time
 from pathlib import Path
 
-from shared.robot import load_robot
+from shared.gaitfile import GaitFile
+from shared.robot import RobotDescription, load_robot
+from studio.errors import StudioError
 from studio.gaits.pipeline import distil
+from studio.gaits.steering import add_steering, run_on_line
 from studio.task.rollout import load_rollout
 
 
@@ -33,6 +42,8 @@ def main() -> None:
         help="how a fit is made certifiable (studio.gaits.distill.project); several: side by side",
     )
     parser.add_argument("--no-serpentoid", action="store_true")
+    parser.add_argument("--steer", action="store_true", help="also steer each fit (module text)")
+    parser.add_argument("--axis", choices=["y", "z"], help="--steer: bends about this axis only")
     args = parser.parse_args()
     rollout = load_rollout(args.rollout)
     robot = load_robot(str(rollout.meta["robot"]))
@@ -43,6 +54,7 @@ def main() -> None:
     print(
         f"{'form':<22} {'K':>3} {'project':>11} {'rms rad':>8} {'wall s':>6} {'replay m':>9} "
         f"{'ratio':>6} {'lat m':>6}  certified"
+        + (f"  {'steered m':>9} {'ratio':>6} {'lat m':>6}" if args.steer else "")
     )
     cases = []
     for mode in args.modes:
@@ -75,9 +87,27 @@ def main() -> None:
         name = f"{form} {'harmonic' if harmonic else 'independent'}" if form == "fourier" else form
         print(
             f"{name:<22} {k:>3} {projection:>11} {summary.residual_rms.mean():>8.4f} {fit_s:>6.1f} "
-            f"{distance:>9.2f} {distance / reference:>6.3f} {lateral:>6.2f}  {why}",
+            f"{distance:>9.2f} {distance / reference:>6.3f} {lateral:>6.2f}  {why}"
+            + (
+                f"  {steered_row(distilled.gait, robot, duration, reference, args.axis)}"
+                if args.steer
+                else ""
+            ),
             flush=True,
         )
+
+
+def steered_row(
+    gait: GaitFile, robot: RobotDescription, duration: float, reference: float, axis: str | None
+) -> str:
+    """The fit steered on the task's line: distance, its ratio to the policy's, lateral; or
+    why it could not be steered (a family whose turn is not monotone in u is refused)."""
+    try:
+        steered, _, _ = add_steering(gait, robot, axis=axis)  # type: ignore[arg-type]
+    except StudioError as exc:
+        return f"not steered: {str(exc).split(':')[-1].strip()[:60]}"
+    run = run_on_line(steered, robot, True, 0.0, None, duration)  # the open-loop replay's span
+    return f"{run.distance:>9.2f} {run.distance / reference:>6.3f} {run.lateral_max:>6.2f}"
 
 
 if __name__ == "__main__":

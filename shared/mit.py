@@ -149,6 +149,27 @@ def uint_to_float(u: npt.ArrayLike, low: ArrayLike, high: ArrayLike, bits: int) 
     return np.asarray(np.asarray(u, dtype=np.float64) * (hi - lo) / (2**bits - 1) + lo)
 
 
+def carried(ranges: MitRanges, field: str, values: ArrayLike) -> FloatArray:
+    """What a command field's ``values`` (joint,) arrive as at the firmware: saturated to the
+    field's range, quantised to its bits and decoded."""
+    low, high = ranges.field(field)
+    bits = COMMAND_BITS[field]
+    return uint_to_float(float_to_uint(values, low, high, bits, field), low, high, bits)
+
+
+def servo_gains(robot: RobotDescription) -> tuple[FloatArray, FloatArray]:
+    """(kp, kd) per joint as the actuators run them: the description's PD gains as the MIT
+    command frame carries them (12 bits each; EELS's kp 1000 arrives as 1000.244).  The studio's
+    position servos use these, so that a replay runs the law the bus delivers: the demo's 4 s
+    EELS formula went 22 % further over the bus than in its replay with the exact gains."""
+    ranges = MitRanges.for_robot(robot)
+    n = robot.n_joints
+    return (
+        carried(ranges, "kp", np.full(n, robot.control.kp)),
+        carried(ranges, "kd", np.full(n, robot.control.kd)),
+    )
+
+
 @dataclass(frozen=True)
 class Command:
     """Decoded command fields, (joint,) each: set-point, gains and feed-forward torque."""

@@ -8,8 +8,10 @@ along +x with the description's radius and mass; the ground is a plane; friction
 (``condim=3``, the description's µ on every geom); no wheels, skates or anisotropy.
 
 Actuators: with ``actuator="position"`` (the studio) each joint gets a MuJoCo position servo
-``τ = kp (ctrl − q) − kd q̇`` clamped to the joint's torque limit; with ``actuator="motor"``
-(firmware_sim) a torque motor whose ``ctrl`` is the firmware's computed torque.  Names: joints and
+``τ = kp (ctrl − q) − kd q̇`` clamped to the joint's torque limit, kp and kd as the MIT command
+frame carries them to the firmware (``shared.mit.servo_gains``: 12 bits each); with
+``actuator="motor"`` (firmware_sim) a torque motor whose ``ctrl`` is the firmware's computed
+torque.  Names: joints and
 actuators carry the description's joint names; bodies ``link_NN``; geoms ``link_NN_geom``.
 """
 
@@ -18,6 +20,7 @@ from __future__ import annotations
 from typing import Literal
 from xml.sax.saxutils import quoteattr
 
+from shared.mit import servo_gains
 from shared.robot import RobotDescription
 
 ActuatorKind = Literal["position", "motor"]
@@ -84,13 +87,15 @@ def build_mjcf(robot: RobotDescription, actuator: ActuatorKind = "position") -> 
         out.append(f"{indent}</body>")
     out.append("  </worldbody>")
     out.append("  <actuator>")
-    for joint in robot.joints:
+    # The position servo runs the firmware's law with the gains the bus carries (quantised).
+    kp, kd = servo_gains(robot)
+    for index, joint in enumerate(robot.joints):
         limit = joint.torque_limit
         if actuator == "position":
             lower, upper = joint.position_limit
             out.append(
                 f"    <position name='{joint.name}' joint='{joint.name}' "
-                f"kp='{robot.control.kp!r}' kv='{robot.control.kd!r}' "
+                f"kp='{float(kp[index])!r}' kv='{float(kd[index])!r}' "
                 f"ctrlrange='{lower!r} {upper!r}' forcerange='{-limit!r} {limit!r}'/>"
             )
         else:

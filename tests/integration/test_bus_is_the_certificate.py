@@ -3,19 +3,26 @@ MuJoCo plant in lock-step, commands the certified replay's set-points, moves its
 replay does, covers the distance, and (where the path is not chaotic) keeps the line as its
 replay says.
 
-This caught a law mismatch: the executor sent the gait's rate as the MIT velocity feed-forward,
+This caught two law mismatches.  The executor sent the gait's rate as the MIT velocity feed-forward,
 kd (v − q̇), which the studio's replay (and so certification) does not model; the searched SEELS
-gait then ran 1.05 m off the line on the bus where its certificate says 0.14 m.
+gait then ran 1.05 m off the line on the bus where its certificate says 0.14 m.  And the
+studio's servos ran the description's gains exactly, where the MIT frame carries them in 12 bits
+(kp 1000 arrives as 1000.244, kd 50 as 50.012): the demo's hand-made EELS formula distilled over
+4 s, most of it ramp-in, went 1.216 of its replay's distance over the bus, and its replay with
+the carried gains goes 4.750 m against the exact gains' 3.890 m (the bus: 4.734 m).  The
+studio's servos now run the carried gains (``shared.mit.servo_gains``).
 
-Tolerances, from measurement (2026-12-20):
+Tolerances, from measurement (2026-12-20; joints and distances with the carried gains):
 
 * set-points: the bus's start pose is a reply, quantised to the MIT position field (p = 0
   decodes to +0.00019 rad), so the ramp-in differs by 1.9e-4 rad; after it, by 1e-13.
-* joint angles: 0.010 rad (SEELS) and 0.044 rad (EELS) at most over the run: quantised p_des,
-  kp and kd, and 2 ms at zero gains while arming, grow in the contact dynamics.  With the
+* joint angles: 0.010 rad (SEELS), 0.035 rad (EELS) and 0.083 rad (the 4 s formula) at most
+  over the run: quantised p_des, 2 ms at zero gains while arming and the firmware's explicit PD,
+  grown in the contact dynamics (with the exact gains in the replay the 4 s formula's bus joints
+  led by up to 0.17 rad).  With the
   feed-forward mismatch above the same runs differ by 0.26 and 0.23 rad (and 1.016 of the
   distance, 0.98 and 0.89 m off the line): the bounds, 0.03 and 0.1 rad, part the two.
-* distance: 0.995 and 0.999 of the replay's.
+* distance: 0.999 (SEELS), 0.991 (EELS), 0.997 (the 4 s formula; 1.216 with the exact gains).
 * lateral divergence: SEELS 0.158 m against 0.141 m.  An open-loop EELS gait's is chaotic: its
   heading is set by microslip, and the same bus run with 1, 5 or 20 ms more at rest before the
   ramp-in ends 2.19, 2.31, 2.24 m off against 2.28 m (replay: 2.13 m).  A line the gait does not
@@ -42,6 +49,8 @@ ROOT = Path(__file__).resolve().parents[2]
     [
         ("studio/zoo/gaits/seels-straight-k2h-cma.json", "seels", 17.2, 0.03, 0.15),
         ("gaits/eels-learned-fourier-k4h.json", "eels", 20.0, 0.1, None),
+        # The demo's `--policy openloop --duration 4` formula (committed as the demo made it).
+        ("tests/integration/data/eels-demo-openloop-4s.json", "eels", 4.0, 0.1, None),
     ],
 )
 def test_the_bus_run_in_lock_step_is_the_certified_replay(

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import xml.etree.ElementTree as ET
 
+import numpy as np
 import pytest
 
+from shared.mit import MitRanges, decode_commands, encode_commands
 from shared.mjcf import build_mjcf
 from shared.robot import load_robot
 
@@ -59,3 +61,29 @@ def test_motor_variant_and_bad_kind() -> None:
 
 def test_text_is_deterministic() -> None:
     assert build_mjcf(load_robot("eels")) == build_mjcf(load_robot("eels"))
+
+
+@pytest.mark.parametrize("name", ["eels", "seels"])
+def test_the_servos_run_the_gains_the_command_frame_carries(name: str) -> None:
+    """The position servos' kp and kd are what the firmware decodes from an MIT command frame
+    of the description's gains (the studio's replay then runs the bus's law), not the gains
+    as written: EELS's kp 1000 is not a 12-bit code of its 0–2000 range."""
+    robot = load_robot(name)
+    ranges = MitRanges.for_robot(robot)
+    n = robot.n_joints
+    frames = encode_commands(
+        np.zeros(n),
+        np.zeros(n),
+        np.full(n, robot.control.kp),
+        np.full(n, robot.control.kd),
+        np.zeros(n),
+        ranges,
+    )
+    sent = decode_commands(frames, ranges)
+    actuators = ET.fromstring(build_mjcf(robot)).find("actuator")
+    assert actuators is not None
+    kp = np.array([float(a.get("kp", "nan")) for a in actuators])
+    kd = np.array([float(a.get("kv", "nan")) for a in actuators])
+    np.testing.assert_array_equal(kp, sent.kp)
+    np.testing.assert_array_equal(kd, sent.kd)
+    assert np.all(np.abs(kp - robot.control.kp) <= ranges.lsb("kp") / 2)
