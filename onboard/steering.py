@@ -121,6 +121,7 @@ class Steerer:
     following: bool = False  # the last update used a position fix
     reckoning: bool = False  # the last update used a dead-reckoned position
     settling: bool = False  # a commanded turn has not yet settled within SETTLED
+    unreckoned: int = 0  # steering cycles since the position was last carried on
     error: float = math.nan  # rad, the last heading error (reference − heading − α)
     controller: HeadingController = field(init=False)
     shaper: InputShaper = field(init=False)
@@ -151,17 +152,19 @@ class Steerer:
     def _estimate(
         self, phase: str, fix: tuple[float, float] | None, heading: float
     ) -> tuple[float, float] | None:
-        """The position to steer on: the fix, or the last position dead-reckoned
-        ``update_every`` cycles on along ``heading`` + the travel angle (RUNNING only, when the
-        block asks for it and has a calibration); None: heading only."""
+        """The position to steer on: the fix, or the last position dead-reckoned on, over the
+        cycles since, along ``heading`` + the travel angle (RUNNING only, when the block asks
+        for it and has a calibration); None: heading only."""
         if fix is not None:
-            self.position = fix
+            self.position, self.unreckoned = fix, 0
             return fix
         speed = calibrated_speed(self.steering, self.shaper.u)
         if not self.steering.dead_reckoning or speed is None or phase != RUNNING:
+            self.unreckoned = 0  # reckoning (re)starts from here
             return None
         x, y = (0.0, 0.0) if self.position is None else self.position
-        step = speed * self.steering.update_every * self.dt
+        step = speed * self.unreckoned * self.dt
+        self.unreckoned = 0
         travel = heading + self.steering.travel_angle
         self.position = (x + step * math.cos(travel), y + step * math.sin(travel))
         return self.position
@@ -224,6 +227,8 @@ class Steerer:
             self.let_go = False
             self.controller.reset()
             self.cycles = 0
+            if self.reckoning:  # where it went without a heading is unknown: a new line here
+                self.position, self.line_origin, self.unreckoned = None, None, 0
         every = self.steering.update_every
         if self.cycles % every == 0:
             measured = heading()
@@ -233,4 +238,6 @@ class Steerer:
                 self.error = wrap_angle(reference - measured - self.steering.travel_angle)
                 self.request = self.controller.update(self.error, every * self.dt)
         self.cycles += 1
+        if phase == RUNNING:  # the cycles a dead-reckoned position has to be carried over
+            self.unreckoned += 1
         return shaper.step(self.request, self.dt)

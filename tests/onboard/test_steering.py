@@ -189,3 +189,22 @@ def test_after_a_commanded_turn_the_line_starts_once_the_heading_has_settled() -
     assert not steerer.settling and steerer.line_origin is not None
     assert steerer.line_origin != (0.0, 0.0)  # where the robot was once it had turned
     assert abs(steerer.cross_track) < 1e-9  # travelling along the new line since
+
+
+def test_dead_reckoning_covers_the_cycles_since_it_last_reckoned() -> None:
+    """An update without a heading does not lose the distance travelled meanwhile, and the
+    ramp-in's cycles are not reckoned at the RUNNING speed."""
+    block = _calibrated(dead_reckoning=True, kp=0.0, ki=0.0)
+    steerer = Steerer(block, dt=0.01, stale_cycles=500)
+    steerer.hold_line(heading_at_arming=0.0)
+    assert steerer.reference is not None
+    along = steerer.reference - block.travel_angle
+    for _ in range(100):
+        steerer.update("RAMP_IN", True, lambda: along)
+    steerer.update("RUNNING", True, lambda: along)  # reckoning starts: no step yet
+    assert steerer.position == (0.0, 0.0)
+    for k in range(1, 60):  # the update at cycle 20 has no heading
+        steerer.update("RUNNING", True, lambda k=k: None if k == 20 else along)
+    steerer.update("RUNNING", True, lambda: along)  # cycle 60: 0.6 s at 1 m/s since the start
+    x, y = steerer.position or (math.nan, math.nan)
+    assert math.hypot(x, y) == pytest.approx(0.6, abs=1e-12)
