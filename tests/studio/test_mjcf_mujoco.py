@@ -6,6 +6,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from shared.mit import servo_gains
 from shared.mjcf import build_mjcf
 from shared.robot import load_robot
 
@@ -19,7 +20,9 @@ def test_model_matches_description(name: str) -> None:
     assert model.nu == robot.n_joints
     assert model.opt.timestep == robot.physics.timestep
     assert model.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    for joint in robot.joints:
+    kp, kd = servo_gains(robot)
+    assert np.all(np.abs(kp - robot.control.kp) < 0.5)  # 1000 → 1000.244: within an LSB
+    for index, joint in enumerate(robot.joints):
         jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, joint.name)
         assert jid >= 0, joint.name
         np.testing.assert_array_equal(model.jnt_range[jid], joint.position_limit)
@@ -29,9 +32,10 @@ def test_model_matches_description(name: str) -> None:
         assert model.dof_damping[model.jnt_dofadr[jid]] == robot.physics.joint_damping
         aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, joint.name)
         assert model.actuator_trnid[aid, 0] == jid
-        assert model.actuator_gainprm[aid, 0] == robot.control.kp
+        # The gains the MIT command frame carries to the firmware (shared.mit.servo_gains).
+        assert model.actuator_gainprm[aid, 0] == kp[index]
         np.testing.assert_array_equal(
-            model.actuator_biasprm[aid, :3], [0.0, -robot.control.kp, -robot.control.kd]
+            model.actuator_biasprm[aid, :3], [0.0, -kp[index], -kd[index]]
         )
         np.testing.assert_array_equal(
             model.actuator_forcerange[aid], [-joint.torque_limit, joint.torque_limit]

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from shared.gaitfile import GaitFile
+from shared.mit import servo_gains
 from shared.robot import load_robot
 from studio.gaits.robustness import (
     STANDARD_VARIANTS,
@@ -83,9 +84,10 @@ def test_variants_change_the_compiled_model() -> None:
     assert heavy.body_subtreemass[1] == pytest.approx(1.1 * nominal.body_subtreemass[1])
 
     stiff = SnakePhysics(robot, variant=ModelVariant("pd", kp_scale=1.1, kd_scale=0.9)).model
-    np.testing.assert_allclose(stiff.actuator_gainprm[:, 0], 1.1 * robot.control.kp)
-    np.testing.assert_allclose(stiff.actuator_biasprm[:, 1], -1.1 * robot.control.kp)
-    np.testing.assert_allclose(stiff.actuator_biasprm[:, 2], -0.9 * robot.control.kd)
+    kp, kd = servo_gains(robot)  # the gains the command frame carries, then scaled
+    np.testing.assert_allclose(stiff.actuator_gainprm[:, 0], 1.1 * kp)
+    np.testing.assert_allclose(stiff.actuator_biasprm[:, 1], -1.1 * kp)
+    np.testing.assert_allclose(stiff.actuator_biasprm[:, 2], -0.9 * kd)
     np.testing.assert_array_equal(stiff.body_mass, nominal.body_mass)
 
 
