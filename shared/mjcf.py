@@ -11,8 +11,8 @@ Actuators: with ``actuator="position"`` (the studio) each joint gets a MuJoCo po
 ``τ = kp (ctrl − q) − kd q̇`` clamped to the joint's torque limit, kp and kd as the MIT command
 frame carries them to the firmware (``shared.mit.servo_gains``: 12 bits each); with
 ``actuator="motor"`` (firmware_sim) a torque motor whose ``ctrl`` is the firmware's computed
-torque.  Names: joints and
-actuators carry the description's joint names; bodies ``link_NN``; geoms ``link_NN_geom``.
+torque.  Names: joints and actuators carry the description's joint names; bodies ``link_NN``;
+geoms ``link_NN_geom``.
 """
 
 from __future__ import annotations
