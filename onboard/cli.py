@@ -103,6 +103,17 @@ def build_parser() -> argparse.ArgumentParser:
         "began (repeat for more), e.g. --turn 90@15",
     )
     steer.add_argument(
+        "--waypoint",
+        action="append",
+        default=[],
+        type=_waypoint,
+        metavar="X,Y",
+        help="steer through this point, m: X along the gait's line (as --heading turns it) "
+        "at arming, Y to its left, from where the robot starts; repeat for a route, e.g. "
+        "--waypoint 5,0 --waypoint 5,-5. Needs position fixes ([pose]) or a block that "
+        "dead-reckons",
+    )
+    steer.add_argument(
         "--no-steer",
         action="store_true",
         help="run the formula open-loop (refused for a gait that requires steering)",
@@ -166,6 +177,18 @@ def _turn(text: str) -> tuple[float, float]:
         raise argparse.ArgumentTypeError(f"{text!r}: give DEG@S, e.g. 90@15") from None
 
 
+def _waypoint(text: str) -> tuple[float, float]:
+    """``X,Y`` → (m, m)."""
+    x, _, y = text.partition(",")
+    try:
+        point = float(x), float(y)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: give X,Y in m, e.g. 5,-5") from None
+    if not all(math.isfinite(c) for c in point):
+        raise argparse.ArgumentTypeError(f"{text!r}: X and Y must be finite")
+    return point
+
+
 def steering_line(gait: GaitFile, robot: RobotDescription, config: ExecutorConfig) -> str:
     """How this run will steer, in one line; raises ExecutorConfigError where it cannot run."""
     block = gait.steering
@@ -177,10 +200,19 @@ def steering_line(gait: GaitFile, robot: RobotDescription, config: ExecutorConfi
     if not config.steer:
         return "open-loop (--no-steer)"
     if robot.imu is None:
+        if config.waypoints:
+            raise ExecutorConfigError(f"--waypoint: {robot.name} names no IMU, so it cannot steer")
         return f"open-loop ({robot.name} names no IMU)"
+    if config.waypoints and robot.pose is None and not block.dead_reckoning:
+        raise ExecutorConfigError(
+            f"--waypoint: {robot.name} names no position source ([pose]) and the gait's "
+            "steering block does not dead-reckon, so nothing would say where the robot is"
+        )
+    route = f", through {len(config.waypoints)} waypoints" if config.waypoints else ""
     return (
         f"steering on heading: the gait's line {math.degrees(config.heading_offset):+.1f}°, "
         f"|u| ≤ {block.u_max:g}, IMU on link {robot.imu.link} (CAN {robot.imu.can_id:#x})"
+        f"{route}"
     )
 
 
@@ -193,6 +225,7 @@ def run_gait(args: argparse.Namespace) -> int:
         steer=not args.no_steer,
         heading_offset=math.radians(args.heading),
         turns=tuple(sorted(args.turn)),
+        waypoints=tuple(args.waypoint),
     )
     if config.rate_hz is not None and config.rate_hz != robot.control.command_rate_hz:
         raise ExecutorConfigError(

@@ -116,6 +116,9 @@ class ExecutorConfig:
     heading_offset: float = 0.0
     # Commanded heading changes: (s since the ramp-in began, rad counter-clockwise), in order.
     turns: tuple[tuple[float, float], ...] = ()
+    # Waypoints to steer through, m: x along the line held at arming, y to its left, from
+    # where the robot is at the first position (``onboard.steering.Steerer.follow_waypoints``).
+    waypoints: tuple[tuple[float, float], ...] = ()
 
     def __post_init__(self) -> None:
         if self.rate_hz is not None and not (math.isfinite(self.rate_hz) and self.rate_hz > 0):
@@ -137,6 +140,9 @@ class ExecutorConfig:
                 raise ExecutorConfigError(
                     f"a turn needs a time ≥ 0 s and a finite angle: {at}, {change}"
                 )
+        for x, y in self.waypoints:
+            if not (math.isfinite(x) and math.isfinite(y)):
+                raise ExecutorConfigError(f"a waypoint needs finite x, y in m: {x}, {y}")
 
     def period_spin(self, rate_hz: float) -> float:
         """s actually spun before each deadline at ``rate_hz``: ``spin``, at most ``spin_share``
@@ -336,6 +342,9 @@ class Executor:
             f"holding the gait's line: reference {math.degrees(steerer.reference or 0.0):+.1f}° "
             f"(chassis {math.degrees(heading):+.1f}° at arming)",
         )
+        if self.config.waypoints:
+            steerer.follow_waypoints(self.config.waypoints)
+            self._event("steering", f"{len(self.config.waypoints)} waypoints to steer through")
 
     def _steer(
         self, phi: FloatArray, phi_dot: FloatArray, phase: State, elapsed: float

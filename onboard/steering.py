@@ -23,7 +23,11 @@ cross-track: from the newest fix (or from where RUNNING began) along the heading
 the calibration's speed for the present u.  That sees the offset the robot gathers while it
 turns onto its line (its heading cannot), though not a travel angle the world has changed.
 After a commanded turn the line starts afresh where the robot is once the heading has settled
-within 5° (heading only until then).  Every u it returns comes through
+within 5° (heading only until then).  **Waypoints** (:meth:`Steerer.follow_waypoints`, in the
+line's frame at arming): the same law follows each leg, from the previous waypoint (the first:
+where the first position was) to the next, and a waypoint is done when the robot comes within
+``reach`` of it, or when it has passed it along the leg (then it is missed, by its closest
+approach); after the last, the last leg's line is held.  Every u it returns comes through
 :class:`~shared.steering.InputShaper`, so it is admissible for the certificate.  Units: rad, s.
 """
 
@@ -40,6 +44,7 @@ from shared.steering import InputShaper, wrap_angle
 
 RAMP_IN, RUNNING, RAMP_OUT = "RAMP_IN", "RUNNING", "RAMP_OUT"
 SETTLED = math.radians(5.0)  # rad of heading error at which a commanded turn has its new line
+REACH = 0.5  # m: a waypoint this close is reached
 
 
 def calibrated_speed(steering: Steering, u: float) -> float | None:
@@ -122,6 +127,16 @@ class Steerer:
     reckoning: bool = False  # the last update used a dead-reckoned position
     settling: bool = False  # a commanded turn has not yet settled within SETTLED
     unreckoned: int = 0  # steering cycles since the position was last carried on
+    # Waypoints (m, x along the line at arming, y to its left, from the first position), the
+    # one being steered to, its closest approach so far, and how each done one ended.
+    waypoints: tuple[tuple[float, float], ...] = ()
+    reach: float = REACH
+    leg: int = 0
+    closest: float = math.inf
+    route: list[tuple[int, float, bool]] = field(default_factory=list)  # (index, m, reached)
+    route_heading: float = 0.0  # rad: the line the waypoints are placed on
+    route_origin: tuple[float, float] | None = None  # m: the first position, their origin
+    last_leg: tuple[float, float, float] | None = None  # (x m, y m, heading rad) once done
     error: float = math.nan  # rad, the last heading error (reference − heading − α)
     controller: HeadingController = field(init=False)
     shaper: InputShaper = field(init=False)
@@ -135,6 +150,60 @@ class Steerer:
         """Reference: the gait's line (its ``line_heading`` from the chassis heading measured
         at arming), turned by ``offset`` rad (an operator's heading relative to the line)."""
         self.reference = wrap_angle(heading_at_arming + self.steering.line_heading + offset)
+
+    def follow_waypoints(
+        self, waypoints: tuple[tuple[float, float], ...], reach: float = REACH
+    ) -> None:
+        """Steer through ``waypoints`` (m, in the frame of the line held now: x along it,
+        y to its left, from where the first position puts the robot), each reached within
+        ``reach`` m.  Needs positions: fixes, or a block that dead-reckons."""
+        if self.reference is None:
+            raise RuntimeError("no line to place waypoints on: hold_line first")
+        if not all(math.isfinite(x) and math.isfinite(y) for x, y in waypoints):
+            raise ValueError(f"waypoints must be finite: {waypoints}")
+        if not (math.isfinite(reach) and reach > 0):
+            raise ValueError(f"reach must be > 0 m, got {reach}")
+        self.waypoints, self.reach, self.leg, self.closest = tuple(waypoints), reach, 0, math.inf
+        self.route_heading = self.reference
+
+    def _world(self, index: int) -> tuple[float, float]:
+        """Waypoint ``index`` (−1: the route's start) in the positions' frame."""
+        origin = self.route_origin or (0.0, 0.0)
+        if index < 0:
+            return origin
+        x, y = self.waypoints[index]
+        c, s = math.cos(self.route_heading), math.sin(self.route_heading)
+        return origin[0] + c * x - s * y, origin[1] + s * x + c * y
+
+    def _next_waypoint(self, position: tuple[float, float]) -> tuple[float, float, float]:
+        """Advance past the waypoints done at ``position``; returns the leg being followed:
+        its start (x, y) and heading (rad)."""
+        while self.leg < len(self.waypoints):
+            start, end = self._world(self.leg - 1), self._world(self.leg)
+            bearing = math.atan2(end[1] - start[1], end[0] - start[0])
+            distance = math.hypot(end[0] - position[0], end[1] - position[1])
+            self.closest = min(self.closest, distance)
+            length = math.hypot(end[0] - start[0], end[1] - start[1])
+            along = math.cos(bearing) * (position[0] - start[0]) + math.sin(bearing) * (
+                position[1] - start[1]
+            )
+            if distance > self.reach and along < length:
+                return start[0], start[1], bearing
+            reached = distance <= self.reach
+            self.route.append((self.leg, self.closest, reached))
+            how = "reached" if reached else "passed"
+            self._tell(
+                f"waypoint {self.leg + 1} of {len(self.waypoints)} {how}, closest "
+                f"{self.closest:.2f} m"
+            )
+            self.leg += 1
+            self.closest = math.inf
+            if self.leg == len(self.waypoints):
+                self._tell("route done: steering holds the last leg's line")
+                self.reference, self.last_leg = bearing, (start[0], start[1], bearing)
+        if self.last_leg is None:  # pragma: no cover - set when the last waypoint is done
+            raise RuntimeError("no leg left")
+        return self.last_leg
 
     def turn(self, change: float) -> None:
         """Move the reference by ``change`` rad (a commanded heading change)."""
@@ -193,6 +262,13 @@ class Steerer:
             self.settling = False
         if self.line_origin is None:
             self.line_origin = position
+        if self.waypoints:
+            if self.route_origin is None:
+                self.route_origin = position
+            x0, y0, bearing = self._next_waypoint(position)
+            dx, dy = position[0] - x0, position[1] - y0
+            self.cross_track = math.cos(bearing) * dy - math.sin(bearing) * dx
+            return bearing - math.atan(self.cross_track / self.steering.lookahead)
         dx, dy = position[0] - self.line_origin[0], position[1] - self.line_origin[1]
         self.cross_track = math.cos(reference) * dy - math.sin(reference) * dx
         return reference - math.atan(self.cross_track / self.steering.lookahead)

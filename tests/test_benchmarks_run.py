@@ -55,6 +55,7 @@ TINY: dict[str, tuple[list[str], str]] = {
         "with / without",
     ),
     "steering_turn.py": (["--duration", "8", "--at", "1"], "turns settled"),
+    "steering_square.py": (["--duration", "3"], "waypoints within"),
     "soak.py": (["--minutes", "0.05"], "onboard exit"),
     "train_speed.py": (
         ["--config", "studio/configs/default.toml", "--robot", "seels", "--steps", "256"],

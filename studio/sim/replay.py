@@ -82,6 +82,8 @@ class SteeringRun:
     # The heading through a simulated IMU (firmware_sim.imu: noise, bias walk, latency, the
     # codec's quantisation, the robot's receiver checks) instead of the exact attitude.
     imu: ImuErrors | None = None
+    # Waypoints (m, in the frame of the line held at arming: ``Steerer.follow_waypoints``).
+    waypoints: tuple[tuple[float, float], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -147,6 +149,8 @@ def _steerer(
     if at_arming is None:  # pragma: no cover - exact() always has a heading for a flat start
         raise ValueError("no heading at arming")
     steerer.hold_line(at_arming, steering.heading_offset)
+    if steering.waypoints:
+        steerer.follow_waypoints(steering.waypoints)
     return steerer, TaperShape.of(block), heading
 
 

@@ -208,3 +208,56 @@ def test_dead_reckoning_covers_the_cycles_since_it_last_reckoned() -> None:
     steerer.update("RUNNING", True, lambda: along)  # cycle 60: 0.6 s at 1 m/s since the start
     x, y = steerer.position or (math.nan, math.nan)
     assert math.hypot(x, y) == pytest.approx(0.6, abs=1e-12)
+
+
+def _drive(steerer: Steerer, seconds: float, authority: float = 1.0) -> list[tuple[float, float]]:
+    """A kinematic robot that travels 1 m/s along its heading of travel and turns
+    ``authority``·u rad/s, steered with position fixes every cycle; returns its path."""
+    travel = steerer.reference or 0.0
+    x, y, path = 0.0, 0.0, []
+    dt = steerer.dt
+    for _ in range(round(seconds / dt)):
+        heading = travel - steerer.steering.travel_angle
+        u, _ = steerer.update("RUNNING", True, lambda h=heading: h, lambda p=(x, y): p)
+        travel += authority * u * dt
+        x, y = x + dt * math.cos(travel), y + dt * math.sin(travel)
+        path.append((x, y))
+    return path
+
+
+def test_waypoints_are_steered_through_leg_by_leg() -> None:
+    events: list[str] = []
+    block = _block(kp=1.0, ki=0.0, u_max=0.3, u_rate_max=1.0, u_accel_max=5.0, lookahead=2.0)
+    steerer = Steerer(block, dt=0.01, stale_cycles=50, on_event=events.append)
+    with pytest.raises(RuntimeError):
+        steerer.follow_waypoints(((1.0, 0.0),))
+    steerer.hold_line(heading_at_arming=0.3)  # the line, and so the route, turned 0.3 + (−1) rad
+    with pytest.raises(ValueError):
+        steerer.follow_waypoints(((math.nan, 0.0),))
+    route = ((10.0, 0.0), (10.0, -10.0), (20.0, -10.0))
+    steerer.follow_waypoints(route)
+    path = _drive(steerer, 60.0)
+    assert [(index, reached) for index, _, reached in steerer.route] == [
+        (0, True),
+        (1, True),
+        (2, True),
+    ], events
+    assert all(closest <= 0.5 for _, closest, _ in steerer.route)
+    assert "route done" in events[-1]
+    line = -0.7  # the route's x axis in the positions' frame
+    c, s = math.cos(line), math.sin(line)
+    for x, y in route:  # the path itself comes within the reach of each waypoint
+        wx, wy = c * x - s * y, s * x + c * y
+        assert min(math.hypot(px - wx, py - wy) for px, py in path) <= 0.5
+
+
+def test_a_waypoint_the_robot_cannot_turn_into_is_passed_with_its_closest_approach() -> None:
+    events: list[str] = []
+    block = _block(kp=1.0, ki=0.0, u_max=0.3, u_rate_max=1.0, u_accel_max=5.0, lookahead=2.0)
+    steerer = Steerer(block, dt=0.01, stale_cycles=50, on_event=events.append)
+    steerer.hold_line(heading_at_arming=1.0)  # the line along the positions' x axis
+    steerer.follow_waypoints(((5.0, 0.0), (5.5, 3.0)))  # a sharp corner for 0.3 rad/s at 1 m/s
+    _drive(steerer, 30.0, authority=0.1)  # 0.03 rad/s: a 33 m turning radius
+    index, closest, reached = steerer.route[1]
+    assert index == 1 and not reached and closest > 0.5
+    assert f"waypoint 2 of 2 passed, closest {closest:.2f} m" in events

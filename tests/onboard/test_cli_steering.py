@@ -1,0 +1,51 @@
+"""snakegait-onboard run's steering options: --heading, --turn, --waypoint, --no-steer, parsed
+and checked against the gait and the robot before anything is sent."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+
+from onboard.cli import build_parser, steering_line
+from onboard.executor import ExecutorConfig, ExecutorConfigError
+from shared.gaitfile import load_gait
+from shared.robot import load_robot
+
+ROOT = Path(__file__).resolve().parents[2]
+STEERED = ROOT / "studio/zoo/gaits/eels-smooth-k4h-cma-steer.json"
+
+
+def _args(*extra: str) -> list[str]:
+    return ["run", "gait.json", "--keys", "k", "--robot", "eels", *extra]
+
+
+def test_turns_and_waypoints_parse_into_seconds_radians_and_metres() -> None:
+    args = build_parser().parse_args(
+        _args("--turn", "90@15", "--waypoint", "5,0", "--waypoint", "5,-5.5")
+    )
+    assert args.turn == [(15.0, math.radians(90.0))]
+    assert args.waypoint == [(5.0, 0.0), (5.0, -5.5)]
+
+
+@pytest.mark.parametrize("bad", ["5", "5,x", "nan,1", "1,inf"])
+def test_a_malformed_waypoint_is_refused_by_the_parser(bad: str) -> None:
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(_args("--waypoint", bad))
+
+
+def test_waypoints_need_something_that_says_where_the_robot_is() -> None:
+    robot, gait = load_robot("eels"), load_gait(STEERED)
+    assert gait.steering is not None and gait.steering.dead_reckoning
+    config = ExecutorConfig(waypoints=((5.0, 0.0),))
+    assert "through 1 waypoints" in steering_line(gait, robot, config)
+    heading_only = gait.model_copy(
+        update={"steering": gait.steering.model_copy(update={"dead_reckoning": False})}
+    )
+    no_pose = robot.model_copy(update={"pose": None})
+    with pytest.raises(ExecutorConfigError, match="no position source"):
+        steering_line(heading_only, no_pose, config)
+    assert "waypoints" in steering_line(heading_only, robot, config)  # fixes will say it
+    with pytest.raises(ExecutorConfigError, match="a waypoint needs finite"):
+        ExecutorConfig(waypoints=((math.inf, 0.0),))
