@@ -232,7 +232,7 @@ def test_waypoints_are_steered_through_leg_by_leg() -> None:
     with pytest.raises(RuntimeError):
         steerer.follow_waypoints(((1.0, 0.0),))
     steerer.hold_line(heading_at_arming=0.3)  # the line, and so the route, turned 0.3 + (−1) rad
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="finite"):
         steerer.follow_waypoints(((math.nan, 0.0),))
     route = ((10.0, 0.0), (10.0, -10.0), (20.0, -10.0))
     steerer.follow_waypoints(route)
