@@ -143,6 +143,10 @@ class ExecutorConfig:
         for x, y in self.waypoints:
             if not (math.isfinite(x) and math.isfinite(y)):
                 raise ExecutorConfigError(f"a waypoint needs finite x, y in m: {x}, {y}")
+        if self.waypoints and self.turns:
+            raise ExecutorConfigError(
+                "waypoints and commanded turns together: a route sets its own headings"
+            )
 
     def period_spin(self, rate_hz: float) -> float:
         """s actually spun before each deadline at ``rate_hz``: ``spin``, at most ``spin_share``

@@ -49,3 +49,8 @@ def test_waypoints_need_something_that_says_where_the_robot_is() -> None:
     assert "waypoints" in steering_line(heading_only, robot, config)  # fixes will say it
     with pytest.raises(ExecutorConfigError, match="a waypoint needs finite"):
         ExecutorConfig(waypoints=((math.inf, 0.0),))
+
+
+def test_a_route_and_a_commanded_turn_are_refused_together() -> None:
+    with pytest.raises(ExecutorConfigError, match="a route sets its own headings"):
+        ExecutorConfig(turns=((5.0, 1.0),), waypoints=((5.0, 0.0),))
