@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import time
 from pathlib import Path
+from typing import Literal
 
 from shared.gaitfile import GaitFile
 from shared.robot import RobotDescription, load_robot
@@ -98,12 +99,16 @@ def main() -> None:
 
 
 def steered_row(
-    gait: GaitFile, robot: RobotDescription, duration: float, reference: float, axis: str | None
+    gait: GaitFile,
+    robot: RobotDescription,
+    duration: float,
+    reference: float,
+    axis: Literal["y", "z"] | None,
 ) -> str:
     """The fit steered on the task's line: distance, its ratio to the policy's, lateral; or
     why it could not be steered (a family whose turn is not monotone in u is refused)."""
     try:
-        steered, _, _ = add_steering(gait, robot, axis=axis)  # type: ignore[arg-type]
+        steered, _, _ = add_steering(gait, robot, axis=axis)
     except StudioError as exc:
         return f"not steered: {str(exc).split(':')[-1].strip()[:60]}"
     run = run_on_line(steered, robot, True, 0.0, None, duration)  # the open-loop replay's span

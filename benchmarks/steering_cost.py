@@ -127,7 +127,9 @@ def main() -> None:
     )
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
-    dt = _executor(False)[0].dt
+    probe, probe_bus = _executor(False)
+    dt = probe.dt
+    probe_bus.shutdown()
     print(
         f"# executor compute per cycle, EELS (20 joints), {args.repeats} repeats, the two "
         "executors cycle by cycle in turn"

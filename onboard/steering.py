@@ -39,7 +39,7 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from shared.gaitfile import Steering
+from shared.gaitfile import Steering, TurnPoint
 from shared.steering import InputShaper, wrap_angle
 
 RAMP_IN, RUNNING, RAMP_OUT = "RAMP_IN", "RUNNING", "RAMP_OUT"
@@ -50,7 +50,11 @@ REACH = 0.5  # m: a waypoint this close is reached
 def calibrated_speed(steering: Steering, u: float) -> float | None:
     """m/s the calibration measured at ``u`` (linear between its points, held beyond them);
     None without a calibration."""
-    points = sorted(steering.calibration, key=lambda point: point.u)
+    return _interpolated_speed(sorted(steering.calibration, key=lambda point: point.u), u)
+
+
+def _interpolated_speed(points: list[TurnPoint], u: float) -> float | None:
+    """:func:`calibrated_speed` over calibration ``points`` sorted by u."""
     if not points:
         return None
     if u <= points[0].u:
@@ -135,8 +139,8 @@ class Steerer:
     closest: float = math.inf
     route: list[tuple[int, float, bool]] = field(default_factory=list)  # (index, m, reached)
     route_heading: float = 0.0  # rad: the line the waypoints are placed on
-    route_origin: tuple[float, float] | None = None  # m: the first position, their origin
-    last_leg: tuple[float, float, float] | None = None  # (x m, y m, heading rad) once done
+    # m, in the positions' frame: the route's start (the first position), then each waypoint.
+    route_points: list[tuple[float, float]] = field(default_factory=list)
     error: float = math.nan  # rad, the last heading error (reference − heading − α)
     controller: HeadingController = field(init=False)
     shaper: InputShaper = field(init=False)
@@ -145,6 +149,7 @@ class Steerer:
         self.controller = HeadingController.of(self.steering)
         self.shaper = InputShaper.of(self.steering)
         self.request = 0.0
+        self._speeds = sorted(self.steering.calibration, key=lambda point: point.u)
 
     def hold_line(self, heading_at_arming: float, offset: float = 0.0) -> None:
         """Reference: the gait's line (its ``line_heading`` from the chassis heading measured
@@ -166,21 +171,23 @@ class Steerer:
         self.waypoints, self.reach, self.leg, self.closest = tuple(waypoints), reach, 0, math.inf
         self.route_heading = self.reference
 
-    def _world(self, index: int) -> tuple[float, float]:
-        """Waypoint ``index`` (−1: the route's start) in the positions' frame."""
-        origin = self.route_origin or (0.0, 0.0)
-        if index < 0:
-            return origin
-        x, y = self.waypoints[index]
+    def _place_route(self, origin: tuple[float, float]) -> None:
+        """The route in the positions' frame, from its start at ``origin``."""
         c, s = math.cos(self.route_heading), math.sin(self.route_heading)
-        return origin[0] + c * x - s * y, origin[1] + s * x + c * y
+        self.route_points = [origin] + [
+            (origin[0] + c * x - s * y, origin[1] + s * x + c * y) for x, y in self.waypoints
+        ]
 
     def _next_waypoint(self, position: tuple[float, float]) -> tuple[float, float, float]:
-        """Advance past the waypoints done at ``position``; returns the leg being followed:
-        its start (x, y) and heading (rad)."""
-        while self.leg < len(self.waypoints):
-            start, end = self._world(self.leg - 1), self._world(self.leg)
+        """Advance past the waypoints done at ``position``; returns the leg being followed
+        (the last one once all are done): its start (x, y) and heading (rad)."""
+        points = self.route_points
+        while True:
+            leg = min(self.leg, len(self.waypoints) - 1)
+            start, end = points[leg], points[leg + 1]
             bearing = math.atan2(end[1] - start[1], end[0] - start[0])
+            if self.leg == len(self.waypoints):
+                return start[0], start[1], bearing
             distance = math.hypot(end[0] - position[0], end[1] - position[1])
             self.closest = min(self.closest, distance)
             length = math.hypot(end[0] - start[0], end[1] - start[1])
@@ -200,10 +207,7 @@ class Steerer:
             self.closest = math.inf
             if self.leg == len(self.waypoints):
                 self._tell("route done: steering holds the last leg's line")
-                self.reference, self.last_leg = bearing, (start[0], start[1], bearing)
-        if self.last_leg is None:  # pragma: no cover - set when the last waypoint is done
-            raise RuntimeError("no leg left")
-        return self.last_leg
+                self.reference = bearing
 
     def turn(self, change: float) -> None:
         """Move the reference by ``change`` rad (a commanded heading change)."""
@@ -227,7 +231,7 @@ class Steerer:
         if fix is not None:
             self.position, self.unreckoned = fix, 0
             return fix
-        speed = calibrated_speed(self.steering, self.shaper.u)
+        speed = _interpolated_speed(self._speeds, self.shaper.u)
         if not self.steering.dead_reckoning or speed is None or phase != RUNNING:
             self.unreckoned = 0  # reckoning (re)starts from here
             return None
@@ -263,8 +267,8 @@ class Steerer:
         if self.line_origin is None:
             self.line_origin = position
         if self.waypoints:
-            if self.route_origin is None:
-                self.route_origin = position
+            if not self.route_points:
+                self._place_route(position)
             x0, y0, bearing = self._next_waypoint(position)
             dx, dy = position[0] - x0, position[1] - y0
             self.cross_track = math.cos(bearing) * dy - math.sin(bearing) * dx

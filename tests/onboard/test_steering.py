@@ -170,12 +170,18 @@ def test_dead_reckoning_sees_the_offset_a_heading_error_gathers() -> None:
     assert plain.position is None and plain.error == pytest.approx(-0.1)
 
 
-def test_after_a_commanded_turn_the_line_starts_once_the_heading_has_settled() -> None:
+def _reckoning(stale_cycles: int) -> tuple[Steerer, float]:
+    """A dead-reckoning steerer holding its line (u stays 0: kp = ki = 0), and the chassis
+    heading that travels along that line."""
     block = _calibrated(dead_reckoning=True, kp=0.0, ki=0.0)
-    steerer = Steerer(block, dt=0.01, stale_cycles=50)
+    steerer = Steerer(block, dt=0.01, stale_cycles=stale_cycles)
     steerer.hold_line(heading_at_arming=0.0)
     assert steerer.reference is not None
-    on_line = steerer.reference - block.travel_angle
+    return steerer, steerer.reference - block.travel_angle
+
+
+def test_after_a_commanded_turn_the_line_starts_once_the_heading_has_settled() -> None:
+    steerer, on_line = _reckoning(stale_cycles=50)
     for _ in range(40):
         steerer.update("RUNNING", True, lambda: on_line)
     steerer.turn(math.pi / 2)
@@ -183,7 +189,8 @@ def test_after_a_commanded_turn_the_line_starts_once_the_heading_has_settled() -
     for _ in range(60):  # still along the old heading: 90° off, no line yet
         steerer.update("RUNNING", True, lambda: on_line)
     assert steerer.line_origin is None
-    turned = steerer.reference - block.travel_angle
+    assert steerer.reference is not None
+    turned = steerer.reference - steerer.steering.travel_angle
     for _ in range(40):
         steerer.update("RUNNING", True, lambda: turned)
     assert not steerer.settling and steerer.line_origin is not None
@@ -194,11 +201,7 @@ def test_after_a_commanded_turn_the_line_starts_once_the_heading_has_settled() -
 def test_dead_reckoning_covers_the_cycles_since_it_last_reckoned() -> None:
     """An update without a heading does not lose the distance travelled meanwhile, and the
     ramp-in's cycles are not reckoned at the RUNNING speed."""
-    block = _calibrated(dead_reckoning=True, kp=0.0, ki=0.0)
-    steerer = Steerer(block, dt=0.01, stale_cycles=500)
-    steerer.hold_line(heading_at_arming=0.0)
-    assert steerer.reference is not None
-    along = steerer.reference - block.travel_angle
+    steerer, along = _reckoning(stale_cycles=500)
     for _ in range(100):
         steerer.update("RAMP_IN", True, lambda: along)
     steerer.update("RUNNING", True, lambda: along)  # reckoning starts: no step yet
