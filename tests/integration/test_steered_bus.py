@@ -53,13 +53,16 @@ def test_the_bus_steers_as_the_steered_replay_does() -> None:
     print(f"u gap {u_gap:.2e}, set-point gap {setpoint_gap:.2e} rad, bus {bus.metrics}, {metrics}")
     assert np.abs(replay.steering).max() > 0.02  # it did steer (u in rad of bend offset)
     # The issue's bar for a steered bus run: its replay's distance to 1 % and lateral to
-    # 0.05 m.  Measured here 1.0 % (10.43 against 10.33 m) and 0.034 m.  The distance is held
+    # 0.05 m.  Measured here 0.55 % (10.54 against 10.48 m) and 0.009 m on the carried servo
+    # gains with dead reckoning (before both: 1.0 % and 0.034 m).  The distance is held
     # at the open-loop bus test's 2 % (tests/integration/test_bus_is_the_certificate.py: the
     # EELS plant's own bus/replay spread), the lateral at the issue's 0.05 m.
     assert bus.metrics["distance"] == pytest.approx(metrics.distance, rel=0.02)
     assert abs(bus.metrics["lateral_divergence"] - metrics.lateral_divergence) <= 0.05
-    # The same steering, to what the plant's sensitivity allows (measured 0.014 of u and
-    # 0.014 rad of set-point at most; the open-loop bus test allows 0.1 rad of joint angle).
+    # The same steering, to what the plant's sensitivity allows (measured 0.0296 of u and
+    # 0.0296 rad of set-point at most since dead reckoning, which integrates the two runs'
+    # heading difference into the cross-track; 0.014 before; the open-loop bus test allows
+    # 0.1 rad of joint angle).
     assert u_gap < 0.03 and setpoint_gap < 0.05
 
 
