@@ -35,10 +35,16 @@ from studio.learn.train import TrainConfig, new_model  # after the thread settin
 
 
 def measure(
-    robot: str, config_path: str, vec_env: str, blocks: int, steps: int, physics_dt: float | None
+    robot: str,
+    config: str | TrainConfig,
+    vec_env: str,
+    blocks: int,
+    steps: int,
+    physics_dt: float | None,
 ) -> dict:
-    """One row, in this process."""
-    config = TrainConfig.load(config_path, robot)
+    """One row, in this process (``config``: a path, or the config itself)."""
+    if not isinstance(config, TrainConfig):
+        config = TrainConfig.load(config, robot)
     config = replace(config, train=replace(config.train, vec_env=vec_env, vec_blocks=blocks))
     if physics_dt is not None:
         config = replace(config, env=replace(config.env, physics_dt=physics_dt))
@@ -63,7 +69,7 @@ def measure(
     return {
         "vec_env": vec_env,
         "physics_dt": config.env.physics_dt,
-        "blocks": blocks if vec_env == "blocks" else None,
+        "blocks": blocks if vec_env in ("blocks", "batch") else None,
         "steps": rounded,
         "wall_s": wall,
         "steps_per_s": rounded / wall,
@@ -110,7 +116,7 @@ def main() -> int:
                 print(f"| {vec_env} | {dt} | failed: {done.stderr.strip().splitlines()[-1]} |||")
                 continue
             row = json.loads(done.stdout.strip().splitlines()[-1])
-            label = f"blocks ×{row['blocks']}" if row["blocks"] else vec_env
+            label = f"{vec_env} ×{row['blocks']}" if row["blocks"] else vec_env
             step = f"{row['physics_dt'] * 1000:g} ms" if row["physics_dt"] else "description's"
             print(
                 f"| {label} | {step} | {row['steps_per_s']:,.0f} | {row['collect_share']:.0%} "

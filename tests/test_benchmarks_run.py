@@ -47,6 +47,13 @@ TINY: dict[str, tuple[list[str], str]] = {
     "mutation.py": (["--mutants", "onboard.guards.x_envelope_guard__mutmut_1"], "score:"),
     "onboard_rt_options.py": (["--rate", "100", "--seconds", "0.5"], "Hz"),
     "onboard_speed.py": (["--hold-seconds", "0.5", "--rates", "100"], "K = 75"),
+    "physics_limit.py": (
+        [
+            *("--robot", "seels", "--physics-dt", "0.005", "--config", "default"),
+            *("--steps", "256", "--n-envs", "2", "--seconds", "0.3"),
+        ],
+        "| seels | 5 ms | batch | 2 |",
+    ),
     "physics_step.py": (["--steps", "20"], "steps/s"),
     "process_faults.py": (["--trials", "2"], " of 2 in "),
     "steering_hold.py": (["--draws", "1", "--duration", "3"], "draws within"),

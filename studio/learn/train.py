@@ -76,10 +76,12 @@ class PPOSettings:
 @dataclass(frozen=True)
 class TrainSettings:
     total_timesteps: int = 2_000_000
-    # "blocks" (the copies cut into vec_blocks blocks, one in this process and the others in
-    # worker processes: studio.learn.vecenv), "subproc" (one process per copy) or "dummy" (one
-    # after the other in this process).
-    vec_env: Literal["blocks", "subproc", "dummy"] = "blocks"
+    # "batch" (blocks as below, each block's copies stepped as one numpy batch:
+    # studio.task.batch), "blocks" (the copies cut into vec_blocks blocks, one in this process
+    # and the others in worker processes, each copy stepped on its own: studio.learn.vecenv),
+    # "subproc" (one process per copy) or "dummy" (one after the other in this process).  All
+    # give the same numbers; they differ in speed (benchmarks/physics_limit.py).
+    vec_env: Literal["batch", "blocks", "subproc", "dummy"] = "blocks"
     vec_blocks: int = 2
     torch_threads: int = 1
     eval_every: int = 50_000  # timesteps
@@ -197,12 +199,14 @@ def config_path(config: str | Path | None = None) -> Path:
     return named
 
 
-def _make_env(robot: str, config: LineFollowConfig, seed: int) -> Callable[[], Any]:
+def _make_env(
+    robot: str, config: LineFollowConfig, seed: int, monitor: bool = True
+) -> Callable[[], Any]:
     def build() -> Any:
         require("torch").set_num_threads(1)
-        monitor = require("stable_baselines3.common.monitor")
-        # Monitor: the episode returns for the learning curve.
-        env = monitor.Monitor(LineFollowEnv(robot, config))
+        env: Any = LineFollowEnv(robot, config)
+        if monitor:  # the episode returns for the learning curve
+            env = require("stable_baselines3.common.monitor").Monitor(env)
         env.reset(seed=seed)
         return env
 
@@ -297,8 +301,15 @@ def make_vec_env(robot: str, config: TrainConfig, seed: int) -> Any:
 
     vec_env = require("stable_baselines3.common.vec_env")
 
-    factories = [_make_env(robot, config.env, seed * 1000 + i) for i in range(config.ppo.n_envs)]
     settings = config.train
+    batched = settings.vec_env == "batch"
+    factories = [
+        _make_env(robot, config.env, seed * 1000 + i, monitor=not batched)
+        for i in range(config.ppo.n_envs)
+    ]
+    if batched:
+        batch = BlockVecEnv(factories, shares=settings.vec_blocks, batched=True)
+        return vec_env.VecMonitor(batch)
     if settings.vec_env == "blocks":
         return BlockVecEnv(factories, shares=settings.vec_blocks)
     if settings.vec_env == "subproc":

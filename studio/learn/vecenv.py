@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from studio.extras import require
+from studio.task.batch import LineFollowBatch
 
 # The base class is needed as the module is imported (the rule is in studio.extras).
 if TYPE_CHECKING:
@@ -87,13 +88,63 @@ class _Block:
             env.close()
 
 
-def _worker(remote: Any, parent: Any, pickled_fns: bytes) -> None:
+class _BatchBlock(_Block):
+    """Copies stepped as one :class:`studio.task.batch.LineFollowBatch`: the guards, the
+    chassis, the observations and the rewards in one numpy pass per step for the block, each
+    copy's physics by its own ``SnakePhysics``.  The factories build bare ``LineFollowEnv``s
+    (no ``Monitor``: ``VecMonitor`` over the vectorised env keeps the episode returns)."""
+
+    def __init__(self, env_fns: Sequence[Callable[[], Any]]) -> None:
+        super().__init__(env_fns)
+        self.batch = LineFollowBatch(self.envs, threads=1)
+        for i, env in enumerate(self.envs):  # copies reset by their factory are live now
+            if env._frame is not None:
+                self.batch._load(i)
+
+    def step(
+        self, actions: np.ndarray
+    ) -> tuple[list[Any], list[float], list[bool], list[dict[str, Any]]]:
+        observations, rewards, terminated, truncated, infos = self.batch.step(actions)
+        dones = terminated | truncated
+        for info, ended, cut in zip(infos, terminated, truncated, strict=True):
+            info["TimeLimit.truncated"] = bool(cut and not ended)
+        rows = list(observations)
+        for i in np.flatnonzero(dones):
+            infos[i]["terminal_observation"] = rows[i]
+            rows[i], infos[i]["_reset_info"] = self.batch.reset(int(i))
+        return rows, rewards.tolist(), dones.tolist(), infos
+
+    def reset(
+        self, seeds: Sequence[int | None], options: Sequence[dict[str, Any]]
+    ) -> tuple[list[Any], list[dict[str, Any]]]:
+        pairs = [
+            self.batch.reset(i, seed=seed, options=option or None)
+            for i, (seed, option) in enumerate(zip(seeds, options, strict=True))
+        ]
+        return [p[0] for p in pairs], [p[1] for p in pairs]
+
+    def call(self, command: str, local: Sequence[int], *args: Any) -> list[Any]:
+        for i in local:  # the copies' own attributes, as the batch has stepped them
+            self.batch.sync(i)
+        result = super().call(command, local, *args)
+        if command != "get_attr":  # a method or a new attribute may have changed a copy
+            for i in local:
+                if self.envs[i]._frame is not None:
+                    self.batch._load(i)
+        return result
+
+    def close(self) -> None:
+        self.batch.close()
+
+
+def _worker(remote: Any, parent: Any, pickled_fns: bytes, batched: bool = False) -> None:
     """A worker process's loop: one block, one message in and one out per command.  An
     exception in a copy goes back as ("error", traceback) and ends the worker."""
     parent.close()
     block: _Block | None = None
     try:
-        block = _Block(require("cloudpickle").loads(pickled_fns))
+        fns = require("cloudpickle").loads(pickled_fns)
+        block = _BatchBlock(fns) if batched else _Block(fns)
         while True:
             command, payload = remote.recv()
             if command == "close":
@@ -135,6 +186,7 @@ class BlockVecEnv(VecEnv):
         env_fns: list[Callable[[], Any]],
         shares: int = 2,
         start_method: str = "forkserver",
+        batched: bool = False,
     ) -> None:
         if shares < 1:
             raise ValueError(f"shares must be at least 1, got {shares}")
@@ -144,7 +196,8 @@ class BlockVecEnv(VecEnv):
         # step (measured: 3 copies here and 5 in the worker ran 26 % slower than 4 and 4).
         bounds = [round(k * n / shares) for k in range(shares + 1)]
         self._blocks = [range(bounds[k], bounds[k + 1]) for k in range(shares)]
-        self._local = _Block([env_fns[i] for i in self._blocks[0]])
+        block_type = _BatchBlock if batched else _Block
+        self._local = block_type([env_fns[i] for i in self._blocks[0]])
         context = mp.get_context(start_method)
         self._remotes, self._processes = [], []
         for block in self._blocks[1:]:
@@ -153,7 +206,7 @@ class BlockVecEnv(VecEnv):
             # typeshed's get_context(str) is a BaseContext, which lacks the Process every
             # real context (fork, forkserver, spawn) has.
             process = context.Process(  # type: ignore[attr-defined]
-                target=_worker, args=(child, remote, fns), daemon=True
+                target=_worker, args=(child, remote, fns, batched), daemon=True
             )
             process.start()
             child.close()

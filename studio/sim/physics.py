@@ -230,7 +230,10 @@ class SnakePhysics:
         self._actuator_index = _as_slice(actuator_index)
         self._link_sites = _as_slice(link_sites)
         self._ground = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "ground")
-        self._warning_ids = [int(getattr(mujoco.mjtWarning, w)) for w in _WARNINGS]
+        # geom id -> link index (the link count: not a link's geom), for the contact test
+        self._geom_link: IntArray = np.full(m.ngeom, self.robot.links.count, dtype=np.int64)
+        self._geom_link[self._link_geoms] = np.arange(self.robot.links.count)
+        self._warning_ids = np.array([int(getattr(mujoco.mjtWarning, w)) for w in _WARNINGS])
         if friction is not None:
             m.geom_friction[:, 0] = friction
         self.reset()
@@ -301,16 +304,12 @@ class SnakePhysics:
 
     def links_in_contact(self) -> npt.NDArray[np.bool_]:
         """Which links touch the ground now, (link,)."""
-        d = self.data
-        touching = np.zeros(self.robot.links.count, dtype=bool)
-        geoms = self._link_geoms
-        for i in range(d.ncon):
-            contact = d.contact[i]
-            g1, g2 = contact.geom1, contact.geom2
-            if self._ground in (g1, g2):
-                other = g2 if g1 == self._ground else g1
-                touching |= geoms == other
-        return touching
+        pairs = self.data.contact.geom  # (contact, 2) geom ids
+        # each contact's other geom where one is the ground, as a link (the last slot: none)
+        links = self._geom_link[pairs[:, ::-1][pairs == self._ground]]
+        touching = np.zeros(self.robot.links.count + 1, dtype=bool)
+        touching[links] = True
+        return touching[:-1]
 
     # --- stepping ----------------------------------------------------------------------------
 
@@ -335,7 +334,7 @@ class SnakePhysics:
         )
         self.guard_counts.envelope += int(np.count_nonzero(inside.clamped)) * cycles
         self.guard_counts.rate_limit += rate_clamped
-        return self._run_cycles(setpoints)
+        return self.apply_setpoints(setpoints)
 
     def sweep(self, start: FloatArray, end: FloatArray, cycles: int) -> FloatArray:
         """Run ``cycles`` command cycles with the target moving linearly from ``start`` to ``end``.
@@ -357,12 +356,15 @@ class SnakePhysics:
         )
         self.guard_counts.envelope += enveloped
         self.guard_counts.rate_limit += limited
-        return self._run_cycles(setpoints)
+        return self.apply_setpoints(setpoints)
 
-    def _run_cycles(self, setpoints: FloatArray) -> FloatArray:
-        """Apply guarded set-points (cycle, joint), one command cycle each; tracking watched
-        every cycle (from the angles sampled at each cycle's end), divergence once at the end.
-        Returns the last set-point."""
+    def apply_setpoints(self, setpoints: FloatArray) -> FloatArray:
+        """Apply set-points that have been through the guards (cycle, joint), one command cycle
+        each; tracking watched every cycle (from the angles sampled at each cycle's end),
+        divergence once at the end.  Returns the last set-point.  Raises DivergenceError.
+
+        The guards are the caller's (:meth:`command`, :meth:`hold`, :meth:`sweep`, or
+        :mod:`studio.sim.batch` for many robots at once), and so are their clamp counts."""
         m, d, n = self.model, self.data, self.substeps_per_command
         ctrl, qpos, index, joints = d.ctrl, d.qpos, self._actuator_index, self._qpos_index
         measured = np.empty_like(setpoints)
@@ -386,16 +388,13 @@ class SnakePhysics:
 
     def _check_divergence(self) -> None:
         d = self.data
-        warnings = d.warning
-        for warning in self._warning_ids:
-            if warnings[warning].number:
-                raise DivergenceError(
-                    f"MuJoCo warning {mujoco.mjtWarning(warning).name} at t={d.time:.3f} s"
-                )
-        if not (np.isfinite(d.qpos.sum()) and np.isfinite(d.qvel.sum())):
+        if d.warning.number[self._warning_ids].any():
+            raised = np.flatnonzero(d.warning.number[self._warning_ids])
+            warning = mujoco.mjtWarning(int(self._warning_ids[raised[0]]))
+            raise DivergenceError(f"MuJoCo warning {warning.name} at t={d.time:.3f} s")
+        if not (math.isfinite(d.qpos.sum()) and math.isfinite(d.qvel.sum())):
             raise DivergenceError(f"non-finite state at t={d.time:.3f} s")
-        qvel = d.qvel[self._qvel_index]
-        fastest = float(max(qvel.max(), -qvel.min()))
+        fastest = float(np.abs(d.qvel[self._qvel_index]).max())
         if fastest > DIVERGED_JOINT_SPEED:
             raise DivergenceError(
                 f"a joint reached {fastest:.0f} rad/s at t={d.time:.3f} s "

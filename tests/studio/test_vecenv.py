@@ -1,4 +1,5 @@
-"""studio.learn.vecenv.BlockVecEnv: the same numbers as SB3's DummyVecEnv, on worker processes."""
+"""studio.learn.vecenv.BlockVecEnv: the same numbers as SB3's DummyVecEnv, on worker processes,
+each copy stepped on its own or the block as one batch."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ import cloudpickle
 import numpy as np
 import pytest
 from stable_baselines3.common.monitor import Monitor
-from stable_baselines3.common.vec_env import DummyVecEnv
+from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
 
 from studio.learn.vecenv import BlockVecEnv
 from studio.task import LineFollowConfig, LineFollowEnv
@@ -19,9 +20,13 @@ from studio.task import LineFollowConfig, LineFollowEnv
 CONFIG = LineFollowConfig(max_steps=7)
 
 
-def _factory(seed: int) -> Callable[[], Any]:
+def _factory(
+    seed: int, config: LineFollowConfig = CONFIG, monitor: bool = True
+) -> Callable[[], Any]:
     def build() -> Any:
-        env = Monitor(LineFollowEnv("seels", CONFIG))
+        env = LineFollowEnv("seels", config)
+        if monitor:
+            env = Monitor(env)
         env.reset(seed=seed)
         return env
 
@@ -59,6 +64,55 @@ def test_blocks_give_exactly_the_dummy_vec_env_numbers(shares: int) -> None:
     for (_, obs, ret), (_, want_obs, want_ret) in zip(got[3], expected[3], strict=True):
         np.testing.assert_array_equal(obs, want_obs)
         assert ret == want_ret
+
+
+# Every lever the batch computes on its own: the linear hold, the filter and rate bound, the
+# shaping terms, the draws of µ and start yaw, and a corridor narrow enough to end episodes.
+BATCH_CONFIG = LineFollowConfig(
+    max_steps=9,
+    corridor=0.08,
+    setpoint_hold="linear",
+    action_filter_hz=1.5,
+    rate_bound=True,
+    c6_contact=0.5,
+    c7_height=20.0,
+    c8_roll=0.2,
+    c9_torque=0.05,
+    c10_tracking=1.0,
+    c12_action_rate=0.5,
+    randomize_start_yaw=True,
+    friction_range=(0.8, 1.2),
+)
+
+
+@pytest.mark.parametrize("shares", [1, 2])
+def test_batched_blocks_give_the_dummy_vec_env_numbers(shares: int) -> None:
+    expected = _run(DummyVecEnv([_factory(100 + i, BATCH_CONFIG) for i in range(5)]), 24)
+    batched = [_factory(100 + i, BATCH_CONFIG, monitor=False) for i in range(5)]
+    got = _run(VecMonitor(BlockVecEnv(batched, shares=shares, batched=True)), 24)
+    # The observations are float32 casts of float64 figures that agree to ~1e-15: a cast may
+    # round one ulp apart.  The physics underneath is the same to the bit (tests/studio/task).
+    for want, have in zip(expected[:2], got[:2], strict=True):
+        np.testing.assert_allclose(np.stack(have), np.stack(want), rtol=1e-6, atol=1e-6)
+    np.testing.assert_array_equal(np.stack(got[2]), np.stack(expected[2]))
+    assert np.stack(got[2]).any()  # episodes ended (and auto-reset) inside the run
+    assert [t[0] for t in got[3]] == [t[0] for t in expected[3]]
+    for (_, obs, ret), (_, want_obs, want_ret) in zip(got[3], expected[3], strict=True):
+        np.testing.assert_allclose(obs, want_obs, rtol=1e-6, atol=1e-6)
+        assert ret == pytest.approx(want_ret, abs=1e-4)  # VecMonitor sums float32 rewards
+
+
+def test_a_batched_block_reads_and_writes_its_copies() -> None:
+    vec = BlockVecEnv([_factory(i, monitor=False) for i in range(4)], shares=2, batched=True)
+    try:
+        vec.reset()
+        vec.step(np.full((4, *vec.action_space.shape), 0.4))
+        vec.step(np.full((4, *vec.action_space.shape), 0.4))
+        assert vec.get_attr("_steps") == [2, 2, 2, 2]  # the batch's state, written back
+        vec.set_attr("tag", "x", indices=[1, 2])
+        assert vec.get_attr("tag", indices=[2]) == ["x"]
+    finally:
+        vec.close()
 
 
 def test_attribute_calls_reach_the_right_copies() -> None:

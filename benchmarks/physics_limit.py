@@ -1,0 +1,199 @@
+#!/usr/bin/env python3
+"""How close PPO's training runs to the physics limit (issue: collection ≥ 0.8 of it, end to end
+≥ 0.6), by robot and physics step, three figures in one run.
+
+1. **The physics limit**: bare ``mj_step`` per second on all cores, one process per core, each
+   stepping its share of ``n_envs`` robots, all at once.  The robots walk the hand-made
+   sidewinder (its set-points written once per env step, one ``mj_step(nstep=…)`` call per robot
+   and env step), so the contacts and solver work are those of a moving snake; nothing else runs.
+   Divided by the physics steps in one env step, it is the env steps per second no training can
+   beat on this machine.
+2. **PPO**: the model built exactly as ``snakegait-studio train`` builds it from the config,
+   one warm-up update, then ``learn`` timed over ``--steps`` env steps, split into collecting
+   rollouts (env steps, guards, rewards, the policy's forward passes) and the gradient updates.
+3. **The ratios**: collection's env steps/s over the limit, and end to end (updates included).
+
+Every row runs in its own process (no row warms the next), the limit measured right before its
+PPO run.  This VM's speed drifts, so compare the ratios, which share one run.
+
+    .venv/bin/python benchmarks/physics_limit.py [--robot eels seels] [--physics-dt 0.005 0.002]
+        [--config smooth-robust] [--vec-env batch] [--steps 20480] [--seconds 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing as mp
+import os
+import platform
+import subprocess
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import mujoco
+import numpy as np
+from train_speed import measure  # a benchmark beside this one
+
+from shared.robot import load_robot
+from studio.learn.train import TrainConfig, config_path
+from studio.sim.physics import SnakePhysics
+from studio.task.openloop import ramped_open_loop
+
+
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:
+        return os.cpu_count() or 1
+
+
+def _step_robots(
+    robot: str,
+    count: int,
+    physics_dt: float,
+    steps_per_env_step: int,
+    seconds: float,
+    ready: Any,
+    results: Any,
+) -> None:
+    """In a worker process: ``count`` robots walking the hand-made gait, stepped bare for
+    ``seconds`` once every worker is ready; puts the MuJoCo steps taken on ``results``."""
+    description = load_robot(robot)
+    members = [SnakePhysics(description, timestep=physics_dt) for _ in range(count)]
+    env_dt = steps_per_env_step * physics_dt
+    # 30 s of the gait, ramped in, phase-shifted per robot so they do not step in lock-step.
+    times = env_dt * np.arange(int(30.0 / env_dt))
+    tracks = [ramped_open_loop(description, times, 2.0, offset=0.37 * k) for k in range(count)]
+    actuators = members[0]._actuator_index
+    for physics in members:  # off the ground's first contact: into the gait
+        mujoco.mj_step(physics.model, physics.data, nstep=20)
+    ready.wait()
+    done, row = 0, 0
+    end = time.perf_counter() + seconds
+    while time.perf_counter() < end:
+        for physics, track in zip(members, tracks, strict=True):
+            physics.data.ctrl[actuators] = track[row % len(track)]
+            mujoco.mj_step(physics.model, physics.data, nstep=steps_per_env_step)
+        done += count * steps_per_env_step
+        row += 1
+    results.put(done)
+
+
+def physics_limit(
+    robot: str, n_envs: int, physics_dt: float, steps_per_env_step: int, seconds: float
+) -> float:
+    """Bare MuJoCo steps per second over all cores (one process each), ``n_envs`` robots in all."""
+    cores = min(_cores(), n_envs)
+    shares = [round((k + 1) * n_envs / cores) - round(k * n_envs / cores) for k in range(cores)]
+    context = mp.get_context("forkserver")
+    ready, results = context.Barrier(cores), context.Queue()
+    workers = [
+        context.Process(  # type: ignore[attr-defined]
+            target=_step_robots,
+            args=(robot, share, physics_dt, steps_per_env_step, seconds, ready, results),
+        )
+        for share in shares
+    ]
+    for worker in workers:
+        worker.start()
+    steps = [results.get(timeout=600) for _ in workers]
+    for worker in workers:
+        worker.join()
+    return sum(steps) / seconds
+
+
+def row(args: argparse.Namespace) -> dict:
+    """One robot and physics step, in this process."""
+    config = TrainConfig.load(config_path(args.config), args.robot)
+    dt = args.physics_dt[0]
+    env = replace(config.env, physics_dt=dt)
+    ppo = replace(config.ppo, n_envs=args.n_envs) if args.n_envs else config.ppo
+    description = load_robot(args.robot)
+    physics_dt = dt or description.physics.timestep
+    steps_per_env_step = round(1.0 / (env.policy_rate_hz * physics_dt))
+    limit = physics_limit(args.robot, ppo.n_envs, physics_dt, steps_per_env_step, args.seconds)
+    timed = measure(
+        args.robot,
+        replace(config, env=env, ppo=ppo),
+        args.vec_env[0],
+        args.blocks or _cores(),
+        args.steps,
+        None,
+    )
+    limit_env = limit / steps_per_env_step
+    collect_rate = timed["steps"] / (timed["wall_s"] * timed["collect_share"])
+    return {
+        "robot": args.robot,
+        "physics_dt": physics_dt,
+        "n_envs": ppo.n_envs,
+        "vec_env": args.vec_env[0],
+        "mj_steps_per_s": limit,
+        "limit_env_steps_per_s": limit_env,
+        "collect_env_steps_per_s": collect_rate,
+        "collect_ratio": collect_rate / limit_env,
+        "end_to_end_env_steps_per_s": timed["steps_per_s"],
+        "end_to_end_ratio": timed["steps_per_s"] / limit_env,
+    }
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--robot", nargs="+", default=["eels", "seels"], dest="robots")
+    parser.add_argument(
+        "--physics-dt", type=float, nargs="+", default=[0.005, 0.002], help="s; 0: the robot's"
+    )
+    parser.add_argument("--config", default="smooth-robust", help="a committed name or a path")
+    parser.add_argument("--vec-env", nargs="+", default=["batch"])
+    parser.add_argument("--blocks", type=int, default=0, help="blocks (processes); 0: one a core")
+    parser.add_argument("--n-envs", type=int, default=0, help="copies; 0: the config's")
+    parser.add_argument("--steps", type=int, default=20480, help="timed PPO env steps a row")
+    parser.add_argument("--seconds", type=float, default=3.0, help="bare physics, s a row")
+    parser.add_argument("--row", action="store_true", help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.row:
+        args.robot = args.robots[0]
+        print(json.dumps(row(args)))
+        return 0
+    print(
+        f"# {platform.machine()} {_cores()} cores, Python {platform.python_version()}, "
+        f"config {args.config}, {args.steps} timed PPO steps a row"
+    )
+    print(
+        "| robot | physics step | vec env | copies | bare mj_step/s | limit, env steps/s "
+        "| collecting, env steps/s | collecting / limit | end to end, env steps/s "
+        "| end to end / limit |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for robot in args.robots:
+        for dt in args.physics_dt:
+            for vec_env in args.vec_env:
+                command = [sys.executable, __file__, "--row", "--robot", robot]
+                command += ["--physics-dt", str(dt), "--config", args.config]
+                command += ["--vec-env", vec_env, "--blocks", str(args.blocks)]
+                command += ["--n-envs", str(args.n_envs), "--steps", str(args.steps)]
+                command += ["--seconds", str(args.seconds)]
+                done = subprocess.run(command, capture_output=True, text=True, check=False)
+                if done.returncode != 0:
+                    last = (done.stderr.strip().splitlines() or ["no output"])[-1]
+                    print(f"| {robot} | {dt} | {vec_env} | failed: {last} |||||||", flush=True)
+                    continue
+                r = json.loads(done.stdout.strip().splitlines()[-1])
+                print(
+                    f"| {robot} | {r['physics_dt'] * 1000:g} ms | {vec_env} | {r['n_envs']} "
+                    f"| {r['mj_steps_per_s']:,.0f} | {r['limit_env_steps_per_s']:,.0f} "
+                    f"| {r['collect_env_steps_per_s']:,.0f} | {r['collect_ratio']:.2f} "
+                    f"| {r['end_to_end_env_steps_per_s']:,.0f} | {r['end_to_end_ratio']:.2f} |",
+                    flush=True,
+                )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

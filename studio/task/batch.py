@@ -1,0 +1,403 @@
+"""The line-following task over a batch of robots: one numpy pass per step for all of them.
+
+:class:`LineFollowBatch` steps ``N`` :class:`~studio.task.line_follow.LineFollowEnv` copies as
+one: the set-points, the guards (``studio.sim.batch``), the virtual chassis, the observations and
+every reward term are computed over the batch axis; the physics runs on a few threads.  The
+single-robot env stays the reference: reset is its own (once an episode), and a batch step gives
+the same states, rewards and observations as stepping each copy (``tests/studio/task/
+test_batch.py``: 1e-12 on the float64 figures, bit for bit on the physics).
+
+Between resets the batch owns the task state (the chassis frame, the previous actions, the
+step count); :meth:`LineFollowBatch.sync` writes it back into a copy, for whoever reads the
+copy's attributes.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from shared.chassis import DEGENERATE, ChassisFrame, virtual_chassis
+from studio.errors import ConfigError
+from studio.sim.batch import PhysicsBatch
+from studio.task.line_follow import LineFollowEnv
+from studio.task.openloop import FREQUENCY_HZ as BASE_FREQUENCY_HZ
+
+FloatArray = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
+
+
+def _wrap_half_turn(angle: FloatArray) -> FloatArray:
+    """Angles between undirected lines, in [-π/2, π/2) (``line_follow._wrap_half_turn``)."""
+    wrapped: FloatArray = (angle + math.pi / 2) % math.pi - math.pi / 2
+    return wrapped
+
+
+def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Row-wise cross products of (n, 3) arrays, by ``shared.chassis._cross``'s formula."""
+    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
+    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
+    return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=1)
+
+
+class LineFollowBatch:
+    """``envs`` (one robot description and one config) stepped together.
+
+    ``threads``: the physics threads (None: one per core).  ``step`` takes actions (env, joint)
+    and returns observations (env, obs) float32, rewards (env,), terminated, truncated and one
+    info dict per env, as each copy's ``step`` would.  A copy whose episode ended is reset with
+    :meth:`reset` before it steps again.
+    """
+
+    def __init__(self, envs: Sequence[LineFollowEnv], threads: int | None = None) -> None:
+        if not envs:
+            raise ConfigError("a batch needs at least one env")
+        first = envs[0]
+        for env in envs[1:]:
+            if env.config != first.config or env.robot != first.robot:
+                raise ConfigError("a batch's envs must share one robot description and config")
+        self.envs = list(envs)
+        self.config = first.config
+        self.physics = PhysicsBatch([env.physics for env in self.envs], threads)
+        n, joints = len(self.envs), first.robot.n_joints
+        self.action_range = first.action_range
+        self.rate_limits = first.rate_limits
+        self.torque_limits = first.torque_limits
+        self._link_masses = first.physics.link_masses()
+        self._weight_sum = self._link_masses.sum()
+        self._shaping = first._shaping
+        self._ground, self._geom_link = first.physics._ground, first.physics._geom_link
+        self._links = first.robot.links.count
+        self.points = np.zeros((n, self._links, 3))
+        # The task state of every copy, loaded from it at each reset.
+        self.steps = np.zeros(n, dtype=np.int64)
+        self.p, self.d, self.psi = np.zeros(n), np.zeros(n), np.zeros(n)
+        self.side, self.psi_rate = np.zeros(n), np.zeros(n)
+        self.start = np.zeros((n, 2))
+        self.direction = np.zeros((n, 2))
+        self.axes = np.zeros((n, 3, 3))
+        self.origin = np.zeros((n, 3))
+        self.singular = np.zeros((n, 3))
+        self.previous_action = np.zeros((n, joints))
+        self.previous_desired = np.zeros((n, joints))
+        self.before_previous_desired = np.zeros((n, joints))
+        size = first.observation_space.shape or ()
+        self.last_observation = np.zeros((n, *size), dtype=np.float32)
+        self._loaded = np.zeros(n, dtype=bool)
+
+    def __len__(self) -> int:
+        return len(self.envs)
+
+    def close(self) -> None:
+        self.physics.close()
+        for env in self.envs:
+            env.close()
+
+    # --- reset: the copy's own ---------------------------------------------------------------
+
+    def reset(
+        self, index: int, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[npt.NDArray[np.float32], dict[str, Any]]:
+        """Reset copy ``index`` by its own ``reset`` and load its state into the batch."""
+        env = self.envs[index]
+        observation, info = env.reset(seed=seed, options=options)
+        self._load(index)
+        return observation, info
+
+    def _load(self, i: int) -> None:
+        env = self.envs[i]
+        frame = env._frame
+        assert frame is not None
+        self.steps[i] = env._steps
+        self.p[i], self.d[i], self.psi[i] = env._p, env._d, env._psi
+        self.side[i], self.psi_rate[i] = env._side, env._psi_rate
+        self.start[i] = env._start_x, env._start_y
+        self.direction[i] = env._dir_x, env._dir_y
+        self.axes[i], self.origin[i] = frame.axes, frame.origin
+        self.singular[i] = frame.singular_values
+        self.previous_action[i] = env._previous_action
+        self.previous_desired[i] = env._previous_desired
+        self.before_previous_desired[i] = env._before_previous_desired
+        self.last_observation[i] = env._last_observation
+        self._loaded[i] = True
+
+    def sync(self, index: int) -> None:
+        """Write the batch's task state of copy ``index`` back into the copy."""
+        env, i = self.envs[index], index
+        env._steps = int(self.steps[i])
+        env._p, env._d, env._psi = float(self.p[i]), float(self.d[i]), float(self.psi[i])
+        env._side, env._psi_rate = float(self.side[i]), float(self.psi_rate[i])
+        env._frame = ChassisFrame(
+            origin=self.origin[i].copy(),
+            axes=self.axes[i].copy(),
+            singular_values=self.singular[i].copy(),
+        )
+        env._previous_action = self.previous_action[i].copy()
+        env._previous_desired = self.previous_desired[i].copy()
+        env._before_previous_desired = self.before_previous_desired[i].copy()
+        env.last_desired = self.previous_desired[i].copy()
+        env._last_observation = self.last_observation[i].copy()
+
+    # --- one step for all ------------------------------------------------------------------
+
+    def step(
+        self, actions: npt.ArrayLike
+    ) -> tuple[npt.NDArray[np.float32], FloatArray, BoolArray, BoolArray, list[dict[str, Any]]]:
+        if not self._loaded.all():
+            raise RuntimeError("reset every env of the batch before stepping it")
+        c, first = self.config, self.envs[0]
+        a = np.minimum(np.maximum(np.asarray(actions, dtype=np.float64), -1.0), 1.0)
+        desired = self._desired(a)
+        clamps_before = self._clamps()
+        cycles = first.commands_per_step
+        if c.setpoint_hold == "linear":
+            diverged = self.physics.sweep(self.previous_desired, desired, cycles)
+        else:
+            diverged = self.physics.hold(desired, cycles)
+        self.steps += 1
+        alive = np.array([reason is None for reason in diverged])
+        previous_p, previous_psi = self.p.copy(), self.psi.copy()
+        previous_axes = self.axes.copy()
+        self._measure(alive)
+        self.psi_rate = np.where(
+            alive, _wrap_half_turn(self.psi - previous_psi) / c.policy_dt, self.psi_rate
+        )
+        terms: dict[str, FloatArray] = {
+            "progress": c.progress_weight * (previous_p - self.p) / c.policy_dt,
+            "safety": c.c1_safety * np.exp(-(self.d**2) / c.c2_safety_width),
+            "action": -c.c3_action * np.einsum("ij,ij->i", a, a) / a.shape[1],
+            "heading": c.c4_heading * np.exp(-(self.psi**2) / c.c5_heading_width),
+        }
+        if self._shaping:
+            terms.update(
+                self._shaping_terms(
+                    previous_axes, self._clamps() - clamps_before, a, desired, alive
+                )
+            )
+        tracking = np.array([env.physics.tracking_fault for env in self.envs])
+        tracking_fault = tracking & c.terminate_on_tracking_fault
+        if c.tracking_fault_penalty:
+            terms["tracking_fault"] = np.where(tracking_fault, -c.tracking_fault_penalty, 0.0)
+        reward = sum(terms.values(), np.zeros(len(self)))
+        self.previous_action = a
+        self.before_previous_desired = self.previous_desired
+        self.previous_desired = desired
+        reached = self.p <= 0.0
+        left_corridor = self.d > c.corridor
+        terminated = reached | left_corridor | tracking_fault | ~alive
+        truncated = ~terminated & (self.steps >= c.max_steps)
+        reward = np.where(alive, reward, 0.0)
+        if alive.any():
+            rows = np.flatnonzero(alive)
+            self.last_observation[rows] = self._observation(rows)
+        infos = self._infos(terms, reached, left_corridor, tracking_fault, diverged)
+        return self.last_observation.copy(), reward, terminated, truncated, infos
+
+    def _desired(self, a: FloatArray) -> FloatArray:
+        """``LineFollowEnv._desired`` over the batch."""
+        first, c = self.envs[0], self.config
+        if first._base is None:
+            target = a * self.action_range
+            if first._blend is not None:
+                rows = np.minimum(self.steps + 1, len(first._blend) - 1)
+                target = target * first._blend[rows]
+        else:
+            rows = np.minimum(self.steps + 1, len(first._base) - 1)
+            target = first._base[rows] + a * c.residual_range
+        previous, alpha = self.previous_desired, c.filter_alpha
+        shaped = previous + alpha * (target - previous) if alpha < 1.0 else target
+        bound = first._step_bound()
+        if bound is not None:
+            shaped = previous + np.clip(shaped - previous, -bound, bound)
+        return np.asarray(shaped)
+
+    def _clamps(self) -> npt.NDArray[np.int64]:
+        return np.array(
+            [
+                env.physics.guard_counts.envelope + env.physics.guard_counts.rate_limit
+                for env in self.envs
+            ]
+        )
+
+    def _measure(self, alive: BoolArray) -> None:
+        """(p, d, ψ) and the continuous chassis frame of every live copy (the link centres are
+        kept in ``self.points`` for the shaping terms)."""
+        members = self.physics.members
+        rows: slice | npt.NDArray[np.int64]
+        if alive.all():  # the usual case: whole arrays, no fancy indexing
+            rows, live = slice(None), members
+        else:
+            rows = np.flatnonzero(alive)
+            live = [members[i] for i in rows]
+            if not live:
+                return
+        points = np.array([m.data.site_xpos[m._link_sites] for m in live])
+        if not math.isfinite(points.sum()):
+            raise ValueError("points hold NaN or inf")
+        self.points = points
+        origin = self._link_masses @ points / self._weight_sum  # the reference's own floats
+        centred = points - origin[:, None, :]
+        eigenvalues, eigenvectors = np.linalg.eigh(np.swapaxes(centred, 1, 2) @ centred)
+        singular = np.sqrt(np.maximum(eigenvalues[:, ::-1], 0.0))
+        gaps = -np.diff(singular, axis=1) / np.maximum(singular[:, :1], 1e-12)
+        previous = self.axes[rows]
+        # The usual case (``_continued_axes`` with both singular gaps clear): the eigenvectors
+        # signed to agree with the previous frame, axis 2 their cross product.
+        axis0, axis1 = eigenvectors[:, :, 2], eigenvectors[:, :, 1]
+        axis0 = axis0 * np.where((axis0 * previous[:, 0]).sum(axis=1) < 0, -1.0, 1.0)[:, None]
+        axis1 = axis1 * np.where((axis1 * previous[:, 1]).sum(axis=1) < 0, -1.0, 1.0)[:, None]
+        axes = np.stack((axis0, axis1, _cross(axis0, axis1)), axis=1)
+        degenerate = np.flatnonzero((gaps <= DEGENERATE).any(axis=1))
+        for k in degenerate:  # a degenerate shape: the reference's own branches
+            i = k if isinstance(rows, slice) else rows[k]
+            before = ChassisFrame(self.origin[i], previous[k], self.singular[i])
+            frame = virtual_chassis(points[k], self._link_masses, before)
+            axes[k], origin[k], singular[k] = frame.axes, frame.origin, frame.singular_values
+        self.axes[rows], self.origin[rows], self.singular[rows] = axes, origin, singular
+        offset = origin[:, :2] - self.start[rows]
+        direction = self.direction[rows]
+        ux, uy = direction[:, 0], direction[:, 1]
+        side = offset[:, 1] * ux - offset[:, 0] * uy
+        self.side[rows] = side
+        self.p[rows] = self.config.goal_distance - (offset[:, 0] * ux + offset[:, 1] * uy)
+        self.d[rows] = np.abs(side)
+        heading = axes[:, self.config.heading_axis]
+        ax, ay = heading[:, 0], heading[:, 1]
+        self.psi[rows] = _wrap_half_turn(np.arctan2(ux * ay - uy * ax, ux * ax + uy * ay))
+
+    def _observation(self, rows: npt.NDArray[np.int64]) -> npt.NDArray[np.float32]:
+        c, members = self.config, self.physics.members
+        steps = self.steps[rows]
+        if c.observation == "clock":
+            angle = 2 * math.pi * c.clock_hz * steps * c.policy_dt
+            return np.stack((np.sin(angle), np.cos(angle)), axis=1).astype(np.float32)
+        lateral = self.side[rows] if c.signed_lateral else self.d[rows]
+        positions = np.stack([members[i].joint_positions() for i in rows])
+        velocities = np.stack([members[i].joint_velocities() for i in rows])
+        previous = (
+            self.previous_desired[rows] / self.action_range
+            if c.shapes_setpoints
+            else self.previous_action[rows]
+        )
+        parts = [
+            (self.p[rows] / c.goal_distance)[:, None],
+            (lateral / c.corridor)[:, None],
+            positions / self.action_range,
+            (self.psi[rows] / (math.pi / 2))[:, None],
+            (self.psi_rate[rows] / c.psi_rate_scale)[:, None],
+            previous,
+            velocities / self.rate_limits,
+        ]
+        if self.envs[0]._base is not None:
+            angle = 2 * math.pi * BASE_FREQUENCY_HZ * steps * c.policy_dt
+            parts += [np.sin(angle)[:, None], np.cos(angle)[:, None]]
+        obs = np.concatenate(parts, axis=1)
+        clipped: npt.NDArray[np.float32] = np.clip(
+            obs, -c.observation_clip, c.observation_clip
+        ).astype(np.float32)
+        return clipped
+
+    def _shaping_terms(
+        self,
+        previous_axes: FloatArray,
+        clamped: npt.NDArray[np.int64],
+        a: FloatArray,
+        desired: FloatArray,
+        alive: BoolArray,
+    ) -> dict[str, FloatArray]:
+        """``LineFollowEnv._shaping_terms`` over the batch (0 for a diverged copy)."""
+        c, first, members = self.config, self.envs[0], self.physics.members
+        joints = a.shape[1]
+        live = np.flatnonzero(alive)
+        terms: dict[str, FloatArray] = {}
+        if c.c6_contact:
+            touching = np.zeros(len(self))
+            touching[live] = self._links_touching(live)
+            terms["contact"] = -c.c6_contact * np.maximum(0.0, c.min_contacts - touching) * alive
+        if c.c7_height:
+            highest = np.zeros(len(self))
+            highest[live] = self.points[:, :, 2].max(axis=1)
+            excess = np.maximum(0.0, highest - c.height_limit)
+            terms["height"] = -c.c7_height * excess * alive
+        if c.c8_roll:
+            before, after, long_axis = previous_axes[:, 2], self.axes[:, 2], self.axes[:, 0]
+            roll = np.arctan2(
+                (_cross(before, after) * long_axis).sum(axis=1), (before * after).sum(axis=1)
+            )
+            terms["roll"] = -c.c8_roll * np.abs(roll) / c.policy_dt * alive
+        if c.c9_torque:
+            load = np.array([m.data.actuator_force[m._actuator_index] for m in members])
+            load = load / self.torque_limits
+            terms["torque"] = -c.c9_torque * (load * load).sum(axis=1) / joints * alive
+        if c.c10_tracking:
+            worst = np.array([m.last_tracking_error for m in members])
+            terms["tracking"] = -c.c10_tracking * np.maximum(0.0, worst - c.tracking_free) * alive
+        if c.c11_clamp:
+            terms["clamp"] = -c.c11_clamp * (clamped / (first.commands_per_step * joints))
+        if c.c12_action_rate:
+            delta = a - self.previous_action
+            terms["action_rate"] = -c.c12_action_rate * (delta * delta).sum(axis=1) / joints
+        if c.c13_setpoint_acc:
+            scale = self.action_range
+            second = (
+                desired / scale
+                - 2.0 * (self.previous_desired / scale)
+                + self.before_previous_desired / scale
+            )
+            terms["setpoint_acc"] = -c.c13_setpoint_acc * (second * second).sum(axis=1) / joints
+        return terms
+
+    def _links_touching(self, live: npt.NDArray[np.int64]) -> FloatArray:
+        """How many links of each live copy touch the ground: ``links_in_contact`` for the
+        batch in one pass over every copy's contacts."""
+        members = self.physics.members
+        pairs = [members[i].data.contact.geom for i in live]
+        counts = np.array([len(p) for p in pairs])
+        if not counts.sum():
+            return np.zeros(len(live))
+        every = np.concatenate(pairs)
+        owner = np.repeat(np.arange(len(live)), counts)
+        hit = every == self._ground
+        links = self._geom_link[every[:, ::-1][hit]]
+        touching = np.zeros((len(live), self._links + 1), dtype=bool)
+        touching[np.broadcast_to(owner[:, None], hit.shape)[hit], links] = True
+        result: FloatArray = touching[:, :-1].sum(axis=1).astype(np.float64)
+        return result
+
+    def _infos(
+        self,
+        terms: dict[str, FloatArray],
+        reached: BoolArray,
+        left_corridor: BoolArray,
+        tracking_fault: BoolArray,
+        diverged: list[str | None],
+    ) -> list[dict[str, Any]]:
+        clamps = self._clamps()
+        goal = self.config.goal_distance
+        infos = []
+        for i, member in enumerate(self.physics.members):
+            reason = diverged[i]
+            infos.append(
+                {
+                    "p": float(self.p[i]),
+                    "d": float(self.d[i]),
+                    "psi": float(self.psi[i]),
+                    "distance": goal - float(self.p[i]),
+                    "time": member.time,
+                    "guard_clamps": int(clamps[i]),
+                    "reward_terms": {
+                        name: (float(values[i]) if reason is None else 0.0)
+                        for name, values in terms.items()
+                    },
+                    "reached_goal": bool(reached[i]),
+                    "left_corridor": bool(left_corridor[i]),
+                    "tracking_fault": bool(tracking_fault[i]),
+                    "diverged": reason,
+                    "step": int(self.steps[i]),
+                }
+            )
+        return infos
