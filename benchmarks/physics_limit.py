@@ -43,15 +43,9 @@ from train_speed import measure  # a benchmark beside this one
 
 from shared.robot import load_robot
 from studio.learn.train import TrainConfig, config_path
+from studio.sim.batch import available_cores
 from studio.sim.physics import SnakePhysics
 from studio.task.openloop import ramped_open_loop
-
-
-def _cores() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:
-        return os.cpu_count() or 1
 
 
 def _step_robots(
@@ -90,7 +84,7 @@ def physics_limit(
     robot: str, n_envs: int, physics_dt: float, steps_per_env_step: int, seconds: float
 ) -> float:
     """Bare MuJoCo steps per second over all cores (one process each), ``n_envs`` robots in all."""
-    cores = min(_cores(), n_envs)
+    cores = min(available_cores(), n_envs)
     shares = [round((k + 1) * n_envs / cores) - round(k * n_envs / cores) for k in range(cores)]
     context = mp.get_context("forkserver")
     ready, results = context.Barrier(cores), context.Queue()
@@ -123,7 +117,7 @@ def row(args: argparse.Namespace) -> dict:
         args.robot,
         replace(config, env=env, ppo=ppo),
         args.vec_env[0],
-        args.blocks or _cores(),
+        args.blocks or available_cores(),
         args.steps,
         None,
     )
@@ -162,7 +156,7 @@ def main() -> int:
         print(json.dumps(row(args)))
         return 0
     print(
-        f"# {platform.machine()} {_cores()} cores, Python {platform.python_version()}, "
+        f"# {platform.machine()} {available_cores()} cores, Python {platform.python_version()}, "
         f"config {args.config}, {args.steps} timed PPO steps a row"
     )
     print(

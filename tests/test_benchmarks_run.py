@@ -63,6 +63,13 @@ TINY: dict[str, tuple[list[str], str]] = {
     ),
     "steering_turn.py": (["--duration", "8", "--at", "1"], "turns settled"),
     "steering_square.py": (["--duration", "3"], "waypoints within"),
+    "search_speed.py": (
+        [
+            *("--gait", "gaits/seels-serpentoid.json", "--robot", "seels"),
+            *("--budget", "3", "--duration", "1", "--workers", "2"),
+        ],
+        "same best candidate: yes",
+    ),
     "soak.py": (["--minutes", "0.05"], "onboard exit"),
     "train_speed.py": (
         ["--config", "studio/configs/default.toml", "--robot", "seels", "--steps", "256"],

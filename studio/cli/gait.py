@@ -26,6 +26,7 @@ from studio.gaits.distill import FitSummary
 from studio.gaits.pipeline import certification_summary, distil, fit_gait, fit_summary
 from studio.gaits.search import PHASE_STEP, SearchResult, SearchSettings, search
 from studio.gaits.serpentoid_tune import TuneResult, tune_serpentoid
+from studio.sim.batch import available_cores
 from studio.task.rollout import Rollout, file_hash, load_rollout
 
 
@@ -159,6 +160,13 @@ def add_commands(
     )
     search.add_argument("--sigma", type=float, default=0.5, help="CMA-ES initial step (0.5)")
     search.add_argument("--seed", type=int, default=0)
+    search.add_argument(
+        "--workers",
+        type=int,
+        default=available_cores(),
+        help="processes a generation's replays run on (default: one per core); the result "
+        "does not depend on it",
+    )
     search.add_argument("--out", type=Path, required=True, help="gait file to write (.json)")
 
 
@@ -324,6 +332,7 @@ def _search(args: argparse.Namespace) -> None:
         phase_step=PHASE_STEP if args.phases else 0.0,
         frictions=tuple(args.frictions),
         seed=args.seed,
+        workers=args.workers,
     )
     progress = _progress("search", settings.budget)
     _write_found(search(load_gait(args.gait), robot, settings, progress), args.out)

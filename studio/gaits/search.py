@@ -28,9 +28,11 @@ end (:func:`studio.gaits.certify.certify`), so what comes out is a certified gai
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -44,7 +46,7 @@ from studio.extras import require
 from studio.gaits.certify import Certification, certify, periodic_span, replay_checks
 from studio.gaits.distill import fourier_form, ramps, scale_into_limits
 from studio.sim.physics import ModelVariant
-from studio.sim.replay import Replay, replay_gait
+from studio.sim.replay import Replay, replay_pool, replay_population
 
 FloatArray = npt.NDArray[np.float64]
 FAILED = -1e3  # score of a candidate whose replay would not certify
@@ -64,6 +66,9 @@ class SearchSettings:
     seed: int = 0
     phase_step: float = 0.0  # rad of the fundamental per unit of x; 0: phases stay (2J numbers)
     frictions: tuple[float, ...] = ()  # µ of the replays scored (worst counts); (): the model's
+    # Processes a generation's replays run on (studio.sim.replay.replay_population); the result
+    # is the same for any number.
+    workers: int = 1
 
     def __post_init__(self) -> None:
         if self.budget < 1 or self.duration <= 0 or self.sigma <= 0:
@@ -72,6 +77,8 @@ class SearchSettings:
             raise ConfigError("offset_step and scale_step must be positive, lateral_weight ≥ 0")
         if self.phase_step < 0:
             raise ConfigError(f"phase_step must be ≥ 0, got {self.phase_step}")
+        if self.workers < 1:
+            raise ConfigError(f"workers must be at least 1, got {self.workers}")
         if not all(math.isfinite(mu) and mu > 0 for mu in self.frictions):
             raise ConfigError(f"frictions must be positive, got {self.frictions}")
 
@@ -148,18 +155,34 @@ def _score(replay: Replay, robot: RobotDescription, settings: SearchSettings) ->
     )
 
 
+def _variants(settings: SearchSettings) -> list[ModelVariant | None]:
+    """The models a candidate is scored on: one per friction asked for, or the robot's own."""
+    return [ModelVariant(f"µ {mu}", friction=mu) for mu in settings.frictions] or [None]
+
+
 def evaluate_gait(gait: GaitFile, robot: RobotDescription, settings: SearchSettings) -> Evaluation:
     """Replay ``gait`` for ``settings.duration`` s and score it (see the module text): on the
     robot's model, or on each of ``settings.frictions``, keeping the worst."""
-    variants: list[ModelVariant | None] = [
-        ModelVariant(f"µ {mu}", friction=mu) for mu in settings.frictions
+    return evaluate_gaits([gait], robot, settings)[0]
+
+
+def evaluate_gaits(
+    gaits: list[GaitFile],
+    robot: RobotDescription,
+    settings: SearchSettings,
+    pool: ProcessPoolExecutor | None = None,
+) -> list[Evaluation]:
+    """:func:`evaluate_gait` of every gait, their replays on ``pool`` (or on
+    ``settings.workers`` processes)."""
+    variants = _variants(settings)
+    jobs = [(gait, settings.duration, v) for gait in gaits for v in variants]
+    replays = replay_population(jobs, robot, settings.workers, pool)
+    scores = [_score(replay, robot, settings) for replay in replays]
+    per_gait = len(variants)
+    return [
+        min(scores[i * per_gait : (i + 1) * per_gait], key=lambda r: r.score)
+        for i in range(len(gaits))
     ]
-    variants = variants or [None]
-    results = [
-        _score(replay_gait(gait, robot, duration=settings.duration, variant=v), robot, settings)
-        for v in variants
-    ]
-    return min(results, key=lambda r: r.score)
 
 
 def search(
@@ -199,19 +222,22 @@ def search(
     best_x, best = np.zeros(size), start
     evaluations = 1
     history = [(evaluations, start.score)]
-    while not strategy.stop() and evaluations < settings.budget:
-        points = strategy.ask()
-        points = points[: settings.budget - evaluations]
-        results = [evaluate_gait(make(np.asarray(x)), robot, settings) for x in points]
-        evaluations += len(points)
-        for x, result in zip(points, results, strict=True):
-            if result.score > best.score:
-                best_x, best = np.asarray(x, dtype=np.float64), result
-        if len(points) == strategy.popsize:
-            strategy.tell(points, [-r.score for r in results])
-        history.append((evaluations, best.score))
-        if progress is not None:
-            progress(evaluations, best.score)
+    with contextlib.ExitStack() as stack:
+        pool = stack.enter_context(replay_pool(settings.workers)) if settings.workers > 1 else None
+        while not strategy.stop() and evaluations < settings.budget:
+            points = strategy.ask()
+            points = points[: settings.budget - evaluations]
+            candidates = [make(np.asarray(x)) for x in points]
+            results = evaluate_gaits(candidates, robot, settings, pool)
+            evaluations += len(points)
+            for x, result in zip(points, results, strict=True):
+                if result.score > best.score:
+                    best_x, best = np.asarray(x, dtype=np.float64), result
+            if len(points) == strategy.popsize:
+                strategy.tell(points, [-r.score for r in results])
+            history.append((evaluations, best.score))
+            if progress is not None:
+                progress(evaluations, best.score)
     chosen = make(best_x)
     if isinstance(chosen.duration, float) and chosen.duration != settings.duration:
         # Scored on settings.duration s: the gait runs those, and its certificate covers them

@@ -33,8 +33,8 @@ FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 
 
-def default_threads() -> int:
-    """One thread per core this process may run on."""
+def available_cores() -> int:
+    """The cores this process may run on (its CPU affinity): one thread or worker each."""
     try:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # not on Linux
@@ -69,7 +69,7 @@ class PhysicsBatch:
                     "physics step"
                 )
         self.members = list(members)
-        threads = default_threads() if threads is None else threads
+        threads = available_cores() if threads is None else threads
         if threads < 1:
             raise ConfigError(f"threads must be at least 1, got {threads}")
         self.threads = min(threads, len(self.members))

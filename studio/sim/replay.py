@@ -14,8 +14,10 @@ ground truth), so both sides are measured by one function.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
+from multiprocessing import get_context
 
 import numpy as np
 import numpy.typing as npt
@@ -31,6 +33,7 @@ from shared.kinematics import quaternion_matrix
 from shared.robot import RobotDescription
 from shared.steering import TaperShape
 from studio.sim.physics import DivergenceError, ModelVariant, SnakePhysics
+from studio.sim.planned import run_planned
 
 FloatArray = npt.NDArray[np.float64]
 DEFAULT_DURATION = 30.0  # s of gait replayed when the file says "periodic"
@@ -230,6 +233,7 @@ def replay_gait(
     variant: ModelVariant | None = None,
     observer: Callable[[SnakePhysics], None] | None = None,
     steering: SteeringRun | None = None,
+    planned: bool = True,
 ) -> Replay:
     """Ramp-in, ``duration`` s of gait (default: the file's, or 30 s when periodic), ramp-out.
 
@@ -239,10 +243,16 @@ def replay_gait(
     ``steering`` steers the gait by its steering block (:class:`SteeringRun`; the robot needs
     an IMU), from the physics as it stands at each cycle, as the executor reads its sensors;
     u is in the replay's ``steering`` column.  Raises ValueError when it cannot steer.
+
+    An open-loop replay (no steering, no observer) is planned in advance
+    (``studio.sim.planned``); ``planned=False`` runs it cycle by cycle instead, with the same
+    result to the bit.
     """
     if duration is None:
         duration = gait.duration if isinstance(gait.duration, float) else DEFAULT_DURATION
     physics = SnakePhysics(robot, variant=variant)
+    if planned and steering is None and observer is None:
+        return _planned_replay(physics, gait, robot, duration)
     c = coefficients(gait)
     windows = RampWindows.for_kinds([j.kind for j in robot.joints])
     dt = physics.command_dt
@@ -312,3 +322,57 @@ def replay_gait(
         steering=np.array(rows["u"], dtype=np.float64) if steering is not None else None,
         heading_error=np.array(rows["error"], dtype=np.float64) if steering is not None else None,
     )
+
+
+def _planned_replay(
+    physics: SnakePhysics, gait: GaitFile, robot: RobotDescription, duration: float
+) -> Replay:
+    run = run_planned(physics, gait, robot, duration)
+    masses = physics.link_masses()
+    return Replay(
+        time=run.time,
+        phase=np.concatenate([["ARMED"], run.phase]).astype(np.str_),
+        setpoint=np.concatenate([run.position[:1], run.setpoint]),
+        position=run.position,
+        torque=run.torque,
+        # link_centre of every row, in one product: the same floats as row by row
+        chassis_origin=(masses / masses.sum()) @ run.links,
+        guard_clamps=run.guard_clamps,
+        diverged=run.diverged,
+    )
+
+
+# A replay job of a population: (gait, duration or None for the file's, model variant or None).
+ReplayJob = tuple[GaitFile, float | None, ModelVariant | None]
+
+
+def _replay_job(robot: RobotDescription, job: ReplayJob) -> Replay:
+    gait, duration, variant = job
+    return replay_gait(gait, robot, duration=duration, variant=variant)
+
+
+def replay_population(
+    jobs: Sequence[ReplayJob],
+    robot: RobotDescription,
+    workers: int = 1,
+    pool: ProcessPoolExecutor | None = None,
+) -> list[Replay]:
+    """The open-loop replay of every job, in order: in this process (``workers`` 1), on
+    ``pool`` when given (a search keeps one for all its generations: a process start costs
+    about a replay), or on a pool of ``workers`` processes made for the call.  The jobs go out
+    in a few chunks per worker."""
+    if workers < 1:
+        raise ValueError(f"workers must be at least 1, got {workers}")
+    if pool is None and (workers == 1 or len(jobs) < 2):
+        return [_replay_job(robot, job) for job in jobs]
+    chunk = max(1, math.ceil(len(jobs) / (2 * workers)))
+    if pool is not None:
+        return list(pool.map(_replay_job, [robot] * len(jobs), jobs, chunksize=chunk))
+    with replay_pool(min(workers, len(jobs))) as made:
+        return list(made.map(_replay_job, [robot] * len(jobs), jobs, chunksize=chunk))
+
+
+def replay_pool(workers: int) -> ProcessPoolExecutor:
+    """Worker processes for :func:`replay_population` (forkserver: no state of this process is
+    copied into them)."""
+    return ProcessPoolExecutor(workers, mp_context=get_context("forkserver"))

@@ -142,6 +142,6 @@ def test_config_from_toml(tmp_path: Path) -> None:
 def test_mode_settings_are_checked_against_their_declared_choices() -> None:
     with pytest.raises(ValueError, match=r"setpoint_hold is 'zero' or 'linear', got 'cubic'"):
         LineFollowConfig(setpoint_hold="cubic")  # type: ignore[arg-type]
-    with pytest.raises(ValueError, match=r"vec_env is 'blocks', 'subproc' or 'dummy'"):
+    with pytest.raises(ValueError, match=r"vec_env is 'batch', 'blocks', 'subproc' or 'dummy'"):
         TrainSettings(vec_env="threads")  # type: ignore[arg-type]
     assert LineFollowConfig(setpoint_hold="linear").setpoint_hold == "linear"

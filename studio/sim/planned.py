@@ -1,0 +1,148 @@
+"""Open-loop replays planned in advance: every set-point of the run computed in one numpy pass,
+then the physics alone.
+
+An open-loop gait's set-points do not depend on the robot's state after arming: the schedule
+(``onboard.schedule``) is a function of time, the ramp-in starts from the pose at arming, and the
+guards (envelope, then the rate limit from the cycle before) depend only on the set-points.  So
+:func:`replay_planned` computes the whole run's phases, targets and guarded set-points first,
+each by the same floating-point operations the executor's per-cycle path does, and then drives
+the physics cycle by cycle with nothing else in the loop.  :func:`studio.sim.replay.replay_gait`
+takes this path for every open-loop replay (no steering, no observer); its per-cycle path gives
+the same replay to the bit (``tests/studio/sim/test_planned.py``), at several times the cost.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import mujoco
+import numpy as np
+import numpy.typing as npt
+
+from onboard.guards import setpoint_guards_track
+from onboard.schedule import DONE, RAMP_IN, RAMP_OUT, PhaseStepper, RampWindows, smoothstep
+from shared.gaiteval import GaitCoefficients, coefficients
+from shared.gaitfile import GaitFile
+from shared.robot import RobotDescription
+from studio.sim.physics import DivergenceError, SnakePhysics
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A run's schedule, one row per command cycle (the cycle at instant ``t``)."""
+
+    t: FloatArray  # (T,) s since the ramp-in began
+    phase: npt.NDArray[np.str_]  # (T,) RAMP_IN, RUNNING or RAMP_OUT
+    target: FloatArray  # (T, J) rad: the command law's set-points, before the guards
+
+
+def plan(
+    gait: GaitFile, robot: RobotDescription, duration: float, start: FloatArray, dt: float
+) -> Plan:
+    """Every cycle's target of ``gait`` from the pose ``start``: the executor's sequencing
+    (``PhaseStepper``) and command law (``schedule_target``) at each cycle's instant k·dt."""
+    schedule = PhaseStepper(gait.ramp_in, duration, gait.ramp_out)
+    times, phases, ramp_times = [], [], []
+    k = 0
+    while True:
+        t = k * dt
+        k += 1
+        schedule.step(t)
+        if schedule.phase == DONE:
+            break
+        times.append(t)
+        phases.append(schedule.phase)
+        ramp_times.append(schedule.t_ramp(t))
+    t_all = np.array(times, dtype=np.float64)
+    phase = np.array(phases, dtype=np.str_)
+    phi = _positions(coefficients(gait), t_all)
+    target = phi.copy()  # RUNNING: the gait itself
+    windows = RampWindows.for_kinds([j.kind for j in robot.joints])
+    t_ramp: Any = np.array(ramp_times, dtype=np.float64)[:, None]  # smoothstep broadcasts it
+    rows = phase == RAMP_IN
+    if rows.any():  # ramp_in_target, every row in one pass
+        s, _ = smoothstep(t_ramp[rows], gait.ramp_in, windows.in_begin, windows.in_end)
+        target[rows] = (1 - s) * start + s * phi[rows]
+    rows = phase == RAMP_OUT
+    if rows.any():  # ramp_out_target
+        s, _ = smoothstep(t_ramp[rows], gait.ramp_out, windows.out_begin, windows.out_end)
+        target[rows] = (1 - s) * phi[rows]
+    return Plan(t_all, phase, target)
+
+
+def _positions(c: GaitCoefficients, t: FloatArray) -> FloatArray:
+    """φ at every instant of ``t``, (time, joint): ``gaiteval``'s per-instant sum (the executor's
+    and ``replay_gait``'s floats), for all instants at once."""
+    theta = c.angular_frequency * t[:, None, None] + c.phase
+    positions: FloatArray = c.offset + (c.amplitude * np.sin(theta)).sum(axis=2)
+    return positions
+
+
+@dataclass(frozen=True)
+class PlannedRun:
+    """What :func:`run_planned` did, one row per command cycle commanded (row 0: at arming)."""
+
+    time: FloatArray  # (T + 1,) s
+    phase: npt.NDArray[np.str_]  # (T,) the cycles' phases
+    setpoint: FloatArray  # (T, J) rad, after the guards
+    position: FloatArray  # (T + 1, J) rad, measured
+    torque: FloatArray  # (T + 1, J) N·m (row 0: zeros)
+    links: FloatArray  # (T + 1, link, 3) m: the link centres
+    guard_clamps: int
+    diverged: str | None
+
+
+def run_planned(
+    physics: SnakePhysics, gait: GaitFile, robot: RobotDescription, duration: float
+) -> PlannedRun:
+    """Run ``gait`` open loop on ``physics`` (at rest, as built) for ``duration`` s of gait
+    between its ramps: the schedule and guards first (:func:`plan`), then the physics.  Stops
+    at the first cycle whose physics diverged, as the per-cycle path does."""
+    m, d = physics.model, physics.data
+    dt, n = physics.command_dt, physics.substeps_per_command
+    start = physics.joint_positions()
+    schedule = plan(gait, robot, duration, start, dt)
+    guards = (physics.envelope, physics.max_rate, dt)
+    setpoints, enveloped, limited = setpoint_guards_track(
+        physics.setpoint, schedule.target, *guards
+    )
+    cycles = len(setpoints)
+    joints, actuators = physics._qpos_index, physics._actuator_index
+    sites = physics._link_sites
+    time = np.empty(cycles + 1)
+    q = np.empty((cycles + 1, robot.n_joints))
+    tau = np.zeros((cycles + 1, robot.n_joints))
+    links = np.empty((cycles + 1, robot.links.count, 3))
+    time[0], q[0], links[0] = 0.0, start, d.site_xpos[sites]
+    ctrl, qpos = d.ctrl, d.qpos
+    diverged, done = None, cycles
+    for k in range(cycles):
+        ctrl[actuators] = setpoints[k]
+        mujoco.mj_step(m, d, nstep=n)
+        try:
+            physics._check_divergence()
+        except DivergenceError as exc:
+            diverged, done = str(exc), k
+            break
+        time[k + 1] = d.time
+        q[k + 1] = qpos[joints]
+        tau[k + 1] = d.actuator_force[actuators]
+        links[k + 1] = d.site_xpos[sites]
+    if diverged is not None:  # the guards of the cycles commanded, the diverged one included
+        _, enveloped, limited = setpoint_guards_track(
+            np.zeros(robot.n_joints), schedule.target[: done + 1], *guards
+        )
+    rows = done + 1
+    return PlannedRun(
+        time=time[:rows],
+        phase=schedule.phase[:done],
+        setpoint=setpoints[:done],
+        position=q[:rows],
+        torque=tau[:rows],
+        links=links[:rows],
+        guard_clamps=enveloped + limited,
+        diverged=diverged,
+    )

@@ -1,0 +1,61 @@
+"""studio.sim.planned: an open-loop replay planned in advance is the per-cycle one, to the bit."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from shared.gaitfile import load_gait
+from shared.robot import load_robot
+from studio.sim.physics import ModelVariant
+from studio.sim.replay import Replay, replay_gait, replay_population
+
+ROOT = Path(__file__).resolve().parents[3]
+
+
+def _same(got: Replay, want: Replay) -> None:
+    for name in ("time", "setpoint", "position", "torque", "chassis_origin"):
+        np.testing.assert_array_equal(getattr(got, name), getattr(want, name), err_msg=name)
+    assert list(got.phase) == list(want.phase)
+    assert (got.guard_clamps, got.diverged) == (want.guard_clamps, want.diverged)
+    assert got.metrics() == want.metrics()
+
+
+@pytest.mark.parametrize(
+    ("path", "robot", "variant"),
+    [
+        ("gaits/seels-serpentoid.json", "seels", None),
+        ("gaits/eels-fourier-k4h.json", "eels", ModelVariant("µ 0.8", friction=0.8)),
+        # A variant with other masses, and a gait whose guards clamp (guard_clamps > 0 below).
+        ("studio/zoo/gaits/eels-smooth-k4h-cma.json", "eels", ModelVariant("m", mass_scale=1.1)),
+    ],
+)
+def test_a_planned_replay_is_replay_gait_to_the_bit(
+    path: str, robot: str, variant: ModelVariant | None
+) -> None:
+    gait, description = load_gait(ROOT / path), load_robot(robot)
+    want = replay_gait(gait, description, duration=3.0, variant=variant, planned=False)
+    _same(replay_gait(gait, description, duration=3.0, variant=variant), want)
+    assert want.phase.tolist().count("RAMP_OUT") > 0  # the whole schedule was compared
+
+
+def test_a_gait_driven_past_its_guards_counts_the_same_clamps() -> None:
+    description = load_robot("seels")
+    gait = load_gait(ROOT / "gaits/seels-serpentoid.json")
+    fast = gait.model_copy(update={"ramp_in": 0.05, "ramp_out": 0.05})  # ramps too short
+    want = replay_gait(fast, description, duration=1.0, planned=False)
+    assert want.guard_clamps > 0
+    _same(replay_gait(fast, description, duration=1.0), want)
+
+
+def test_a_population_keeps_its_order_on_worker_processes() -> None:
+    description = load_robot("seels")
+    gait = load_gait(ROOT / "gaits/seels-serpentoid.json")
+    jobs = [(gait, 1.0, ModelVariant(f"µ {mu}", friction=mu)) for mu in (0.6, 1.0, 1.4)]
+    alone = [replay_gait(g, description, duration=d, variant=v) for g, d, v in jobs]
+    for got, want in zip(replay_population(jobs, description, workers=2), alone, strict=True):
+        _same(got, want)
+    with pytest.raises(ValueError, match="workers"):
+        replay_population(jobs, description, workers=0)
