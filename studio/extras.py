@@ -11,7 +11,8 @@ in (``tests/studio/test_extras.py`` holds the code to it):
   one the studio fails with the install command instead of a bare ModuleNotFoundError.
 * :data:`OPTIONAL` is needed by only some commands: scipy (fit, distill, annealed chain
   fitting), cma (search, tune), stable_baselines3 with torch, cloudpickle and tqdm (train, load
-  a policy), rerun (view), matplotlib (figures).  It is imported only through :func:`require`,
+  a policy), rerun (view), matplotlib (figures); ray, of its own extra ``cluster`` (sweep, and
+  search or report with ``--address``).  It is imported only through :func:`require`,
   in the function that uses it, so other commands never load it and the one that does fails
   with :class:`StudioDependencyError` and the install command.  A module that needs one as it
   is imported (a base class, or a module that is all about it, as ``studio.view.recording`` is
@@ -46,8 +47,11 @@ OPTIONAL = (
     "tqdm",
     "rerun",
     "matplotlib",
+    "ray",
 )
 _INSTALL = "pip install 'snakegait[studio]' (torch first: pip install torch==2.13.0)"
+# The packages of another extra than ``studio``, by top-level module.
+_OTHER_EXTRA = {"ray": "pip install 'snakegait[cluster]' (Ray, for sweeps and --address)"}
 
 
 class StudioDependencyError(SnakegaitError, ImportError):
@@ -64,9 +68,10 @@ def require(module: str) -> ModuleType:
     try:
         return importlib.import_module(module)
     except ImportError as exc:
+        other = _OTHER_EXTRA.get(module.split(".", maxsplit=1)[0])
+        how = f"install it: {other}" if other else f"install the studio extra: {_INSTALL}"
         raise StudioDependencyError(
-            f"{module} is needed here but not installed; install the studio extra: {_INSTALL}",
-            name=exc.name or module,
+            f"{module} is needed here but not installed; {how}", name=exc.name or module
         ) from exc
 
 

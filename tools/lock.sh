@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Refresh the committed lock files from pyproject.toml, on purpose (`make lock`):
-#   requirements/workstation.txt  snakegait[studio,dev]: the studio, its checkers, torch's CPU build
+#   requirements/workstation.txt  snakegait[studio,cluster,dev]: the studio, Ray, the checkers,
+#                                 torch's CPU build
 #   requirements/robot.txt        snakegait: the robot install (no simulator, no learning library)
 # Both carry sha256 hashes of every file (pip installs them with --require-hashes), and the build
 # requirements (setuptools, wheel) too, so that `pip install --no-build-isolation` builds the
@@ -22,7 +23,8 @@ common=(--quiet --generate-hashes --allow-unsafe --strip-extras --all-build-deps
         --no-emit-index-url --no-emit-find-links --no-emit-trusted-host)
 echo "lock: resolving the robot install (.)"
 "$LOCK_TOOL" "${common[@]}" -o requirements/robot.txt pyproject.toml
-echo "lock: resolving the workstation install (.[studio,dev]); a minute or two"
-"$LOCK_TOOL" "${common[@]}" --extra studio --extra dev -o requirements/workstation.txt pyproject.toml
+echo "lock: resolving the workstation install (.[studio,cluster,dev]); a minute or two"
+"$LOCK_TOOL" "${common[@]}" --extra studio --extra cluster --extra dev \
+    -o requirements/workstation.txt pyproject.toml
 .venv/bin/python tools/lockcheck.py --write-stamp
 echo "lock: requirements/robot.txt and requirements/workstation.txt written; run tools/setup.sh"

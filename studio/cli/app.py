@@ -96,8 +96,9 @@ def build_parser() -> argparse.ArgumentParser:
             "--config file; DIR gets the resolved config, "
             "checkpoints, the learning curve (CSV + PNG) and the best sidewinding policy. "
             "Fine-tuning stages start from a saved policy ([train] init_policy, e.g. "
-            "--config straight); [train] vec_env = 'blocks' steps the envs on "
-            "every core with the same numbers as one process."
+            "--config straight); [train] vec_env = 'batch' (the default) steps a block of "
+            "envs per core as one numpy batch, with the same numbers as one process. Many "
+            "seeds at once: see `sweep`."
         ),
     )
     train.add_argument(
@@ -161,6 +162,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--quick", action="store_true", help="a reduced configuration (about a minute): a smoke run"
     )
     report.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    report.add_argument(
+        "--address",
+        help="run the jobs on Ray instead: 'local' or a cluster's head (HOST:6379); needs "
+        "pip install 'snakegait[cluster]' (docs/cluster.md)",
+    )
 
     from studio.cli.gait import add_commands
 
@@ -168,6 +174,9 @@ def build_parser() -> argparse.ArgumentParser:
     from studio.cli.steer import add_steer_command
 
     add_steer_command(commands)
+    from studio.cli.sweep import add_sweep_command
+
+    add_sweep_command(commands, robots)
     add_demo_command(commands, robots)
     return parser
 
@@ -228,7 +237,13 @@ def _report(args: argparse.Namespace) -> int:
 
     if (args.out / "REPORT.md").exists():
         raise FileExistsError(f"{args.out / 'REPORT.md'} exists; give a new --out or remove it")
-    return main_report(args.out, args.quick, args.workers)
+    return main_report(args.out, args.quick, args.workers, args.address)
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from studio.cli.sweep import main_sweep
+
+    return main_sweep(args)
 
 
 def _steer(args: argparse.Namespace) -> int:
@@ -268,6 +283,7 @@ HANDLERS = {
     "search": _gait,
     "tune": _gait,
     "steer": _steer,
+    "sweep": _sweep,
     "demo": _demo,
     "view": _view,
     "report": _report,

@@ -167,6 +167,11 @@ def add_commands(
         help="processes a generation's replays run on (default: one per core); the result "
         "does not depend on it",
     )
+    search.add_argument(
+        "--address",
+        help="run the replays on Ray instead: 'local' (a Ray started here) or a cluster's head "
+        "(HOST:6379); needs the cluster extra, pip install 'snakegait[cluster]'",
+    )
     search.add_argument("--out", type=Path, required=True, help="gait file to write (.json)")
 
 
@@ -333,6 +338,7 @@ def _search(args: argparse.Namespace) -> None:
         frictions=tuple(args.frictions),
         seed=args.seed,
         workers=args.workers,
+        address=args.address,
     )
     progress = _progress("search", settings.budget)
     _write_found(search(load_gait(args.gait), robot, settings, progress), args.out)

@@ -32,7 +32,7 @@ import contextlib
 import math
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Executor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -45,8 +45,9 @@ from studio.errors import ConfigError, FitError
 from studio.extras import require
 from studio.gaits.certify import Certification, certify, periodic_span, replay_checks
 from studio.gaits.distill import fourier_form, ramps, scale_into_limits
+from studio.sim.cluster import work_pool
 from studio.sim.physics import ModelVariant
-from studio.sim.replay import Replay, replay_pool, replay_population
+from studio.sim.replay import Replay, replay_population
 
 FloatArray = npt.NDArray[np.float64]
 FAILED = -1e3  # score of a candidate whose replay would not certify
@@ -66,9 +67,11 @@ class SearchSettings:
     seed: int = 0
     phase_step: float = 0.0  # rad of the fundamental per unit of x; 0: phases stay (2J numbers)
     frictions: tuple[float, ...] = ()  # µ of the replays scored (worst counts); (): the model's
-    # Processes a generation's replays run on (studio.sim.replay.replay_population); the result
-    # is the same for any number.
+    # Processes a generation's replays run on (studio.sim.replay.replay_population), or a Ray
+    # address to run them there (studio.sim.cluster: "local" or a cluster's head); the result is
+    # the same wherever they run.
     workers: int = 1
+    address: str | None = None
 
     def __post_init__(self) -> None:
         if self.budget < 1 or self.duration <= 0 or self.sigma <= 0:
@@ -170,7 +173,7 @@ def evaluate_gaits(
     gaits: list[GaitFile],
     robot: RobotDescription,
     settings: SearchSettings,
-    pool: ProcessPoolExecutor | None = None,
+    pool: Executor | None = None,
 ) -> list[Evaluation]:
     """:func:`evaluate_gait` of every gait, their replays on ``pool`` (or on
     ``settings.workers`` processes)."""
@@ -223,7 +226,10 @@ def search(
     evaluations = 1
     history = [(evaluations, start.score)]
     with contextlib.ExitStack() as stack:
-        pool = stack.enter_context(replay_pool(settings.workers)) if settings.workers > 1 else None
+        parallel = settings.workers > 1 or settings.address is not None
+        pool = (
+            stack.enter_context(work_pool(settings.workers, settings.address)) if parallel else None
+        )
         while not strategy.stop() and evaluations < settings.budget:
             points = strategy.ask()
             points = points[: settings.budget - evaluations]

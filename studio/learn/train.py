@@ -81,7 +81,7 @@ class TrainSettings:
     # and the others in worker processes, each copy stepped on its own: studio.learn.vecenv),
     # "subproc" (one process per copy) or "dummy" (one after the other in this process).  All
     # give the same numbers; they differ in speed (benchmarks/physics_limit.py).
-    vec_env: Literal["batch", "blocks", "subproc", "dummy"] = "blocks"
+    vec_env: Literal["batch", "blocks", "subproc", "dummy"] = "batch"
     vec_blocks: int = 2
     torch_threads: int = 1
     eval_every: int = 50_000  # timesteps
@@ -257,9 +257,11 @@ def train(
     seed: int = 0,
     resume: bool = False,
     progress: bool = True,
+    on_evaluation: Callable[[dict[str, Any]], None] | None = None,
 ) -> dict[str, Any]:
-    """Train (or resume) a policy; returns a summary.  Raises FileExistsError on a non-empty
-    ``out`` unless resuming."""
+    """Train (or resume) a policy; returns a summary.  ``on_evaluation`` gets every
+    evaluation's learning-curve row, with ``kept``: whether it became the best policy.  Raises
+    FileExistsError on a non-empty ``out`` unless resuming."""
     sb3 = require("stable_baselines3")
     torch = require("torch")
     load_robot(robot)  # fail early on a bad robot name
@@ -283,7 +285,7 @@ def train(
         init = config.train.init_policy_path()
         if init is not None:
             _load_parameters(model, init)
-    callback = _Progress(out, robot, config, progress)
+    callback = _Progress(out, robot, config, progress, on_evaluation)
     remaining = max(config.train.total_timesteps - model.num_timesteps, 0)
     try:
         model.learn(remaining, callback=callback, reset_num_timesteps=not resume)
@@ -391,9 +393,17 @@ def _warm_start(model: Any, robot: str, config: TrainConfig, seed: int, out: Pat
 class _Progress(BaseCallback):
     """Evaluation, best-policy keeping, checkpoints, CSV + PNG and the progress bar."""
 
-    def __init__(self, out: Path, robot: str, config: TrainConfig, progress: bool) -> None:
+    def __init__(
+        self,
+        out: Path,
+        robot: str,
+        config: TrainConfig,
+        progress: bool,
+        on_evaluation: Callable[[dict[str, Any]], None] | None = None,
+    ) -> None:
         super().__init__()
         self.out, self.robot, self.config = out, robot, config
+        self.on_evaluation = on_evaluation
         self.csv_path = out / "learning_curve.csv"
         self.best_speed = -math.inf
         self.best_divergence = math.inf
@@ -516,6 +526,8 @@ class _Progress(BaseCallback):
                 best=f"{self.best_speed:.2f}" if self.best_speed > -math.inf else "-",
             )
         plot_learning_curve(self.csv_path, self.out / "learning_curve.png")
+        if self.on_evaluation is not None:
+            self.on_evaluation(dict(row, kept=better))
 
     def _better(self, report: SidewindingReport) -> bool:
         """Whether a passing evaluation beats the kept one (see the module's docstring)."""

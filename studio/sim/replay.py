@@ -15,9 +15,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Executor
 from dataclasses import dataclass
-from multiprocessing import get_context
 
 import numpy as np
 import numpy.typing as npt
@@ -32,6 +31,7 @@ from shared.gaitfile import GaitFile, ReplayMetrics, Steering
 from shared.kinematics import quaternion_matrix
 from shared.robot import RobotDescription
 from shared.steering import TaperShape
+from studio.sim.cluster import work_pool
 from studio.sim.physics import DivergenceError, ModelVariant, SnakePhysics
 from studio.sim.planned import run_planned
 
@@ -355,11 +355,12 @@ def replay_population(
     jobs: Sequence[ReplayJob],
     robot: RobotDescription,
     workers: int = 1,
-    pool: ProcessPoolExecutor | None = None,
+    pool: Executor | None = None,
 ) -> list[Replay]:
     """The open-loop replay of every job, in order: in this process (``workers`` 1), on
-    ``pool`` when given (a search keeps one for all its generations: a process start costs
-    about a replay), or on a pool of ``workers`` processes made for the call.  The jobs go out
+    ``pool`` when given (``studio.sim.cluster.work_pool``: processes here or Ray; a search keeps
+    one for all its generations, as a process start costs about a replay), or on a pool of
+    ``workers`` processes made for the call.  The jobs go out
     in a few chunks per worker."""
     if workers < 1:
         raise ValueError(f"workers must be at least 1, got {workers}")
@@ -368,11 +369,5 @@ def replay_population(
     chunk = max(1, math.ceil(len(jobs) / (2 * workers)))
     if pool is not None:
         return list(pool.map(_replay_job, [robot] * len(jobs), jobs, chunksize=chunk))
-    with replay_pool(min(workers, len(jobs))) as made:
+    with work_pool(min(workers, len(jobs))) as made:
         return list(made.map(_replay_job, [robot] * len(jobs), jobs, chunksize=chunk))
-
-
-def replay_pool(workers: int) -> ProcessPoolExecutor:
-    """Worker processes for :func:`replay_population` (forkserver: no state of this process is
-    copied into them)."""
-    return ProcessPoolExecutor(workers, mp_context=get_context("forkserver"))

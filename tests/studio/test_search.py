@@ -136,3 +136,16 @@ def test_a_phase_moved_past_a_turn_is_written_within_one() -> None:
     phase = form.joints[0].components[0].phase
     assert 0.0 <= phase < 2 * np.pi
     assert phase == pytest.approx(6.911347152278166 - 2 * np.pi)
+
+
+@pytest.mark.slow
+def test_a_search_gives_the_same_result_wherever_its_replays_run(repo: Path) -> None:
+    """In this process, on two worker processes, and on a local Ray: the same gait, scored the
+    same, generation by generation."""
+    start = _detuned(repo)
+    settings = SearchSettings(budget=9, duration=1.0, popsize=4, sigma=1.0)
+    here = search(start, ROBOT, settings)
+    for where in (replace(settings, workers=2), replace(settings, address="local")):
+        there = search(start, ROBOT, where)
+        assert there.best == here.best and there.history == here.history
+        assert there.gait.form == here.gait.form
