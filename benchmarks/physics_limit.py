@@ -14,7 +14,8 @@
 3. **The ratios**: collection's env steps/s over the limit, and end to end (updates included).
 
 Every row runs in its own process (no row warms the next), the limit measured right before its
-PPO run.  This VM's speed drifts, so compare the ratios, which share one run.
+PPO run.  This VM's speed drifts (2× within minutes), so compare the ratios, each of which
+shares one row's machine, and with ``--repeats`` alternate the vec envs row by row.
 
     .venv/bin/python benchmarks/physics_limit.py [--robot eels seels] [--physics-dt 0.005 0.002]
         [--config smooth-robust] [--vec-env batch] [--steps 20480] [--seconds 3]
@@ -149,6 +150,13 @@ def main() -> int:
     parser.add_argument("--n-envs", type=int, default=0, help="copies; 0: the config's")
     parser.add_argument("--steps", type=int, default=20480, help="timed PPO env steps a row")
     parser.add_argument("--seconds", type=float, default=3.0, help="bare physics, s a row")
+    parser.add_argument(
+        "--repeats",
+        type=int,
+        default=1,
+        help="rounds: each runs every vec env once, in turn (this VM's speed drifts; compare "
+        "rows of one round)",
+    )
     parser.add_argument("--row", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.row:
@@ -167,7 +175,7 @@ def main() -> int:
     print("|---|---|---|---|---|---|---|---|---|---|")
     for robot in args.robots:
         for dt in args.physics_dt:
-            for vec_env in args.vec_env:
+            for vec_env in [v for _ in range(args.repeats) for v in args.vec_env]:
                 command = [sys.executable, __file__, "--row", "--robot", robot]
                 command += ["--physics-dt", str(dt), "--config", args.config]
                 command += ["--vec-env", vec_env, "--blocks", str(args.blocks)]

@@ -96,9 +96,9 @@ def build_parser() -> argparse.ArgumentParser:
             "--config file; DIR gets the resolved config, "
             "checkpoints, the learning curve (CSV + PNG) and the best sidewinding policy. "
             "Fine-tuning stages start from a saved policy ([train] init_policy, e.g. "
-            "--config straight); [train] vec_env = 'batch' (the default) steps a block of "
-            "envs per core as one numpy batch, with the same numbers as one process. Many "
-            "seeds at once: see `sweep`."
+            "--config straight); [train] vec_env = 'blocks' steps the envs on every core "
+            "with the same numbers as one process ('batch': each core's block as one numpy "
+            "batch). Many seeds at once: see `sweep`."
         ),
     )
     train.add_argument(

@@ -81,7 +81,7 @@ class TrainSettings:
     # and the others in worker processes, each copy stepped on its own: studio.learn.vecenv),
     # "subproc" (one process per copy) or "dummy" (one after the other in this process).  All
     # give the same numbers; they differ in speed (benchmarks/physics_limit.py).
-    vec_env: Literal["batch", "blocks", "subproc", "dummy"] = "batch"
+    vec_env: Literal["batch", "blocks", "subproc", "dummy"] = "blocks"
     vec_blocks: int = 2
     torch_threads: int = 1
     eval_every: int = 50_000  # timesteps
