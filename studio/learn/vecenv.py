@@ -10,6 +10,12 @@ worker process, so a step costs one message each way per worker.
 Every copy keeps its own MjData and random generator, and the reset seeds are handed out as
 SB3's ``VecEnv.seed`` assigns them, so observations, rewards and episode ends are exactly those
 of a ``DummyVecEnv`` over the same factories: only the wall time differs.
+
+With ``batched=True`` (``[train] vec_env = "batch"``) each block steps its copies as one
+``studio.task.batch.LineFollowBatch`` (one numpy pass per step for the block) instead of one by
+one; the factories then build bare ``LineFollowEnv``s and ``VecMonitor`` keeps the episode
+returns.  The numbers are the same (observations to the float32 cast of figures equal to
+1e-12).
 """
 
 from __future__ import annotations
