@@ -88,3 +88,18 @@ def test_installed_problems_name_a_version_drift(tmp_path: Path) -> None:
     lock.write_text(text.replace(f"numpy=={version}", "numpy==1.26.0"))
     problems = lockcheck.installed_problems(lock)
     assert f"numpy 1.26.0 is locked but {version}" in problems
+
+
+def test_what_a_package_puts_on_sys_path_is_not_counted_as_installed(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Ray, once imported, puts its vendored copies (colorama, psutil, with their metadata) on
+    sys.path: they are not distributions of this environment."""
+    vendored = tmp_path / "snakegait_vendored_probe-1.0.dist-info"
+    vendored.mkdir()
+    (vendored / "METADATA").write_text(
+        "Metadata-Version: 2.1\nName: snakegait-vendored-probe\nVersion: 1.0\n"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    assert "snakegait-vendored-probe" not in lockcheck.installed()
+    assert "numpy" in lockcheck.installed()

@@ -28,6 +28,7 @@ import importlib.metadata
 import json
 import re
 import sys
+import sysconfig
 import tomllib
 from pathlib import Path
 
@@ -121,9 +122,14 @@ def spec_problems(
 
 
 def installed() -> dict[str, str]:
-    """Canonical name → version of every distribution this interpreter's environment holds."""
+    """Canonical name → version of every distribution this interpreter's environment holds:
+    what is installed in its site-packages, not whatever a package puts on ``sys.path`` (Ray
+    adds its vendored ``thirdparty_files``, colorama and psutil with their metadata, once it is
+    imported)."""
+    paths = sysconfig.get_paths()
+    folders = list(dict.fromkeys([paths["purelib"], paths["platlib"]]))
     found: dict[str, str] = {}
-    for dist in importlib.metadata.distributions():
+    for dist in importlib.metadata.distributions(path=folders):
         name = dist.metadata["Name"]
         if name:
             found[canonicalize_name(name)] = dist.version
