@@ -13,6 +13,7 @@ the same replay to the bit (``tests/studio/sim/test_planned.py``), at several ti
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -39,29 +40,37 @@ class Plan:
     target: FloatArray  # (T, J) rad: the command law's set-points, before the guards
 
 
-def plan(
-    gait: GaitFile, robot: RobotDescription, duration: float, start: FloatArray, dt: float
-) -> Plan:
-    """Every cycle's target of ``gait`` from the pose ``start``: the executor's sequencing
-    (``PhaseStepper``) and command law (``schedule_target``) at each cycle's instant k·dt."""
+def schedule_cycles(
+    gait: GaitFile, duration: float, dt: float
+) -> Iterator[tuple[float, str, float]]:
+    """(t, phase, t_ramp) of every command cycle of a run, at the instants k·dt until the
+    schedule is DONE: the executor's sequencing (``PhaseStepper``), for the per-cycle replay and
+    for :func:`plan` alike."""
     schedule = PhaseStepper(gait.ramp_in, duration, gait.ramp_out)
-    times, phases, ramp_times = [], [], []
     k = 0
     while True:
         t = k * dt
         k += 1
         schedule.step(t)
         if schedule.phase == DONE:
-            break
-        times.append(t)
-        phases.append(schedule.phase)
-        ramp_times.append(schedule.t_ramp(t))
-    t_all = np.array(times, dtype=np.float64)
-    phase = np.array(phases, dtype=np.str_)
+            return
+        yield t, schedule.phase, schedule.t_ramp(t)
+
+
+def plan(
+    gait: GaitFile, robot: RobotDescription, duration: float, start: FloatArray, dt: float
+) -> Plan:
+    """Every cycle's target of ``gait`` from the pose ``start``: the executor's sequencing
+    (``PhaseStepper``) and command law (``schedule_target``) at each cycle's instant k·dt."""
+    cycles = list(schedule_cycles(gait, duration, dt))
+    t_all = np.array([row[0] for row in cycles], dtype=np.float64)
+    phase = np.array([row[1] for row in cycles], dtype=np.str_)
     phi = _positions(coefficients(gait), t_all)
     target = phi.copy()  # RUNNING: the gait itself
     windows = RampWindows.for_kinds([j.kind for j in robot.joints])
-    t_ramp: Any = np.array(ramp_times, dtype=np.float64)[:, None]  # smoothstep broadcasts it
+    t_ramp: Any = np.array([row[2] for row in cycles], dtype=np.float64)[
+        :, None
+    ]  # smoothstep broadcasts it
     rows = phase == RAMP_IN
     if rows.any():  # ramp_in_target, every row in one pass
         s, _ = smoothstep(t_ramp[rows], gait.ramp_in, windows.in_begin, windows.in_end)

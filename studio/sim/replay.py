@@ -24,7 +24,7 @@ import numpy.typing as npt
 from firmware_sim.imu import ImuErrors, ImuSim
 from firmware_sim.pose import PoseErrors, PoseSim
 from onboard.heading import ChassisHeading, ImuReceiver, PoseReceiver
-from onboard.schedule import DONE, RAMP_IN, RUNNING, PhaseStepper, RampWindows, schedule_target
+from onboard.schedule import RAMP_IN, RUNNING, RampWindows, schedule_target
 from onboard.steering import Steerer
 from shared.gaiteval import coefficients, evaluate
 from shared.gaitfile import GaitFile, ReplayMetrics, Steering
@@ -33,7 +33,7 @@ from shared.robot import RobotDescription
 from shared.steering import TaperShape
 from studio.sim.cluster import work_pool
 from studio.sim.physics import DivergenceError, ModelVariant, SnakePhysics
-from studio.sim.planned import run_planned
+from studio.sim.planned import run_planned, schedule_cycles
 
 FloatArray = npt.NDArray[np.float64]
 DEFAULT_DURATION = 30.0  # s of gait replayed when the file says "periodic"
@@ -258,8 +258,6 @@ def replay_gait(
     dt = physics.command_dt
     start = physics.joint_positions()
     masses = physics.link_masses()
-    # The executor's own sequencing and command law (onboard.schedule), at each cycle's instant.
-    schedule = PhaseStepper(gait.ramp_in, duration, gait.ramp_out)
     rows: dict[str, list[object]] = {
         "t": [0.0],
         "phase": ["ARMED"],
@@ -278,20 +276,14 @@ def replay_gait(
     if steering is not None and steering.pose is not None:
         position = _pose_position(robot, steering.pose, dt)
     u = 0.0
-    k = 0
-    while True:
-        t = k * dt
-        k += 1
-        schedule.step(t)
-        if schedule.phase == DONE:
-            break
-        phase = schedule.phase
+    # The executor's own sequencing and command law (onboard.schedule), at each cycle's instant.
+    for t, phase, t_ramp in schedule_cycles(gait, duration, dt):
         phi, phi_dot = evaluate(c, t)
         if steerer is not None and shape is not None and steering is not None:
             u, u_dot = _steer_cycle(steerer, steering, heading, position, physics, phase, t, dt)
             phi, phi_dot = shape.targets(phi, phi_dot, c.offset, u, u_dot)
         target, _ = schedule_target(
-            phase, phi, phi_dot, start, schedule.t_ramp(t), gait.ramp_in, gait.ramp_out, windows
+            phase, phi, phi_dot, start, t_ramp, gait.ramp_in, gait.ramp_out, windows
         )
         try:
             setpoint = physics.command(target)

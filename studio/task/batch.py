@@ -24,7 +24,7 @@ import numpy.typing as npt
 from shared.chassis import DEGENERATE, ChassisFrame, virtual_chassis
 from studio.errors import ConfigError
 from studio.sim.batch import PhysicsBatch
-from studio.task.line_follow import LineFollowEnv
+from studio.task.line_follow import LineFollowEnv, shape_setpoint
 from studio.task.openloop import FREQUENCY_HZ as BASE_FREQUENCY_HZ
 
 FloatArray = npt.NDArray[np.float64]
@@ -208,12 +208,8 @@ class LineFollowBatch:
         else:
             rows = np.minimum(self.steps + 1, len(first._base) - 1)
             target = first._base[rows] + a * c.residual_range
-        previous, alpha = self.previous_desired, c.filter_alpha
-        shaped = previous + alpha * (target - previous) if alpha < 1.0 else target
-        bound = first._step_bound()
-        if bound is not None:
-            shaped = previous + np.clip(shaped - previous, -bound, bound)
-        return np.asarray(shaped)
+        # shape_setpoint is elementwise: the single env's own function, row by row at once
+        return shape_setpoint(self.previous_desired, target, c.filter_alpha, first._step_bound())
 
     def _clamps(self) -> npt.NDArray[np.int64]:
         return np.array(
