@@ -8,7 +8,8 @@ GAIT has a steering block (default the committed ``studio/zoo/gaits/eels-smooth-
 .json``).  The route: ``--side`` m along the gait's line, then three legs turning ``--turn``
 (right: clockwise, the way this EELS gait turns hardest) back to the start; the waypoints in the
 frame of the line at arming, as ``snakegait-onboard run --waypoint X,Y`` takes them.  The
-replay steers with the executor's own path (``onboard.steering``): firmware_sim's IMU and
+replay steers with the executor's own path (``onboard.steering``: each waypoint planned on the
+calibration's turning circles, looping round one inside them): firmware_sim's IMU and
 position source at their defaults (seed = ``--seed``) through the robot's receivers, nominal
 model.  Prints each waypoint's closest approach of the chassis origin (plant truth, in route
 order: after the previous one's) and when; the issue's bar: each within 0.5 m.

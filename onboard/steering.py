@@ -24,11 +24,15 @@ the calibration's speed for the present u.  That sees the offset the robot gathe
 turns onto its line (its heading cannot), though not a travel angle the world has changed.
 After a commanded turn the line starts afresh where the robot is once the heading has settled
 within 5° (heading only until then).  **Waypoints** (:meth:`Steerer.follow_waypoints`, in the
-line's frame at arming): the same law follows each leg, from the previous waypoint (the first:
-where the first position was) to the next, and a waypoint is done when the robot comes within
-``reach`` of it, or when it has passed it along the leg (then it is missed, by its closest
-approach); after the last, the last leg's line is held.  Every u it returns comes through
-:class:`~shared.steering.InputShaper`, so it is admissible for the certificate.  Units: rad, s.
+line's frame at arming): with a calibration, each waypoint is planned on the gait's turning
+circles (:func:`plan_to_point`: arc then straight, or straight then round when the waypoint is
+inside the circle, the shorter way) and done when the robot comes within ``reach`` of it (given
+up after :meth:`Steerer._patience`); without one, the same law follows each leg, from the
+previous waypoint (the first: where the first position was) to the next, and a waypoint is done
+when the robot comes within ``reach`` of it, or when it has passed it along the leg (then it is
+missed, by its closest approach); after the last, the last leg's line is held.  Every u it
+returns comes through :class:`~shared.steering.InputShaper`, so it is admissible for the
+certificate.  Units: rad, s.
 """
 
 from __future__ import annotations
@@ -45,6 +49,15 @@ from shared.steering import InputShaper, wrap_angle
 RAMP_IN, RUNNING, RAMP_OUT = "RAMP_IN", "RUNNING", "RAMP_OUT"
 SETTLED = math.radians(5.0)  # rad of heading error at which a commanded turn has its new line
 REACH = 0.5  # m: a waypoint this close is reached
+# The turning circles a waypoint is planned on: the calibration's tightest constant-u turn,
+# widened by this much, as the loop reaches full authority only after its shaper's ramp and
+# the heading's averaging.
+TURN_MARGIN = 1.25
+# rad: the turn asked of the controller at most (an error below π, so its wrap cannot flip
+# the direction a plan turns in), and how far past the tangent a plan may turn back.
+MOST_TURN = 0.6 * math.pi
+TURN_BACK = math.radians(30.0)
+SWITCH_MARGIN = 1.0  # m a path the other way must save before a plan changes its direction
 
 
 def calibrated_speed(steering: Steering, u: float) -> float | None:
@@ -64,6 +77,79 @@ def _interpolated_speed(points: list[TurnPoint], u: float) -> float | None:
             share = (u - low.u) / (high.u - low.u) if high.u > low.u else 1.0
             return low.speed + share * (high.speed - low.speed)
     return points[-1].speed
+
+
+@dataclass(frozen=True)
+class TurnCircles:
+    """The turning radius a plan assumes each way, m (inf: the gait does not turn that way)."""
+
+    left: float  # counter-clockwise
+    right: float
+
+    @classmethod
+    def of(cls, steering: Steering) -> TurnCircles | None:
+        """From the calibration (speed / turn rate at its tightest point each way, widened by
+        ``TURN_MARGIN``); None without a calibration that turns at least one way."""
+        left = [p.speed / p.turn_rate for p in steering.calibration if p.turn_rate > 0]
+        right = [p.speed / -p.turn_rate for p in steering.calibration if p.turn_rate < 0]
+        if not (left or right):
+            return None
+        return cls(
+            TURN_MARGIN * min(left) if left else math.inf,
+            TURN_MARGIN * min(right) if right else math.inf,
+        )
+
+    def radius(self, side: int) -> float:
+        return self.left if side > 0 else self.right
+
+
+@dataclass(frozen=True)
+class PointPlan:
+    """How to reach a point on a turning circle: turn ``side`` (+1 left, −1 right) by ``turn``
+    rad now, then straight on; or, with ``straight_first``, straight on until the point leaves
+    the circle, then turn.  ``length``: m of path."""
+
+    side: int
+    turn: float
+    straight_first: bool
+    length: float
+
+
+def plan_to_point(
+    forward: float, left: float, circles: TurnCircles, keep: int | None = None
+) -> PointPlan:
+    """The shorter of the two ways (left, right) to pass through the point ``forward``,
+    ``left`` m in the frame of travel, turning on ``circles``, heading free at the point:
+    an arc then a straight (the point outside that circle), or a straight then an arc (the
+    point inside it: the robot must first leave it, as a car does a tight corner).  A plan
+    that turns ``keep``'s way stays unless the other saves ``SWITCH_MARGIN`` m (no dithering
+    between two near-equal loops)."""
+    plans = []
+    for side in (1, -1):
+        radius = circles.radius(side)
+        if not math.isfinite(radius):
+            continue
+        wx, wy = forward, left - side * radius  # the point from the circle's centre
+        distance = math.hypot(wx, wy)
+        if distance >= radius:  # arc onto the tangent through the point, then straight
+            heading = math.atan2(wy, wx) + side * math.asin(radius / distance)
+            turn = (side * heading) % (2.0 * math.pi)
+            if turn > 2.0 * math.pi - TURN_BACK:  # just past the tangent: turn back a little
+                turn -= 2.0 * math.pi
+            tangent = math.sqrt(distance * distance - radius * radius)
+            plans.append(PointPlan(side, turn, False, radius * abs(turn) + tangent))
+        else:  # straight until the point lies on the circle, then round it
+            ahead = forward + math.sqrt(radius * radius - wy * wy)
+            start = math.atan2(-side * radius, 0.0)  # the robot, seen from the centre then
+            arc = (side * (math.atan2(wy, forward - ahead) - start)) % (2.0 * math.pi)
+            plans.append(PointPlan(side, 0.0, True, ahead + radius * arc))
+    if not plans:
+        raise ValueError("no finite turning radius to plan on")
+    best = min(plans, key=lambda plan: plan.length)
+    kept = [plan for plan in plans if plan.side == keep]
+    if kept and kept[0].length <= best.length + SWITCH_MARGIN:
+        return kept[0]
+    return best
 
 
 @dataclass
@@ -141,6 +227,11 @@ class Steerer:
     route_heading: float = 0.0  # rad: the line the waypoints are placed on
     # m, in the positions' frame: the route's start (the first position), then each waypoint.
     route_points: list[tuple[float, float]] = field(default_factory=list)
+    # The plan to the waypoint (with a calibration: its turning circles): the way it turns,
+    # the heading held while it first goes straight (None: turning or aiming), s on this leg.
+    plan_side: int | None = None
+    straight_heading: float | None = None
+    leg_time: float = 0.0
     error: float = math.nan  # rad, the last heading error (reference − heading − α)
     controller: HeadingController = field(init=False)
     shaper: InputShaper = field(init=False)
@@ -150,6 +241,7 @@ class Steerer:
         self.shaper = InputShaper.of(self.steering)
         self.request = 0.0
         self._speeds = sorted(self.steering.calibration, key=lambda point: point.u)
+        self._circles = TurnCircles.of(self.steering)
 
     def hold_line(self, heading_at_arming: float, offset: float = 0.0) -> None:
         """Reference: the gait's line (its ``line_heading`` from the chassis heading measured
@@ -196,18 +288,71 @@ class Steerer:
             )
             if distance > self.reach and along < length:
                 return start[0], start[1], bearing
-            reached = distance <= self.reach
-            self.route.append((self.leg, self.closest, reached))
-            how = "reached" if reached else "passed"
-            self._tell(
-                f"waypoint {self.leg + 1} of {len(self.waypoints)} {how}, closest "
-                f"{self.closest:.2f} m"
-            )
-            self.leg += 1
-            self.closest = math.inf
+            self._waypoint_done(distance <= self.reach, bearing, "passed")
+
+    def _waypoint_done(self, reached: bool, bearing: float, missed: str) -> None:
+        """Book the waypoint being steered to as reached (or, in the words ``missed``, not)
+        and go on to the next leg (after the last, hold the line of bearing ``bearing``)."""
+        self.route.append((self.leg, self.closest, reached))
+        how = "reached" if reached else missed
+        self._tell(
+            f"waypoint {self.leg + 1} of {len(self.waypoints)} {how}, closest {self.closest:.2f} m"
+        )
+        self.leg += 1
+        self.closest, self.leg_time = math.inf, 0.0
+        self.plan_side, self.straight_heading = None, None
+        if self.leg == len(self.waypoints):
+            self._tell("route done: steering holds the last leg's line")
+            self.reference = bearing
+
+    def _patience(self, start: tuple[float, float], end: tuple[float, float]) -> float:
+        """s a planned leg may take before its waypoint is given up: twice the leg and a full
+        circle the wider way at the calibration's slowest speed."""
+        assert self._circles is not None
+        circles = [r for r in (self._circles.left, self._circles.right) if math.isfinite(r)]
+        slowest = min(point.speed for point in self._speeds)
+        path = math.hypot(end[0] - start[0], end[1] - start[1]) + 2.0 * math.pi * max(circles)
+        return 2.0 * path / max(slowest, 1e-3)
+
+    def _planned_reference(
+        self, position: tuple[float, float], travel: float, elapsed: float
+    ) -> float | None:
+        """The heading of travel to hold on the way to the waypoint (:func:`plan_to_point` on
+        the gait's turning circles), or None once the route is done.  A waypoint is done when
+        the robot comes within ``reach`` of it, or missed when its leg has taken longer than
+        :meth:`_patience`; it is not given up because the robot went past it."""
+        assert self._circles is not None
+        self.leg_time += elapsed
+        while True:
+            start, end = self.route_points[self.leg], self.route_points[self.leg + 1]
+            dx, dy = end[0] - position[0], end[1] - position[1]
+            distance = math.hypot(dx, dy)
+            self.closest = min(self.closest, distance)
+            if distance > self.reach and self.leg_time <= self._patience(start, end):
+                break
+            bearing = math.atan2(end[1] - start[1], end[0] - start[0])
+            self._waypoint_done(distance <= self.reach, bearing, "given up")
             if self.leg == len(self.waypoints):
-                self._tell("route done: steering holds the last leg's line")
-                self.reference = bearing
+                return None
+        bearing = math.atan2(end[1] - start[1], end[0] - start[0])
+        self.cross_track = math.cos(bearing) * (position[1] - start[1]) - math.sin(bearing) * (
+            position[0] - start[0]
+        )
+        c, s = math.cos(travel), math.sin(travel)
+        plan = plan_to_point(c * dx + s * dy, c * dy - s * dx, self._circles, self.plan_side)
+        if plan.side != self.plan_side:
+            way = "left" if plan.side > 0 else "right"
+            first = "straight on first, then " if plan.straight_first else ""
+            self._tell(
+                f"waypoint {self.leg + 1}: {first}turning {way}, {plan.length:.1f} m of path"
+            )
+        self.plan_side = plan.side
+        if plan.straight_first:
+            if self.straight_heading is None:
+                self.straight_heading = travel
+            return self.straight_heading
+        self.straight_heading = None
+        return travel + plan.side * min(plan.turn, MOST_TURN)
 
     def turn(self, change: float) -> None:
         """Move the reference by ``change`` rad (a commanded heading change)."""
@@ -269,6 +414,12 @@ class Steerer:
         if self.waypoints:
             if not self.route_points:
                 self._place_route(position)
+            if self._circles is not None and self.leg < len(self.waypoints):
+                travel = heading + self.steering.travel_angle
+                every = self.steering.update_every * self.dt
+                planned = self._planned_reference(position, travel, every)
+                if planned is not None:
+                    return planned
             x0, y0, bearing = self._next_waypoint(position)
             dx, dy = position[0] - x0, position[1] - y0
             self.cross_track = math.cos(bearing) * dy - math.sin(bearing) * dx

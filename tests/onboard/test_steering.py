@@ -8,7 +8,14 @@ import math
 
 import pytest
 
-from onboard.steering import HeadingController, Steerer, calibrated_speed
+from onboard.steering import (
+    TURN_MARGIN,
+    HeadingController,
+    Steerer,
+    TurnCircles,
+    calibrated_speed,
+    plan_to_point,
+)
 from shared.gaitfile import Steering
 
 
@@ -264,3 +271,82 @@ def test_a_waypoint_the_robot_cannot_turn_into_is_passed_with_its_closest_approa
     index, closest, reached = steerer.route[1]
     assert index == 1 and not reached and closest > 0.5
     assert f"waypoint 2 of 2 passed, closest {closest:.2f} m" in events
+
+
+def test_a_point_straight_ahead_is_aimed_at_without_a_turn() -> None:
+    circles = TurnCircles(left=4.0, right=3.0)
+    plan = plan_to_point(10.0, 0.0, circles)
+    assert not plan.straight_first
+    assert abs(plan.turn) < 1e-9
+    assert plan.length == pytest.approx(10.0)
+
+
+def test_a_point_on_the_turning_circle_is_reached_by_the_arc_alone() -> None:
+    radius = 3.0
+    plan = plan_to_point(radius, -radius, TurnCircles(left=math.inf, right=radius))
+    assert (plan.side, plan.straight_first) == (-1, False)
+    assert plan.turn == pytest.approx(math.pi / 2)
+    assert plan.length == pytest.approx(math.pi / 2 * radius)
+
+
+def test_a_point_inside_the_turning_circle_is_reached_by_going_straight_first() -> None:
+    """The square's corner: 5 m to the right of a robot that turns right on 4 m, left on
+    10 m: the short way is straight on, then most of a circle to the right."""
+    circles = TurnCircles(left=10.0, right=4.0)
+    plan = plan_to_point(0.0, -5.0, circles)
+    assert (plan.side, plan.straight_first) == (-1, True)
+    ahead = math.sqrt(4.0**2 - 1.0**2)  # where the point lies on the right circle
+    arc = 2.0 * math.pi - (math.pi / 2 + math.atan2(1.0, ahead))
+    assert plan.length == pytest.approx(ahead + 4.0 * arc)
+    mirrored = plan_to_point(0.0, 5.0, TurnCircles(left=4.0, right=10.0))
+    assert (mirrored.side, mirrored.straight_first) == (1, True)
+    assert mirrored.length == pytest.approx(plan.length)
+
+
+def test_a_plan_keeps_its_way_unless_the_other_is_clearly_shorter() -> None:
+    circles = TurnCircles(left=3.0, right=3.0)
+    behind = plan_to_point(-6.0, 0.01, circles)  # right behind: either way is a half loop
+    assert plan_to_point(-6.0, 0.01, circles, keep=-behind.side).side == -behind.side
+    assert plan_to_point(-6.0, 5.0, circles, keep=-1).side == 1  # far to the left
+
+
+def test_turn_circles_come_from_the_calibration() -> None:
+    points = (
+        {"u": -0.3, "turn_rate": -0.2, "speed": 0.6},
+        {"u": 0.0, "turn_rate": 0.0, "speed": 1.0},
+        {"u": 0.3, "turn_rate": 0.1, "speed": 0.9},
+    )
+    circles = TurnCircles.of(_block(calibration=points))
+    assert circles is not None
+    assert circles.right == pytest.approx(TURN_MARGIN * 0.6 / 0.2)
+    assert circles.left == pytest.approx(TURN_MARGIN * 0.9 / 0.1)
+    assert TurnCircles.of(_block()) is None
+
+
+def test_with_a_calibration_corners_tighter_than_the_turn_are_looped_to() -> None:
+    """The same corner the uncalibrated law passes: planned on the calibration's turning
+    circles, the robot goes straight on, loops round and comes within the reach of every
+    waypoint of a square smaller than its turn."""
+    events: list[str] = []
+    calibration = (  # 1 m/s, 0.3 rad/s at |u| = 0.3: the kinematic robot below
+        {"u": -0.3, "turn_rate": -0.3, "speed": 1.0},
+        {"u": 0.0, "turn_rate": 0.0, "speed": 1.0},
+        {"u": 0.3, "turn_rate": 0.3, "speed": 1.0},
+    )
+    block = _block(
+        kp=1.0, ki=0.0, u_max=0.3, u_rate_max=1.0, u_accel_max=5.0, calibration=calibration
+    )
+    steerer = Steerer(block, dt=0.01, stale_cycles=50, on_event=events.append)
+    steerer.hold_line(heading_at_arming=1.0)  # the line along the positions' x axis
+    route = ((3.0, 0.0), (3.0, -3.0), (0.0, -3.0), (0.0, 0.0))  # 3 m sides, a 3.3 m turn
+    steerer.follow_waypoints(route)
+    path = _drive(steerer, 120.0)
+    assert [(index, reached) for index, _, reached in steerer.route] == [
+        (0, True),
+        (1, True),
+        (2, True),
+        (3, True),
+    ], events
+    assert any("straight on first, then turning right" in event for event in events), events
+    for x, y in route:
+        assert min(math.hypot(px - x, py - y) for px, py in path) <= 0.5
