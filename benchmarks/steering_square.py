@@ -11,7 +11,9 @@ frame of the line at arming, as ``snakegait-onboard run --waypoint X,Y`` takes t
 replay steers with the executor's own path (``onboard.steering``: each waypoint planned on the
 calibration's turning circles, looping round one inside them): firmware_sim's IMU and
 position source at their defaults (seed = ``--seed``) through the robot's receivers, nominal
-model.  Prints each waypoint's closest approach of the chassis origin (plant truth, in route
+model.  The executor runs a gait no longer than its certificate covers, so a gait certified for
+less than ``--duration`` is first certified afresh for that span (a copy, in memory; refused:
+exit 2).  Prints each waypoint's closest approach of the chassis origin (plant truth, in route
 order: after the previous one's) and when; the issue's bar: each within 0.5 m.
 """
 
@@ -26,8 +28,9 @@ import numpy as np
 
 from firmware_sim.imu import ImuErrors
 from firmware_sim.pose import PoseErrors
-from shared.gaitfile import load_gait
+from shared.gaitfile import dump_gait, load_gait, parse_gait
 from shared.robot import load_robot
+from studio.gaits.certify import certify, periodic_span
 from studio.sim.replay import LINE_YAW_OFFSET, SteeringRun, replay_gait
 
 DEFAULT_GAIT = (
@@ -71,6 +74,21 @@ def main() -> None:
         raise SystemExit(f"{args.gait}: no steering block; make one with snakegait-studio steer")
     route = square(args.side, args.turn)
     started = time.perf_counter()
+    span = gait.certified_span
+    if span is None or span < args.duration:
+        print(
+            f"# certified for {span or 0:.0f} s of gait: certifying a copy for {args.duration:g} s"
+        )
+        longer = gait.model_copy(update={"duration": args.duration, "certificate": None})
+        if not isinstance(gait.duration, float):
+            longer = gait.model_copy(update={"certificate": None})
+        certification = certify(
+            parse_gait(dump_gait(longer)), robot, periodic_span(longer, args.duration)
+        )
+        if not certification.passed:
+            failed = "; ".join(certification.reasons)
+            raise SystemExit(f"{args.gait}: not certified for {args.duration:g} s: {failed}")
+        gait = certification.gait
     run = SteeringRun(
         imu=ImuErrors(seed=args.seed), pose=PoseErrors(seed=args.seed), waypoints=route
     )
