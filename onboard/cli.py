@@ -110,8 +110,10 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="X,Y",
         help="steer through this point, m: X along the gait's line (as --heading turns it) "
         "at arming, Y to its left, from where the robot starts; repeat for a route, e.g. "
-        "--waypoint 5,0 --waypoint 5,-5. Needs position fixes ([pose]) or a block that "
-        "dead-reckons",
+        "--waypoint 5,0 --waypoint 5,-5. Each is planned on the gait's calibrated turning "
+        "circles (a corner tighter than the gait turns is looped round to). Needs position "
+        "fixes ([pose]) or a block that dead-reckons; the route must fit the gait's "
+        "certified span",
     )
     steer.add_argument(
         "--no-steer",
