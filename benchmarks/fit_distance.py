@@ -55,7 +55,7 @@ def main() -> None:
     print(
         f"{'form':<22} {'K':>3} {'project':>11} {'rms rad':>8} {'wall s':>6} {'replay m':>9} "
         f"{'ratio':>6} {'lat m':>6}  certified"
-        + (f"  {'steered m':>9} {'ratio':>6} {'lat m':>6}" if args.steer else "")
+        + (f"  {'steered m':>9} {'ratio':>6} {'lat m':>6}  slowed" if args.steer else "")
     )
     cases = []
     for mode in args.modes:
@@ -108,11 +108,14 @@ def steered_row(
     """The fit steered on the task's line: distance, its ratio to the policy's, lateral; or
     why it could not be steered (a family whose turn is not monotone in u is refused)."""
     try:
-        steered, _, _ = add_steering(gait, robot, axis=axis)
+        steered, _, factor = add_steering(gait, robot, axis=axis)
     except StudioError as exc:
         return f"not steered: {str(exc).split(':')[-1].strip()[:60]}"
     run = run_on_line(steered, robot, True, 0.0, None, duration)  # the open-loop replay's span
-    return f"{run.distance:>9.2f} {run.distance / reference:>6.3f} {run.lateral_max:>6.2f}"
+    return (
+        f"{run.distance:>9.2f} {run.distance / reference:>6.3f} {run.lateral_max:>6.2f}"
+        f"  ×{factor:.3f}"  # the frequencies' scale for the steered rate bound's headroom
+    )
 
 
 if __name__ == "__main__":

@@ -100,17 +100,17 @@ class ModelVariant:
 def _compile_model(robot: RobotDescription, variant: ModelVariant | None = None) -> mujoco.MjModel:
     """The MuJoCo model of ``robot`` (``shared.mjcf``, position servos), edited by ``variant``'s
     capsules, masses and gains through ``mujoco.MjSpec`` before compiling (µ is left to the
-    caller: it is a field of the compiled model).  Without a structural change the MJCF text is
-    compiled as it is, so the description's model is exactly what it always was."""
-    xml = build_mjcf(robot, "position")
+    caller: it is a field of the compiled model), with the recording sensors
+    (:func:`_add_recording_sensors`), which read the state and never act on it."""
+    spec = mujoco.MjSpec.from_string(build_mjcf(robot, "position"))
+    _add_recording_sensors(spec, robot)
     if variant is None or (
         variant.capsules,
         variant.mass_scale,
         variant.kp_scale,
         variant.kd_scale,
     ) == ("overlap", 1.0, 1.0, 1.0):
-        return mujoco.MjModel.from_xml_string(xml)
-    spec = mujoco.MjSpec.from_string(xml)
+        return spec.compile()
     length, radius = robot.links.length, robot.links.radius
     for k in range(robot.links.count):
         geom = spec.geom(f"link_{k:02d}_geom")
@@ -128,6 +128,28 @@ def _compile_model(robot: RobotDescription, variant: ModelVariant | None = None)
         actuator.biasprm[1] *= variant.kp_scale
         actuator.biasprm[2] *= variant.kd_scale
     return spec.compile()
+
+
+def _add_recording_sensors(spec: mujoco.MjSpec, robot: RobotDescription) -> None:
+    """What a planned replay records each command cycle without Python in the loop
+    (``studio.sim.planned``, ``mujoco.rollout``), as sensors: each link centre's position
+    (``framepos``: the step's ``site_xpos``), then each joint's actuator force
+    (``actuatorfrc``: its ``actuator_force``), in the description's order.  Sensors are computed
+    from the state in the step's forward pass; the dynamics do not see them."""
+    for k in range(robot.links.count):
+        spec.add_sensor(
+            name=f"link_{k:02d}_centre_pos",
+            type=mujoco.mjtSensor.mjSENS_FRAMEPOS,
+            objtype=mujoco.mjtObj.mjOBJ_SITE,
+            objname=f"link_{k:02d}_centre",
+        )
+    for name in robot.joint_names:
+        spec.add_sensor(
+            name=f"{name}_force",
+            type=mujoco.mjtSensor.mjSENS_ACTUATORFRC,
+            objtype=mujoco.mjtObj.mjOBJ_ACTUATOR,
+            objname=name,
+        )
 
 
 @dataclass

@@ -4,9 +4,11 @@ then the physics alone.
 An open-loop gait's set-points do not depend on the robot's state after arming: the schedule
 (``onboard.schedule``) is a function of time, the ramp-in starts from the pose at arming, and the
 guards (envelope, then the rate limit from the cycle before) depend only on the set-points.  So
-:func:`replay_planned` computes the whole run's phases, targets and guarded set-points first,
-each by the same floating-point operations the executor's per-cycle path does, and then drives
-the physics cycle by cycle with nothing else in the loop.  :func:`studio.sim.replay.replay_gait`
+:func:`run_planned` computes the whole run's phases, targets and guarded set-points first,
+each by the same floating-point operations the executor's per-cycle path does, and then steps
+the physics through them in ``mujoco.rollout`` calls, with no Python between the steps (the link
+centres and actuator forces recorded by sensors); a run that diverges is run again cycle by
+cycle to stop where the per-cycle path stops.  :func:`studio.sim.replay.replay_gait`
 takes this path for every open-loop replay (no steering, no observer); its per-cycle path gives
 the same replay to the bit (``tests/studio/sim/test_planned.py``), at several times the cost.
 """
@@ -20,13 +22,18 @@ from typing import Any
 import mujoco
 import numpy as np
 import numpy.typing as npt
+from mujoco import rollout
 
 from onboard.guards import setpoint_guards_track
 from onboard.schedule import DONE, RAMP_IN, RAMP_OUT, PhaseStepper, RampWindows, smoothstep
 from shared.gaiteval import GaitCoefficients, coefficients
 from shared.gaitfile import GaitFile
 from shared.robot import RobotDescription
-from studio.sim.physics import DivergenceError, SnakePhysics
+from studio.sim.physics import DIVERGED_JOINT_SPEED, DivergenceError, SnakePhysics
+
+# Command cycles per ``mujoco.rollout`` call: 1,000 at 5 substeps, 54 state and 80 sensor
+# numbers a step, hold about 5 MB of recording at a time.
+ROLLOUT_CHUNK = 1000
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -105,19 +112,116 @@ class PlannedRun:
 
 
 def run_planned(
-    physics: SnakePhysics, gait: GaitFile, robot: RobotDescription, duration: float
+    physics: SnakePhysics,
+    gait: GaitFile,
+    robot: RobotDescription,
+    duration: float,
+    chunk: int | None = None,
 ) -> PlannedRun:
     """Run ``gait`` open loop on ``physics`` (at rest, as built) for ``duration`` s of gait
-    between its ramps: the schedule and guards first (:func:`plan`), then the physics.  Stops
-    at the first cycle whose physics diverged, as the per-cycle path does."""
+    between its ramps: the schedule and guards first (:func:`plan`), then the physics, in
+    ``mujoco.rollout`` calls of ``chunk`` command cycles (default :data:`ROLLOUT_CHUNK`; no
+    Python between the steps).  A run
+    in which MuJoCo warned or the state went non-finite or too fast is run again cycle by cycle
+    (:func:`_run_cycles`), which stops at the first cycle whose physics diverged, as the
+    per-cycle path does: the same run to the bit either way."""
     m, d = physics.model, physics.data
-    dt, n = physics.command_dt, physics.substeps_per_command
+    dt = physics.command_dt
     start = physics.joint_positions()
     schedule = plan(gait, robot, duration, start, dt)
     guards = (physics.envelope, physics.max_rate, dt)
     setpoints, enveloped, limited = setpoint_guards_track(
         physics.setpoint, schedule.target, *guards
     )
+    first = (start, d.site_xpos[physics._link_sites].copy())  # row 0: at arming
+    kind = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state0 = np.empty(mujoco.mj_stateSize(m, kind))
+    mujoco.mj_getState(m, d, state0, kind)
+    warmstart0 = d.qacc_warmstart.copy()
+    rolled = _roll_out(physics, robot, first, setpoints, chunk or ROLLOUT_CHUNK)
+    if rolled is not None:
+        time, q, tau, links = rolled
+        return PlannedRun(
+            time=time,
+            phase=schedule.phase,
+            setpoint=setpoints,
+            position=q,
+            torque=tau,
+            links=links,
+            guard_clamps=enveloped + limited,
+            diverged=None,
+        )
+    mujoco.mj_resetData(m, d)  # back to arming (its warnings cleared), for the cycle-by-cycle run
+    mujoco.mj_setState(m, d, state0, kind)
+    d.qacc_warmstart[:] = warmstart0
+    return _run_cycles(physics, robot, schedule, setpoints, first, guards, enveloped + limited)
+
+
+def _roll_out(
+    physics: SnakePhysics,
+    robot: RobotDescription,
+    first: tuple[FloatArray, FloatArray],
+    setpoints: FloatArray,
+    chunk: int,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None:
+    """(time, q, τ, link centres), row 0 at arming (``first``: q and the link centres) and one
+    row per cycle after it, of the cycles at ``setpoints`` stepped by ``mujoco.rollout`` from
+    ``physics``'s state; None when MuJoCo warned, or a cycle ended non-finite or with a joint
+    faster than the divergence limit (the caller runs those cycle by cycle).  The sensors
+    (``physics._add_recording_sensors``) give each cycle's last step's link centres and actuator
+    forces, the values the loop reads off the data after the step."""
+    m, d = physics.model, physics.data
+    n, cycles = physics.substeps_per_command, len(setpoints)
+    links_n, joints_n = robot.links.count, robot.n_joints
+    kind = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    time = np.empty(cycles + 1)
+    q = np.empty((cycles + 1, joints_n))
+    tau = np.zeros((cycles + 1, joints_n))
+    links = np.empty((cycles + 1, links_n, 3))
+    time[0], (q[0], links[0]) = 0.0, first
+    control = np.tile(d.ctrl, (min(chunk, cycles), 1))
+    state0 = np.empty(mujoco.mj_stateSize(m, kind))
+    qpos_at, qvel_at = 1, 1 + m.nq  # the state vector: time, qpos, qvel, …
+    for begin in range(0, cycles, chunk):
+        count = min(chunk, cycles - begin)
+        control[:count, physics._actuator_index] = setpoints[begin : begin + count]
+        mujoco.mj_getState(m, d, state0, kind)
+        state, sensors = rollout.rollout(
+            m,
+            d,
+            state0[None],
+            np.repeat(control[:count], n, axis=0)[None],
+            initial_warmstart=d.qacc_warmstart[None].copy(),
+        )
+        if d.warning.number.any():
+            return None
+        ends = state[0, n - 1 :: n]  # each cycle's last step
+        velocity = ends[:, qvel_at : qvel_at + m.nv][:, physics._qvel_index]
+        if not np.isfinite(ends).all() or (np.abs(velocity) > DIVERGED_JOINT_SPEED).any():
+            return None
+        rows = slice(begin + 1, begin + count + 1)
+        time[rows] = ends[:, 0]
+        q[rows] = ends[:, qpos_at : qpos_at + m.nq][:, physics._qpos_index]
+        readings = sensors[0, n - 1 :: n]
+        links[rows] = readings[:, : 3 * links_n].reshape(count, links_n, 3)
+        tau[rows] = readings[:, 3 * links_n : 3 * links_n + joints_n]
+    return time, q, tau, links
+
+
+def _run_cycles(
+    physics: SnakePhysics,
+    robot: RobotDescription,
+    schedule: Plan,
+    setpoints: FloatArray,
+    first: tuple[FloatArray, FloatArray],
+    guards: tuple[Any, FloatArray, float],
+    clamps: int,
+) -> PlannedRun:
+    """The run of ``setpoints`` cycle by cycle from ``physics``'s state (row 0: ``first``),
+    each cycle checked for divergence as the per-cycle path checks it; stops at the first
+    that diverged.  ``clamps``: the guards' count over the whole run."""
+    m, d = physics.model, physics.data
+    n = physics.substeps_per_command
     cycles = len(setpoints)
     joints, actuators = physics._qpos_index, physics._actuator_index
     sites = physics._link_sites
@@ -125,7 +229,7 @@ def run_planned(
     q = np.empty((cycles + 1, robot.n_joints))
     tau = np.zeros((cycles + 1, robot.n_joints))
     links = np.empty((cycles + 1, robot.links.count, 3))
-    time[0], q[0], links[0] = 0.0, start, d.site_xpos[sites]
+    time[0], (q[0], links[0]) = 0.0, first
     ctrl, qpos = d.ctrl, d.qpos
     diverged, done = None, cycles
     for k in range(cycles):
@@ -144,6 +248,7 @@ def run_planned(
         _, enveloped, limited = setpoint_guards_track(
             np.zeros(robot.n_joints), schedule.target[: done + 1], *guards
         )
+        clamps = enveloped + limited
     rows = done + 1
     return PlannedRun(
         time=time[:rows],
@@ -152,6 +257,6 @@ def run_planned(
         position=q[:rows],
         torque=tau[:rows],
         links=links[:rows],
-        guard_clamps=enveloped + limited,
+        guard_clamps=clamps,
         diverged=diverged,
     )

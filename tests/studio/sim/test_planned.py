@@ -9,6 +9,8 @@ import pytest
 
 from shared.gaitfile import load_gait
 from shared.robot import load_robot
+from studio.sim import physics as physics_module
+from studio.sim import planned
 from studio.sim.physics import ModelVariant
 from studio.sim.replay import Replay, replay_gait, replay_population
 
@@ -59,3 +61,34 @@ def test_a_population_keeps_its_order_on_worker_processes() -> None:
         _same(got, want)
     with pytest.raises(ValueError, match="workers"):
         replay_population(jobs, description, workers=0)
+
+
+def test_chunked_rollouts_are_one_run(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The planned replay steps the physics in ``mujoco.rollout`` calls of a few cycles, each
+    from where the last ended: the same run as cycle by cycle."""
+    description = load_robot("eels")
+    gait = load_gait(ROOT / "studio/zoo/gaits/eels-smooth-k4h-cma.json")
+    want = replay_gait(gait, description, duration=1.0, planned=False)
+    monkeypatch.setattr(planned, "ROLLOUT_CHUNK", 7)  # 810 cycles: 116 calls, a short last one
+
+    def not_cycle_by_cycle(*args: object) -> None:
+        raise AssertionError("a run that did not diverge went cycle by cycle")
+
+    monkeypatch.setattr(planned, "_run_cycles", not_cycle_by_cycle)
+    _same(replay_gait(gait, description, duration=1.0), want)
+
+
+def test_a_run_that_diverges_stops_where_the_per_cycle_one_does(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A joint past the divergence limit (lowered here to one this gait reaches): the rollout
+    is run again cycle by cycle from arming and stops at the same cycle, with the same reason,
+    the guards counted over the cycles commanded."""
+    monkeypatch.setattr(physics_module, "DIVERGED_JOINT_SPEED", 2.0)
+    monkeypatch.setattr(planned, "DIVERGED_JOINT_SPEED", 2.0)
+    description = load_robot("seels")
+    gait = load_gait(ROOT / "gaits/seels-serpentoid.json")
+    want = replay_gait(gait, description, duration=3.0, planned=False)
+    assert want.diverged is not None and "rad/s" in want.diverged
+    assert 10 < len(want.time) < 300  # it stopped inside the ramp-in's few seconds
+    _same(replay_gait(gait, description, duration=3.0), want)
