@@ -27,6 +27,7 @@ from studio.gaits.pipeline import certification_summary, distil, fit_gait, fit_s
 from studio.gaits.search import PHASE_STEP, SearchResult, SearchSettings, search
 from studio.gaits.serpentoid_tune import TuneResult, tune_serpentoid
 from studio.sim.batch import available_cores
+from studio.sim.replay import DEFAULT_DURATION
 from studio.task.rollout import Rollout, file_hash, load_rollout
 
 
@@ -109,7 +110,10 @@ def add_commands(
     tune.add_argument("--robot", required=True, help=f"bundled name ({robots}) or .toml")
     tune.add_argument("--budget", type=int, default=200, help="replays (default 200)")
     tune.add_argument(
-        "--duration", type=float, default=30.0, help="s of gait per replay (default 30)"
+        "--duration",
+        type=float,
+        default=DEFAULT_DURATION,
+        help=f"s of gait per replay (default {DEFAULT_DURATION:g})",
     )
     tune.add_argument(
         "--lateral-limit", type=float, default=0.5, help="m of divergence free of cost (0.5)"
@@ -133,7 +137,10 @@ def add_commands(
     search.add_argument("--robot", required=True, help=f"bundled name ({robots}) or .toml")
     search.add_argument("--budget", type=int, default=300, help="replays (default 300)")
     search.add_argument(
-        "--duration", type=float, default=30.0, help="s of gait per replay (default 30)"
+        "--duration",
+        type=float,
+        default=DEFAULT_DURATION,
+        help=f"s of gait per replay (default {DEFAULT_DURATION:g})",
     )
     search.add_argument(
         "--lateral-limit", type=float, default=0.5, help="m of divergence free of cost (0.5)"

@@ -28,7 +28,7 @@ from shared.gaitfile import GaitFile
 from shared.robot import RobotDescription
 from studio.errors import StudioError
 from studio.sim.physics import ModelVariant, SnakePhysics
-from studio.sim.replay import SteeringRun, line_coordinates, replay_gait
+from studio.sim.replay import DEFAULT_DURATION, SteeringRun, line_coordinates, replay_gait
 
 FloatArray = npt.NDArray[np.float64]
 _UP = np.array([0.0, 0.0, 1.0])
@@ -160,7 +160,7 @@ def replay_variant(
     gait: GaitFile,
     robot: RobotDescription,
     variant: ModelVariant,
-    duration: float = 30.0,
+    duration: float = DEFAULT_DURATION,
     until: float | None = None,
 ) -> VariantResult:
     """Replay ``gait`` (``duration`` s of it, between the file's ramps) on ``robot`` with
@@ -209,7 +209,7 @@ def replay_variants(
     gait: GaitFile,
     robot: RobotDescription,
     variants: Sequence[ModelVariant] = STANDARD_VARIANTS,
-    duration: float = 30.0,
+    duration: float = DEFAULT_DURATION,
 ) -> list[VariantResult]:
     """:func:`replay_variant` for every one of ``variants``, in order."""
     return [replay_variant(gait, robot, variant, duration) for variant in variants]

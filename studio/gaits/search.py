@@ -47,7 +47,7 @@ from studio.gaits.certify import Certification, certify, periodic_span, replay_c
 from studio.gaits.distill import fourier_form, ramps, scale_into_limits
 from studio.sim.cluster import work_pool
 from studio.sim.physics import ModelVariant
-from studio.sim.replay import Replay, replay_population
+from studio.sim.replay import DEFAULT_DURATION, Replay, replay_population
 
 FloatArray = npt.NDArray[np.float64]
 FAILED = -1e3  # score of a candidate whose replay would not certify
@@ -60,7 +60,7 @@ class SearchSettings:
     sigma: float = 0.5  # CMA-ES initial step, in the units below
     offset_step: float = 0.05  # rad of offset per unit of x
     scale_step: float = 0.1  # log amplitude scale per unit of x
-    duration: float = 30.0  # s of gait replayed per candidate
+    duration: float = DEFAULT_DURATION  # s of gait replayed per candidate
     lateral_limit: float = 0.5  # m of lateral divergence that cost nothing
     lateral_weight: float = 10.0  # m of distance lost per m beyond the limit
     popsize: int | None = None  # default: CMA-ES's 4 + 3 ln(2J)

@@ -54,6 +54,7 @@ from studio.extras import require
 from studio.gaits.certify import Certification, acceleration_limits, bound_checks, certify, now_utc
 from studio.gaits.distill import ENVELOPE_HEADROOM, ramps, scale_into_limits
 from studio.gaits.search import FAILED, Evaluation, SearchSettings, evaluate_gait
+from studio.sim.replay import DEFAULT_DURATION
 from studio.task.openloop import (
     FREQUENCY_HZ,
     PHASE_PER_ASSEMBLY,
@@ -331,7 +332,7 @@ def tune_serpentoid(
     robot: RobotDescription,
     start: Eq1Parameters | GaitFile | None = None,
     budget: int = 200,
-    duration: float = 30.0,
+    duration: float = DEFAULT_DURATION,
     lateral_limit: float = 0.5,
     seed: int = 0,
     progress: Callable[[int, float], None] | None = None,

@@ -50,6 +50,7 @@ from shared.steering import steered_bounds, symmetric_bend_taper, wrap_angle
 from studio.errors import StudioError
 from studio.sim.physics import ModelVariant, SnakePhysics
 from studio.sim.replay import (
+    DEFAULT_DURATION,
     LINE_YAW_OFFSET,
     Replay,
     SteeringRun,
@@ -341,7 +342,7 @@ def run_on_line(
     steer: bool,
     line_offset: float = 0.0,
     variant: ModelVariant | None = None,
-    duration: float = 30.0,
+    duration: float = DEFAULT_DURATION,
     imu: ImuErrors | None = None,
     pose: PoseErrors | None = None,
 ) -> SteeredRun:

@@ -36,7 +36,9 @@ from studio.sim.physics import DivergenceError, ModelVariant, SnakePhysics
 from studio.sim.planned import run_planned, schedule_cycles
 
 FloatArray = npt.NDArray[np.float64]
-DEFAULT_DURATION = 30.0  # s of gait replayed when the file says "periodic"
+# s of gait a replay covers unless told otherwise: a "periodic" file's, a search candidate's,
+# a robustness draw's, a line run's (one definition: the others import it)
+DEFAULT_DURATION = 30.0
 # rad: the heading line relative to the robot's initial body axis (a sidewinder moves sideways);
 # the task's default (``studio.task.config.LineFollowConfig.line_yaw_offset``) is this.
 LINE_YAW_OFFSET = math.pi / 2
