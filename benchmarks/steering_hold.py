@@ -13,7 +13,9 @@ firmware_sim's defaults (noise, bias walk, latency; seed = draw) unless ``--exac
 steering is the executor's own path (``onboard.steering``) in the studio's replay; no pose
 source, no cross-track feedback, unless ``--pose``: line following on firmware_sim's position
 source (plant truth, its default noise and latency; the bar is then 0.25 m).
-``--dead-reckoning on|off`` overrides the block's ``dead_reckoning`` (without fixes, the line held
+``--travel-from-fixes on|off`` overrides the block's ``travel_from_fixes`` (with ``--pose``, the
+travel angle learnt from the fixes).  ``--dead-reckoning on|off`` overrides the block's
+``dead_reckoning`` (without fixes, the line held
 on a dead-reckoned cross-track instead of on heading alone).  Prints, per draw,
 distance along the line and the largest lateral divergence, open-loop (``--no-steer``) and
 steered, and the count within the bar.
@@ -60,6 +62,11 @@ def main() -> None:
         choices=("on", "off"),
         help="override the block's dead_reckoning (default: as the gait says)",
     )
+    parser.add_argument(
+        "--travel-from-fixes",
+        choices=("on", "off"),
+        help="override the block's travel_from_fixes (with --pose: learn the travel angle)",
+    )
     args = parser.parse_args()
     robot, gait = load_robot(args.robot), load_gait(args.gait)
     block = gait.steering
@@ -67,12 +74,15 @@ def main() -> None:
         raise SystemExit(f"{args.gait}: no steering block; make one with snakegait-studio steer")
     if args.dead_reckoning is not None:
         block = block.model_copy(update={"dead_reckoning": args.dead_reckoning == "on"})
-        gait = gait.model_copy(update={"steering": block})
+    if args.travel_from_fixes is not None:
+        block = block.model_copy(update={"travel_from_fixes": args.travel_from_fixes == "on"})
+    gait = gait.model_copy(update={"steering": block})
     started = time.perf_counter()
     print(
         f"# {args.gait.name} on {args.robot}, {args.duration:g} s of gait; |u| ≤ {block.u_max:g}, "
         f"kp {block.kp:.3f}, ki {block.ki:.4f}; IMU {'exact' if args.exact_imu else 'defaults'}"
         f"; dead reckoning {'on' if block.dead_reckoning else 'off'}"
+        f"; travel angle {'learnt from fixes' if block.travel_from_fixes else 'calibrated'}"
         f"{'; one-link capsules' if args.capsules else ''}"
         f"{'; line following on position fixes' if args.pose else ''}"
     )

@@ -58,6 +58,15 @@ TURN_MARGIN = 1.25
 MOST_TURN = 0.6 * math.pi
 TURN_BACK = math.radians(30.0)
 SWITCH_MARGIN = 1.0  # m a path the other way must save before a plan changes its direction
+# Learning the travel angle from fixes (a block's ``travel_from_fixes``): each sample is the
+# direction of the chord over this many gait periods of fixes less the chassis heading's mean
+# over them (whole periods: the gait's own wobble averages out), chords shorter than
+# TRAVEL_MIN_CHORD m are not used, and the estimate follows the samples with a time constant of
+# TRAVEL_TAU_PERIODS gait periods, never further than TRAVEL_MAX_DEPARTURE from the calibration.
+TRAVEL_WINDOW_PERIODS = 2
+TRAVEL_TAU_PERIODS = 4.0
+TRAVEL_MIN_CHORD = 0.3
+TRAVEL_MAX_DEPARTURE = math.radians(15.0)
 
 
 def calibrated_speed(steering: Steering, u: float) -> float | None:
@@ -233,6 +242,8 @@ class Steerer:
     straight_heading: float | None = None
     leg_time: float = 0.0
     error: float = math.nan  # rad, the last heading error (reference − heading − α)
+    # rad: the travel angle α steered on: the calibration's, or learnt from fixes.
+    travel_angle: float = field(init=False)
     controller: HeadingController = field(init=False)
     shaper: InputShaper = field(init=False)
 
@@ -242,6 +253,10 @@ class Steerer:
         self.request = 0.0
         self._speeds = sorted(self.steering.calibration, key=lambda point: point.u)
         self._circles = TurnCircles.of(self.steering)
+        self.travel_angle = self.steering.travel_angle
+        self._told_travel = False
+        self._clock = 0.0  # s of controller updates
+        self._track: deque[tuple[float, float, float, float]] = deque()  # t, x, y, heading
 
     def hold_line(self, heading_at_arming: float, offset: float = 0.0) -> None:
         """Reference: the gait's line (its ``line_heading`` from the chassis heading measured
@@ -383,9 +398,42 @@ class Steerer:
         x, y = (0.0, 0.0) if self.position is None else self.position
         step = speed * self.unreckoned * self.dt
         self.unreckoned = 0
-        travel = heading + self.steering.travel_angle
+        travel = heading + self.travel_angle
         self.position = (x + step * math.cos(travel), y + step * math.sin(travel))
         return self.position
+
+    def _learn_travel(self, fix: tuple[float, float], heading: float) -> None:
+        """One sample of the travel angle from the fixes of the last
+        ``TRAVEL_WINDOW_PERIODS`` gait periods (the chord's direction less the chassis heading's
+        circular mean over them), folded into :attr:`travel_angle` (module constants)."""
+        period = self.steering.period
+        track = self._track
+        if not abs(self.error) <= SETTLED:  # turning onto a heading (or none yet): start again
+            track.clear()
+            return
+        track.append((self._clock, fix[0], fix[1], heading))
+        window = TRAVEL_WINDOW_PERIODS * period
+        while len(track) > 1 and track[1][0] <= self._clock - window:
+            track.popleft()  # keep the newest fix at least the window old, and those since
+        t0, x0, y0, _ = track[0]
+        if self._clock - t0 < window:
+            return  # not yet whole periods of fixes
+        dx, dy = fix[0] - x0, fix[1] - y0
+        if math.hypot(dx, dy) < TRAVEL_MIN_CHORD:
+            return
+        mean = math.atan2(sum(math.sin(h) for *_, h in track), sum(math.cos(h) for *_, h in track))
+        sample = wrap_angle(math.atan2(dy, dx) - mean)
+        gain = self.steering.update_every * self.dt / (TRAVEL_TAU_PERIODS * period)
+        learnt = self.travel_angle + min(1.0, gain) * wrap_angle(sample - self.travel_angle)
+        calibrated = self.steering.travel_angle
+        departure = max(-TRAVEL_MAX_DEPARTURE, min(TRAVEL_MAX_DEPARTURE, learnt - calibrated))
+        self.travel_angle = wrap_angle(calibrated + departure)
+        if not self._told_travel and abs(departure) > math.radians(1.0):
+            self._told_travel = True
+            self._tell(
+                f"travel angle learnt from fixes {math.degrees(self.travel_angle):+.1f}° "
+                f"(calibrated {math.degrees(calibrated):+.1f}°)"
+            )
 
     def _mode(self, following: bool, reckoning: bool) -> None:
         if following and not self.following:
@@ -401,12 +449,14 @@ class Steerer:
         when there is a position (a fix, or dead-reckoned); the first sets where the line
         starts, and after a commanded turn the first once the heading has settled."""
         reference = self.reference if self.reference is not None else 0.0
+        if fix is not None and self.steering.travel_from_fixes:
+            self._learn_travel(fix, heading)
         position = self._estimate(phase, fix, heading)
         self._mode(fix is not None, fix is None and position is not None)
         if position is None:
             return reference
         if self.settling:
-            if abs(wrap_angle(reference - heading - self.steering.travel_angle)) > SETTLED:
+            if abs(wrap_angle(reference - heading - self.travel_angle)) > SETTLED:
                 return reference  # still turning onto the new heading
             self.settling = False
         if self.line_origin is None:
@@ -415,7 +465,7 @@ class Steerer:
             if not self.route_points:
                 self._place_route(position)
             if self._circles is not None and self.leg < len(self.waypoints):
-                travel = heading + self.steering.travel_angle
+                travel = heading + self.travel_angle
                 every = self.steering.update_every * self.dt
                 planned = self._planned_reference(position, travel, every)
                 if planned is not None:
@@ -458,15 +508,17 @@ class Steerer:
             self.let_go = False
             self.controller.reset()
             self.cycles = 0
+            self._track.clear()  # the fixes' chord spans the time without a heading
             if self.reckoning:  # where it went without a heading is unknown: a new line here
                 self.position, self.line_origin, self.unreckoned = None, None, 0
         every = self.steering.update_every
         if self.cycles % every == 0:
+            self._clock += every * self.dt
             measured = heading()
             if measured is not None:
                 fix = None if position is None else position()
                 reference = self._reference(phase, fix, measured)
-                self.error = wrap_angle(reference - measured - self.steering.travel_angle)
+                self.error = wrap_angle(reference - measured - self.travel_angle)
                 self.request = self.controller.update(self.error, every * self.dt)
         self.cycles += 1
         if phase == RUNNING:  # the cycles a dead-reckoned position has to be carried over

@@ -227,6 +227,11 @@ class Steering(BaseModel):
     # (needs a calibration), so the offset the robot gathers while it turns onto its line is
     # steered back.  False (and the default, as files written before it behave): heading only.
     dead_reckoning: bool = False
+    # With position fixes, learn the travel angle from them (the fixes' direction of travel less
+    # the chassis heading over the same gait periods, filtered), instead of holding the
+    # calibration's: a world the model does not know moves it (one-link capsules: 3°).  False
+    # (and the default, as files written before it behave): the calibration's, always.
+    travel_from_fixes: bool = False
     travel_angle: Angle  # rad: direction of travel minus chassis heading
     line_heading: Angle  # rad: the gait's line minus the chassis heading at arming
     required: bool = False  # True: no heading, no run (safe stop) instead of open-loop

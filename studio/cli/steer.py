@@ -72,6 +72,13 @@ def add_steer_command(commands: argparse._SubParsersAction[argparse.ArgumentPars
         help="without position fixes hold the line's heading only (default: also its "
         "dead-reckoned cross-track, so the offset gathered turning onto the line is steered back)",
     )
+    steer.add_argument(
+        "--travel-from-fixes",
+        action="store_true",
+        help="with position fixes, learn the travel angle from them instead of holding the "
+        "calibration's (a world that turns the direction of travel, e.g. other ground contact, "
+        "is then followed without a standing offset)",
+    )
     steer.add_argument("--replay-duration", type=float, help="certify: s of a periodic gait")
 
 
@@ -109,6 +116,7 @@ def main_steer(args: argparse.Namespace) -> int:
         steer_in_ramp_in=not args.from_running,
         axis=args.axis,
         dead_reckoning=not args.heading_only,
+        travel_from_fixes=args.travel_from_fixes,
     )
     print(calibration_table(calibration))
     if factor < 1.0:

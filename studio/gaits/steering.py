@@ -235,13 +235,15 @@ def add_steering(
     steer_in_ramp_in: bool = True,
     axis: Literal["y", "z"] | None = None,
     dead_reckoning: bool = True,
+    travel_from_fixes: bool = False,
 ) -> tuple[GaitFile, Calibration, float]:
     """``gait`` with a calibrated steering block (module docstring), uncertified, as schema 2;
     returns it, its calibration and the time-scale factor applied for headroom.  The limits
     default to the shape's (:data:`SHAPE_LIMITS`); ``axis`` tapers only the bends about that
     axis of their link (SEELS: ``z``, its yaw joints; default every bend).  ``dead_reckoning``:
     without position fixes the executor holds the line on a dead-reckoned cross-track, not
-    only its heading (``onboard.steering``)."""
+    only its heading (``onboard.steering``); ``travel_from_fixes``: with fixes it learns the
+    travel angle from them."""
     defaults = SHAPE_LIMITS[shape]
     u_max = defaults[0] if u_max is None else u_max
     u_rate_max = defaults[1] if u_rate_max is None else u_rate_max
@@ -274,6 +276,7 @@ def add_steering(
         required=required,
         steer_in_ramp_in=steer_in_ramp_in,
         dead_reckoning=dead_reckoning,
+        travel_from_fixes=travel_from_fixes,
     )
     factor = headroom_factor(gait, robot, block)
     base = time_scaled(gait, factor) if factor < 1.0 else gait

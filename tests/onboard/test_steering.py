@@ -350,3 +350,47 @@ def test_with_a_calibration_corners_tighter_than_the_turn_are_looped_to() -> Non
     assert any("straight on first, then turning right" in event for event in events), events
     for x, y in route:
         assert min(math.hypot(px - x, py - y) for px, py in path) <= 0.5
+
+
+def _drive_off_angle(steerer: Steerer, seconds: float, true_angle: float) -> list[float]:
+    """The kinematic robot of ``_drive`` whose travel is at ``true_angle`` from its chassis
+    heading (the calibration says otherwise), line following on fixes; cross-track per cycle."""
+    travel = steerer.reference or 0.0
+    x, y, offsets = 0.0, 0.0, []
+    dt = steerer.dt
+    for _ in range(round(seconds / dt)):
+        heading = travel - true_angle
+        u, _ = steerer.update("RUNNING", True, lambda h=heading: h, lambda p=(x, y): p)
+        travel += u * dt
+        x, y = x + dt * math.cos(travel), y + dt * math.sin(travel)
+        offsets.append(y)  # the line: the positions' x axis
+    return offsets
+
+
+@pytest.mark.parametrize("learn", [False, True])
+def test_a_travel_angle_the_world_moved_is_learnt_from_fixes(learn: bool) -> None:
+    """A world the model does not know turns the direction of travel 3° from the calibration's.
+    Held on the calibration's angle, line following settles 3 m · tan 3° off the line; learnt
+    from the fixes, the estimate comes to the true angle and the robot onto the line."""
+    events: list[str] = []
+    block = _block(
+        kp=1.0,
+        ki=0.0,
+        u_max=0.3,
+        u_rate_max=1.0,
+        u_accel_max=5.0,
+        period=1.1,
+        travel_from_fixes=learn,
+    )
+    steerer = Steerer(block, dt=0.01, stale_cycles=50, on_event=events.append)
+    steerer.hold_line(heading_at_arming=1.0)  # the line along the positions' x axis
+    true_angle = block.travel_angle + math.radians(3.0)
+    offsets = _drive_off_angle(steerer, 60.0, true_angle)
+    settled = max(abs(y) for y in offsets[-1000:])  # the last 10 s
+    if learn:
+        assert steerer.travel_angle == pytest.approx(true_angle, abs=math.radians(0.3))
+        assert settled < 0.03
+        assert any("travel angle learnt from fixes" in event for event in events), events
+    else:
+        assert steerer.travel_angle == block.travel_angle
+        assert settled == pytest.approx(3.0 * math.tan(math.radians(3.0)), rel=0.2)
