@@ -18,7 +18,7 @@ from studio.gaits.certify import certify, worst_patterns
 from studio.gaits.steering import add_steering, run_on_line, tapers, time_scaled
 from studio.sim.replay import SteeringRun, replay_gait
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 EELS = load_robot("eels")
 GAIT = load_gait(ROOT / "studio/zoo/gaits/eels-smooth-k4h-cma.json")
 

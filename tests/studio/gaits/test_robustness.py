@@ -26,7 +26,7 @@ from studio.gaits.robustness import (
 from studio.sim.physics import CapsuleKind, ModelVariant, SnakePhysics
 from studio.sim.replay import line_coordinates, replay_gait
 
-GAITS = Path(__file__).resolve().parents[2] / "gaits"
+GAITS = Path(__file__).resolve().parents[3] / "gaits"
 SHORT = 3.0  # s of gait per replay: enough for the variants to differ
 
 
