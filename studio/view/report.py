@@ -330,111 +330,159 @@ class RobotResults:
 Progress = Callable[[int, int, str], None]
 
 
-class _Runner:
-    """Submit jobs, wait for them, and count them for the progress line."""
+def _timed(fn: Callable[..., Any], *args: Any) -> tuple[Any, float]:
+    """``fn(*args)`` and the seconds it took, measured where it ran (a worker)."""
+    started = time.perf_counter()
+    value = fn(*args)
+    return value, time.perf_counter() - started
 
-    def __init__(self, pool: Executor, progress: Progress | None) -> None:
-        self.pool, self.progress = pool, progress
+
+# (job, s it took in its worker), one per job, in the order they finished.
+Timings = list[tuple[str, float]]
+
+
+class _Runner:
+    """Submit jobs, wait for them, count them for the progress line and time each."""
+
+    def __init__(self, pool: Executor, progress: Progress | None, timings: Timings) -> None:
+        self.pool, self.progress, self.timings = pool, progress, timings
         self.total = self.done = 0
 
-    def submit(self, fn: Callable[..., Any], *args: Any) -> Future[Any]:
+    def submit(self, label: str, fn: Callable[..., Any], *args: Any) -> Future[Any]:
+        """``fn(*args)`` on the pool; the future of its value, its time booked as ``label``."""
         self.total += 1
-        future = self.pool.submit(fn, *args)
-        future.add_done_callback(self._tick)
-        return future
+        out: Future[Any] = Future()
+        inner = self.pool.submit(_timed, fn, *args)
 
-    def _tick(self, future: Future[Any]) -> None:
-        self.done += 1
-        if self.progress is not None:
-            self.progress(self.done, self.total, "")
+        def finished(future: Future[tuple[Any, float]]) -> None:
+            self.done += 1
+            error = future.exception()
+            if error is not None:
+                out.set_exception(error)
+            else:
+                value, seconds = future.result()
+                self.timings.append((label, seconds))
+                out.set_result(value)
+            if self.progress is not None:
+                self.progress(self.done, self.total, label)
+
+        inner.add_done_callback(finished)
+        return out
 
 
-def run(settings: ReportSettings, progress: Progress | None = None) -> list[RobotResults]:
-    """Every measurement the report shows (see the module text)."""
+# A job of the first stage: (priority, case, slot, key, label, function, arguments); the jobs
+# are submitted by priority, highest first, and found again by (case index, slot, key), so two
+# cases of one robot do not collide.
+_Work = tuple[float, int, str, Any, str, Callable[..., Any], tuple[Any, ...]]
+
+
+def _distillation_work(
+    index: int, case: RobotCase, rollout: Rollout, span: float, settings: ReportSettings
+) -> list[_Work]:
+    """Every first-stage job of ``case`` (the ``index``-th) after its rollout, prioritised by
+    cost: ACF first, a distillation by its K (the fits' cost grows with it), a committed gait
+    last."""
+    robot = case.robot
+    work: list[_Work] = [
+        (
+            math.inf,
+            index,
+            "acf",
+            cycles,
+            f"{robot} ACF ×{cycles}",
+            _job_acf,
+            (robot, settings.acf_keyframes, cycles, span),
+        )
+        for cycles in case.acf_cycles
+    ]
+    named = (
+        (
+            "fft",
+            f"RL + FFT (independent top-K, eq. 8), K = {settings.independent}",
+            "fourier",
+            settings.independent,
+            False,
+        ),
+        ("harmonic", f"RL + harmonic K = {settings.harmonic}", "fourier", settings.harmonic, True),
+        ("lsr", "RL + LSR (serpentoid, eq. 9)", "serpentoid", 1, False),
+    )
+    for slot, label, form, k, harmonic in named:
+        work.append(
+            (
+                float(k),
+                index,
+                slot,
+                None,
+                f"{robot} {label}",
+                _job_distil,
+                (rollout, robot, label, form, k, harmonic),
+            )
+        )
+    for number, (label, path) in enumerate(case.gaits):
+        work.append(
+            (0.0, index, "gaits", number, f"{robot} {label}", _job_gait, (path, robot, label, span))
+        )
+    for slot, ks, harmonic, name in (
+        ("kh", settings.harmonic_ks, True, "harmonic"),
+        ("ki", settings.independent_ks, False, "independent"),
+    ):
+        for k in ks:
+            label = f"{name} K = {k}"
+            work.append(
+                (
+                    float(k),
+                    index,
+                    slot,
+                    k,
+                    f"{robot} {label}",
+                    _job_distil,
+                    (rollout, robot, label, "fourier", k, harmonic),
+                )
+            )
+    return work
+
+
+def run(
+    settings: ReportSettings, progress: Progress | None = None, timings: Timings | None = None
+) -> list[RobotResults]:
+    """Every measurement the report shows (see the module text); each job's time in a worker
+    is appended to ``timings`` when given.  The distillations go out longest first (ACF, then
+    the K ablation from its largest K down, then the rest: a top-75 fit costs 45 s, a top-1
+    one a second), so no worker is left with the longest job at the end."""
     # MuJoCo and torch in fresh interpreters, no fork state; or Ray's workers.
     with work_pool(settings.workers, settings.address, start_method="spawn") as pool:
-        runner = _Runner(pool, progress)
-        rollouts = {
-            c.robot: runner.submit(_job_rollout, c.robot, c.policy, settings.steps)
+        runner = _Runner(pool, progress, [] if timings is None else timings)
+        rollouts = [
+            runner.submit(f"{c.robot} rollout", _job_rollout, c.robot, c.policy, settings.steps)
             for c in settings.cases
-        }
-        acfs: dict[str, list[Future[AcfOutcome]]] = {}
-        pending: dict[str, dict[str, Any]] = {}
-        for case in settings.cases:
-            rollout = rollouts[case.robot].result()
+        ]
+        acfs: dict[int, list[Future[AcfOutcome]]] = {}
+        pending: dict[int, dict[str, Any]] = {}
+        work: list[_Work] = []
+        for index, case in enumerate(settings.cases):
+            rollout = rollouts[index].result()
             span = float(rollout.time[-1])
-            acfs[case.robot] = [  # first: ACF is the slowest job
-                runner.submit(_job_acf, case.robot, settings.acf_keyframes, cycles, span)
-                for cycles in case.acf_cycles
-            ]
-            jobs: dict[str, Any] = {
-                "fft": runner.submit(
-                    _job_distil,
-                    rollout,
-                    case.robot,
-                    f"RL + FFT (independent top-K, eq. 8), K = {settings.independent}",
-                    "fourier",
-                    settings.independent,
-                    False,
-                ),
-                "harmonic": runner.submit(
-                    _job_distil,
-                    rollout,
-                    case.robot,
-                    f"RL + harmonic K = {settings.harmonic}",
-                    "fourier",
-                    settings.harmonic,
-                    True,
-                ),
-                "lsr": runner.submit(
-                    _job_distil,
-                    rollout,
-                    case.robot,
-                    "RL + LSR (serpentoid, eq. 9)",
-                    "serpentoid",
-                    1,
-                    False,
-                ),
-                "gaits": [
-                    runner.submit(_job_gait, path, case.robot, label, span)
-                    for label, path in case.gaits
-                ],
-                "kh": {
-                    k: runner.submit(
-                        _job_distil, rollout, case.robot, f"harmonic K = {k}", "fourier", k, True
-                    )
-                    for k in settings.harmonic_ks
-                },
-                "ki": {
-                    k: runner.submit(
-                        _job_distil,
-                        rollout,
-                        case.robot,
-                        f"independent K = {k}",
-                        "fourier",
-                        k,
-                        False,
-                    )
-                    for k in settings.independent_ks
-                },
-            }
-            pending[case.robot] = {"rollout": rollout, "span": span, "jobs": jobs}
+            work += _distillation_work(index, case, rollout, span, settings)
+            pending[index] = {"rollout": rollout, "span": span}
+        submitted: dict[tuple[int, str, Any], Future[Any]] = {}
+        for _, index, slot, key, label, fn, args in sorted(work, key=lambda job: -job[0]):
+            submitted[(index, slot, key)] = runner.submit(label, fn, *args)
         results = []
-        for case in settings.cases:
-            entry = pending[case.robot]
-            rollout, span, jobs = entry["rollout"], entry["span"], entry["jobs"]
+        for index, case in enumerate(settings.cases):
+            acfs[index] = [submitted[(index, "acf", cycles)] for cycles in case.acf_cycles]
+            rollout = pending[index]["rollout"]
             rows = [_policy_row(rollout, load_robot(case.robot))]
-            rows += [jobs["fft"].result(), jobs["harmonic"].result(), jobs["lsr"].result()]
-            outcomes = [future.result() for future in acfs[case.robot]]
+            rows += [submitted[(index, slot, None)].result() for slot in ("fft", "harmonic", "lsr")]
+            outcomes = [future.result() for future in acfs[index]]
             rows += [outcome.row for outcome in outcomes]
-            rows += [job.result() for job in jobs["gaits"]]
+            rows += [submitted[(index, "gaits", i)].result() for i in range(len(case.gaits))]
             results.append(
                 RobotResults(
                     case,
                     rollout,
                     rows,
-                    {k: f.result() for k, f in jobs["kh"].items()},
-                    {k: f.result() for k, f in jobs["ki"].items()},
+                    {k: submitted[(index, "kh", k)].result() for k in settings.harmonic_ks},
+                    {k: submitted[(index, "ki", k)].result() for k in settings.independent_ks},
                     outcomes,
                     {},
                 )
@@ -446,7 +494,14 @@ def run(settings: ReportSettings, progress: Progress | None = None) -> list[Robo
             for row in result.rows:
                 if row.certified and row.gait is not None:
                     futures[(index, row.label)] = [
-                        runner.submit(_job_variant, row.gait, result.case.robot, v, span)
+                        runner.submit(
+                            f"{result.case.robot} {row.label} on {v.name}",
+                            _job_variant,
+                            row.gait,
+                            result.case.robot,
+                            v,
+                            span,
+                        )
                         for v in settings.variants
                     ]
         for (index, label), group in futures.items():
@@ -874,10 +929,26 @@ def main_report(out: Path, quick: bool, workers: int, address: str | None = None
         )
         sys.stderr.flush()
 
-    results = run(settings, progress)
+    timings: Timings = []
+    results = run(settings, progress, timings)
     sys.stderr.write("\n")
     path = write_report(results, settings, out, time.monotonic() - started)
+    write_timings(timings, out / "timings.csv")
+    busy = sum(seconds for _, seconds in timings)
+    slowest = ", ".join(
+        f"{label} {seconds:.0f} s" for label, seconds in sorted(timings, key=lambda t: -t[1])[:3]
+    )
     print(
-        f"wrote {path} and {len(figure_files(out))} figures in {time.monotonic() - started:.0f} s"
+        f"wrote {path} and {len(figure_files(out))} figures in {time.monotonic() - started:.0f} s "
+        f"({busy:.0f} s of jobs; the slowest: {slowest}; every job in timings.csv)"
     )
     return 0
+
+
+def write_timings(timings: Timings, path: Path) -> None:
+    """``path`` as CSV: job, seconds it took in its worker, slowest first."""
+    with path.open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["job", "seconds"])
+        for label, seconds in sorted(timings, key=lambda t: -t[1]):
+            writer.writerow([label, f"{seconds:.3f}"])
