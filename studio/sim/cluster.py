@@ -83,7 +83,17 @@ def work_pool(
     workers: int, address: str | None = None, start_method: str = "forkserver"
 ) -> Executor:
     """``workers`` local processes (started by ``start_method``), or a :class:`RayPool` on
-    ``address`` (then ``workers`` is Ray's business: every CPU of the cluster)."""
+    ``address`` (then ``workers`` is Ray's business: every CPU of the cluster).  The local
+    workers' BLAS runs on one thread each (:data:`ONE_THREAD`, unless the environment already
+    says otherwise): the pool is the parallelism, and two workers each spreading a least-squares
+    fit over both cores made an independent top-75 distillation 180 s instead of 45 (the same
+    floats either way, measured)."""
     if address is not None:
         return RayPool(address)
+    for name, value in ONE_THREAD.items():  # the workers inherit this process's environment
+        os.environ.setdefault(name, value)
     return ProcessPoolExecutor(workers, mp_context=get_context(start_method))
+
+
+# Thread counts of the BLAS / OpenMP runtimes numpy may load, for worker processes.
+ONE_THREAD = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
