@@ -147,7 +147,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     report = commands.add_parser(
         "report",
-        help="regenerate the paper's comparison as DIR/REPORT.md with figures (5-10 min)",
+        help="regenerate the paper's comparison as DIR/REPORT.md with figures (4-5 min on 2 cores)",
         description=(
             "Roll out the committed zoo policies, distil them (FFT top-K, harmonic K, LSR), "
             "run annealed chain fitting, certify and replay every gait beside the committed "
