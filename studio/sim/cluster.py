@@ -86,8 +86,9 @@ def work_pool(
     ``address`` (then ``workers`` is Ray's business: every CPU of the cluster).  The local
     workers' BLAS runs on one thread each (:data:`ONE_THREAD`, unless the environment already
     says otherwise): the pool is the parallelism, and two workers each spreading a least-squares
-    fit over both cores made an independent top-75 distillation 180 s instead of 45 (the same
-    floats either way, measured)."""
+    fit over both cores made an independent top-75 distillation 180 s instead of 45 (the report
+    668 s instead of 254).  A top-32 fit is the same to the byte either way; the top-75 one sums
+    in another order (the report's K = 75 EELS ratio 0.680 → 0.681)."""
     if address is not None:
         return RayPool(address)
     for name, value in ONE_THREAD.items():  # the workers inherit this process's environment
