@@ -426,7 +426,8 @@ class Steerer:
         gain = self.steering.update_every * self.dt / (TRAVEL_TAU_PERIODS * period)
         learnt = self.travel_angle + min(1.0, gain) * wrap_angle(sample - self.travel_angle)
         calibrated = self.steering.travel_angle
-        departure = max(-TRAVEL_MAX_DEPARTURE, min(TRAVEL_MAX_DEPARTURE, learnt - calibrated))
+        departure = wrap_angle(learnt - calibrated)
+        departure = max(-TRAVEL_MAX_DEPARTURE, min(TRAVEL_MAX_DEPARTURE, departure))
         self.travel_angle = wrap_angle(calibrated + departure)
         if not self._told_travel and abs(departure) > math.radians(1.0):
             self._told_travel = True
