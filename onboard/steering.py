@@ -253,6 +253,10 @@ class Steerer:
         self.request = 0.0
         self._speeds = sorted(self.steering.calibration, key=lambda point: point.u)
         self._circles = TurnCircles.of(self.steering)
+        if self._circles is not None:  # (m round the wider circle, m/s slowest) for _patience
+            wider = max(r for r in (self._circles.left, self._circles.right) if math.isfinite(r))
+            slowest = min(point.speed for point in self._speeds)
+            self._loop = (2.0 * math.pi * wider, max(slowest, 1e-3))
         self.travel_angle = self.steering.travel_angle
         self._told_travel = False
         self._clock = 0.0  # s of controller updates
@@ -323,11 +327,9 @@ class Steerer:
     def _patience(self, start: tuple[float, float], end: tuple[float, float]) -> float:
         """s a planned leg may take before its waypoint is given up: twice the leg and a full
         circle the wider way at the calibration's slowest speed."""
-        assert self._circles is not None
-        circles = [r for r in (self._circles.left, self._circles.right) if math.isfinite(r)]
-        slowest = min(point.speed for point in self._speeds)
-        path = math.hypot(end[0] - start[0], end[1] - start[1]) + 2.0 * math.pi * max(circles)
-        return 2.0 * path / max(slowest, 1e-3)
+        loop, slowest = self._loop
+        path = math.hypot(end[0] - start[0], end[1] - start[1]) + loop
+        return 2.0 * path / slowest
 
     def _planned_reference(
         self, position: tuple[float, float], travel: float, elapsed: float

@@ -69,15 +69,13 @@ def plan(
 ) -> Plan:
     """Every cycle's target of ``gait`` from the pose ``start``: the executor's sequencing
     (``PhaseStepper``) and command law (``schedule_target``) at each cycle's instant k·dt."""
-    cycles = list(schedule_cycles(gait, duration, dt))
-    t_all = np.array([row[0] for row in cycles], dtype=np.float64)
-    phase = np.array([row[1] for row in cycles], dtype=np.str_)
+    times, phases, ramp_times = zip(*schedule_cycles(gait, duration, dt), strict=True)
+    t_all = np.array(times, dtype=np.float64)
+    phase = np.array(phases, dtype=np.str_)
     phi = _positions(coefficients(gait), t_all)
     target = phi.copy()  # RUNNING: the gait itself
     windows = RampWindows.for_kinds([j.kind for j in robot.joints])
-    t_ramp: Any = np.array([row[2] for row in cycles], dtype=np.float64)[
-        :, None
-    ]  # smoothstep broadcasts it
+    t_ramp: Any = np.array(ramp_times, dtype=np.float64)[:, None]  # smoothstep broadcasts it
     rows = phase == RAMP_IN
     if rows.any():  # ramp_in_target, every row in one pass
         s, _ = smoothstep(t_ramp[rows], gait.ramp_in, windows.in_begin, windows.in_end)
@@ -157,6 +155,19 @@ def run_planned(
     return _run_cycles(physics, robot, schedule, setpoints, first, guards, enveloped + limited)
 
 
+def _recording(
+    robot: RobotDescription, cycles: int, first: tuple[FloatArray, FloatArray]
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Empty (time, q, τ, link centres) for ``cycles`` cycles after arming, row 0 filled from
+    ``first`` (q and the link centres at arming; τ zero)."""
+    time = np.empty(cycles + 1)
+    q = np.empty((cycles + 1, robot.n_joints))
+    tau = np.zeros((cycles + 1, robot.n_joints))
+    links = np.empty((cycles + 1, robot.links.count, 3))
+    time[0], (q[0], links[0]) = 0.0, first
+    return time, q, tau, links
+
+
 def _roll_out(
     physics: SnakePhysics,
     robot: RobotDescription,
@@ -174,11 +185,7 @@ def _roll_out(
     n, cycles = physics.substeps_per_command, len(setpoints)
     links_n, joints_n = robot.links.count, robot.n_joints
     kind = mujoco.mjtState.mjSTATE_FULLPHYSICS
-    time = np.empty(cycles + 1)
-    q = np.empty((cycles + 1, joints_n))
-    tau = np.zeros((cycles + 1, joints_n))
-    links = np.empty((cycles + 1, links_n, 3))
-    time[0], (q[0], links[0]) = 0.0, first
+    time, q, tau, links = _recording(robot, cycles, first)
     control = np.tile(d.ctrl, (min(chunk, cycles), 1))
     state0 = np.empty(mujoco.mj_stateSize(m, kind))
     qpos_at, qvel_at = 1, 1 + m.nq  # the state vector: time, qpos, qvel, …
@@ -225,11 +232,7 @@ def _run_cycles(
     cycles = len(setpoints)
     joints, actuators = physics._qpos_index, physics._actuator_index
     sites = physics._link_sites
-    time = np.empty(cycles + 1)
-    q = np.empty((cycles + 1, robot.n_joints))
-    tau = np.zeros((cycles + 1, robot.n_joints))
-    links = np.empty((cycles + 1, robot.links.count, 3))
-    time[0], (q[0], links[0]) = 0.0, first
+    time, q, tau, links = _recording(robot, cycles, first)
     ctrl, qpos = d.ctrl, d.qpos
     diverged, done = None, cycles
     for k in range(cycles):

@@ -370,25 +370,29 @@ class _Runner:
         return out
 
 
-# A job of the first stage: (priority, case, slot, key, label, function, arguments); the jobs
-# are submitted by priority, highest first, and found again by (case index, slot, key), so two
-# cases of one robot do not collide.
-_Work = tuple[float, int, str, Any, str, Callable[..., Any], tuple[Any, ...]]
+@dataclass(frozen=True)
+class _Job:
+    """A first-stage job: submitted by ``priority``, highest first, and found again by ``key``
+    (case index, slot, K or position), so two cases of one robot do not collide."""
+
+    priority: float
+    key: tuple[int, str, Any]
+    label: str  # what timings.csv calls it
+    fn: Callable[..., Any]
+    args: tuple[Any, ...]
 
 
-def _distillation_work(
+def _distillation_jobs(
     index: int, case: RobotCase, rollout: Rollout, span: float, settings: ReportSettings
-) -> list[_Work]:
+) -> list[_Job]:
     """Every first-stage job of ``case`` (the ``index``-th) after its rollout, prioritised by
     cost: ACF first, a distillation by its K (the fits' cost grows with it), a committed gait
     last."""
     robot = case.robot
-    work: list[_Work] = [
-        (
+    jobs = [
+        _Job(
             math.inf,
-            index,
-            "acf",
-            cycles,
+            (index, "acf", cycles),
             f"{robot} ACF ×{cycles}",
             _job_acf,
             (robot, settings.acf_keyframes, cycles, span),
@@ -396,50 +400,26 @@ def _distillation_work(
         for cycles in case.acf_cycles
     ]
     named = (
-        (
-            "fft",
-            f"RL + FFT (independent top-K, eq. 8), K = {settings.independent}",
-            "fourier",
-            settings.independent,
-            False,
-        ),
+        ("fft", f"RL + FFT (independent top-K, eq. 8), K = {settings.independent}", "fourier",
+         settings.independent, False),
         ("harmonic", f"RL + harmonic K = {settings.harmonic}", "fourier", settings.harmonic, True),
         ("lsr", "RL + LSR (serpentoid, eq. 9)", "serpentoid", 1, False),
-    )
+    )  # fmt: skip
     for slot, label, form, k, harmonic in named:
-        work.append(
-            (
-                float(k),
-                index,
-                slot,
-                None,
-                f"{robot} {label}",
-                _job_distil,
-                (rollout, robot, label, form, k, harmonic),
-            )
-        )
+        args = (rollout, robot, label, form, k, harmonic)
+        jobs.append(_Job(float(k), (index, slot, None), f"{robot} {label}", _job_distil, args))
     for number, (label, path) in enumerate(case.gaits):
-        work.append(
-            (0.0, index, "gaits", number, f"{robot} {label}", _job_gait, (path, robot, label, span))
-        )
+        where = (index, "gaits", number)
+        jobs.append(_Job(0.0, where, f"{robot} {label}", _job_gait, (path, robot, label, span)))
     for slot, ks, harmonic, name in (
         ("kh", settings.harmonic_ks, True, "harmonic"),
         ("ki", settings.independent_ks, False, "independent"),
     ):
         for k in ks:
             label = f"{name} K = {k}"
-            work.append(
-                (
-                    float(k),
-                    index,
-                    slot,
-                    k,
-                    f"{robot} {label}",
-                    _job_distil,
-                    (rollout, robot, label, "fourier", k, harmonic),
-                )
-            )
-    return work
+            args = (rollout, robot, label, "fourier", k, harmonic)
+            jobs.append(_Job(float(k), (index, slot, k), f"{robot} {label}", _job_distil, args))
+    return jobs
 
 
 def run(
@@ -452,28 +432,23 @@ def run(
     # MuJoCo and torch in fresh interpreters, no fork state; or Ray's workers.
     with work_pool(settings.workers, settings.address, start_method="spawn") as pool:
         runner = _Runner(pool, progress, [] if timings is None else timings)
-        rollouts = [
+        started = [
             runner.submit(f"{c.robot} rollout", _job_rollout, c.robot, c.policy, settings.steps)
             for c in settings.cases
         ]
-        acfs: dict[int, list[Future[AcfOutcome]]] = {}
-        pending: dict[int, dict[str, Any]] = {}
-        work: list[_Work] = []
-        for index, case in enumerate(settings.cases):
-            rollout = rollouts[index].result()
-            span = float(rollout.time[-1])
-            work += _distillation_work(index, case, rollout, span, settings)
-            pending[index] = {"rollout": rollout, "span": span}
-        submitted: dict[tuple[int, str, Any], Future[Any]] = {}
-        for _, index, slot, key, label, fn, args in sorted(work, key=lambda job: -job[0]):
-            submitted[(index, slot, key)] = runner.submit(label, fn, *args)
+        rollouts = [future.result() for future in started]
+        jobs: list[_Job] = []
+        for index, (case, rollout) in enumerate(zip(settings.cases, rollouts, strict=True)):
+            jobs += _distillation_jobs(index, case, rollout, float(rollout.time[-1]), settings)
+        submitted = {
+            job.key: runner.submit(job.label, job.fn, *job.args)
+            for job in sorted(jobs, key=lambda job: -job.priority)
+        }
         results = []
-        for index, case in enumerate(settings.cases):
-            acfs[index] = [submitted[(index, "acf", cycles)] for cycles in case.acf_cycles]
-            rollout = pending[index]["rollout"]
+        for index, (case, rollout) in enumerate(zip(settings.cases, rollouts, strict=True)):
             rows = [_policy_row(rollout, load_robot(case.robot))]
             rows += [submitted[(index, slot, None)].result() for slot in ("fft", "harmonic", "lsr")]
-            outcomes = [future.result() for future in acfs[index]]
+            outcomes = [submitted[(index, "acf", cycles)].result() for cycles in case.acf_cycles]
             rows += [outcome.row for outcome in outcomes]
             rows += [submitted[(index, "gaits", i)].result() for i in range(len(case.gaits))]
             results.append(
