@@ -53,7 +53,7 @@ from onboard.guards import (
     tracking_error,
     twist_windup,
 )
-from onboard.heading import ChassisHeading, ImuReceiver, PoseReceiver
+from onboard.heading import ChassisHeading, ImuReceiver, PoseReceiver, Quaternion
 from onboard.schedule import DONE, RAMP_OUT, RUNNING, PhaseStepper, RampWindows, schedule_target
 from onboard.steering import Steerer
 from shared.errors import SnakegaitError
@@ -276,7 +276,7 @@ class Executor:
             on_event=lambda text: self._event("steering", text),
         )
         self._rejecting = False
-        self._attitude: FloatArray | None = None
+        self._attitude: Quaternion | None = None
 
     def _feed_imu(self, arbitration_id: int, data: bytes) -> None:
         receiver = self.imu_receiver

@@ -32,6 +32,7 @@ from shared.pose import decode_position
 from shared.robot import Imu, Pose, RobotDescription
 
 FloatArray = npt.NDArray[np.float64]
+Quaternion = tuple[float, float, float, float]  # w, x, y, z
 NORM_TOLERANCE = 0.01  # |‖q‖ − 1| a sample may be off by (the codec's rounding is 1e-4)
 JUMP_SLACK = 0.3  # m a position fix may move beyond max_speed × the time since the last
 
@@ -46,7 +47,7 @@ class ImuReceiver:
     last_reason: str | None = None  # why the newest complete sample was rejected, or None
     _pending: tuple[float, float, float, float, int] | None = None
     _last_seq: int | None = None
-    _fresh: FloatArray | None = field(default=None, repr=False)
+    _fresh: Quaternion | None = field(default=None, repr=False)
 
     def owns(self, arbitration_id: int) -> bool:
         return arbitration_id in (self.imu.can_id, self.imu.can_id + 1)
@@ -54,32 +55,33 @@ class ImuReceiver:
     def feed(self, arbitration_id: int, data: bytes) -> str | None:
         """One frame on either IMU ID; returns the reason a completed sample was rejected, or
         None (accepted, or not complete yet).  A malformed frame is a rejected sample."""
-        try:
+        try:  # the codec reads any bytes-like frame: no copy
             if arbitration_id == self.imu.can_id:
-                self._pending = orientation_values(bytes(data))
+                self._pending = orientation_values(data)
                 return None
-            a, b, c, seq = rate_values(bytes(data))
+            a, b, c, seq = rate_values(data)
         except ValueError as exc:
             return self._reject(str(exc))
         pending, self._pending = self._pending, None
         if pending is None or pending[4] != seq % 16:
             return self._reject(f"rate frame {seq} has no orientation frame to pair with")
         w, x, y, z, _ = pending
-        reason = self._check(w, x, y, z, math.sqrt(a * a + b * b + c * c), seq)
+        # Plain floats: four- and three-vectors cost more as numpy calls than as arithmetic.
+        norm = math.sqrt(w * w + x * x + y * y + z * z)  # NaN when a component is
+        reason = self._check(norm, math.sqrt(a * a + b * b + c * c), seq)
         if reason is not None:
             return self._reject(reason)
         self._last_seq = seq
         self.accepted += 1
         self.last_reason = None
-        norm = math.sqrt(w * w + x * x + y * y + z * z)
-        self._fresh = np.array((w / norm, x / norm, y / norm, z / norm))
+        self._fresh = (w / norm, x / norm, y / norm, z / norm)  # floats: no array per sample
         return None
 
-    def _check(self, w: float, x: float, y: float, z: float, speed: float, seq: int) -> str | None:
-        # Plain floats: four- and three-vectors cost more as numpy calls than as arithmetic.
-        if math.isnan(w + x + y + z + speed):
+    def _check(self, norm: float, speed: float, seq: int) -> str | None:
+        """Why a whole sample of quaternion norm ``norm`` and rate magnitude ``speed`` is
+        rejected, or None (the codec's components are finite or NaN, never infinite)."""
+        if math.isnan(norm + speed):
             return "a component is not available (NaN)"
-        norm = math.sqrt(w * w + x * x + y * y + z * z)
         if abs(norm - 1.0) > NORM_TOLERANCE:
             return f"non-unit quaternion (norm {norm:.4f})"
         if speed > self.imu.max_angular_rate:
@@ -93,7 +95,7 @@ class ImuReceiver:
         self.last_reason = reason
         return reason
 
-    def take(self) -> FloatArray | None:
+    def take(self) -> Quaternion | None:
         """The orientation (w, x, y, z, unit) accepted since the last call, or None."""
         fresh, self._fresh = self._fresh, None
         return fresh
@@ -110,7 +112,7 @@ class ChassisHeading:
         self.link = robot.imu.link
         self._pose = ChainPose(robot)
 
-    def __call__(self, joints: FloatArray, quaternion: FloatArray) -> float:
+    def __call__(self, joints: FloatArray, quaternion: FloatArray | Quaternion) -> float:
         """Raises ValueError where the chassis's long axis is vertical."""
         centres, link_rotation = self._pose(joints, self.link)
         # World-from-head rotation: the IMU link's measured attitude, less the chain's own
@@ -119,7 +121,7 @@ class ChassisHeading:
         return chassis_heading(centres @ base.T)
 
 
-def _attitude(quaternion: FloatArray) -> FloatArray:
+def _attitude(quaternion: FloatArray | Quaternion) -> FloatArray:
     """Rotation matrix of a unit quaternion (w, x, y, z): ``shared.kinematics.
     quaternion_matrix`` for one, without its array stacking."""
     w, x, y, z = (float(c) for c in quaternion)
