@@ -13,6 +13,11 @@ firmware_sim's defaults (noise, bias walk, latency; seed = draw) unless ``--exac
 steering is the executor's own path (``onboard.steering``) in the studio's replay; no pose
 source, no cross-track feedback, unless ``--pose``: line following on firmware_sim's position
 source (plant truth, its default noise and latency; the bar is then 0.25 m).
+The issue's bar also asks for the distance along the line **over the policy's span from rest**
+to be ≥ 0.9 of the policy's: the reference is the policy the gait was distilled from (the zoo
+run whose ``policy.zip`` has the gait's ``provenance.policy_hash``, or ``--policy DIR``), its
+``metrics.json`` distance over its ``steps`` at its config's ``policy_rate_hz`` (the nominal
+world), against the steered replay's distance that many seconds after arming.
 ``--travel-from-fixes on|off`` overrides the block's ``travel_from_fixes`` (with ``--pose``, the
 travel angle learnt from the fixes).  ``--dead-reckoning on|off`` overrides the block's
 ``dead_reckoning`` (without fixes, the line held
@@ -24,27 +29,57 @@ steered, and the count within the bar.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import time
+import tomllib
 from pathlib import Path
 
 import numpy as np
 
 from firmware_sim.imu import ImuErrors
 from firmware_sim.pose import PoseErrors
-from shared.gaitfile import load_gait
+from shared.gaitfile import GaitFile, Steering, load_gait
 from shared.robot import load_robot
-from studio.gaits.steering import run_on_line
-from studio.sim.physics import ModelVariant
+from studio.gaits.steering import LINE_YAW_OFFSET, run_on_line
+from studio.sim.physics import drawn_variant
+from studio.sim.replay import Replay, line_coordinates
+from studio.task import LineFollowConfig
+from studio.task.rollout import file_hash
 
 DEFAULT_GAIT = (
     Path(__file__).resolve().parent.parent / "studio/zoo/gaits/eels-smooth-k4h-cma-steer.json"
 )
 BAR = 0.5  # m of lateral divergence the issue asks for, heading hold
 POSE_BAR = 0.25  # m, with a pose source
+DISTANCE_BAR = 0.9  # of the policy's distance over its span from rest
+ZOO = Path(__file__).resolve().parent.parent / "studio/zoo"
 
 
-def main() -> None:
+def policy_reference(gait_hash: str | None, run: Path | None) -> tuple[str, float, float] | None:
+    """(run name, distance m, span s) of the policy a gait was distilled from: ``run`` or the
+    zoo run whose policy.zip has ``gait_hash``; None when there is none."""
+    if run is None:
+        runs = [p.parent for p in sorted(ZOO.glob("*/policy.zip")) if file_hash(p) == gait_hash]
+        if not runs:
+            return None
+        run = runs[0]
+    if not (run / "metrics.json").is_file() or not (run / "config.toml").is_file():
+        raise SystemExit(f"{run}: not a training run (it needs metrics.json and config.toml)")
+    metrics = json.loads((run / "metrics.json").read_text())
+    with (run / "config.toml").open("rb") as handle:
+        env = tomllib.load(handle).get("env", {})
+    rate = float(env.get("policy_rate_hz", LineFollowConfig().policy_rate_hz))
+    return run.name, float(metrics["distance"]), float(metrics["steps"]) / rate
+
+
+def distance_at(replay: Replay, line_offset: float, seconds: float) -> float:
+    """m along the line ``seconds`` after arming (the end of the replay if it is shorter)."""
+    along, _ = line_coordinates(replay.chassis_origin, LINE_YAW_OFFSET + line_offset)
+    return float(np.interp(seconds, replay.time, along))
+
+
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("gait", type=Path, nargs="?", default=DEFAULT_GAIT)
     parser.add_argument("--robot", default="eels")
@@ -67,8 +102,17 @@ def main() -> None:
         choices=("on", "off"),
         help="override the block's travel_from_fixes (with --pose: learn the travel angle)",
     )
-    args = parser.parse_args()
-    robot, gait = load_robot(args.robot), load_gait(args.gait)
+    parser.add_argument(
+        "--policy",
+        type=Path,
+        help="zoo run of the policy for the distance bar (default: the gait's own, by its hash)",
+    )
+    return parser
+
+
+def _steered_gait(args: argparse.Namespace) -> tuple[GaitFile, Steering]:
+    """The gait with its steering block, the command line's overrides applied, and the block."""
+    gait = load_gait(args.gait)
     block = gait.steering
     if block is None:
         raise SystemExit(f"{args.gait}: no steering block; make one with snakegait-studio steer")
@@ -76,7 +120,14 @@ def main() -> None:
         block = block.model_copy(update={"dead_reckoning": args.dead_reckoning == "on"})
     if args.travel_from_fixes is not None:
         block = block.model_copy(update={"travel_from_fixes": args.travel_from_fixes == "on"})
-    gait = gait.model_copy(update={"steering": block})
+    return gait.model_copy(update={"steering": block}), block
+
+
+def main() -> None:
+    args = _parser().parse_args()
+    robot = load_robot(args.robot)
+    gait, block = _steered_gait(args)
+    reference = policy_reference(gait.provenance.policy_hash, args.policy)
     started = time.perf_counter()
     print(
         f"# {args.gait.name} on {args.robot}, {args.duration:g} s of gait; |u| ≤ {block.u_max:g}, "
@@ -86,22 +137,25 @@ def main() -> None:
         f"{'; one-link capsules' if args.capsules else ''}"
         f"{'; line following on position fixes' if args.pose else ''}"
     )
+    if reference is None:
+        print("# no policy to compare the distance with (give --policy)")
+    else:
+        print(
+            f"# the policy: zoo/{reference[0]}, {reference[1]:.2f} m in {reference[2]:g} s from "
+            f"rest (nominal world); the bar: ≥ {DISTANCE_BAR} of it in that span"
+        )
     print(
         "| draw | µ | mass × | line ° | open-loop m along / lateral m "
-        "| steered m along / lateral m | max |u| |"
+        "| steered m along / lateral m | max |u| | steered in the policy's span / policy's |"
     )
-    print("|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|")
     rng = np.random.default_rng(args.seed)
     steered_lateral, open_lateral, ratios = [], [], []
+    policy_ratios: list[float] = []
     for draw in range(args.draws):
-        mu, mass = float(rng.uniform(0.8, 1.2)), float(rng.uniform(0.9, 1.1))
+        variant = drawn_variant(rng, f"draw{draw}", "link" if args.capsules else "overlap")
+        mu, mass = variant.friction, variant.mass_scale
         yaw = float(rng.uniform(-args.yaw, args.yaw))
-        variant = ModelVariant(
-            f"draw{draw}",
-            friction=mu,
-            mass_scale=mass,
-            capsules="link" if args.capsules else "overlap",
-        )
         imu = None if args.exact_imu else ImuErrors(seed=draw)
         offset = math.radians(yaw)
         free = run_on_line(gait, robot, False, offset, variant, args.duration)
@@ -110,10 +164,14 @@ def main() -> None:
         open_lateral.append(free.lateral_max)
         steered_lateral.append(held.lateral_max)
         ratios.append(held.distance / max(free.distance, 1e-9))
+        span = "—"
+        if reference is not None:
+            policy_ratios.append(distance_at(held.replay, offset, reference[2]) / reference[1])
+            span = f"{policy_ratios[-1]:.3f}"
         print(
             f"| {draw} | {mu:.3f} | {mass:.3f} | {yaw:+.1f} | {free.distance:.2f} / "
             f"{free.lateral_max:.2f} | {held.distance:.2f} / {held.lateral_max:.2f} | "
-            f"{held.u_max_used:.3f} |",
+            f"{held.u_max_used:.3f} | {span} |",
             flush=True,
         )
     bar = POSE_BAR if args.pose else BAR
@@ -125,6 +183,16 @@ def main() -> None:
         f"{args.draws} ({min(open_lateral):.2f}–{max(open_lateral):.2f} m); steered distance "
         f"{min(ratios):.3f}–{max(ratios):.3f} of open-loop's; {time.perf_counter() - started:.0f} s"
     )
+    if policy_ratios:
+        both = sum(
+            lateral <= bar and ratio >= DISTANCE_BAR
+            for lateral, ratio in zip(steered_lateral, policy_ratios, strict=True)
+        )
+        print(
+            f"distance in the policy's {reference[2]:g} s: {min(policy_ratios):.3f}–"
+            f"{max(policy_ratios):.3f} of its {reference[1]:.2f} m; within {bar} m and ≥ "
+            f"{DISTANCE_BAR} of its distance (the whole bar): {both} of {args.draws}"
+        )
 
 
 if __name__ == "__main__":
