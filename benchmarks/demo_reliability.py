@@ -24,6 +24,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from onboard.logs import read_events
+
 GOAL_RATIO = 0.95
 GOAL_LATERAL = 0.5  # m off the line, for a steered demo
 
@@ -49,7 +51,7 @@ def _one_run(out: Path, robot: str, duration: float | None, log: Path) -> dict[s
         row.update(steered=False)
         return row
     summary = json.loads(summary_path.read_text())
-    events = [json.loads(line) for line in (out / "onboard" / "events.jsonl").open()]
+    events = read_events(out / "onboard")
     worst = max((e.get("worst_late_ms", 0.0) for e in events), default=0.0)
     row.update(
         bus=summary["bus"].split(" ")[0],

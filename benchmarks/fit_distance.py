@@ -31,7 +31,7 @@ from shared.robot import RobotDescription, load_robot
 from studio.errors import StudioError
 from studio.gaits.pipeline import distil
 from studio.gaits.steering import add_steering, run_on_line
-from studio.sim.physics import ModelVariant
+from studio.sim.physics import drawn_variant
 from studio.task.rollout import load_rollout
 
 
@@ -141,8 +141,7 @@ def steered_row(
     rng = np.random.default_rng(0)
     ratios = []
     for draw in range(draws):
-        mu, mass = float(rng.uniform(0.8, 1.2)), float(rng.uniform(0.9, 1.1))
-        world = ModelVariant(f"draw {draw}", friction=mu, mass_scale=mass)
+        world = drawn_variant(rng, f"draw {draw}")
         ratios.append(run_on_line(steered, robot, True, 0.0, world, duration).distance / reference)
     return row + f"  {np.mean(ratios):.3f} ± {np.std(ratios, ddof=1) if draws > 1 else 0.0:.3f}"
 

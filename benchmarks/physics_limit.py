@@ -43,7 +43,7 @@ import numpy as np
 from train_speed import measure  # a benchmark beside this one
 
 from shared.robot import load_robot
-from studio.learn.train import TrainConfig, config_path
+from studio.learn.config import TrainConfig, config_path
 from studio.sim.batch import available_cores
 from studio.sim.physics import SnakePhysics
 from studio.task.openloop import ramped_open_loop

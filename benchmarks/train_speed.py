@@ -31,7 +31,8 @@ from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-from studio.learn.train import TrainConfig, new_model  # after the thread setting
+from studio.learn.config import TrainConfig  # after the thread setting
+from studio.learn.train import new_model
 
 
 def measure(

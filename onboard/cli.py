@@ -282,7 +282,7 @@ def _run_on_bus(
         if log is not None:
             log.event(kind, text=line)
 
-    pace = _Pace(log, systemd)
+    housekeeping = _Housekeeping(log, systemd)
     executor = Executor(
         robot,
         gait,
@@ -290,7 +290,7 @@ def _run_on_bus(
         config,
         on_event=on_event,
         frame_sink=log.frame if log is not None else None,
-        on_cycle=pace,
+        on_cycle=housekeeping,
     )
     code, stopped = 0, "the gait's run is complete"
     if record is not None:
@@ -339,7 +339,7 @@ def _run_on_bus(
     return code
 
 
-class _Pace:
+class _Housekeeping:
     """Once a second: pet systemd's watchdog and log the loop statistics; when the run steers,
     each controller update's state as a ``steer`` event (u, heading error, reference; a few a
     second), which the rerun view plots."""

@@ -7,8 +7,10 @@ rotate at ``max_bytes`` (``can.log`` by python-can's naming, ``can_<time>_#NNN.l
 ``events.jsonl`` to ``.1`` … ``.N``) and keep ``backups`` old segments each, so a log directory
 holds at most ``2 × (backups + 1) × max_bytes``.  :func:`can_log_segments` lists the CAN log's
 segments oldest first and :func:`read_can_log` reads them all in order with python-can's own
-candump reader.  The hot path only puts a small tuple on a queue; a full queue drops (and counts)
-rather than blocks.
+candump reader; :func:`event_segments` and :func:`read_events` do the same for the events (the
+one reader of ``events.jsonl``: the studio's demo and views read the whole run through it, not
+only its newest segment).  The hot path only puts a small tuple on a queue; a full queue drops
+(and counts) rather than blocks.
 """
 
 from __future__ import annotations
@@ -39,6 +41,29 @@ def can_log_segments(directory: str | Path) -> list[Path]:
     )
     current = directory / "can.log"
     return [path for _, path in rotated] + ([current] if current.exists() else [])
+
+
+def event_segments(directory: str | Path) -> list[Path]:
+    """The events' files in ``directory``, oldest first: ``events.jsonl.N`` … ``.1``, then the
+    current ``events.jsonl`` (if any)."""
+    directory = Path(directory)
+    rotated = sorted(
+        (int(path.name.rsplit(".", 1)[1]), path)
+        for path in directory.glob("events.jsonl.*")
+        if path.name.rsplit(".", 1)[1].isdigit()
+    )
+    current = directory / "events.jsonl"
+    return [path for _, path in reversed(rotated)] + ([current] if current.exists() else [])
+
+
+def read_events(directory: str | Path) -> list[dict[str, Any]]:
+    """Every event of the run logged in ``directory`` (``time``, ``kind`` and its fields), all
+    segments in order; [] when there is no events log."""
+    events: list[dict[str, Any]] = []
+    for path in event_segments(directory):
+        with path.open(encoding="utf-8") as lines:
+            events.extend(json.loads(line) for line in lines if line.strip())
+    return events
 
 
 def read_can_log(directory: str | Path) -> Iterator[can.Message]:

@@ -37,8 +37,9 @@ from typing import Any
 
 import numpy as np
 
+from firmware_sim.plants.mujoco_plant import read_telemetry
 from firmware_sim.process import FirmwareProcess, FirmwareProcessError
-from onboard.logs import read_can_log
+from onboard.logs import read_can_log, read_events
 from shared.errors import GaitFileError, SnakegaitError
 from shared.gaitfile import GaitFile, check_gait_for_robot, load_gait, save_gait
 from shared.gaitsig import sign_gait
@@ -278,7 +279,7 @@ def bus_metrics(telemetry: Path, robot: RobotDescription, run_start: float) -> d
     """Distance, speed and lateral divergence of the bus run from firmware_sim's ground truth;
     the line starts where the robot was when the run began (``run_start``, simulated s)."""
 
-    rows = [json.loads(line) for line in telemetry.read_text().splitlines() if line.strip()]
+    rows = read_telemetry(telemetry)
     t = np.array([r["t"] for r in rows])
     links = np.array([r["links"] for r in rows])
     masses = SnakePhysics(robot).link_masses()
@@ -286,13 +287,6 @@ def bus_metrics(telemetry: Path, robot: RobotDescription, run_start: float) -> d
     if keep.sum() < 2:
         raise DemoError(f"{telemetry}: no ground truth after the run started")
     return path_metrics(links[keep], masses, float(t[keep][-1] - t[keep][0]))
-
-
-def _events(logs: Path) -> list[dict[str, Any]]:
-    path = logs / "events.jsonl"
-    if not path.exists():
-        return []
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
 
 
 def _gait_to_run(
@@ -367,7 +361,7 @@ def main_demo(args: DemoSettings) -> int:
     if bus_run.interrupted:
         _say(f"interrupted: the executor exited {bus_run.onboard_exit}; logs in {out}")
         return 130
-    events = _events(bus_run.logs)
+    events = read_events(bus_run.logs)
     summary_event: dict[str, Any] = next(
         (e for e in reversed(events) if e.get("kind") == "summary"), {}
     )

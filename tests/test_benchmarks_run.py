@@ -56,7 +56,7 @@ TINY: dict[str, tuple[list[str], str]] = {
     ),
     "physics_step.py": (["--steps", "20"], "steps/s"),
     "process_faults.py": (["--trials", "2"], " of 2 in "),
-    "steering_hold.py": (["--draws", "1", "--duration", "3"], "draws within"),
+    "steering_hold.py": (["--draws", "1", "--duration", "3"], "(the whole bar)"),
     "steering_cost.py": (
         ["--cycles", "200", "--paced-cycles", "20", "--repeats", "1"],
         "with / without",

@@ -1,4 +1,4 @@
-"""The ``ideal`` plant: every joint an independent inertia with viscous friction (numpy only).
+"""The ``ideal`` plant: every joint an independent inertia with viscous damping (numpy only).
 
 Integrated with semi-implicit Euler at the caller's step (≥ 1 kHz by default).  The description's
 hard stops stall a joint: it stops at the limit and loses the velocity that drove it there (the
@@ -22,7 +22,7 @@ DEFAULT_INERTIA = 0.5  # kg·m² per joint: reflected rotor plus the link it swi
 class IdealPlant:
     robot: RobotDescription
     inertia: FloatArray | None = None  # (joint,) kg·m²; default DEFAULT_INERTIA + armature
-    friction: FloatArray | None = None  # (joint,) N·m·s/rad; default the description's damping
+    damping: FloatArray | None = None  # (joint,) N·m·s/rad; default the description's
     position: FloatArray = field(init=False)
     velocity: FloatArray = field(init=False)
 
@@ -34,10 +34,10 @@ class IdealPlant:
             if self.inertia is None
             else np.asarray(self.inertia, dtype=np.float64)
         )
-        self._friction = (
+        self._damping = (
             np.full(n, physics.joint_damping)
-            if self.friction is None
-            else np.asarray(self.friction, dtype=np.float64)
+            if self.damping is None
+            else np.asarray(self.damping, dtype=np.float64)
         )
         if self._inertia.shape != (n,) or np.any(self._inertia <= 0):
             raise ValueError(f"inertia must be {n} positive values (kg·m²)")
@@ -53,7 +53,7 @@ class IdealPlant:
 
     def step(self, torque: FloatArray, dt: float) -> None:
         """Advance by ``dt`` seconds under ``torque`` (joint,)."""
-        acceleration = (torque - self._friction * self.velocity) / self._inertia
+        acceleration = (torque - self._damping * self.velocity) / self._inertia
         self.velocity = self.velocity + acceleration * dt
         self.position = self.position + self.velocity * dt
         stalled = (self.position <= self.lower) | (self.position >= self.upper)

@@ -117,8 +117,16 @@ class MujocoPlant:
         }
 
 
+def read_telemetry(path: str | Path) -> list[dict[str, Any]]:
+    """The samples :class:`TelemetryWriter` wrote to ``path``, in order (the one reader of a
+    ``telemetry.jsonl``: :meth:`MujocoPlant.ground_truth`'s fields)."""
+    with Path(path).open(encoding="utf-8") as lines:
+        return [json.loads(line) for line in lines if line.strip()]
+
+
 class TelemetryWriter:
-    """Ground truth as JSON lines, one sample every ``period`` s of simulated time."""
+    """Ground truth as JSON lines, one sample every ``period`` s of simulated time
+    (:func:`read_telemetry` reads them back)."""
 
     def __init__(self, path: str | Path, period: float = 0.02) -> None:
         self.path = Path(path)

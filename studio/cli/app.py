@@ -10,12 +10,12 @@ from pathlib import Path
 from shared import __version__
 from shared.errors import SnakegaitError, printable
 from shared.mjcf import build_mjcf
-from shared.robot import bundled_robots, describe, load_robot
-from studio.cli.args import add_formula
+from shared.robot import describe, load_robot
+from studio.cli.args import add_formula, add_robot, robots_text
 
 
 def add_demo_command(
-    commands: argparse._SubParsersAction[argparse.ArgumentParser], robots: str
+    commands: argparse._SubParsersAction[argparse.ArgumentParser],
 ) -> None:
     demo = commands.add_parser(
         "demo",
@@ -26,7 +26,7 @@ def add_demo_command(
             "snakegait-onboard over CAN, and compare the bus run with the studio's replay."
         ),
     )
-    demo.add_argument("--robot", default="eels", help=f"bundled name ({robots}); default eels")
+    add_robot(demo, default="eels")
     demo.add_argument(
         "--policy",
         help="policy .zip, or `openloop` (default: the first of the robot's committed zoo "
@@ -52,7 +52,7 @@ def add_demo_command(
 
 
 def build_parser() -> argparse.ArgumentParser:
-    robots = ", ".join(bundled_robots())
+    robots = robots_text()
     parser = argparse.ArgumentParser(
         prog="snakegait-studio",
         description=(
@@ -76,7 +76,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="print (or check) the MuJoCo model built from a robot description",
         description="Print the MJCF text the studio and firmware_sim load for a robot.",
     )
-    mjcf.add_argument("--robot", required=True, help=f"bundled name ({robots}) or a .toml path")
+    add_robot(mjcf)
     mjcf.add_argument(
         "--actuator",
         choices=("position", "motor"),
@@ -101,8 +101,8 @@ def build_parser() -> argparse.ArgumentParser:
             "batch). Many seeds at once: see `sweep`."
         ),
     )
-    train.add_argument(
-        "--robot", help=f"bundled name ({robots}); with --resume, default: the run's own"
+    add_robot(
+        train, required=False, bundled_only=True, note="with --resume, default: the run's own"
     )
     train.add_argument(
         "--config",
@@ -125,7 +125,7 @@ def build_parser() -> argparse.ArgumentParser:
         type=Path,
         help="a policy .zip from `train`, or `openloop`: the hand-made gait, ramped in from rest",
     )
-    rollout.add_argument("--robot", required=True, help=f"bundled name ({robots})")
+    add_robot(rollout, bundled_only=True)
     rollout.add_argument("--config", type=Path, help="env settings (default: the run's config)")
     rollout.add_argument("--steps", type=int, default=600, help="env steps (default 600 = 30 s)")
     rollout.add_argument("--seed", type=int, default=0)
@@ -142,7 +142,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     view.add_argument("run", type=Path)
     view.add_argument("--out", type=Path, required=True, help="recording to write (.rrd)")
-    view.add_argument("--robot", help="robot of an onboard log directory")
+    add_robot(view, required=False, note="the robot of an onboard log directory")
     view.add_argument("--spawn", action="store_true", help="open the rerun viewer on it")
 
     report = commands.add_parser(
@@ -170,14 +170,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     from studio.cli.gait import add_commands
 
-    add_commands(commands, robots)
+    add_commands(commands)
     from studio.cli.steer import add_steer_command
 
     add_steer_command(commands)
     from studio.cli.sweep import add_sweep_command
 
-    add_sweep_command(commands, robots)
-    add_demo_command(commands, robots)
+    add_sweep_command(commands)
+    add_demo_command(commands)
     return parser
 
 
@@ -204,7 +204,7 @@ def _robot(args: argparse.Namespace) -> int:
 
 
 def _train(args: argparse.Namespace) -> int:
-    from studio.learn.train import main_train
+    from studio.cli.train import main_train
 
     out = args.resume or args.out
     if args.robot is None and args.resume is None:
@@ -227,13 +227,13 @@ def _gait(args: argparse.Namespace) -> int:
 
 
 def _view(args: argparse.Namespace) -> int:
-    from studio.view.recording import main_view
+    from studio.cli.view import main_view
 
     return main_view(args.run, args.out, args.robot, args.spawn)
 
 
 def _report(args: argparse.Namespace) -> int:
-    from studio.view.report import main_report
+    from studio.cli.report import main_report
 
     if (args.out / "REPORT.md").exists():
         raise FileExistsError(f"{args.out / 'REPORT.md'} exists; give a new --out or remove it")

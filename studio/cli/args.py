@@ -15,16 +15,22 @@ def robots_text() -> str:
     return ", ".join(bundled_robots())
 
 
-def add_robot(parser: argparse.ArgumentParser, *, default: str | None = None) -> None:
-    """``--robot``: a bundled name or a description .toml (required unless ``default``)."""
-    if default is None:
-        parser.add_argument(
-            "--robot", required=True, help=f"bundled name ({robots_text()}) or a .toml path"
-        )
-    else:
-        parser.add_argument(
-            "--robot", default=default, help=f"bundled name ({robots_text()}); default {default}"
-        )
+def add_robot(
+    parser: argparse.ArgumentParser,
+    *,
+    default: str | None = None,
+    required: bool = True,
+    bundled_only: bool = False,
+    note: str | None = None,
+) -> None:
+    """``--robot``: a bundled name or (unless ``bundled_only``) a description .toml; required
+    unless ``default`` is given or ``required`` is False; ``note`` ends its help."""
+    what = f"bundled name ({robots_text()})" + ("" if bundled_only else " or a .toml path")
+    if default is not None:
+        parser.add_argument("--robot", default=default, help=f"{what}; default {default}")
+        return
+    text = what if note is None else f"{what}; {note}"
+    parser.add_argument("--robot", required=required, help=text)
 
 
 def add_formula(parser: argparse.ArgumentParser) -> None:

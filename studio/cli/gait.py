@@ -19,7 +19,7 @@ from shared.gaitfile import GaitFile, load_gait, save_gait
 from shared.gaitsig import sign_gait
 from shared.minisign import SecretKey, generate_key, key_id_hex, load_secret_key, write_key_pair
 from shared.robot import RobotDescription, load_robot
-from studio.cli.args import add_fit
+from studio.cli.args import add_fit, add_robot
 from studio.errors import ConfigError
 from studio.gaits.certify import Certification, certify, retarget
 from studio.gaits.distill import FitSummary
@@ -36,7 +36,7 @@ class DistillError(SnakegaitError):
 
 
 def add_commands(
-    commands: argparse._SubParsersAction[argparse.ArgumentParser], robots: str
+    commands: argparse._SubParsersAction[argparse.ArgumentParser],
 ) -> None:
     fit = commands.add_parser(
         "fit",
@@ -62,7 +62,7 @@ def add_commands(
         action="store_true",
         help="re-address a gait of an earlier description revision to the current one first",
     )
-    cert.add_argument("--robot", required=True, help=f"bundled name ({robots}) or .toml")
+    add_robot(cert)
     cert.add_argument(
         "--replay-duration",
         type=float,
@@ -92,7 +92,7 @@ def add_commands(
         description="Fit a rollout, certify the gait for ROBOT, sign it, print a summary.",
     )
     add_fit(distill)
-    distill.add_argument("--robot", required=True, help=f"bundled name ({robots}) or .toml")
+    add_robot(distill)
     distill.add_argument("--key", type=Path, required=True, help="secret key from `keygen`")
 
     tune = commands.add_parser(
@@ -107,7 +107,7 @@ def add_commands(
             "written to --out. 200 replays of 30 s take 2-4 min on one core."
         ),
     )
-    tune.add_argument("--robot", required=True, help=f"bundled name ({robots}) or .toml")
+    add_robot(tune)
     tune.add_argument("--budget", type=int, default=200, help="replays (default 200)")
     tune.add_argument(
         "--duration",
@@ -130,11 +130,12 @@ def add_commands(
             "amplitude scale, every candidate kept inside the certified bounds and scored by its "
             "closed-loop replay (distance along the line, less a cost for lateral divergence "
             "beyond --lateral-limit). The best is certified and written to --out; sign it with "
-            "`sign`. A budget of 300 replays of 30 s takes about 15-40 min on one core."
+            "`sign`. A budget of 300 replays of 30 s takes about 2 min on 2 cores (one worker per "
+            "core; measured 95-110 s here)."
         ),
     )
     search.add_argument("gait", type=Path, help="starting gait file (.json)")
-    search.add_argument("--robot", required=True, help=f"bundled name ({robots}) or .toml")
+    add_robot(search)
     search.add_argument("--budget", type=int, default=300, help="replays (default 300)")
     search.add_argument(
         "--duration",

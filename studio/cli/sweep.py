@@ -8,8 +8,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from studio.cli.args import add_robot
+from studio.learn.config import TrainConfig, config_path
 from studio.learn.sweep import parse_grid, parse_seeds, sweep, with_settings
-from studio.learn.train import TrainConfig, config_path
 
 EPILOG = """\
 examples:
@@ -25,7 +26,7 @@ cluster extra: pip install 'snakegait[cluster]'.  docs/cluster.md: running on se
 """
 
 
-def add_sweep_command(commands: Any, robots: str) -> None:
+def add_sweep_command(commands: Any) -> None:
     sweep_parser = commands.add_parser(
         "sweep",
         help="train many seeds (and a grid of settings) at once on Ray Tune",
@@ -40,7 +41,7 @@ def add_sweep_command(commands: Any, robots: str) -> None:
     sweep_parser.add_argument(
         "config", help="experiment name (default, smooth-robust, ...) or .toml"
     )
-    sweep_parser.add_argument("--robot", required=True, help=f"bundled name ({robots}) or .toml")
+    add_robot(sweep_parser)
     sweep_parser.add_argument(
         "--seeds", required=True, help="seeds: N, N-M or a comma list (e.g. 0-19 or 0,3,7-9)"
     )

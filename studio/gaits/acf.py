@@ -15,8 +15,9 @@ ACF *sculpts* the chain onto a backbone curve at discrete keyframes of one gait 
   polishes the whole chain.  Each keyframe starts from the previous one's angles.
 * **Failure modes**, as the paper reports for bend-twist chains: the head is pinned to the
   curve's frame, so the first twist must turn once per cycle — it *winds up* until its stop
-  (:func:`windup_events`); and the warm-started solver may hop to another assembly mode
-  (twist + π, bend negated), a step no actuator can follow (:func:`jump_events`).
+  (:func:`studio.task.metrics.windup_events`); and the warm-started solver may hop to another
+  assembly mode (twist + π, bend negated), a step no actuator can follow
+  (:func:`studio.task.metrics.jump_events`).
 
 :func:`acf_gait` fits the interpolated waves with the project's harmonic Fourier machinery
 (``studio.gaits.fit``, ``studio.gaits.distill``), so ACF is certified and replayed like any other
@@ -32,21 +33,22 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
-from shared.gaiteval import positions
 from shared.gaitfile import GaitFile, dump_gait, parse_gait
 from shared.kinematics import chain_points
 from shared.robot import RobotDescription
 from studio.errors import FitError
 from studio.extras import require
 from studio.gaits.distill import (
-    FitSummary,
+    ProjectedFit,
     Projection,
-    best_origin,
     commensurate,
+    finish_fit,
     gait_from_fit,
     project,
 )
 from studio.gaits.fit import Fit, fit_fourier
+from studio.gaits.pipeline import DEFAULT_K
+from studio.task.metrics import Detection, joint_trajectory, jump_events, windup_events
 from studio.task.openloop import SidewindingWave
 
 FloatArray = npt.NDArray[np.float64]
@@ -273,95 +275,6 @@ def fit_chain(
 
 
 @dataclass(frozen=True)
-class JointEvent:
-    """One windup or jump, for tables and joint-angle plots."""
-
-    joint: int  # index in robot order
-    name: str
-    time: float  # s: first sample at the stop (windup), or the keyframe a jump leaves
-    value: float  # rad: the angle at the stop (windup), or the change (jump)
-    limit: float  # rad: the stop reached (windup), or the change the rate limit allows (jump)
-
-
-@dataclass(frozen=True)
-class Detection:
-    """What a detector found: ``events`` in time order."""
-
-    kind: Literal["windup", "jump"]
-    events: tuple[JointEvent, ...]
-
-    @property
-    def count(self) -> int:
-        return len(self.events)
-
-    @property
-    def pairs(self) -> list[tuple[str, float]]:
-        """(joint name, time s) of every event."""
-        return [(e.name, e.time) for e in self.events]
-
-    @property
-    def joints(self) -> npt.NDArray[np.intp]:
-        """Joint index of every event, (event,)."""
-        return np.array([e.joint for e in self.events], dtype=np.intp)
-
-    @property
-    def times(self) -> FloatArray:
-        """Time of every event, (event,) s."""
-        return np.array([e.time for e in self.events], dtype=np.float64)
-
-
-def _trajectory(
-    t: FloatArray, q: FloatArray, robot: RobotDescription
-) -> tuple[FloatArray, FloatArray]:
-    t, q = np.asarray(t, dtype=np.float64), np.asarray(q, dtype=np.float64)
-    if t.ndim != 1 or q.shape != (t.size, robot.n_joints):
-        raise ValueError(f"need t (time,) and q (time, {robot.n_joints}); got {t.shape}, {q.shape}")
-    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(q))) or np.any(np.diff(t) <= 0.0):
-        raise ValueError("t must increase and t, q be finite")
-    return t, q
-
-
-def windup_events(
-    t: FloatArray, q: FloatArray, robot: RobotDescription, tolerance: float = 0.01
-) -> Detection:
-    """Twist joints at their hard stops (±2π on EELS) within ``tolerance`` rad, in ``q`` (time,
-    joint) rad at times ``t`` (s): one event per contact, at its first sample.  Raises
-    ValueError on malformed arrays or a negative tolerance."""
-    t, q = _trajectory(t, q, robot)
-    if not tolerance >= 0.0:
-        raise FitError(f"tolerance is rad ≥ 0, got {tolerance}")
-    events = []
-    for j, joint in enumerate(robot.joints):
-        if joint.kind != "twist":
-            continue
-        for stop, at in (
-            (joint.position_limit[0], q[:, j] <= joint.position_limit[0] + tolerance),
-            (joint.position_limit[1], q[:, j] >= joint.position_limit[1] - tolerance),
-        ):
-            for i in np.flatnonzero(at & ~np.concatenate([[False], at[:-1]])):
-                events.append(JointEvent(j, joint.name, float(t[i]), float(q[i, j]), stop))
-    return Detection("windup", tuple(sorted(events, key=lambda e: (e.time, e.joint))))
-
-
-def jump_events(
-    keyframe_t: FloatArray, keyframe_q: FloatArray, robot: RobotDescription
-) -> Detection:
-    """Joints whose angle changes between consecutive keyframes (times (K,) s, angles (K, joint)
-    rad) by more than their set-point rate limit × the time between them allows.  Raises
-    ValueError on malformed arrays."""
-    t, q = _trajectory(keyframe_t, keyframe_q, robot)
-    change = np.diff(q, axis=0)
-    allowed = np.diff(t)[:, None] * robot.velocity_limits()[None, :]
-    events = [
-        JointEvent(
-            int(j), robot.joints[j].name, float(t[k]), float(change[k, j]), float(allowed[k, j])
-        )
-        for k, j in zip(*np.nonzero(np.abs(change) > allowed), strict=True)
-    ]
-    return Detection("jump", tuple(events))
-
-
-@dataclass(frozen=True)
 class ACFResult:
     """An ACF run: keyframes over whole cycles and the waves interpolated from them."""
 
@@ -392,7 +305,7 @@ def keyframe_waves(
     span); the rest repeats, a periodic spline (or linear interpolation) through all keyframes
     but the last, closing onto the first one span later.  The waves are clamped at the hard
     stops, as the robot's joints would be.  Raises ValueError on malformed input."""
-    keyframe_t, keyframe_q = _trajectory(keyframe_t, keyframe_q, robot)
+    keyframe_t, keyframe_q = joint_trajectory(keyframe_t, keyframe_q, robot)
     if keyframe_t.size < 3:
         raise FitError(f"need at least 3 keyframes, got {keyframe_t.size}")
     period = float(keyframe_t[-1] - keyframe_t[0])
@@ -476,7 +389,7 @@ def acf_gait(
     robot: RobotDescription,
     result: ACFResult,
     *,
-    k: int = 4,
+    k: int = DEFAULT_K,
     gait_id: str | None = None,
     projection: Projection = "scale",
 ) -> GaitFile:
@@ -495,26 +408,32 @@ def acf_gait(
     # frequencies go back onto its harmonics before the projection.
     fit = commensurate(fit_fourier(t, q, k, harmonic=True, f0=f0), t, q, f0, 1)
     c, scale, constrained = project(fit.coefficients, robot, t, q, projection)
-    rms = np.sqrt(np.mean((q - positions(c, t)) ** 2, axis=0))
-    fit = Fit(c, rms, f0).shifted(best_origin(c, 1.0 / f0))
-    summary = FitSummary(
-        form="fourier",
-        k=k,
-        harmonic=True,
-        signal="commanded",
-        fundamental_hz=fit.fundamental_hz,
-        transient=0.0,
-        fitted_span=float(t[-1] - t[0]),
-        residual_rms=rms,
-        scale=scale,
-        constrained=constrained,
+    projected = ProjectedFit(
+        Fit(c, fit.residual_rms, f0),
+        "fourier",
+        k,
+        True,
+        "commanded",
+        float(t[0]),
+        t,
+        q,
+        scale,
+        constrained,
     )
-    gait = gait_from_fit(fit, summary, robot, gait_id or f"{robot.name}-acf-k{k}h", "periodic")
+    fit, summary = finish_fit(projected)  # the distilled rollout's finishing step
+    gait = gait_from_fit(
+        fit,
+        summary,
+        robot,
+        gait_id or f"{robot.name}-acf-k{k}h",
+        "periodic",
+        source="the keyframe waves",
+    )
     note = (
         f"Annealed Chain Fitting baseline (Hatton & Choset 2010): {result.keyframes_per_cycle} "
         f"keyframes per cycle over {(result.keyframe_t.size - 1) // result.keyframes_per_cycle} "
         f"cycle(s), {result.windup.count} windup and {result.jumps.count} jump events; "
-        + gait.provenance.note.replace("the rollout's commanded signal", "the keyframe waves")
+        + gait.provenance.note
     )
     provenance = gait.provenance.model_copy(update={"note": note})
     return parse_gait(dump_gait(gait.model_copy(update={"provenance": provenance})))

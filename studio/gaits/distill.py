@@ -396,13 +396,14 @@ class ProjectedFit:
 def project_rollout(
     rollout: Rollout,
     robot: RobotDescription,
-    form: Form = "fourier",
-    k: int = 8,
-    harmonic: bool = False,
-    signal: Signal = "setpoint",
-    projection: Projection = "scale",
+    form: Form,
+    k: int,
+    harmonic: bool,
+    signal: Signal,
+    projection: Projection,
 ) -> ProjectedFit:
-    """Fit the rollout's periodic part and project the fit into the limits (see module)."""
+    """Fit the rollout's periodic part and project the fit into the limits (see module).  No
+    defaults here: ``studio.gaits.pipeline`` holds the one set (``DEFAULT_K`` …)."""
     if list(rollout.joint_names) != list(robot.joint_names):
         raise FitError(f"rollout joints {list(rollout.joint_names)} are not {robot.name}'s")
     t, q = trajectory(rollout, signal)
@@ -500,8 +501,10 @@ def gait_from_fit(
     duration: float | Literal["periodic"],
     rollout: Rollout | None = None,
     rollout_hash: str | None = None,
+    source: str | None = None,
 ) -> GaitFile:
-    """An uncertified gait file of ``fit`` for ``robot``."""
+    """An uncertified gait file of ``fit`` for ``robot``; ``source`` names what was fitted in
+    its provenance note (default: the rollout's signal)."""
     c = fit.coefficients
     names = robot.joint_names
     if summary.form == "serpentoid":
@@ -525,8 +528,9 @@ def gait_from_fit(
         if summary.form == "serpentoid"
         else f"fourier K={summary.k} ({mode})"
     )
+    fitted = source if source is not None else f"the rollout's {summary.signal} signal"
     note = (
-        f"{form_text} of the rollout's {summary.signal} signal; "
+        f"{form_text} of {fitted}; "
         f"f0 {summary.fundamental_hz:.4f} Hz; "
         f"{summary.transient:.2f} s start-up transient dropped, {summary.fitted_span:.2f} s fitted"
     )

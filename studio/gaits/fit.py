@@ -47,7 +47,11 @@ class Fit:
     omega_s: float | None = None  # serpentoid only: rad per joint index
 
     def shifted(self, tau: float) -> Fit:
-        """The same motion with time origin moved to ``tau``: new φ(t) = old φ(t + τ)."""
+        """The same motion with time origin moved to ``tau``: new φ(t) = old φ(t + τ), phases
+        within [0, 2π).  A shift by 0 is this fit itself (re-wrapping its phases would move
+        them by rounding, and contact replays amplify that)."""
+        if tau == 0.0:
+            return self
         c = self.coefficients
         phase = np.mod(c.phase + TWO_PI * c.frequency_hz * tau, TWO_PI)
         return Fit(

@@ -27,7 +27,7 @@ from shared.chassis import chassis_heading
 from shared.gaitfile import GaitFile
 from shared.robot import RobotDescription
 from studio.errors import StudioError
-from studio.sim.physics import ModelVariant, SnakePhysics
+from studio.sim.physics import FRICTION_SPAN, MASS_SPAN, ModelVariant, SnakePhysics
 from studio.sim.replay import DEFAULT_DURATION, SteeringRun, line_coordinates, replay_gait
 
 FloatArray = npt.NDArray[np.float64]
@@ -35,11 +35,11 @@ _UP = np.array([0.0, 0.0, 1.0])
 
 STANDARD_VARIANTS: tuple[ModelVariant, ...] = (
     ModelVariant("nominal"),
-    ModelVariant("friction 0.8", friction=0.8),
-    ModelVariant("friction 1.2", friction=1.2),
+    ModelVariant(f"friction {FRICTION_SPAN[0]:g}", friction=FRICTION_SPAN[0]),
+    ModelVariant(f"friction {FRICTION_SPAN[1]:g}", friction=FRICTION_SPAN[1]),
     ModelVariant("capsules one link long", capsules="link"),
-    ModelVariant("mass -10%", mass_scale=0.9),
-    ModelVariant("mass +10%", mass_scale=1.1),
+    ModelVariant("mass -10%", mass_scale=MASS_SPAN[0]),
+    ModelVariant("mass +10%", mass_scale=MASS_SPAN[1]),
     ModelVariant("PD gains -10%", kp_scale=0.9, kd_scale=0.9),
     ModelVariant("PD gains +10%", kp_scale=1.1, kd_scale=1.1),
 )

@@ -31,7 +31,7 @@ from __future__ import annotations
 import contextlib
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from concurrent.futures import Executor
 from dataclasses import dataclass, field
 
@@ -44,6 +44,7 @@ from shared.robot import RobotDescription
 from studio.errors import ConfigError, FitError
 from studio.extras import require
 from studio.gaits.certify import Certification, certify, periodic_span, replay_checks
+from studio.gaits.cmaes import run_strategy
 from studio.gaits.distill import fourier_form, ramps, scale_into_limits
 from studio.sim.cluster import work_pool
 from studio.sim.physics import ModelVariant
@@ -91,7 +92,9 @@ class SearchSettings:
 
 
 @dataclass(frozen=True)
-class Evaluation:
+class ReplayScore:
+    """What one candidate's replay scored (a policy's is ``studio.learn.evaluation.Evaluation``)."""
+
     score: float
     distance: float  # m along the line
     lateral: float  # m, largest
@@ -102,8 +105,8 @@ class Evaluation:
 class SearchResult:
     gait: GaitFile  # certified when ``certification.passed``
     certification: Certification
-    start: Evaluation
-    best: Evaluation
+    start: ReplayScore
+    best: ReplayScore
     evaluations: int
     wall_s: float
     history: list[tuple[int, float]] = field(default_factory=list)  # (evaluations, best score)
@@ -146,14 +149,14 @@ def gait_with(
     )
 
 
-def _score(replay: Replay, robot: RobotDescription, settings: SearchSettings) -> Evaluation:
+def _score(replay: Replay, robot: RobotDescription, settings: SearchSettings) -> ReplayScore:
     if replay.time.size < 2:
-        return Evaluation(FAILED, 0.0, math.inf, False)
+        return ReplayScore(FAILED, 0.0, math.inf, False)
     metrics = replay.metrics()
     passed = all(check.passed for check in replay_checks(replay, robot))
     excess = max(0.0, metrics.lateral_divergence - settings.lateral_limit)
     score = metrics.distance - settings.lateral_weight * excess
-    return Evaluation(
+    return ReplayScore(
         score if passed else FAILED, metrics.distance, metrics.lateral_divergence, passed
     )
 
@@ -163,7 +166,7 @@ def _variants(settings: SearchSettings) -> list[ModelVariant | None]:
     return [ModelVariant(f"µ {mu}", friction=mu) for mu in settings.frictions] or [None]
 
 
-def evaluate_gait(gait: GaitFile, robot: RobotDescription, settings: SearchSettings) -> Evaluation:
+def evaluate_gait(gait: GaitFile, robot: RobotDescription, settings: SearchSettings) -> ReplayScore:
     """Replay ``gait`` for ``settings.duration`` s and score it (see the module text): on the
     robot's model, or on each of ``settings.frictions``, keeping the worst."""
     return evaluate_gaits([gait], robot, settings)[0]
@@ -174,7 +177,7 @@ def evaluate_gaits(
     robot: RobotDescription,
     settings: SearchSettings,
     pool: Executor | None = None,
-) -> list[Evaluation]:
+) -> list[ReplayScore]:
     """:func:`evaluate_gait` of every gait, their replays on ``pool`` (or on
     ``settings.workers`` processes)."""
     variants = _variants(settings)
@@ -222,28 +225,29 @@ def search(
     if settings.popsize is not None:
         options["popsize"] = settings.popsize
     strategy = cma.CMAEvolutionStrategy(np.zeros(size), settings.sigma, options)
-    best_x, best = np.zeros(size), start
-    evaluations = 1
-    history = [(evaluations, start.score)]
     with contextlib.ExitStack() as stack:
         parallel = settings.workers > 1 or settings.address is not None
         pool = (
             stack.enter_context(work_pool(settings.workers, settings.address)) if parallel else None
         )
-        while not strategy.stop() and evaluations < settings.budget:
-            points = strategy.ask()
-            points = points[: settings.budget - evaluations]
-            candidates = [make(np.asarray(x)) for x in points]
-            results = evaluate_gaits(candidates, robot, settings, pool)
-            evaluations += len(points)
-            for x, result in zip(points, results, strict=True):
-                if result.score > best.score:
-                    best_x, best = np.asarray(x, dtype=np.float64), result
-            if len(points) == strategy.popsize:
-                strategy.tell(points, [-r.score for r in results])
-            history.append((evaluations, best.score))
-            if progress is not None:
-                progress(evaluations, best.score)
+
+        def generation(points: Sequence[FloatArray]) -> list[tuple[FloatArray, ReplayScore]]:
+            results = evaluate_gaits([make(x) for x in points], robot, settings, pool)
+            return [
+                (np.asarray(x, dtype=np.float64), result)
+                for x, result in zip(points, results, strict=True)
+            ]
+
+        outcome = run_strategy(
+            strategy,
+            settings.budget,
+            generation,
+            score=lambda result: result.score,
+            rank=lambda result: -result.score,
+            start=(np.zeros(size), start),
+            progress=progress,
+        )
+    best_x, best = outcome.best_point, outcome.best
     chosen = make(best_x)
     if isinstance(chosen.duration, float) and chosen.duration != settings.duration:
         # Scored on settings.duration s: the gait runs those, and its certificate covers them
@@ -255,7 +259,7 @@ def search(
         certification=certification,
         start=start,
         best=best,
-        evaluations=evaluations,
+        evaluations=outcome.evaluations,
         wall_s=time.perf_counter() - started,
-        history=history,
+        history=outcome.history,
     )

@@ -52,8 +52,9 @@ from shared.robot import RobotDescription, description_hash
 from studio.errors import ConfigError, FitError
 from studio.extras import require
 from studio.gaits.certify import Certification, acceleration_limits, bound_checks, certify, now_utc
+from studio.gaits.cmaes import run_strategy
 from studio.gaits.distill import ENVELOPE_HEADROOM, ramps, scale_into_limits
-from studio.gaits.search import FAILED, Evaluation, SearchSettings, evaluate_gait
+from studio.gaits.search import FAILED, ReplayScore, SearchSettings, evaluate_gait
 from studio.sim.replay import DEFAULT_DURATION
 from studio.task.openloop import (
     FREQUENCY_HZ,
@@ -299,8 +300,8 @@ class TuneResult:
     gait: GaitFile  # certified when ``certification.passed``
     certification: Certification
     start_params: Eq1Parameters  # the start, projected into the limits
-    start: Evaluation
-    best: Evaluation
+    start: ReplayScore
+    best: ReplayScore
     evaluations: int  # candidates scored (each one replay, or a FAILED without one)
     wall_s: float
     history: list[tuple[int, float]] = field(default_factory=list)  # (evaluations, best score)
@@ -308,18 +309,18 @@ class TuneResult:
 
 def evaluate_parameters(
     params: Eq1Parameters, robot: RobotDescription, settings: SearchSettings
-) -> tuple[Eq1Parameters, Evaluation]:
+) -> tuple[Eq1Parameters, ReplayScore]:
     """Project ``params`` (:func:`project_into_limits`), then score their gait with
     ``studio.gaits.search.evaluate_gait``; ``FAILED`` without a replay if the projected gait still
     misses ``studio.gaits.certify.bound_checks``.  Returns (projected parameters, evaluation)."""
     projected = project_into_limits(params, robot)
     gait = eq1_gait(robot, projected)
     if not all(check.passed for check in bound_checks(gait, robot)):
-        return projected, Evaluation(FAILED, 0.0, math.inf, False)
+        return projected, ReplayScore(FAILED, 0.0, math.inf, False)
     return projected, evaluate_gait(gait, robot, settings)
 
 
-def _ranking(evaluation: Evaluation) -> float:
+def _ranking(evaluation: ReplayScore) -> float:
     """What CMA-ES minimises (see the module text): −score, failures ordered by distance."""
     if evaluation.certifiable:
         return -evaluation.score
@@ -380,21 +381,16 @@ def tune_serpentoid(
     if popsize is not None:
         options["popsize"] = popsize
     strategy = cma.CMAEvolutionStrategy(x0, sigma, options)
-    best_params, best = start_params, start_eval
-    evaluations = 1
-    history = [(evaluations, best.score)]
-    while not strategy.stop() and evaluations < budget:
-        points = strategy.ask()[: budget - evaluations]
-        results = [evaluate_parameters(point(np.asarray(x)), robot, settings) for x in points]
-        evaluations += len(points)
-        for projected, result in results:
-            if result.score > best.score:
-                best_params, best = projected, result
-        if len(points) == strategy.popsize:
-            strategy.tell(points, [_ranking(result) for _, result in results])
-        history.append((evaluations, best.score))
-        if progress is not None:
-            progress(evaluations, best.score)
+    outcome = run_strategy(
+        strategy,
+        budget,
+        lambda points: [evaluate_parameters(point(x), robot, settings) for x in points],
+        score=lambda result: result.score,
+        rank=_ranking,
+        start=(start_params, start_eval),
+        progress=progress,
+    )
+    best_params, best, evaluations = outcome.best_point, outcome.best, outcome.evaluations
     chosen = eq1_gait(
         robot,
         best_params,
@@ -415,5 +411,5 @@ def tune_serpentoid(
         best=best,
         evaluations=evaluations,
         wall_s=time.perf_counter() - started,
-        history=history,
+        history=outcome.history,
     )

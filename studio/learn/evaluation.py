@@ -4,8 +4,9 @@ The product of the studio is a certified formula, so an evaluation scores what t
 (``[train] select_on = "distilled"``): the nominal rollout (the description's own model: its
 physics step whatever step training used, its friction, no start yaw) is distilled (fourier, K
 harmonics of one fundamental), certified and replayed by :mod:`studio.gaits.pipeline`;
-``eval_draws`` more rollouts draw friction µ ∈ U(0.8, 1.2) and the start yaw, and the policy is
-judged on the *worst* of them (a gait that only keeps the line on one draw is no gait).  The
+``eval_draws`` more rollouts draw friction µ from the experiment's ``friction_range`` (U(0.8, 1.2)
+when it draws none) and the start yaw (:func:`draw_config`), and the policy is judged on the
+*worst* of them (a gait that only keeps the line on one draw is no gait).  The
 smoothness figures are recorded too: the share of guard-clamped joint-cycles, and the share of
 the set-points' power below 2 Hz.
 """
@@ -17,13 +18,13 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
 
-from studio.gaits.pipeline import distil
+from studio.gaits.pipeline import DEFAULT_K, distil
+from studio.sim.physics import FRICTION_SPAN
 from studio.task import LineFollowConfig, LineFollowEnv
 from studio.task.metrics import SidewindingReport, power_share_below
 from studio.task.rollout import Rollout, record_rollout, rollout_report
 
 LOW_POWER_HZ = 2.0
-DRAW_FRICTION = (0.8, 1.2)
 TARGET_DIVERGENCE = 0.5  # m: the lateral divergence a kept policy aims to stay within
 TARGET_DISTANCE = 21.0  # m along the line in a 600-step (30 s) episode: 0.7 m/s
 
@@ -106,6 +107,14 @@ def _clamp_share(env: LineFollowEnv, rollout: Rollout) -> float:
     return (counts.envelope + counts.rate_limit) / cycles if cycles else math.nan
 
 
+def draw_config(config: LineFollowConfig) -> LineFollowConfig:
+    """The settings of an evaluation's draws: the nominal model, friction from the experiment's
+    ``friction_range`` (``studio.sim.physics.FRICTION_SPAN`` when it has none), a random
+    start yaw."""
+    friction = config.friction_range or FRICTION_SPAN
+    return replace(config.nominal(), friction_range=friction, randomize_start_yaw=True)
+
+
 def evaluate_policy(
     act: Callable[[Any], Any],
     robot: str,
@@ -113,7 +122,7 @@ def evaluate_policy(
     *,
     seed: int,
     draws: int = 0,
-    distil_k: int = 4,
+    distil_k: int = DEFAULT_K,
 ) -> Evaluation:
     """Evaluate the policy ``act`` (observation → action); see the module docstring."""
     exact = config.nominal()
@@ -128,7 +137,7 @@ def evaluate_policy(
         report.distance,
         True,
     )
-    drawn = replace(exact, friction_range=DRAW_FRICTION, randomize_start_yaw=True)
+    drawn = draw_config(config)
     for draw in range(draws):
         r = rollout_report(
             record_rollout(LineFollowEnv(robot, drawn), act, seed=seed + 1 + draw), twist

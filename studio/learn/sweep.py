@@ -32,7 +32,8 @@ from typing import Any
 
 from studio.errors import ConfigError
 from studio.extras import require
-from studio.learn.train import PPOSettings, TrainConfig, TrainSettings, is_better, train
+from studio.learn.config import PPOSettings, TrainConfig, TrainSettings
+from studio.learn.train import is_better, train
 from studio.sim.cluster import connect
 from studio.task.config import LineFollowConfig
 

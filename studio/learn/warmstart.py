@@ -29,7 +29,8 @@ from shared.robot import RobotDescription
 from studio.errors import FitError
 from studio.extras import require
 from studio.task import LineFollowConfig, LineFollowEnv
-from studio.task.openloop import FREQUENCY_HZ, RAMP_IN, gait_setpoints
+from studio.task.config import SCRIPTED_RAMP
+from studio.task.openloop import FREQUENCY_HZ, gait_setpoints
 from studio.task.openloop_policy import open_loop_actions
 
 FloatArray = npt.NDArray[np.float64]
@@ -49,7 +50,7 @@ def collect_demonstrations(
     noise: float,
     gamma: float,
     seed: int = 0,
-    ramp_in: float = RAMP_IN,
+    ramp_in: float = SCRIPTED_RAMP,
     gait: GaitFile | None = None,
 ) -> Demonstrations:
     """``episodes`` noisy open-loop episodes of the env running ``gait`` (default: the hand-made

@@ -58,6 +58,12 @@ class DivergenceError(SnakegaitError, RuntimeError):
 CapsuleKind = Literal["overlap", "link"]
 
 
+# The worlds a gait is judged in that its model does not know (the steering bars, the training
+# evaluations' draws, the robustness variants' ends): µ and every link's mass scale, uniform.
+FRICTION_SPAN = (0.8, 1.2)
+MASS_SPAN = (0.9, 1.1)
+
+
 @dataclass(frozen=True)
 class ModelVariant:
     """A model a real robot may differ from the description by (``studio.gaits.robustness``).
@@ -422,3 +428,13 @@ class SnakePhysics:
                 f"a joint reached {fastest:.0f} rad/s at t={d.time:.3f} s "
                 f"(limit {DIVERGED_JOINT_SPEED:.0f})"
             )
+
+
+def drawn_variant(
+    rng: np.random.Generator, name: str, capsules: CapsuleKind = "overlap"
+) -> ModelVariant:
+    """A world drawn from :data:`FRICTION_SPAN` and :data:`MASS_SPAN` (µ first, then the mass
+    scale, from ``rng``)."""
+    friction = float(rng.uniform(*FRICTION_SPAN))
+    mass = float(rng.uniform(*MASS_SPAN))
+    return ModelVariant(name, friction=friction, mass_scale=mass, capsules=capsules)

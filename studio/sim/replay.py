@@ -23,7 +23,7 @@ import numpy.typing as npt
 
 from firmware_sim.imu import ImuErrors, ImuSim
 from firmware_sim.pose import PoseErrors, PoseSim
-from onboard.heading import ChassisHeading, ImuReceiver, PoseReceiver
+from onboard.heading import ChassisHeading, ImuReceiver, PoseReceiver, Quaternion
 from onboard.schedule import RAMP_IN, RUNNING, RampWindows, schedule_target
 from onboard.steering import Steerer
 from shared.gaiteval import coefficients, evaluate
@@ -189,7 +189,7 @@ def _imu_heading(
         raise ValueError(f"{robot.name} has no IMU")
     sim, receiver = ImuSim(imu, errors), ImuReceiver(imu)
     queue: list[tuple[float, int, bytes]] = []
-    newest: list[FloatArray] = []
+    newest: list[Quaternion] = []
 
     def heading(p: SnakePhysics) -> tuple[bool, Callable[[], float | None]]:
         attitude = p.link_attitudes()[imu.link]

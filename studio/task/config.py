@@ -15,6 +15,11 @@ from typing import Any, Literal, get_args, get_origin, get_type_hints
 from studio.errors import ConfigError
 from studio.sim.replay import LINE_YAW_OFFSET
 
+# s over which a scripted run of a gait blends in from the resting pose (the hand-made gait's
+# `rollout openloop`, the warm start's demonstrations, the residual env's base): the one default.
+# Not the onboard schedule's RAMP_IN, which is a phase.
+SCRIPTED_RAMP = 4.0
+
 
 def check_choices(settings: Any) -> None:
     """Every field of the dataclass ``settings`` typed ``Literal[...]`` holds one of its values:
@@ -59,7 +64,9 @@ class LineFollowConfig:
     # ``residual_range`` rad, and the observation gains the base gait's phase (sin, cos).
     action_mode: Literal["absolute", "residual"] = "absolute"
     residual_range: float = 0.3  # rad reached by action ±1 in residual mode
-    base_ramp: float = 4.0  # s; with the clock observation, the blend of its set-points from rest
+    base_ramp: float = (
+        SCRIPTED_RAMP  # s; with the clock observation, the blend of its set-points from rest
+    )
 
     # --- smoothness a formula can follow (0 / false = off: the paper's formulation as is) ---------
     # First-order low-pass on the set-point target, cutoff Hz: u_t = u_{t-1} + α (target - u_{t-1}),

@@ -1,7 +1,9 @@
 """Locomotion metrics, written once and used by tests, benchmarks, training and certification.
 
 All take sampled trajectories (``(time, ...)`` arrays, SI units).  The sidewinding set the RL
-issue needs grows here; these are the ones the model's regression tests use.
+issue needs grows here; these are the ones the model's regression tests use.  The joint-trajectory
+events every gait row of the report counts (twists at their hard stops, :func:`windup_events`;
+changes faster than the rate limit, :func:`jump_events`) are here too.
 """
 
 from __future__ import annotations
@@ -9,11 +11,14 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 from itertools import pairwise
+from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
 
 from shared.chassis import roll_increment
+from shared.robot import RobotDescription
+from studio.errors import FitError
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -176,3 +181,97 @@ def power_share_below(trajectories: FloatArray, dt: float, cutoff_hz: float) -> 
     if total == 0.0:
         return 1.0
     return float(power[frequency < cutoff_hz].sum() / total)
+
+
+# --- events in a joint trajectory (every gait row of the report, ACF's own) ------------------
+
+
+@dataclass(frozen=True)
+class JointEvent:
+    """One windup or jump, for tables and joint-angle plots."""
+
+    joint: int  # index in robot order
+    name: str
+    time: float  # s: first sample at the stop (windup), or the keyframe a jump leaves
+    value: float  # rad: the angle at the stop (windup), or the change (jump)
+    limit: float  # rad: the stop reached (windup), or the change the rate limit allows (jump)
+
+
+@dataclass(frozen=True)
+class Detection:
+    """What a detector found: ``events`` in time order."""
+
+    kind: Literal["windup", "jump"]
+    events: tuple[JointEvent, ...]
+
+    @property
+    def count(self) -> int:
+        return len(self.events)
+
+    @property
+    def pairs(self) -> list[tuple[str, float]]:
+        """(joint name, time s) of every event."""
+        return [(e.name, e.time) for e in self.events]
+
+    @property
+    def joints(self) -> npt.NDArray[np.intp]:
+        """Joint index of every event, (event,)."""
+        return np.array([e.joint for e in self.events], dtype=np.intp)
+
+    @property
+    def times(self) -> FloatArray:
+        """Time of every event, (event,) s."""
+        return np.array([e.time for e in self.events], dtype=np.float64)
+
+
+def joint_trajectory(
+    t: FloatArray, q: FloatArray, robot: RobotDescription
+) -> tuple[FloatArray, FloatArray]:
+    """``t`` (time,) s and ``q`` (time, joint) rad as float arrays, checked: the robot's joint
+    count, finite, ``t`` increasing (raises ValueError otherwise)."""
+    t, q = np.asarray(t, dtype=np.float64), np.asarray(q, dtype=np.float64)
+    if t.ndim != 1 or q.shape != (t.size, robot.n_joints):
+        raise ValueError(f"need t (time,) and q (time, {robot.n_joints}); got {t.shape}, {q.shape}")
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(q))) or np.any(np.diff(t) <= 0.0):
+        raise ValueError("t must increase and t, q be finite")
+    return t, q
+
+
+def windup_events(
+    t: FloatArray, q: FloatArray, robot: RobotDescription, tolerance: float = 0.01
+) -> Detection:
+    """Twist joints at their hard stops (±2π on EELS) within ``tolerance`` rad, in ``q`` (time,
+    joint) rad at times ``t`` (s): one event per contact, at its first sample.  Raises
+    ValueError on malformed arrays or a negative tolerance."""
+    t, q = joint_trajectory(t, q, robot)
+    if not tolerance >= 0.0:
+        raise FitError(f"tolerance is rad ≥ 0, got {tolerance}")
+    events = []
+    for j, joint in enumerate(robot.joints):
+        if joint.kind != "twist":
+            continue
+        for stop, at in (
+            (joint.position_limit[0], q[:, j] <= joint.position_limit[0] + tolerance),
+            (joint.position_limit[1], q[:, j] >= joint.position_limit[1] - tolerance),
+        ):
+            for i in np.flatnonzero(at & ~np.concatenate([[False], at[:-1]])):
+                events.append(JointEvent(j, joint.name, float(t[i]), float(q[i, j]), stop))
+    return Detection("windup", tuple(sorted(events, key=lambda e: (e.time, e.joint))))
+
+
+def jump_events(
+    keyframe_t: FloatArray, keyframe_q: FloatArray, robot: RobotDescription
+) -> Detection:
+    """Joints whose angle changes between consecutive keyframes (times (K,) s, angles (K, joint)
+    rad) by more than their set-point rate limit × the time between them allows.  Raises
+    ValueError on malformed arrays."""
+    t, q = joint_trajectory(keyframe_t, keyframe_q, robot)
+    change = np.diff(q, axis=0)
+    allowed = np.diff(t)[:, None] * robot.velocity_limits()[None, :]
+    events = [
+        JointEvent(
+            int(j), robot.joints[j].name, float(t[k]), float(change[k, j]), float(allowed[k, j])
+        )
+        for k, j in zip(*np.nonzero(np.abs(change) > allowed), strict=True)
+    ]
+    return Detection("jump", tuple(events))

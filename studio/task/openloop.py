@@ -38,9 +38,6 @@ YAW_AMPLITUDE = 0.8  # rad
 FREQUENCY_HZ = 0.5
 PHASE_PER_ASSEMBLY = 2.0 * math.pi / 5.0  # rad
 YAW_LEAD = math.pi / 2.0  # rad
-# s over which a scripted run of a gait blends in from the resting pose (the warm start's
-# demonstrations, `rollout openloop`): the one default.
-RAMP_IN = 4.0
 
 
 @dataclass(frozen=True)

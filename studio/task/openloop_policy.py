@@ -12,8 +12,9 @@ from collections.abc import Callable
 import numpy as np
 import numpy.typing as npt
 
+from studio.task.config import SCRIPTED_RAMP
 from studio.task.line_follow import LineFollowEnv
-from studio.task.openloop import RAMP_IN, SetpointFn, ramped_open_loop
+from studio.task.openloop import SetpointFn, ramped_open_loop
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -43,7 +44,7 @@ def open_loop_actions(
 
 
 def open_loop_policy(
-    env: LineFollowEnv, ramp_in: float = RAMP_IN
+    env: LineFollowEnv, ramp_in: float = SCRIPTED_RAMP
 ) -> Callable[[object], FloatArray]:
     """The hand-made gait as a policy of ``env``, for one episode from reset
     (:func:`open_loop_actions` in turn; the last one is held past the episode's length)."""

@@ -24,16 +24,16 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
 import sys
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
 
-from onboard.logs import read_can_log
+from firmware_sim.plants.mujoco_plant import read_telemetry
+from onboard.logs import read_can_log, read_events
 from shared.chassis import virtual_chassis
 from shared.gaitfile import load_gait
 from shared.kinematics import chain_points, link_centres
@@ -184,6 +184,7 @@ def _from_onboard_log(logs: Path, robot: RobotDescription) -> RunData:
         torque[cycle_of[reply_index], reply_joint] = replies.i * constants
     measured, torque = _hold_last(measured), _hold_last(torque)
     origin = float(stamps[0])
+    logged = read_events(logs)
     return RunData(
         robot=robot,
         t=stamps[starts] - origin,
@@ -191,8 +192,8 @@ def _from_onboard_log(logs: Path, robot: RobotDescription) -> RunData:
         measured=np.nan_to_num(measured),
         commanded=_hold_last(commanded),
         torque=np.nan_to_num(torque),
-        events=_events(logs / "events.jsonl", origin),
-        steering=_steering(logs / "events.jsonl", origin),
+        events=_events(logged, origin),
+        steering=_steering(logged, origin),
         source=f"onboard log {logs}",
     )
 
@@ -218,14 +219,9 @@ def _hold_last(values: FloatArray) -> FloatArray:
     return np.where(rows < first, values[first, np.arange(values.shape[1])], held)
 
 
-def _events(path: Path, origin: float) -> list[tuple[float, str, str]]:
-    if not path.exists():
-        return []
+def _events(logged: list[dict[str, Any]], origin: float) -> list[tuple[float, str, str]]:
     out = []
-    for line in path.read_text().splitlines():
-        if not line.strip():
-            continue
-        event = json.loads(line)
+    for event in logged:
         kind = event.get("kind", "")
         if kind in ("loop", "steer"):
             continue  # per-second statistics and the steering state are plotted, not logged
@@ -235,16 +231,11 @@ def _events(path: Path, origin: float) -> list[tuple[float, str, str]]:
     return out
 
 
-def _steering(path: Path, origin: float) -> FloatArray | None:
+def _steering(logged: list[dict[str, Any]], origin: float) -> FloatArray | None:
     """(t, u, heading error, reference) rows of the onboard ``steer`` events (time from the
     wall clock, as the other events), or None when there are none."""
-    if not path.exists():
-        return None
     rows = []
-    for line in path.read_text().splitlines():
-        if '"steer"' not in line:
-            continue
-        event = json.loads(line)
+    for event in logged:
         if event.get("kind") != "steer":
             continue
         error = event.get("heading_error")
@@ -264,7 +255,7 @@ def _from_demo(folder: Path) -> RunData:
     run = _from_onboard_log(folder / "onboard", robot)
     telemetry = folder / "telemetry.jsonl"
     if telemetry.exists():
-        rows = [json.loads(line) for line in telemetry.read_text().splitlines() if line.strip()]
+        rows = read_telemetry(telemetry)
         t = np.array([r["t"] for r in rows])
         joints = np.array([r["joint_positions"] for r in rows])
         pose = np.array([r["base_position"] + r["base_quaternion"] for r in rows])
@@ -439,15 +430,3 @@ def _chassis(centres: FloatArray, masses: FloatArray) -> tuple[FloatArray, Float
         previous = virtual_chassis(links, masses, previous)
         frames.append(previous)
     return np.array([f.origin for f in frames]), np.array([f.axes for f in frames])
-
-
-def main_view(run: Path, out: Path, robot: str | None, spawn: bool) -> int:
-    data = load_run(run, robot)
-    write_recording(data, out)
-    print(
-        f"view: {data.source}: {data.t.size} rows ({data.t[-1]:.1f} s), {len(data.events)} "
-        f"events -> {out} ({out.stat().st_size / 1e6:.2f} MB)"
-    )
-    if spawn:
-        subprocess.Popen([rerun_command(), str(out)])  # the viewer outlives this command
-    return 0

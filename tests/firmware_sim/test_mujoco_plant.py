@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import uuid
 from pathlib import Path
 
@@ -11,7 +10,7 @@ import numpy as np
 import pytest
 
 from firmware_sim.bus import FirmwareSim
-from firmware_sim.plants.mujoco_plant import MujocoPlant, TelemetryWriter
+from firmware_sim.plants.mujoco_plant import MujocoPlant, TelemetryWriter, read_telemetry
 from shared.gaiteval import coefficients, evaluate
 from shared.mit import ENTER_MOTOR_MODE, MitRanges, encode_commands
 from shared.robot import load_robot
@@ -68,7 +67,7 @@ def test_serpentoid_over_can_moves_the_robot(tmp_path: Path) -> None:
                 telemetry.maybe_write(plant)
                 while host.recv(timeout=0.0) is not None:
                     pass
-    samples = [json.loads(line) for line in telemetry_path.read_text().splitlines()]
+    samples = read_telemetry(telemetry_path)
     assert len(samples) == pytest.approx(duration / 0.02, abs=2)
     start = next(s for s in samples if s["t"] >= 4.0)
     end = samples[-1]

@@ -1,10 +1,11 @@
-"""Run logs: the CAN log's segments are capped in number and read back whole, in order."""
+"""Run logs: the CAN log's and the events' segments are capped in number and read back whole, in
+order."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from onboard.logs import RunLog, can_log_segments, read_can_log
+from onboard.logs import RunLog, can_log_segments, event_segments, read_can_log, read_events
 
 
 def _write_frames(directory: Path, count: int, max_bytes: int, backups: int) -> None:
@@ -44,3 +45,35 @@ def test_rotation_keeps_at_most_backups_old_segments_and_reading_spans_them(
 def test_no_log_reads_as_no_frames(tmp_path: Path) -> None:
     assert can_log_segments(tmp_path) == []
     assert list(read_can_log(tmp_path)) == []
+
+
+def test_rotated_events_are_read_whole_and_in_order(tmp_path: Path) -> None:
+    log = RunLog(tmp_path, channel="can0", max_bytes=2000, backups=20)
+    for index in range(300):  # ~60 bytes an event: ~9 segments of 2 kB
+        log.event("loop", index=index)
+    log.close()
+    segments = event_segments(tmp_path)
+    assert segments[-1] == tmp_path / "events.jsonl"
+    assert len(segments) > 5
+    assert segments[0].name == f"events.jsonl.{len(segments) - 1}"  # the oldest first
+    events = read_events(tmp_path)
+    assert [e["index"] for e in events] == list(range(300))
+    assert {e["kind"] for e in events} == {"loop"}
+
+
+def test_backups_cap_the_events_and_reading_keeps_the_newest(tmp_path: Path) -> None:
+    log = RunLog(tmp_path, channel="can0", max_bytes=2000, backups=2)
+    for index in range(300):
+        log.event("loop", index=index)
+    log.close()
+    assert [p.name for p in event_segments(tmp_path)] == [
+        "events.jsonl.2",
+        "events.jsonl.1",
+        "events.jsonl",
+    ]
+    numbers = [e["index"] for e in read_events(tmp_path)]
+    assert numbers == list(range(numbers[0], 300)) and numbers[0] > 0
+
+
+def test_no_events_log_reads_as_no_events(tmp_path: Path) -> None:
+    assert event_segments(tmp_path) == [] and read_events(tmp_path) == []

@@ -182,7 +182,7 @@ def test_describe_lists_every_joint() -> None:
 def test_every_cli_refuses_a_node_id_over_one_byte_with_exit_2(
     argv: list[str], tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    # (the studio's CLI refuses it too: tests/studio/test_cli.py; it needs the studio extra)
+    # (the studio's CLI refuses it too: tests/studio/cli/test_app.py; it needs the studio extra)
     from firmware_sim.cli import main as fwsim  # noqa: PLC0415
     from onboard.cli import main as onboard  # noqa: PLC0415
 

@@ -24,12 +24,11 @@ from studio.gaits.acf import (
     acf_gait,
     annealed_chain_fitting,
     fit_chain,
-    jump_events,
     keyframe_waves,
     sidewinding_backbone,
-    windup_events,
 )
 from studio.gaits.certify import certify
+from studio.task.metrics import jump_events, windup_events
 from studio.task.openloop import universal_joint_sidewinding
 
 EELS = load_robot("eels")

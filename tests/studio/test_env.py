@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from studio.learn.train import TrainSettings
+from studio.learn.config import TrainSettings
 from studio.task import ENV_IDS, LineFollowConfig, LineFollowEnv
 
 

@@ -15,8 +15,8 @@ from pathlib import Path
 import pytest
 
 from studio.errors import ConfigError
+from studio.learn.config import TrainConfig, TrainSettings, config_path
 from studio.learn.sweep import Trial, best_per_seed, parse_grid, parse_seeds, with_settings
-from studio.learn.train import TrainConfig, TrainSettings, config_path
 
 ROOT = Path(__file__).resolve().parents[3]
 RAY = Path(sys.executable).parent / "ray"

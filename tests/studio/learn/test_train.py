@@ -14,14 +14,8 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from studio.cli.app import main
-from studio.learn.train import (
-    CONFIG_DIR,
-    TrainConfig,
-    TrainSettings,
-    config_path,
-    is_better,
-    train,
-)
+from studio.learn.config import CONFIG_DIR, TrainConfig, TrainSettings, config_path
+from studio.learn.train import is_better, train
 from studio.task import LineFollowConfig, LineFollowEnv
 
 

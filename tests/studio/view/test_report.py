@@ -6,9 +6,13 @@ import re
 from pathlib import Path
 
 import matplotlib.image
+import numpy as np
 import pytest
 
+from shared.gaitfile import load_gait
+from shared.robot import load_robot
 from studio.cli.app import main
+from studio.sim.replay import SteeringRun, line_coordinates, replay_gait
 from studio.task.rollout import file_hash
 from studio.view.report import PROJECT_ROOT, QUICK, ReportSettings, figure_files
 
@@ -47,6 +51,28 @@ def test_the_quick_report_runs_end_to_end_and_every_figure_is_a_png(
         assert variant.name in text
     assert "## What each method cost" in text and "`eels-smooth`" in text
     assert "wrote" in capsys.readouterr().out
+    _rows_agree_with_their_own_replays(text)
+
+
+def _rows_agree_with_their_own_replays(text: str) -> None:
+    """Each committed gait's row: its distance and largest lateral over the section's span, as a
+    replay of the gait made here without the report (steered as certification steers it)."""
+    for case in QUICK.cases:
+        section = text.split(f"## {case.robot}\n", 1)[1].split("\n## ", 1)[0]
+        span = float(re.search(r"Span: ([0-9.]+) s from rest", section).group(1))  # type: ignore[union-attr]
+        robot = load_robot(case.robot)
+        for label, path in case.gaits:
+            cells = [
+                c.strip() for c in section.split(f"| {label} |", 1)[1].split("\n")[0].split("|")
+            ]
+            distance, lateral_max = float(cells[0]), float(cells[3].split("/")[0])
+            gait = load_gait(PROJECT_ROOT / path)
+            steering = SteeringRun() if gait.steering is not None else None
+            replay = replay_gait(gait, robot, duration=span, steering=steering)
+            within = replay.time <= span + 1e-9
+            along, across = line_coordinates(replay.chassis_origin[within])
+            assert abs(float(along[-1]) - distance) <= 0.005 + 1e-9, (label, along[-1], distance)
+            assert abs(float(np.abs(across).max()) - lateral_max) <= 0.005 + 1e-9, label
 
 
 def test_an_existing_report_is_not_overwritten(

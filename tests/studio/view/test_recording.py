@@ -3,8 +3,9 @@ reader."""
 
 from __future__ import annotations
 
-import json
 import subprocess
+import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -12,6 +13,7 @@ import pyarrow as pa
 import pytest
 from rerun.chunk import RrdReader
 
+from onboard.logs import RunLog, event_segments
 from shared.mit import MitRanges, encode_commands, encode_replies
 from shared.robot import load_robot
 from studio.cli.app import main as studio_main
@@ -85,12 +87,28 @@ def test_rollout_recording(tmp_path: Path) -> None:
     assert events == [f"episode ended: {rollout.meta['end']}"]
 
 
-def _write_log(folder: Path, cycles: int) -> np.ndarray:
-    """A small onboard log: ``cycles`` 100 Hz cycles of commands and replies, and events."""
+def _write_log(
+    folder: Path,
+    cycles: int,
+    events_max_bytes: int = 10_000_000,
+    more: Callable[[RunLog], None] | None = None,
+) -> np.ndarray:
+    """A small onboard log: ``cycles`` 100 Hz cycles of commands and replies from now on, and
+    events written by ``onboard.logs.RunLog`` (the daemon's writer; rotated at
+    ``events_max_bytes``)."""
     robot = load_robot("seels")
     ranges = MitRanges.for_robot(robot)
     n = robot.n_joints
-    t0 = 1_000_000.0
+    t0 = time.time()
+    writer = RunLog(folder, channel="can0", max_bytes=events_max_bytes, backups=50)
+    writer.event("lifecycle", text="ARMED: -> RAMP_IN")
+    writer.event("guard", text="pitch_00 clamped")
+    for second in range(20):  # per-second statistics: plotted, never logged as text
+        writer.event("loop", cycles=100 * (second + 1), padding="x" * 40)
+    writer.event("fault", reason="stale feedback from yaw_03")
+    if more is not None:
+        more(writer)
+    writer.close()
     lines, commanded = [], np.zeros((cycles, n))
     for k in range(cycles):
         p = 0.3 * np.sin(0.05 * k + np.arange(n))
@@ -104,18 +122,9 @@ def _write_log(folder: Path, cycles: int) -> np.ndarray:
             lines.append(f"({stamp:.6f}) can0 {can_id:03X}#{bytes(frame).hex().upper()} T")
         for frame in np.asarray(replies):
             lines.append(f"({stamp + 0.001:.6f}) can0 000#{bytes(frame).hex().upper()} R")
-    folder.mkdir()
-    lines.append(
-        "(1000000.990000) can0 001#8000F"
-    )  # a last line cut short (the daemon killed mid-write)
-    (folder / "can.log").write_text("\n".join(lines) + "\n")
-    events = [
-        {"time": t0 + 0.0, "kind": "lifecycle", "text": "ARMED: -> RAMP_IN"},
-        {"time": t0 + 0.2, "kind": "guard", "text": "pitch_00 clamped"},
-        {"time": t0 + 0.25, "kind": "loop", "cycles": 100},
-        {"time": t0 + 0.3, "kind": "fault", "reason": "stale feedback from yaw_03"},
-    ]
-    (folder / "events.jsonl").write_text("".join(json.dumps(e) + "\n" for e in events))
+    # a last line cut short (the daemon killed mid-write)
+    lines.append(f"({t0 + 0.99:.6f}) can0 001#8000F")
+    (folder / "can.log").write_text("\n".join(lines) + "\n")  # over the writer's empty one
     return commanded
 
 
@@ -151,6 +160,19 @@ def test_onboard_log_recording(tmp_path: Path) -> None:
     assert len(columns["/world/chassis"].column("Arrows3D:vectors")[0]) == 3
 
 
+def test_every_segment_of_a_rotated_events_log_is_shown(tmp_path: Path) -> None:
+    _write_log(tmp_path / "logs", cycles=10, events_max_bytes=300)
+    assert len(event_segments(tmp_path / "logs")) > 3  # the events rotated
+    out = tmp_path / "log.rrd"
+    assert studio_main(["view", str(tmp_path / "logs"), "--robot", "seels", "--out", str(out)]) == 0
+    texts = [row[0] for row in _columns(out)["/events"].column("TextLog:text").to_pylist()]
+    assert texts == [  # the first two from the oldest segment, the fault from the newest
+        "lifecycle: ARMED: -> RAMP_IN",
+        "guard: pitch_00 clamped",
+        "fault: stale feedback from yaw_03",
+    ]
+
+
 def test_a_log_without_a_robot_is_refused(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
     _write_log(tmp_path / "logs", cycles=3)
     assert studio_main(["view", str(tmp_path / "logs"), "--out", str(tmp_path / "x.rrd")]) == 2
@@ -183,16 +205,13 @@ def test_the_line_is_drawn_where_the_episode_drew_it(tmp_path: Path) -> None:
 
 def test_steering_state_is_plotted_from_the_onboard_steer_events(tmp_path: Path) -> None:
     # The events as onboard.logs.RunLog writes them (the writer the daemon uses), beside a log.
-    _write_log(tmp_path / "logs", cycles=20)
-    from onboard.logs import RunLog  # noqa: PLC0415 - the writer under test's input
-
-    writer = RunLog(tmp_path / "written")
     states = [(0.1 * k, 0.01 * k, -0.02 * k, 1.5) for k in range(5)]
-    for t, u, error, reference in states:
-        writer.event("steer", t=t, u=u, heading_error=error, reference=reference, let_go=False)
-    writer.close()
-    with (tmp_path / "logs" / "events.jsonl").open("a") as events:
-        events.write((tmp_path / "written" / "events.jsonl").read_text())
+
+    def steer(writer: RunLog) -> None:
+        for t, u, error, reference in states:
+            writer.event("steer", t=t, u=u, heading_error=error, reference=reference, let_go=False)
+
+    _write_log(tmp_path / "logs", cycles=20, more=steer)
     out = tmp_path / "steer.rrd"
     assert studio_main(["view", str(tmp_path / "logs"), "--robot", "seels", "--out", str(out)]) == 0
     columns = _columns(out)

@@ -1,0 +1,34 @@
+"""``snakegait-studio train``: a PPO run from an experiment config, new or resumed."""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import replace
+from pathlib import Path
+
+from studio.learn.config import TrainConfig, config_path
+from studio.learn.train import run_robot, train
+
+
+def main_train(
+    robot: str | None,
+    out: Path,
+    config: str | Path | None,
+    seed: int,
+    resume: bool,
+    total_timesteps: int | None,
+) -> int:
+    """Train ``robot`` into ``out`` (or resume the run there) and print its summary (JSON)."""
+    if robot is None:
+        robot = run_robot(out)
+    if resume:
+        settings = TrainConfig.load(out / "config.toml")
+    else:
+        settings = TrainConfig.load(config_path(config), robot)
+    if total_timesteps is not None:
+        settings = replace(settings, train=replace(settings.train, total_timesteps=total_timesteps))
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    summary = train(robot, out, settings, seed=seed, resume=resume)
+    print(json.dumps(summary))
+    return 0
