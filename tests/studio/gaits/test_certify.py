@@ -26,9 +26,9 @@ from studio.gaits.pipeline import BACKOFF_FLOOR, distil, refused_on_tracking_onl
 from studio.task.openloop import serpentoid_sidewinding_gait
 from studio.task.rollout import load_rollout
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 
-REPO = Path(__file__).resolve().parents[2]
+REPO = Path(__file__).resolve().parents[3]
 
 
 def _fourier(data: dict[str, Any], **changes: float) -> GaitFile:
