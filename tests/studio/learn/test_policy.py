@@ -61,5 +61,5 @@ def test_the_hand_made_gait_has_no_hash_and_its_own_env(tmp_path: Path) -> None:
 
 
 def test_a_missing_policy_file_is_named(tmp_path: Path) -> None:
-    with pytest.raises(FileNotFoundError, match="nothing.zip: no such policy file"):
+    with pytest.raises(FileNotFoundError, match=r"nothing\.zip: no such policy file"):
         policy_in_env("eels", tmp_path / "nothing.zip")
