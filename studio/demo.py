@@ -45,6 +45,7 @@ from shared.gaitfile import GaitFile, check_gait_for_robot, load_gait, save_gait
 from shared.gaitsig import sign_gait
 from shared.minisign import generate_key, write_key_pair
 from shared.robot import RobotDescription, load_robot
+from studio.artefacts import ZOO
 from studio.errors import ConfigError, StudioError
 from studio.gaits.certify import certify, periodic_span
 from studio.gaits.distill import Form
@@ -64,7 +65,6 @@ from studio.sim.physics import SnakePhysics
 from studio.sim.replay import SteeringRun, replay_gait
 from studio.task.rollout import file_hash, load_rollout, record_rollout, save_rollout
 
-ZOO = Path(__file__).resolve().parent / "zoo"
 VCAN = "vcan0"
 # The simulated actuators stand in for hardware, which a busy workstation never slows: favour
 # them where the kernel allows it (as root); elsewhere they run at the default priority.

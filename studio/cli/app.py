@@ -163,6 +163,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     report.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
     report.add_argument(
+        "--cases",
+        type=Path,
+        help="a cases .toml: which robots, policies and gaits to compare (default the report's "
+        "own, studio/view/report/cases.toml; copy it to change the rows)",
+    )
+    report.add_argument(
         "--address",
         help="run the jobs on Ray instead: 'local' or a cluster's head (HOST:6379); needs "
         "pip install 'snakegait[cluster]' (docs/cluster.md)",
@@ -237,7 +243,7 @@ def _report(args: argparse.Namespace) -> int:
 
     if (args.out / "REPORT.md").exists():
         raise FileExistsError(f"{args.out / 'REPORT.md'} exists; give a new --out or remove it")
-    return main_report(args.out, args.quick, args.workers, args.address)
+    return main_report(args.out, args.quick, args.workers, args.address, args.cases)
 
 
 def _sweep(args: argparse.Namespace) -> int:

@@ -12,16 +12,22 @@ from studio.view.report import (
     ReportSettings,
     Timings,
     figure_files,
+    load_cases,
     run,
     write_report,
     write_timings,
 )
 
 
-def main_report(out: Path, quick: bool, workers: int, address: str | None = None) -> int:
+def main_report(
+    out: Path, quick: bool, workers: int, address: str | None = None, cases: Path | None = None
+) -> int:
     """The report in ``out`` (``quick``: the small settings), its jobs on ``workers`` processes
-    or Ray at ``address``; a bar on stderr, the summary on stdout."""
+    or Ray at ``address``, on the cases of the ``cases`` file (default the report's own); a bar
+    on stderr, the summary on stdout."""
     settings = replace(QUICK if quick else ReportSettings(), workers=workers, address=address)
+    if cases is not None:
+        settings = replace(settings, cases=load_cases(cases))
     started = time.monotonic()
 
     def progress(done: int, total: int, _: str) -> None:

@@ -9,13 +9,11 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any, Literal
 
+from studio.artefacts import CONFIG_DIR, package_path
 from studio.errors import ConfigError
 from studio.gaits.pipeline import DEFAULT_K
 from studio.task import LineFollowConfig
 from studio.task.config import SCRIPTED_RAMP, check_choices, read_config
-
-CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
-PROJECT_ROOT = CONFIG_DIR.parents[1]
 
 
 @dataclass(frozen=True)
@@ -49,7 +47,7 @@ class TrainSettings:
     checkpoint_minutes: float = 5.0
     eval_seed: int = 0
     # Opt-in curriculum (studio.learn.warmstart): "openloop" clones the hand-made gait before PPO,
-    # "gait" the gait file warm_start_gait (relative to the project root, or absolute).
+    # "gait" the gait file warm_start_gait (relative to the folder holding the studio package).
     warm_start: Literal["none", "openloop", "gait"] = "none"
     warm_start_gait: str = ""
     warm_start_episodes: int = 16
@@ -83,19 +81,18 @@ class TrainSettings:
             raise ConfigError(f"speed_tie must be >= 0 m/s, got {self.speed_tie!r}")
 
     def init_policy_path(self) -> Path | None:
-        """``init_policy`` resolved (relative to the project root), or None when unset."""
+        """``init_policy`` resolved (``studio.artefacts.package_path``), or None when unset."""
         return _project_path(self.init_policy)
 
     def warm_start_gait_path(self) -> Path | None:
-        """``warm_start_gait`` resolved (relative to the project root), or None when unset."""
+        """``warm_start_gait`` resolved (``studio.artefacts.package_path``), or None when unset."""
         return _project_path(self.warm_start_gait)
 
 
 def _project_path(text: str) -> Path | None:
     if not text:
         return None
-    path = Path(text)
-    return path if path.is_absolute() else PROJECT_ROOT / path
+    return package_path(text)
 
 
 @dataclass(frozen=True)

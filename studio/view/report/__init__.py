@@ -43,21 +43,20 @@ from studio.view.report.figures import (
 from studio.view.report.markdown import figure_files, write_report, write_timings
 from studio.view.report.measure import AcfOutcome, RobotResults, Row, Timings, run
 from studio.view.report.settings import (
+    CASES_FILE,
     DEFAULT_CASES,
     PAPER_EELS,
-    PROJECT_ROOT,
     QUICK,
-    ZOO,
     ReportSettings,
     RobotCase,
+    load_cases,
 )
 
 __all__ = [
+    "CASES_FILE",
     "DEFAULT_CASES",
     "PAPER_EELS",
-    "PROJECT_ROOT",
     "QUICK",
-    "ZOO",
     "AcfOutcome",
     "ReportSettings",
     "RobotCase",
@@ -70,6 +69,7 @@ __all__ = [
     "figure_joints",
     "figure_paths",
     "figure_training",
+    "load_cases",
     "run",
     "write_report",
     "write_timings",

@@ -13,9 +13,10 @@ import numpy as np
 import numpy.typing as npt
 
 from shared.robot import RobotDescription, load_robot
+from studio.artefacts import ZOO
 from studio.extras import require
 from studio.view.report.measure import AcfOutcome, RobotResults, Row
-from studio.view.report.settings import ZOO, RobotCase
+from studio.view.report.settings import RobotCase
 
 FloatArray = npt.NDArray[np.float64]
 

@@ -18,6 +18,7 @@ import numpy as np
 import numpy.typing as npt
 
 from shared import __version__
+from studio.artefacts import PACKAGE_ROOT, ZOO, shown
 from studio.sim.physics import ModelVariant
 from studio.task.rollout import file_hash
 from studio.view.report.figures import (
@@ -29,7 +30,7 @@ from studio.view.report.figures import (
     rl_ratio,
 )
 from studio.view.report.measure import RobotResults, Row, Timings
-from studio.view.report.settings import PAPER_EELS, PROJECT_ROOT, ZOO, ReportSettings
+from studio.view.report.settings import PAPER_EELS, ReportSettings
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -68,10 +69,12 @@ MACHINE_NOTE = (
 
 
 def _commit() -> str:
+    if not (PACKAGE_ROOT / ".git").exists():  # installed: never some enclosing repo's commit
+        return "unknown (not a git checkout)"
     try:
         done = subprocess.run(
             ["git", "rev-parse", "HEAD"],
-            cwd=PROJECT_ROOT,
+            cwd=PACKAGE_ROOT,
             capture_output=True,
             text=True,
             check=True,
@@ -80,7 +83,7 @@ def _commit() -> str:
         dirty = subprocess.run(
             ["git", "status", "--porcelain", "--untracked-files=no"],
             check=False,
-            cwd=PROJECT_ROOT,
+            cwd=PACKAGE_ROOT,
             capture_output=True,
             text=True,
             timeout=10,
@@ -210,9 +213,9 @@ def _costs(settings: ReportSettings) -> list[str]:
 def _artefacts(settings: ReportSettings) -> list[str]:
     lines = ["| artefact | SHA-256 |", "|---|---|"]
     for case in settings.cases:
-        paths = [f"studio/zoo/{case.policy}/policy.zip"] + [p for _, p in case.gaits]
+        paths = [ZOO / case.policy / "policy.zip"] + [p for _, p in case.gaits]
         for path in paths:
-            lines.append(f"| `{path}` | `{file_hash(PROJECT_ROOT / path)}` |")
+            lines.append(f"| `{shown(path)}` | `{file_hash(path)}` |")
     return lines
 
 

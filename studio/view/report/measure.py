@@ -9,6 +9,7 @@ import time
 from collections.abc import Callable
 from concurrent.futures import Executor, Future
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -17,6 +18,7 @@ import numpy.typing as npt
 from shared.gaiteval import coefficients, positions
 from shared.gaitfile import GaitFile, load_gait
 from shared.robot import RobotDescription, load_robot
+from studio.artefacts import ZOO
 from studio.gaits.acf import acf_gait, annealed_chain_fitting
 from studio.gaits.certify import certify, periodic_span
 from studio.gaits.distill import Form
@@ -28,7 +30,7 @@ from studio.sim.physics import ModelVariant
 from studio.sim.replay import Replay, line_coordinates, replay_gait
 from studio.task.metrics import jump_events, windup_events
 from studio.task.rollout import Rollout, record_rollout
-from studio.view.report.settings import PROJECT_ROOT, ZOO, ReportSettings, RobotCase
+from studio.view.report.settings import ReportSettings, RobotCase
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -146,8 +148,8 @@ def _job_distil(
     return _gait_row(label, distilled.gait, robot, span)
 
 
-def _job_gait(path: str, robot_name: str, label: str, span: float) -> Row:
-    return _gait_row(label, load_gait(PROJECT_ROOT / path), load_robot(robot_name), span)
+def _job_gait(path: Path, robot_name: str, label: str, span: float) -> Row:
+    return _gait_row(label, load_gait(path), load_robot(robot_name), span)
 
 
 @dataclass(frozen=True)

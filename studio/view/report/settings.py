@@ -1,14 +1,16 @@
-"""The report's configuration: which robots and gaits it compares (:data:`DEFAULT_CASES`),
-its settings and their quick form (:data:`QUICK`), where the committed artefacts are."""
+"""The report's configuration: which robots and gaits it compares (:data:`DEFAULT_CASES`, read
+from ``cases.toml`` beside this module), its settings and their quick form (:data:`QUICK`)."""
 
 from __future__ import annotations
 
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
 
+from studio.artefacts import ZOO, ZOO_GAITS
 from studio.errors import ConfigError
 from studio.gaits.robustness import STANDARD_VARIANTS
 from studio.sim.physics import ModelVariant
@@ -16,11 +18,9 @@ from studio.sim.physics import ModelVariant
 FloatArray = npt.NDArray[np.float64]
 
 
-PROJECT_ROOT = Path(__file__).resolve().parents[3]
-ZOO = PROJECT_ROOT / "studio" / "zoo"
-
 # The paper's own figures (EELS, 600 steps), quoted beside ours; nothing here re-measures them.
 PAPER_EELS = {"RL + FFT (K = 75)": 3.8, "RL + LSR": 2.5}
+CASES_FILE = Path(__file__).resolve().parent / "cases.toml"  # package data
 
 
 @dataclass(frozen=True)
@@ -29,49 +29,45 @@ class RobotCase:
 
     robot: str
     policy: str  # zoo entry whose policy.zip is the RL row
-    gaits: tuple[tuple[str, str], ...]  # (row label, file relative to the project root)
+    gaits: tuple[tuple[str, Path], ...]  # (row label, gait file)
     # ACF runs, each the keyframe cycles it fits (1: the method as published; more: the warm
     # start carried on, where a bend-twist chain's twists reach their stops); () for none.
     acf_cycles: tuple[int, ...] = (1,)
 
 
-DEFAULT_CASES = (
-    RobotCase(
-        "eels",
-        "eels-smooth",
-        (
-            ("tuned serpentoid (eq. 1, CMA-ES)", "studio/zoo/gaits/eels-serpentoid-tuned.json"),
-            ("CMA-ES from RL + harmonic K = 4", "studio/zoo/gaits/eels-smooth-k4h-cma.json"),
-            (
-                "the same, steered (bend offsets, heading hold)",
-                "studio/zoo/gaits/eels-smooth-k4h-cma-steer.json",
-            ),
-            (
-                "CMA-ES from the line-keeping RL (zoo/eels-smooth-robust) + harmonic K = 8",
-                "studio/zoo/gaits/eels-smooth-robust-k8h-cma.json",
-            ),
-            ("hand-made (U-joint sidewinder, K = 4)", "gaits/eels-fourier-k4h.json"),
-        ),
-        acf_cycles=(1, 3),
-    ),
-    RobotCase(
-        "seels",
-        "seels-straight",
-        (
-            ("tuned serpentoid (eq. 1, CMA-ES)", "studio/zoo/gaits/seels-serpentoid-tuned.json"),
-            ("CMA-ES from RL + harmonic K = 2", "studio/zoo/gaits/seels-straight-k2h-cma.json"),
-            (
-                "the same, steered (yaw offsets, heading hold)",
-                "studio/zoo/gaits/seels-straight-k2h-cma-steer.json",
-            ),
-            (
-                "CMA-ES from the line-keeping RL (zoo/seels-robust) + harmonic K = 2",
-                "studio/zoo/gaits/seels-robust-k2h-cma.json",
-            ),
-            ("hand-made (serpentoid, K = 4)", "gaits/seels-fourier-k4h.json"),
-        ),
-    ),
-)
+def load_cases(path: Path = CASES_FILE) -> tuple[RobotCase, ...]:
+    """The ``[[robots]]`` of a cases file (``cases.toml`` beside this module is the report's
+    own): a relative gait file is in the zoo's gaits folder.  Raises ConfigError on a file that
+    is not TOML, unknown keys, a policy that is not in the zoo and a gait file that is not
+    there, naming it."""
+    try:
+        data = tomllib.loads(Path(path).read_text())
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise ConfigError(f"{path}: not a report cases file: {exc}") from exc
+    cases = []
+    for entry in data.get("robots", []):
+        unknown = sorted(set(entry) - {"robot", "policy", "gaits", "acf_cycles"})
+        if unknown or not {"robot", "policy"} <= set(entry):
+            raise ConfigError(
+                f"{path}: a [[robots]] entry has robot, policy, gaits and acf_cycles"
+                + (f", not {', '.join(unknown)}" if unknown else "")
+            )
+        if not (ZOO / entry["policy"] / "policy.zip").is_file():
+            raise ConfigError(f"{path}: no policy zoo/{entry['policy']}/policy.zip")
+        gaits = []
+        for label, file in entry.get("gaits", []):
+            gait = file if Path(file).is_absolute() else ZOO_GAITS / file
+            if not Path(gait).is_file():
+                raise ConfigError(f"{path}: {entry['robot']}: no gait file {gait}")
+            gaits.append((str(label), Path(gait)))
+        cycles = tuple(int(c) for c in entry.get("acf_cycles", (1,)))
+        cases.append(RobotCase(entry["robot"], entry["policy"], tuple(gaits), cycles))
+    if not cases:
+        raise ConfigError(f"{path}: no [[robots]] to report on")
+    return tuple(cases)
+
+
+DEFAULT_CASES = load_cases()
 
 
 @dataclass(frozen=True)
