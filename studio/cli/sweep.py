@@ -11,6 +11,7 @@ from typing import Any
 from studio.cli.args import add_robot
 from studio.learn.config import TrainConfig, config_path
 from studio.learn.sweep import parse_grid, parse_seeds, sweep, with_settings
+from studio.view.curves import plot_learning_curve
 
 EPILOG = """\
 examples:
@@ -87,6 +88,11 @@ def main_sweep(args: argparse.Namespace) -> int:
         cpus_per_trial=args.cpus_per_trial,
         progress=lambda line: print(f"sweep: {line}", file=sys.stderr),
     )
+    for trial in trials:  # the learning curves, drawn once the trials are done
+        if (trial.folder / "learning_curve.csv").exists():
+            plot_learning_curve(
+                trial.folder / "learning_curve.csv", trial.folder / "learning_curve.png"
+            )
     print((args.out / "sweep.md").read_text(), end="")
     kept = sum(t.best is not None for t in trials)
     print(f"\n{len(trials)} trials, {kept} kept a policy; {args.out / 'sweep.json'}")

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from studio.learn.config import TrainConfig, config_path
 from studio.learn.train import run_robot, train
+from studio.view.curves import plot_learning_curve
 
 
 def main_train(
@@ -29,6 +30,11 @@ def main_train(
     if total_timesteps is not None:
         settings = replace(settings, train=replace(settings.train, total_timesteps=total_timesteps))
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    summary = train(robot, out, settings, seed=seed, resume=resume)
+    curve = out / "learning_curve.csv"
+
+    def draw(_: dict[str, object]) -> None:  # after every evaluation, so a run can be watched
+        plot_learning_curve(curve, out / "learning_curve.png")
+
+    summary = train(robot, out, settings, seed=seed, resume=resume, on_evaluation=draw)
     print(json.dumps(summary))
     return 0

@@ -6,8 +6,9 @@
 
 * ``config.toml`` (the settings used), ``command.txt``
 * ``checkpoint.zip`` every ``checkpoint_minutes`` (``--resume DIR`` continues from it)
-* ``learning_curve.csv`` and ``learning_curve.png``: timesteps, wall time, training reward,
-  and the deterministic evaluation rollout's sidewinding metrics
+* ``learning_curve.csv``: timesteps, wall time, training reward, and the deterministic
+  evaluation rollout's sidewinding metrics (``learning_curve.png`` beside it is drawn from it by
+  the command line, ``studio.view.curves``)
 * ``warm_start.json``: the behaviour-cloning losses, when ``[train] warm_start`` is set
   (``studio.learn.warmstart``)
 * ``best_policy.zip`` + ``best_metrics.json``: the best evaluation by counting speed *among
@@ -18,7 +19,7 @@
 
 ``[train] init_policy`` starts PPO from a saved policy's parameters instead of a random network
 (a fine-tuning stage: e.g. a zoo policy trained with other reward weights; the observation and
-action spaces must match).  A relative path is taken from the project root.
+action spaces must match).  A relative path is taken from the folder holding the studio package.
 """
 
 from __future__ import annotations
@@ -140,15 +141,23 @@ def train(
         init = config.train.init_policy_path()
         if init is not None:
             _load_parameters(model, init)
-    callback = _Progress(out, robot, config, progress, on_evaluation)
+    evaluations = _Evaluations(out, robot, config, on_evaluation)
+    bar = _Bar(config.train.total_timesteps, evaluations) if progress else None
+    callbacks = [evaluations, _Checkpoints(checkpoint, config.train.checkpoint_minutes)]
+    callbacks += [bar] if bar is not None else []
     remaining = max(config.train.total_timesteps - model.num_timesteps, 0)
     try:
-        model.learn(remaining, callback=callback, reset_num_timesteps=not resume)
+        model.learn(
+            remaining,
+            callback=require("stable_baselines3.common.callbacks").CallbackList(callbacks),
+            reset_num_timesteps=not resume,
+        )
     finally:
         model.save(checkpoint)
         model.get_env().close()
-        callback.close()
-    return callback.summary()
+        if bar is not None:
+            bar.bar.close()
+    return evaluations.summary()
 
 
 def make_vec_env(robot: str, config: TrainConfig, seed: int) -> Any:
@@ -245,15 +254,34 @@ def _warm_start(model: Any, robot: str, config: TrainConfig, seed: int, out: Pat
     (out / "warm_start.json").write_text(json.dumps(losses, indent=2) + "\n")
 
 
-class _Progress(BaseCallback):
-    """Evaluation, best-policy keeping, checkpoints, CSV + PNG and the progress bar."""
+class _Checkpoints(BaseCallback):
+    """``checkpoint.zip`` every ``[train] checkpoint_minutes`` of wall time (the run's own end
+    saves one too): what ``--resume`` carries on from."""
+
+    def __init__(self, path: Path, minutes: float) -> None:
+        super().__init__()
+        self.path, self.seconds = path, 60.0 * minutes
+        self.last = time.monotonic()
+
+    def _on_step(self) -> bool:
+        now = time.monotonic()
+        if now - self.last > self.seconds:
+            self.model.save(self.path)
+            self.last = now
+        return True
+
+
+class _Evaluations(BaseCallback):
+    """Every ``[train] eval_every`` steps (the untrained policy first): the deterministic
+    evaluation (:func:`evaluate`, or ``studio.learn.evaluation`` when selecting on more than
+    speed), a row of ``learning_curve.csv``, and ``best_policy.zip`` / ``best_metrics.json``
+    when the row beats the kept one (see the module text); ``on_evaluation`` gets the row."""
 
     def __init__(
         self,
         out: Path,
         robot: str,
         config: TrainConfig,
-        progress: bool,
         on_evaluation: Callable[[dict[str, Any]], None] | None = None,
     ) -> None:
         super().__init__()
@@ -263,6 +291,7 @@ class _Progress(BaseCallback):
         self.best_speed = -math.inf
         self.best_divergence = math.inf
         self.best_score: tuple[bool, bool, float] | None = None
+        self.last: SidewindingReport | None = None  # the newest evaluation's report
         best = out / "best_metrics.json"
         if best.exists():
             kept = json.loads(best.read_text())
@@ -278,12 +307,7 @@ class _Progress(BaseCallback):
         )
         self.started = time.monotonic()
         self.wall_offset = self._previous_wall()
-        self.last_checkpoint = self.started
         self.next_eval = 0
-        self.bar = None
-        if progress:
-            tqdm = require("tqdm").tqdm
-            self.bar = tqdm(total=config.train.total_timesteps, unit="step", smoothing=0.05)
 
     def _rows(self) -> list[dict[str, str]]:
         if not self.csv_path.exists():
@@ -297,16 +321,8 @@ class _Progress(BaseCallback):
 
     def _on_training_start(self) -> None:
         self.next_eval = self.num_timesteps
-        if self.bar is not None:
-            self.bar.update(self.num_timesteps - self.bar.n)
 
     def _on_step(self) -> bool:
-        if self.bar is not None:
-            self.bar.update(self.num_timesteps - self.bar.n)
-        now = time.monotonic()
-        if now - self.last_checkpoint > 60 * self.config.train.checkpoint_minutes:
-            self.model.save(self.out / "checkpoint.zip")
-            self.last_checkpoint = now
         if self.num_timesteps >= self.next_eval:
             self.next_eval = self.num_timesteps + self.config.train.eval_every
             self._evaluate()
@@ -374,13 +390,7 @@ class _Progress(BaseCallback):
                 )
                 best.update(evaluation.row(), score=list(self.best_score))
             (self.out / "best_metrics.json").write_text(json.dumps(best, indent=2) + "\n")
-        if self.bar is not None:
-            self.bar.set_postfix(
-                eval_speed=f"{report.counting_speed:.2f}m/s",
-                sidewinding="yes" if report.passes else "no",
-                best=f"{self.best_speed:.2f}" if self.best_speed > -math.inf else "-",
-            )
-        plot_learning_curve(self.csv_path, self.out / "learning_curve.png")
+        self.last = report
         if self.on_evaluation is not None:
             self.on_evaluation(dict(row, kept=better))
 
@@ -395,12 +405,31 @@ class _Progress(BaseCallback):
             self.config.train.speed_tie,
         )
 
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.close()
-
     def summary(self) -> dict[str, Any]:
         return {"best_counting_speed": self.best_speed, "out": str(self.out)}
+
+
+class _Bar(BaseCallback):
+    """The progress bar (tqdm, on stderr): timesteps of the budget, and the newest evaluation
+    and the kept policy's speed from ``evaluations``."""
+
+    def __init__(self, total: int, evaluations: _Evaluations) -> None:
+        super().__init__()
+        self.bar = require("tqdm").tqdm(total=total, unit="step", smoothing=0.05)
+        self.evaluations = evaluations
+        self.shown: SidewindingReport | None = None
+
+    def _on_step(self) -> bool:
+        self.bar.update(self.num_timesteps - self.bar.n)
+        report, best = self.evaluations.last, self.evaluations.best_speed
+        if report is not None and report is not self.shown:
+            self.shown = report
+            self.bar.set_postfix(
+                eval_speed=f"{report.counting_speed:.2f}m/s",
+                sidewinding="yes" if report.passes else "no",
+                best=f"{best:.2f}" if best > -math.inf else "-",
+            )
+        return True
 
 
 def is_better(
@@ -423,31 +452,6 @@ def is_better(
     if best_speed < low:
         return True
     return divergence < best_divergence
-
-
-def plot_learning_curve(csv_path: Path, png_path: Path) -> None:
-    """Evaluation counting speed (passing rollouts marked) and training reward vs timesteps."""
-    require("matplotlib").use("Agg")  # before pyplot is imported
-    plt = require("matplotlib.pyplot")
-
-    rows = list(csv.DictReader(csv_path.open()))
-    if not rows:
-        return
-    steps = np.array([float(r["timesteps"]) for r in rows])
-    speed = np.array([float(r["counting_speed"]) for r in rows])
-    passes = np.array([r["passes"] == "True" for r in rows])
-    reward = np.array([float(r["train_reward"]) for r in rows])
-    fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
-    top.plot(steps, speed, color="0.6", label="evaluation")
-    top.scatter(steps[passes], speed[passes], color="tab:green", s=12, label="sidewinding")
-    top.set_ylabel("counting speed (m/s)")
-    top.legend(loc="best")
-    bottom.plot(steps, reward, color="tab:blue")
-    bottom.set_ylabel("mean episode reward")
-    bottom.set_xlabel("timesteps")
-    fig.tight_layout()
-    fig.savefig(png_path, dpi=100)
-    plt.close(fig)
 
 
 def run_robot(out: Path) -> str:

@@ -86,8 +86,8 @@ def test_train_writes_its_artefacts_and_resumes(tmp_path: Path) -> None:
         "command.txt",
         "checkpoint.zip",
         "learning_curve.csv",
-        "learning_curve.png",
     } <= names
+    assert "learning_curve.png" not in names  # drawn by the command line (studio.view.curves)
     rows = list(csv.DictReader((out / "learning_curve.csv").open()))
     steps = [int(r["timesteps"]) for r in rows]
     assert steps[0] <= 2  # the untrained policy is evaluated first
