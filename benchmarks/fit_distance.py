@@ -4,7 +4,8 @@
         [--steer [--axis y|z] [--draws N]]
 
 For each K and fourier mode (and the serpentoid once) it fits the rollout's guarded set-points
-(``studio.gaits.distill``), replays the gait closed-loop for the rollout's own duration
+(``studio.gaits.periodic``, ``studio.gaits.limits``), replays the gait closed-loop for the
+rollout's own duration
 (``studio.sim.replay``: executor schedule, onboard guards) and prints the distance along the line
 against the rollout's, with whether the gait would certify and the wall time of fit + certify
 (``studio.gaits.pipeline.distil``, the path every distillation takes).
@@ -45,7 +46,7 @@ def main() -> None:
         nargs="+",
         choices=["scale", "lowpass", "constrained"],
         default=["scale"],
-        help="how a fit is made certifiable (studio.gaits.distill.project); several: side by side",
+        help="how a fit is made certifiable (studio.gaits.limits.project); several: side by side",
     )
     parser.add_argument("--no-serpentoid", action="store_true")
     parser.add_argument("--steer", action="store_true", help="also steer each fit (module text)")

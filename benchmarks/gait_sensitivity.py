@@ -27,7 +27,7 @@ import numpy as np
 from shared.gaiteval import coefficients
 from shared.gaitfile import load_gait
 from shared.robot import load_robot
-from studio.gaits.distill import scale_into_limits
+from studio.gaits.limits import scale_into_limits
 from studio.gaits.search import PHASE_STEP, SearchSettings, candidate, gait_with
 from studio.sim.physics import ModelVariant
 from studio.sim.replay import Replay, line_coordinates, replay_gait

@@ -48,7 +48,7 @@ from shared.robot import RobotDescription, load_robot
 from studio.artefacts import ZOO
 from studio.errors import ConfigError, StudioError
 from studio.gaits.certify import certify, periodic_span
-from studio.gaits.distill import Form
+from studio.gaits.periodic import Form
 from studio.gaits.pipeline import (
     DEFAULT_FORM,
     DEFAULT_HARMONIC,

@@ -22,7 +22,7 @@ from shared.robot import RobotDescription, load_robot
 from studio.cli.args import add_fit, add_robot
 from studio.errors import ConfigError
 from studio.gaits.certify import Certification, certify, retarget
-from studio.gaits.distill import FitSummary
+from studio.gaits.periodic import FitSummary
 from studio.gaits.pipeline import certification_summary, distil, fit_gait, fit_summary
 from studio.gaits.search import PHASE_STEP, SearchResult, SearchSettings, search
 from studio.gaits.serpentoid_tune import TuneResult, tune_serpentoid

@@ -20,8 +20,8 @@ ACF *sculpts* the chain onto a backbone curve at discrete keyframes of one gait 
   (:func:`studio.task.metrics.jump_events`).
 
 :func:`acf_gait` fits the interpolated waves with the project's harmonic Fourier machinery
-(``studio.gaits.fit``, ``studio.gaits.distill``), so ACF is certified and replayed like any other
-gait.
+(``studio.gaits.fit``, ``studio.gaits.periodic``, ``studio.gaits.limits``), so ACF is
+certified and replayed like any other gait.
 """
 
 from __future__ import annotations
@@ -38,16 +38,10 @@ from shared.kinematics import chain_points
 from shared.robot import RobotDescription
 from studio.errors import FitError
 from studio.extras import require
-from studio.gaits.distill import (
-    ProjectedFit,
-    Projection,
-    commensurate,
-    finish_fit,
-    gait_from_fit,
-    project,
-)
 from studio.gaits.fit import Fit, fit_fourier
-from studio.gaits.pipeline import DEFAULT_K
+from studio.gaits.limits import Projection, project
+from studio.gaits.periodic import ProjectedFit, commensurate, finish_fit
+from studio.gaits.pipeline import DEFAULT_K, gait_from_fit
 from studio.task.metrics import Detection, joint_trajectory, jump_events, windup_events
 from studio.task.openloop import SidewindingWave
 
@@ -395,9 +389,9 @@ def acf_gait(
 ) -> GaitFile:
     """The ACF waves as an uncertified, periodic gait file: ``k`` harmonics of the keyframe
     cycle frequency per joint (``studio.gaits.fit.fit_fourier``), on an exact period
-    (``studio.gaits.distill.commensurate``), made to fit the limits
-    (``studio.gaits.distill.project``)
-    and written by ``studio.gaits.distill.gait_from_fit`` — the same path as a distilled rollout,
+    (``studio.gaits.periodic.commensurate``), made to fit the limits
+    (``studio.gaits.limits.project``)
+    and written by ``studio.gaits.pipeline.gait_from_fit`` — the same path as a distilled rollout,
     so :func:`studio.gaits.certify.certify` judges it like any other gait.  Raises ValueError on a
     result of another robot or a K outside 1..256."""
     if result.joint_names != robot.joint_names:

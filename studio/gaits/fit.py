@@ -204,7 +204,8 @@ def fit_fourier(
     mode): each frequency found by a bounded search around its spectral peak, then all of them
     together by nonlinear least squares; without it, the peaks themselves (the paper's top-K
     FFT components), which is K spectra per joint instead of O(K²) fits — what to take when the
-    frequencies are snapped onto the FFT grid afterwards anyway (``studio.gaits.distill``)."""
+    frequencies are snapped onto the FFT grid afterwards anyway
+    (``studio.gaits.periodic.commensurate``)."""
     if not 1 <= k <= 256:
         raise FitError(f"K is 1..256, got {k}")
     t, q = _check(t, q)

@@ -1,5 +1,5 @@
-"""The one place where a rollout becomes a gait: fit → gait file (:func:`fit_gait`), then
-certify (:func:`distil`), with one set of defaults.
+"""The one place where a rollout becomes a gait: fit → gait file (:func:`fit_gait`, the file
+written by :func:`gait_from_fit`), then certify (:func:`distil`), with one set of defaults.
 
 The CLI's ``fit`` and ``distill``, the demo, the report, the benchmarks and training's
 evaluations call these; signing is the caller's (it needs a secret key).  Gait ids name the
@@ -13,18 +13,31 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
-from shared.gaiteval import coefficients, gait_bounds
-from shared.gaitfile import GaitFile
-from shared.robot import RobotDescription
-from studio.gaits.certify import Certification, certify
-from studio.gaits.distill import (
+import numpy as np
+
+from shared import __version__
+from shared.gaiteval import GaitCoefficients, coefficients, gait_bounds
+from shared.gaitfile import (
+    FourierComponent,
+    FourierForm,
+    FourierJoint,
+    GaitFile,
+    JointResidual,
+    Provenance,
+    RobotRef,
+    SerpentoidForm,
+    SerpentoidJoint,
+)
+from shared.robot import RobotDescription, description_hash
+from studio.gaits.certify import Certification, certify, now_utc
+from studio.gaits.fit import Fit, serpentoid_terms
+from studio.gaits.limits import Projection, ramps
+from studio.gaits.periodic import (
     FitSummary,
     Form,
     ProjectedFit,
-    Projection,
     Signal,
     finish_fit,
-    gait_from_fit,
     project_rollout,
 )
 from studio.sim.replay import DEFAULT_DURATION
@@ -32,7 +45,7 @@ from studio.task.rollout import Rollout
 
 DEFAULT_FORM: Form = "fourier"
 DEFAULT_K = 4  # sines per joint
-DEFAULT_HARMONIC = True  # harmonics of one fundamental (an exact period; see studio.gaits.distill)
+DEFAULT_HARMONIC = True  # harmonics of one fundamental (an exact period; see studio.gaits.periodic)
 # distil's back-off when certification refuses a fit on the tracking guard alone: the largest
 # uniform amplitude scale in [BACKOFF_FLOOR, 1) that certifies, by BACKOFF_STEPS bisections.
 BACKOFF_FLOOR = 0.5
@@ -71,8 +84,8 @@ def fit_gait(
 ) -> tuple[GaitFile, FitSummary]:
     """The uncertified gait file of ``rollout``'s fit.  ``duration`` (s of RUNNING, or
     ``"periodic"``) defaults to the rollout's episode; ``amplitude_scale`` as
-    :func:`studio.gaits.distill.finish_fit`'s; ``projected``: the fit already made by
-    :func:`studio.gaits.distill.project_rollout` with these settings (else it is made here).
+    :func:`studio.gaits.periodic.finish_fit`'s; ``projected``: the fit already made by
+    :func:`studio.gaits.periodic.project_rollout` with these settings (else it is made here).
     Raises ValueError on a rollout that is not ``robot``'s or a K outside 1..256 (the fitter's
     own check)."""
     episode = float(rollout.meta.get("episode_duration", 30.0))
@@ -196,3 +209,100 @@ def certification_summary(result: Certification) -> str:
         )
     lines.extend(f"  REFUSED {c.name}: {c.detail}" for c in failed)
     return "\n".join(lines)
+
+
+def fourier_form(c: GaitCoefficients, names: tuple[str, ...]) -> FourierForm:
+    """The gait file's fourier form of ``c`` (joints ``names`` in order): each joint's sines
+    strongest first, the ones of zero amplitude (padding) left out, phases within [0, 2π)."""
+    return FourierForm(
+        kind="fourier",
+        joints=tuple(
+            FourierJoint(
+                joint=name,
+                offset=float(c.offset[j]),
+                components=tuple(
+                    FourierComponent(
+                        amplitude=float(c.amplitude[j, i]),
+                        frequency_hz=float(c.frequency_hz[j, i]),
+                        # Within one turn, as the schema has it: a search or a sensitivity
+                        # draw that moves a phase past 2π means the same sine.
+                        phase=float(c.phase[j, i] % (2.0 * np.pi)),
+                    )
+                    for i in np.argsort(-c.amplitude[j])
+                    if c.amplitude[j, i] > 0.0
+                ),
+            )
+            for j, name in enumerate(names)
+        ),
+    )
+
+
+def gait_from_fit(
+    fit: Fit,
+    summary: FitSummary,
+    robot: RobotDescription,
+    gait_id: str,
+    duration: float | Literal["periodic"],
+    rollout: Rollout | None = None,
+    rollout_hash: str | None = None,
+    source: str | None = None,
+) -> GaitFile:
+    """An uncertified gait file of ``fit`` for ``robot``; ``source`` names what was fitted in
+    its provenance note (default: the rollout's signal)."""
+    c = fit.coefficients
+    names = robot.joint_names
+    if summary.form == "serpentoid":
+        omega_t, omega_s, amplitude, offset, delta = serpentoid_terms(fit)
+        gait_form: FourierForm | SerpentoidForm = SerpentoidForm(
+            kind="serpentoid",
+            omega_t=omega_t,
+            omega_s=omega_s,
+            joints=tuple(
+                SerpentoidJoint(joint=name, amplitude=float(a), offset=float(b), phase=float(d))
+                for name, a, b, d in zip(names, amplitude, offset, delta, strict=True)
+            ),
+        )
+    else:
+        gait_form = fourier_form(c, names)
+    ramp_in, ramp_out = ramps(c, robot)
+    meta = rollout.meta if rollout is not None else {}
+    mode = "harmonics of one shared fundamental" if summary.harmonic else "independent frequencies"
+    form_text = (
+        "serpentoid (eq. 9, curve_fit)"
+        if summary.form == "serpentoid"
+        else f"fourier K={summary.k} ({mode})"
+    )
+    fitted = source if source is not None else f"the rollout's {summary.signal} signal"
+    note = (
+        f"{form_text} of {fitted}; "
+        f"f0 {summary.fundamental_hz:.4f} Hz; "
+        f"{summary.transient:.2f} s start-up transient dropped, {summary.fitted_span:.2f} s fitted"
+    )
+    constrained = [n for n, x in zip(names, summary.constrained, strict=True) if x]
+    if constrained:
+        note += "; re-fitted under the rate, acceleration and envelope limits: " + ", ".join(
+            constrained
+        )
+    scaled = [f"{n} ×{s:.3f}" for n, s in zip(names, summary.scale, strict=True) if s < 1.0]
+    if scaled:
+        note += "; amplitudes scaled to stay certifiable: " + ", ".join(scaled)
+    return GaitFile(
+        schema_version=1,
+        gait_id=gait_id,
+        robot=RobotRef(name=robot.name, description_hash=description_hash(robot)),
+        form=gait_form,
+        duration=duration,
+        ramp_in=ramp_in,
+        ramp_out=ramp_out,
+        provenance=Provenance(
+            created_at=now_utc(),
+            code_version=__version__,
+            policy_hash=meta.get("policy_hash"),
+            rollout_hash=rollout_hash,
+            fit_residuals=tuple(
+                JointResidual(joint=name, rms=float(r))
+                for name, r in zip(names, summary.residual_rms, strict=True)
+            ),
+            note=note,
+        ),
+    )

@@ -13,7 +13,7 @@ time by ``phase_step`` rad of its fundamental per unit (every component by its o
 the joint's waveform keeps its shape): that moves the wave's spatial phase between joints, which
 sets the direction a sidewinder travels relative to its body.
 
-Every candidate is first made certifiable by its bounds (``studio.gaits.distill
+Every candidate is first made certifiable by its bounds (``studio.gaits.limits
 .scale_into_limits``: offsets into the envelope, amplitudes within the rate and acceleration
 limits), so the search never leaves the certified space.
 
@@ -45,7 +45,8 @@ from studio.errors import ConfigError, FitError
 from studio.extras import require
 from studio.gaits.certify import Certification, certify, periodic_span, replay_checks
 from studio.gaits.cmaes import run_strategy
-from studio.gaits.distill import fourier_form, ramps, scale_into_limits
+from studio.gaits.limits import ramps, scale_into_limits
+from studio.gaits.pipeline import fourier_form
 from studio.sim.cluster import work_pool
 from studio.sim.physics import ModelVariant
 from studio.sim.replay import DEFAULT_DURATION, Replay, replay_population

@@ -17,7 +17,7 @@ of :func:`search_box` (offsets and amplitudes within the joint envelope, amplitu
 0.1–1.5 Hz, ω_s and δ in [−π, π]).  Every candidate is **projected** into the certified
 limits before it is replayed (:func:`project_into_limits`: offsets into the envelope, then each
 parity's amplitude scaled down until the proved rate, acceleration and envelope bounds hold, as
-``studio.gaits.distill.scale_into_limits`` does for any gait); a candidate whose projection still
+``studio.gaits.limits.scale_into_limits`` does for any gait); a candidate whose projection still
 fails ``studio.gaits.certify.bound_checks`` is scored ``FAILED`` without a replay.  The score is
 ``studio.gaits.search.evaluate_gait``'s (distance along the line − weight × lateral excess,
 ``FAILED``
@@ -53,7 +53,7 @@ from studio.errors import ConfigError, FitError
 from studio.extras import require
 from studio.gaits.certify import Certification, acceleration_limits, bound_checks, certify, now_utc
 from studio.gaits.cmaes import run_strategy
-from studio.gaits.distill import ENVELOPE_HEADROOM, ramps, scale_into_limits
+from studio.gaits.limits import ENVELOPE_HEADROOM, ramps, scale_into_limits
 from studio.gaits.search import FAILED, ReplayScore, SearchSettings, evaluate_gait
 from studio.sim.replay import DEFAULT_DURATION
 from studio.task.openloop import (
@@ -182,7 +182,7 @@ def eq1_gait(
     note: str | None = None,
 ) -> GaitFile:
     """An uncertified, periodic gait file of :func:`eq1_form` (``gait_id`` default
-    ``<robot>-serpentoid-eq1``), ramps from ``studio.gaits.distill.ramps``.  A wave outside the
+    ``<robot>-serpentoid-eq1``), ramps from ``studio.gaits.limits.ramps``.  A wave outside the
     envelope or the acceleration limit still makes a file (certification refuses it).
 
     Raises ValueError for a robot eq. 1 does not fit, and for a wave whose own rate reaches a
@@ -249,7 +249,7 @@ def eq1_parameters(gait: GaitFile, robot: RobotDescription) -> Eq1Parameters:
 
 def _envelope(robot: RobotDescription) -> tuple[FloatArray, FloatArray]:
     """(lower, upper) of the even joint and of the odd joint, rad, less the projection's
-    headroom (``studio.gaits.distill.ENVELOPE_HEADROOM``)."""
+    headroom (``studio.gaits.limits.ENVELOPE_HEADROOM``)."""
     lower, upper = robot.safe_position_limits()
     return lower[:2] + ENVELOPE_HEADROOM, upper[:2] - ENVELOPE_HEADROOM
 
@@ -276,7 +276,7 @@ def search_box(robot: RobotDescription) -> tuple[Eq1Parameters, Eq1Parameters]:
 
 
 def project_into_limits(params: Eq1Parameters, robot: RobotDescription) -> Eq1Parameters:
-    """``params`` made certifiable: ``studio.gaits.distill.scale_into_limits`` on its gait (offsets
+    """``params`` made certifiable: ``studio.gaits.limits.scale_into_limits`` on its gait (offsets
     clipped into the envelope, each joint's amplitude scaled down, never up, until its proved
     rate, acceleration and envelope bounds hold with headroom), read back per parity (the
     smallest scale of the parity's joints).  Frequencies and phases are kept.  Raises

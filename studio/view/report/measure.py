@@ -21,7 +21,7 @@ from shared.robot import RobotDescription, load_robot
 from studio.artefacts import ZOO
 from studio.gaits.acf import acf_gait, annealed_chain_fitting
 from studio.gaits.certify import certify, periodic_span
-from studio.gaits.distill import Form
+from studio.gaits.periodic import Form
 from studio.gaits.pipeline import distil
 from studio.gaits.robustness import VariantResult, replay_variant
 from studio.learn.policy import policy_in_env

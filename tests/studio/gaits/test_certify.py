@@ -21,7 +21,7 @@ from shared.gaitfile import GaitFile, load_gait, parse_gait
 from shared.robot import RobotDescription, load_robot
 from studio.cli.app import main as studio_main
 from studio.gaits.certify import CertificationError, certify, retarget, sustained_tracking_error
-from studio.gaits.distill import ramps
+from studio.gaits.limits import ramps
 from studio.gaits.pipeline import BACKOFF_FLOOR, distil, refused_on_tracking_only
 from studio.task.openloop import serpentoid_sidewinding_gait
 from studio.task.rollout import load_rollout

@@ -12,7 +12,8 @@ from shared.gaiteval import GaitCoefficients, coefficients, gait_bounds, positio
 from shared.gaitfile import load_gait
 from shared.robot import load_robot
 from studio.cli.app import main
-from studio.gaits.distill import fourier_form, scale_into_limits
+from studio.gaits.limits import scale_into_limits
+from studio.gaits.pipeline import fourier_form
 from studio.gaits.search import SearchSettings, candidate, evaluate_gait, gait_with, search
 
 ROBOT = load_robot("seels")

@@ -1,4 +1,5 @@
-"""Projection of a fit into the certified limits (studio.gaits.distill): never outside them."""
+"""Projection of a fit into the certified limits (studio.gaits.limits): never outside them;
+the frequency grid it starts from (studio.gaits.periodic.commensurate)."""
 
 from __future__ import annotations
 
@@ -8,14 +9,9 @@ import pytest
 from shared.gaiteval import GaitCoefficients, gait_bounds, positions
 from shared.robot import load_robot
 from studio.gaits.certify import acceleration_limits
-from studio.gaits.distill import (
-    ENVELOPE_HEADROOM,
-    RATE_HEADROOM,
-    commensurate,
-    project,
-    scale_into_limits,
-)
 from studio.gaits.fit import Fit, fit_fourier, fundamental_frequency
+from studio.gaits.limits import ENVELOPE_HEADROOM, RATE_HEADROOM, project, scale_into_limits
+from studio.gaits.periodic import commensurate
 
 ROBOT = load_robot("seels")
 
