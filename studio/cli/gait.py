@@ -208,7 +208,9 @@ def _fit_options(args: argparse.Namespace, rollout: Rollout) -> dict[str, Any]:
         "k": args.k,
         "harmonic": args.harmonic,
         "signal": args.signal,
-        "duration": _duration(args.duration, float(rollout.meta.get("episode_duration", 30.0))),
+        "duration": _duration(
+            args.duration, float(rollout.meta.get("episode_duration", DEFAULT_DURATION))
+        ),
         "name": args.gait_id,
         "rollout_hash": file_hash(args.rollout),
     }

@@ -88,7 +88,7 @@ def fit_gait(
     :func:`studio.gaits.periodic.project_rollout` with these settings (else it is made here).
     Raises ValueError on a rollout that is not ``robot``'s or a K outside 1..256 (the fitter's
     own check)."""
-    episode = float(rollout.meta.get("episode_duration", 30.0))
+    episode = float(rollout.meta.get("episode_duration", DEFAULT_DURATION))
     span = episode if duration is None else duration
     if projected is None:
         projected = project_rollout(rollout, robot, form, k, harmonic, signal, projection)

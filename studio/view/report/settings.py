@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
-from studio.artefacts import ZOO, ZOO_GAITS
+from studio.artefacts import STUDIO, ZOO, ZOO_GAITS
 from studio.errors import ConfigError
 from studio.gaits.robustness import STANDARD_VARIANTS
 from studio.sim.physics import ModelVariant
@@ -20,7 +20,7 @@ FloatArray = npt.NDArray[np.float64]
 
 # The paper's own figures (EELS, 600 steps), quoted beside ours; nothing here re-measures them.
 PAPER_EELS = {"RL + FFT (K = 75)": 3.8, "RL + LSR": 2.5}
-CASES_FILE = Path(__file__).resolve().parent / "cases.toml"  # package data
+CASES_FILE = STUDIO / "view" / "report" / "cases.toml"  # package data
 
 
 @dataclass(frozen=True)
