@@ -23,7 +23,8 @@ travel angle learnt from the fixes).  ``--dead-reckoning on|off`` overrides the 
 ``dead_reckoning`` (without fixes, the line held
 on a dead-reckoned cross-track instead of on heading alone).  Prints, per draw,
 distance along the line and the largest lateral divergence, open-loop (``--no-steer``) and
-steered, and the count within the bar.
+steered, the steered run's lateral offset at its end (what the bar's peak does not show: an
+offset gathered turning onto the line and never won back), and the count within the bar.
 """
 
 from __future__ import annotations
@@ -146,11 +147,12 @@ def main() -> None:
         )
     print(
         "| draw | µ | mass × | line ° | open-loop m along / lateral m "
-        "| steered m along / lateral m | max |u| | steered in the policy's span / policy's |"
+        "| steered m along / lateral m | steered lateral at the end, m | max |u| "
+        "| steered in the policy's span / policy's |"
     )
-    print("|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|")
     rng = np.random.default_rng(args.seed)
-    steered_lateral, open_lateral, ratios = [], [], []
+    steered_lateral, open_lateral, ratios, ends = [], [], [], []
     policy_ratios: list[float] = []
     for draw in range(args.draws):
         variant = drawn_variant(rng, f"draw{draw}", "link" if args.capsules else "overlap")
@@ -163,6 +165,7 @@ def main() -> None:
         held = run_on_line(gait, robot, True, offset, variant, args.duration, imu=imu, pose=pose)
         open_lateral.append(free.lateral_max)
         steered_lateral.append(held.lateral_max)
+        ends.append(abs(held.lateral_final))
         ratios.append(held.distance / max(free.distance, 1e-9))
         span = "—"
         if reference is not None:
@@ -171,7 +174,7 @@ def main() -> None:
         print(
             f"| {draw} | {mu:.3f} | {mass:.3f} | {yaw:+.1f} | {free.distance:.2f} / "
             f"{free.lateral_max:.2f} | {held.distance:.2f} / {held.lateral_max:.2f} | "
-            f"{held.u_max_used:.3f} | {span} |",
+            f"{held.lateral_final:+.2f} | {held.u_max_used:.3f} | {span} |",
             flush=True,
         )
     bar = POSE_BAR if args.pose else BAR
@@ -181,7 +184,8 @@ def main() -> None:
         f"steered: {kept} of {args.draws} draws within {bar} m (lateral "
         f"{min(steered_lateral):.2f}–{max(steered_lateral):.2f} m); open-loop {kept_open} of "
         f"{args.draws} ({min(open_lateral):.2f}–{max(open_lateral):.2f} m); steered distance "
-        f"{min(ratios):.3f}–{max(ratios):.3f} of open-loop's; {time.perf_counter() - started:.0f} s"
+        f"{min(ratios):.3f}–{max(ratios):.3f} of open-loop's; steered |lateral| at the end "
+        f"{min(ends):.2f}–{max(ends):.2f} m; {time.perf_counter() - started:.0f} s"
     )
     if policy_ratios:
         both = sum(
