@@ -219,8 +219,13 @@ class Steerer:
     turned: bool = False  # a heading change was commanded
     line_origin: tuple[float, float] | None = None  # m: the line's start (first fix or estimate)
     # m: where the robot is, as the newest fix says or as dead-reckoned on from it (or from
-    # where RUNNING began); None while there is neither.
+    # where RUNNING began: where the block's ramp_in_displacement puts it, or the origin);
+    # None while there is neither.
     position: tuple[float, float] | None = None
+    # The chassis heading at arming (rad), while the ramp-in's displacement is yet to be
+    # reckoned from it: set by hold_line, used by the first reckoning after it, dropped when
+    # the reckoning starts afresh (a lost heading: the robot is no longer where it armed).
+    arming_heading: float | None = None
     cross_track: float = math.nan  # m, left of the line positive, at the last update
     following: bool = False  # the last update used a position fix
     reckoning: bool = False  # the last update used a dead-reckoned position
@@ -266,6 +271,7 @@ class Steerer:
         """Reference: the gait's line (its ``line_heading`` from the chassis heading measured
         at arming), turned by ``offset`` rad (an operator's heading relative to the line)."""
         self.reference = wrap_angle(heading_at_arming + self.steering.line_heading + offset)
+        self.arming_heading = heading_at_arming
 
     def follow_waypoints(
         self, waypoints: tuple[tuple[float, float], ...], reach: float = REACH
@@ -398,11 +404,26 @@ class Steerer:
             self.unreckoned = 0  # reckoning (re)starts from here
             return None
         x, y = (0.0, 0.0) if self.position is None else self.position
+        if self.position is None and self.arming_heading is not None:
+            x, y = self._after_ramp_in(self.arming_heading)
+        self.arming_heading = None
         step = speed * self.unreckoned * self.dt
         self.unreckoned = 0
         travel = heading + self.travel_angle
         self.position = (x + step * math.cos(travel), y + step * math.sin(travel))
         return self.position
+
+    def _after_ramp_in(self, heading: float) -> tuple[float, float]:
+        """Where the ramp-in left the robot (m, from its place at arming, the chassis heading
+        then ``heading``), by the block's ``ramp_in_displacement``; the origin without one.
+        With one, the line starts where the robot armed, so its offset at RUNNING counts."""
+        displacement = self.steering.ramp_in_displacement
+        if displacement is None:
+            return 0.0, 0.0
+        c, s = math.cos(heading), math.sin(heading)
+        if self.line_origin is None:
+            self.line_origin = (0.0, 0.0)
+        return c * displacement[0] - s * displacement[1], s * displacement[0] + c * displacement[1]
 
     def _learn_travel(self, fix: tuple[float, float], heading: float) -> None:
         """One sample of the travel angle from the fixes of the last
@@ -514,6 +535,7 @@ class Steerer:
             self._track.clear()  # the fixes' chord spans the time without a heading
             if self.reckoning:  # where it went without a heading is unknown: a new line here
                 self.position, self.line_origin, self.unreckoned = None, None, 0
+                self.arming_heading = None
         every = self.steering.update_every
         if self.cycles % every == 0:
             self._clock += every * self.dt

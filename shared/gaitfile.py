@@ -232,6 +232,12 @@ class Steering(BaseModel):
     # calibration's: a world the model does not know moves it (one-link capsules: 3°).  False
     # (and the default, as files written before it behave): the calibration's, always.
     travel_from_fixes: bool = False
+    # m: where the ramp-in leaves the robot (its chassis origin at RUNNING less that at arming)
+    # in the frame of the chassis heading at arming (x along it, y to its left), calibrated at
+    # u = 0.  Dead reckoning starts from there with the line through the start, so the offset
+    # the ramp-in gathers counts.  None (and files written before it): reckoning starts at
+    # RUNNING, the line through the robot's place then.
+    ramp_in_displacement: tuple[float, float] | None = None
     travel_angle: Angle  # rad: direction of travel minus chassis heading
     line_heading: Angle  # rad: the gait's line minus the chassis heading at arming
     required: bool = False  # True: no heading, no run (safe stop) instead of open-loop

@@ -93,6 +93,11 @@ def calibration_table(calibration: Calibration) -> str:
         f"{math.degrees(calibration.travel_angle):+.1f}° from the chassis axis; the line "
         f"{math.degrees(calibration.line_heading):+.1f}° from the chassis heading at arming"
     )
+    along, left = calibration.ramp_in_displacement
+    lines.append(
+        f"the ramp-in leaves it {along:+.2f} m along and {left:+.2f} m left of its heading at "
+        "arming (dead reckoning starts there)"
+    )
     return "\n".join(lines)
 
 

@@ -162,6 +162,9 @@ class Calibration:
     travel_angle: float  # rad
     line_heading: float  # rad, the nominal line from the chassis heading at arming
     slope: float  # rad/s of turn per unit u, least squares over the points
+    # m, at u = 0: the chassis origin at RUNNING less that at arming, in the frame of the
+    # chassis heading at arming (x along it, y to its left): the block's ramp_in_displacement.
+    ramp_in_displacement: tuple[float, float] = (0.0, 0.0)
 
 
 def _heading_track(replay: Replay, headings: list[float]) -> tuple[FloatArray, FloatArray]:
@@ -187,6 +190,7 @@ def calibrate(
     points: list[TurnPoint] = []
     travel = math.nan
     line_heading = math.nan
+    displacement = (0.0, 0.0)
     for u in np.linspace(-block.u_max, block.u_max, CALIBRATION_POINTS):
         headings: list[float] = []
 
@@ -216,10 +220,18 @@ def calibrate(
                 - _circular_mean(np.array(headings)[running])
             )
             line_heading = wrap_angle(LINE_YAW_OFFSET - headings[0])
+            moved = (
+                replay.chassis_origin[int(np.argmax(running)), :2] - replay.chassis_origin[0, :2]
+            )
+            c, s = math.cos(headings[0]), math.sin(headings[0])
+            displacement = (
+                float(c * moved[0] + s * moved[1]),
+                float(-s * moved[0] + c * moved[1]),
+            )
     us = np.array([p.u for p in points])
     rates = np.array([p.turn_rate for p in points])
     slope = float(np.polyfit(us, rates, 1)[0])
-    return Calibration(tuple(points), travel, line_heading, slope)
+    return Calibration(tuple(points), travel, line_heading, slope, displacement)
 
 
 def add_steering(
@@ -297,6 +309,7 @@ def add_steering(
             calibration.travel_angle,
             calibration.line_heading,
             -calibration.slope,
+            calibration.ramp_in_displacement,
         )
     rates = [p.turn_rate for p in calibration.points]
     if any(b <= a for a, b in itertools.pairwise(rates)):
@@ -316,6 +329,7 @@ def add_steering(
             "period": period,
             "travel_angle": calibration.travel_angle,
             "line_heading": calibration.line_heading,
+            "ramp_in_displacement": calibration.ramp_in_displacement,
             "calibration": calibration.points,
         }
     )

@@ -220,6 +220,41 @@ def test_dead_reckoning_covers_the_cycles_since_it_last_reckoned() -> None:
     assert math.hypot(x, y) == pytest.approx(0.6, abs=1e-12)
 
 
+def test_reckoning_starts_where_the_ramp_in_left_the_robot_with_the_line_through_the_start() -> (
+    None
+):
+    """With a ramp-in displacement (0.2 m along the chassis heading at arming, 0.7 m to its
+    right) and that heading 0.5 rad, reckoning starts at the displacement turned by 0.5 rad,
+    the line through where the robot armed; a heading lost and found again starts afresh from
+    the origin (the robot is no longer where it armed)."""
+    block = _calibrated(
+        dead_reckoning=True, kp=0.0, ki=0.0, lookahead=2.0, ramp_in_displacement=(0.2, -0.7)
+    )
+    steerer = Steerer(block, dt=0.01, stale_cycles=50)
+    steerer.hold_line(heading_at_arming=0.5)
+    line = steerer.reference
+    assert line is not None
+    along = line - block.travel_angle  # travelling along the line's heading
+    for _ in range(40):  # two controller updates in the ramp-in: no reckoning there
+        steerer.update("RAMP_IN", True, lambda: along)
+    assert steerer.position is None
+    steerer.update("RUNNING", True, lambda: along)  # an update: reckoning starts
+    c, s = math.cos(0.5), math.sin(0.5)
+    start = (0.2 * c + 0.7 * s, 0.2 * s - 0.7 * c)
+    assert steerer.position == pytest.approx(start, abs=1e-12)
+    assert steerer.line_origin == (0.0, 0.0)
+    # Travelling parallel to the line, the offset is the displacement's across it: it counts.
+    expected = math.cos(line) * start[1] - math.sin(line) * start[0]
+    assert steerer.cross_track == pytest.approx(expected, abs=1e-12)
+    assert abs(steerer.cross_track) > 0.1  # not 0, as reckoning from RUNNING would have it
+    for _ in range(60):  # no heading: steering lets go, and takes over afresh after
+        steerer.update("RUNNING", False, lambda: None)
+    assert steerer.let_go
+    steerer.update("RUNNING", True, lambda: along)  # taken over afresh: an update at once
+    assert steerer.position == (0.0, 0.0) and steerer.line_origin == (0.0, 0.0)
+    assert abs(steerer.cross_track) < 1e-12  # a new line where the robot is, no displacement
+
+
 def _drive(steerer: Steerer, seconds: float, authority: float = 1.0) -> list[tuple[float, float]]:
     """A kinematic robot that travels 1 m/s along its heading of travel and turns
     ``authority``·u rad/s, steered with position fixes every cycle; returns its path."""

@@ -74,6 +74,10 @@ def test_calibration_measures_a_monotone_turn_and_gains_follow_it() -> None:
     # The loop's time constant is 1.5 gait periods at the calibrated slope.
     assert block.kp * calibration.slope * 1.5 * block.period == pytest.approx(1.0)
     assert math.degrees(block.travel_angle) == pytest.approx(-92, abs=3)
+    # The ramp-in carries the sidewinder off broadside, to its right (travel ≈ −92°).
+    assert block.ramp_in_displacement == calibration.ramp_in_displacement
+    along, left = calibration.ramp_in_displacement
+    assert left < -0.2 and abs(along) < abs(left)
 
 
 def test_a_family_that_does_not_turn_monotonically_is_refused() -> None:
@@ -89,6 +93,30 @@ def test_the_heading_hold_steers_onto_a_turned_line() -> None:
     held = run_on_line(gait, EELS, True, offset, duration=12.0)
     assert held.lateral_max < free.lateral_max
     assert held.u_max_used > 0.1
+
+
+def test_reckoning_from_arming_wins_back_the_offset_the_ramp_in_and_the_turn_gathered() -> None:
+    """The committed steered EELS gait (its block has no ramp-in displacement: reckoning from
+    RUNNING, the line through the robot's place then) against the same block given the one
+    ``add_steering`` calibrates, on a line 15° to the right in the nominal model: the same
+    turn onto the line, but the offset it gathered is seen and steered back."""
+    steered = load_gait(ROOT / "studio/zoo/gaits/eels-smooth-k4h-cma-steer.json")
+    block = steered.steering
+    assert block is not None and block.ramp_in_displacement is None and block.dead_reckoning
+    _, calibration, _ = add_steering(GAIT, EELS, duration=8.0)
+    from_arming = steered.model_copy(
+        update={
+            "steering": block.model_copy(
+                update={"ramp_in_displacement": calibration.ramp_in_displacement}
+            )
+        }
+    )
+    line = math.radians(-15.0)
+    late = run_on_line(steered, EELS, True, line, duration=20.0)
+    armed = run_on_line(from_arming, EELS, True, line, duration=20.0)
+    assert abs(late.lateral_final) > 0.45  # the offset stays: the reckoned line moved with it
+    assert abs(armed.lateral_final) < 0.5 * abs(late.lateral_final)
+    assert armed.distance == pytest.approx(late.distance, rel=0.01)
 
 
 def test_worst_patterns_reach_full_authority_both_ways() -> None:
