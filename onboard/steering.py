@@ -416,12 +416,13 @@ class Steerer:
     def _after_ramp_in(self, heading: float) -> tuple[float, float]:
         """Where the ramp-in left the robot (m, from its place at arming, the chassis heading
         then ``heading``), by the block's ``ramp_in_displacement``; the origin without one.
-        With one, the line starts where the robot armed, so its offset at RUNNING counts."""
+        With one, the line starts where the robot armed, so its offset at RUNNING counts
+        (unless a turn was commanded meanwhile: that line starts once the turn has settled)."""
         displacement = self.steering.ramp_in_displacement
         if displacement is None:
             return 0.0, 0.0
         c, s = math.cos(heading), math.sin(heading)
-        if self.line_origin is None:
+        if self.line_origin is None and not self.turned:
             self.line_origin = (0.0, 0.0)
         return c * displacement[0] - s * displacement[1], s * displacement[0] + c * displacement[1]
 

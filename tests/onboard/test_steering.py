@@ -253,6 +253,16 @@ def test_reckoning_starts_where_the_ramp_in_left_the_robot_with_the_line_through
     steerer.update("RUNNING", True, lambda: along)  # taken over afresh: an update at once
     assert steerer.position == (0.0, 0.0) and steerer.line_origin == (0.0, 0.0)
     assert abs(steerer.cross_track) < 1e-12  # a new line where the robot is, no displacement
+    # A turn commanded before RUNNING: the robot still starts where the ramp-in left it, but
+    # the new line starts once the turn has settled, not where the robot armed.
+    turning = Steerer(block, dt=0.01, stale_cycles=50)
+    turning.hold_line(heading_at_arming=0.5)
+    turning.turn(math.pi / 2)
+    for _ in range(40):
+        turning.update("RAMP_IN", True, lambda: along)
+    turning.update("RUNNING", True, lambda: along)  # 90° from the new line: still turning
+    assert turning.position == pytest.approx(start, abs=1e-12)
+    assert turning.line_origin is None and turning.settling
 
 
 def _drive(steerer: Steerer, seconds: float, authority: float = 1.0) -> list[tuple[float, float]]:
