@@ -223,8 +223,8 @@ class Steerer:
     # None while there is neither.
     position: tuple[float, float] | None = None
     # The chassis heading at arming (rad), while the ramp-in's displacement is yet to be
-    # reckoned from it: set by hold_line, used by the first reckoning after it, dropped when
-    # the reckoning starts afresh (a lost heading: the robot is no longer where it armed).
+    # reckoned from it: set by hold_line, spent by the first reckoning after it (a reckoning
+    # started afresh after a lost heading starts at the origin: the robot is elsewhere).
     arming_heading: float | None = None
     cross_track: float = math.nan  # m, left of the line positive, at the last update
     following: bool = False  # the last update used a position fix
@@ -403,23 +403,22 @@ class Steerer:
         if not self.steering.dead_reckoning or speed is None or phase != RUNNING:
             self.unreckoned = 0  # reckoning (re)starts from here
             return None
-        x, y = (0.0, 0.0) if self.position is None else self.position
-        if self.position is None and self.arming_heading is not None:
-            x, y = self._after_ramp_in(self.arming_heading)
-        self.arming_heading = None
+        x, y = self._reckoning_start() if self.position is None else self.position
         step = speed * self.unreckoned * self.dt
         self.unreckoned = 0
         travel = heading + self.travel_angle
         self.position = (x + step * math.cos(travel), y + step * math.sin(travel))
         return self.position
 
-    def _after_ramp_in(self, heading: float) -> tuple[float, float]:
-        """Where the ramp-in left the robot (m, from its place at arming, the chassis heading
-        then ``heading``), by the block's ``ramp_in_displacement``; the origin without one.
-        With one, the line starts where the robot armed, so its offset at RUNNING counts
-        (unless a turn was commanded meanwhile: that line starts once the turn has settled)."""
+    def _reckoning_start(self) -> tuple[float, float]:
+        """Where reckoning starts: the first time after arming, where the ramp-in left the
+        robot (m, from its place at arming) by the block's ``ramp_in_displacement`` turned by
+        the chassis heading at arming, with the line through where it armed, so its offset at
+        RUNNING counts (unless a turn was commanded meanwhile: that line starts once the turn
+        has settled); otherwise, and without a displacement, the origin."""
+        heading, self.arming_heading = self.arming_heading, None
         displacement = self.steering.ramp_in_displacement
-        if displacement is None:
+        if heading is None or displacement is None:
             return 0.0, 0.0
         c, s = math.cos(heading), math.sin(heading)
         if self.line_origin is None and not self.turned:
@@ -536,7 +535,6 @@ class Steerer:
             self._track.clear()  # the fixes' chord spans the time without a heading
             if self.reckoning:  # where it went without a heading is unknown: a new line here
                 self.position, self.line_origin, self.unreckoned = None, None, 0
-                self.arming_heading = None
         every = self.steering.update_every
         if self.cycles % every == 0:
             self._clock += every * self.dt

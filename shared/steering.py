@@ -164,7 +164,6 @@ class InputShaper:
         target = max(-edge, min(edge, request))
         gap = target - self.u
         if gap == 0.0 and self.u_dot == 0.0:  # at rest on the request: what the law below gives
-            self.u_dot = 0.0
             return self.u, 0.0
         # The fastest rate from which the gap can still be closed braking at a, in whole
         # cycles: v²/(2a) + v·dt/2 ≤ |gap| (the discrete braking distance).

@@ -208,9 +208,7 @@ def _fit_options(args: argparse.Namespace, rollout: Rollout) -> dict[str, Any]:
         "k": args.k,
         "harmonic": args.harmonic,
         "signal": args.signal,
-        "duration": _duration(
-            args.duration, float(rollout.meta.get("episode_duration", DEFAULT_DURATION))
-        ),
+        "duration": _duration(args.duration, rollout.episode_duration),
         "name": args.gait_id,
         "rollout_hash": file_hash(args.rollout),
     }

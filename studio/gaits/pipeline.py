@@ -40,7 +40,6 @@ from studio.gaits.periodic import (
     finish_fit,
     project_rollout,
 )
-from studio.sim.replay import DEFAULT_DURATION
 from studio.task.rollout import Rollout
 
 DEFAULT_FORM: Form = "fourier"
@@ -88,7 +87,7 @@ def fit_gait(
     :func:`studio.gaits.periodic.project_rollout` with these settings (else it is made here).
     Raises ValueError on a rollout that is not ``robot``'s or a K outside 1..256 (the fitter's
     own check)."""
-    episode = float(rollout.meta.get("episode_duration", DEFAULT_DURATION))
+    episode = rollout.episode_duration
     span = episode if duration is None else duration
     if projected is None:
         projected = project_rollout(rollout, robot, form, k, harmonic, signal, projection)
@@ -148,7 +147,7 @@ def distil(
         )
         span = replay_duration
         if span is None and not isinstance(gait.duration, float):
-            span = float(rollout.meta.get("episode_duration", DEFAULT_DURATION))
+            span = rollout.episode_duration
         result = certify(gait, robot, replay_duration=span)
         return Distilled(result.gait, result, summary)
 

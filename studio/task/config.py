@@ -64,9 +64,8 @@ class LineFollowConfig:
     # ``residual_range`` rad, and the observation gains the base gait's phase (sin, cos).
     action_mode: Literal["absolute", "residual"] = "absolute"
     residual_range: float = 0.3  # rad reached by action ±1 in residual mode
-    base_ramp: float = (
-        SCRIPTED_RAMP  # s; with the clock observation, the blend of its set-points from rest
-    )
+    # s; with the clock observation, the blend of its set-points from rest
+    base_ramp: float = SCRIPTED_RAMP
 
     # --- smoothness a formula can follow (0 / false = off: the paper's formulation as is) ---------
     # First-order low-pass on the set-point target, cutoff Hz: u_t = u_{t-1} + α (target - u_{t-1}),

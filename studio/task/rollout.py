@@ -49,6 +49,7 @@ import numpy.typing as npt
 from shared import __version__
 from shared.robot import description_hash
 from studio.errors import StudioError
+from studio.sim.replay import DEFAULT_DURATION
 from studio.task.line_follow import LineFollowEnv
 from studio.task.metrics import SidewindingReport, sidewinding_report
 
@@ -85,6 +86,11 @@ class Rollout:
     @property
     def steps(self) -> int:
         return int(self.time.shape[0])
+
+    @property
+    def episode_duration(self) -> float:
+        """s of the episode it recorded (its meta's; ``DEFAULT_DURATION`` for a file without)."""
+        return float(self.meta.get("episode_duration", DEFAULT_DURATION))
 
 
 def record_rollout(

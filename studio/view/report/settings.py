@@ -55,11 +55,13 @@ def load_cases(path: Path = CASES_FILE) -> tuple[RobotCase, ...]:
         if not (ZOO / entry["policy"] / "policy.zip").is_file():
             raise ConfigError(f"{path}: no policy zoo/{entry['policy']}/policy.zip")
         gaits = []
-        for label, file in entry.get("gaits", []):
-            gait = file if Path(file).is_absolute() else ZOO_GAITS / file
-            if not Path(gait).is_file():
+        for pair in entry.get("gaits", []):
+            if not (isinstance(pair, list) and len(pair) == 2):
+                raise ConfigError(f"{path}: {entry['robot']}: a gait is [label, file], got {pair}")
+            gait = ZOO_GAITS / pair[1]  # an absolute file stays as it is
+            if not gait.is_file():
                 raise ConfigError(f"{path}: {entry['robot']}: no gait file {gait}")
-            gaits.append((str(label), Path(gait)))
+            gaits.append((str(pair[0]), gait))
         cycles = tuple(int(c) for c in entry.get("acf_cycles", (1,)))
         cases.append(RobotCase(entry["robot"], entry["policy"], tuple(gaits), cycles))
     if not cases:
