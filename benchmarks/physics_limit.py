@@ -43,10 +43,10 @@ import numpy as np
 from train_speed import measure  # a benchmark beside this one
 
 from shared.robot import load_robot
-from studio.learn.config import TrainConfig, config_path
+from studio.learn.config import ExperimentConfig, config_path
 from studio.sim.batch import available_cores
 from studio.sim.physics import SnakePhysics
-from studio.task.openloop import ramped_open_loop
+from studio.task.handmade import ramped_open_loop
 
 
 def _step_robots(
@@ -106,7 +106,7 @@ def physics_limit(
 
 def row(args: argparse.Namespace) -> dict:
     """One robot and physics step, in this process."""
-    config = TrainConfig.load(config_path(args.config), args.robot)
+    config = ExperimentConfig.load(config_path(args.config), args.robot)
     dt = args.physics_dt[0]
     env = replace(config.env, physics_dt=dt)
     ppo = replace(config.ppo, n_envs=args.n_envs) if args.n_envs else config.ppo

@@ -21,8 +21,8 @@ from pathlib import Path
 from studio.extras import require
 from studio.learn.policy import env_config
 from studio.task import LineFollowConfig, LineFollowEnv
-from studio.task.openloop_policy import open_loop_policy
 from studio.task.rollout import record_rollout
+from studio.task.scripted import handmade_policy
 
 STEPS_S = (0.002, 0.005, 0.010)
 
@@ -54,7 +54,7 @@ def main() -> int:
             config = replace(base, physics_dt=dt)
             if policy is None:
                 env = LineFollowEnv(robot, config)
-                act = open_loop_policy(env)
+                act = handmade_policy(env)
             else:
                 settings = replace(env_config(policy, None), physics_dt=dt, max_steps=args.steps)
                 env = LineFollowEnv(robot, settings)

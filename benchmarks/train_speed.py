@@ -31,21 +31,21 @@ from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-from studio.learn.config import TrainConfig  # after the thread setting
+from studio.learn.config import ExperimentConfig  # after the thread setting
 from studio.learn.train import new_model
 
 
 def measure(
     robot: str,
-    config: str | TrainConfig,
+    config: str | ExperimentConfig,
     vec_env: str,
     blocks: int,
     steps: int,
     physics_dt: float | None,
 ) -> dict:
     """One row, in this process (``config``: a path, or the config itself)."""
-    if not isinstance(config, TrainConfig):
-        config = TrainConfig.load(config, robot)
+    if not isinstance(config, ExperimentConfig):
+        config = ExperimentConfig.load(config, robot)
     config = replace(config, train=replace(config.train, vec_env=vec_env, vec_blocks=blocks))
     if physics_dt is not None:
         config = replace(config, env=replace(config.env, physics_dt=physics_dt))

@@ -2,7 +2,7 @@
 
 1. rollout of the robot's committed policy (``studio/zoo/ROBOT/policy.zip``, then the
    residual-action one in ``studio/zoo/ROBOT-residual/``) or the hand-made gait (``--policy
-   openloop``, and the last fallback): the first whose distillation certifies is used, and the
+   handmade``, and the last fallback): the first whose distillation certifies is used, and the
    demo says which;
 2. distill (fit → certify), then give the formula a calibrated steering block and certify it
    over its whole steering envelope (``snakegait-studio steer``; ``--no-steer`` skips it, and
@@ -59,7 +59,7 @@ from studio.gaits.pipeline import (
     gait_id,
 )
 from studio.gaits.steering import add_steering
-from studio.learn.policy import policy_in_env
+from studio.learn.policy import HANDMADE, policy_in_env
 from studio.sim.busrun import path_metrics
 from studio.sim.physics import SnakePhysics
 from studio.sim.replay import SteeringRun, replay_gait
@@ -95,7 +95,7 @@ def default_sources(robot: RobotDescription) -> list[str]:
     and ran 0.58-0.73 of that on the bus, where zoo/eels-smooth's runs 1.004 of its replay."""
     names = (f"{robot.name}-smooth", robot.name, f"{robot.name}-residual")
     policies = [ZOO / name / "policy.zip" for name in names]
-    return [str(p) for p in policies if p.exists()] + ["openloop"]
+    return [str(p) for p in policies if p.exists()] + [HANDMADE]
 
 
 def _say(text: str) -> None:
@@ -128,7 +128,7 @@ class DemoSettings:
     """What ``snakegait-studio demo`` runs (its command-line options)."""
 
     robot: str = "eels"
-    policy: str | None = None  # a policy .zip or "openloop"; None: the robot's default sources
+    policy: str | None = None  # a policy .zip or "handmade"; None: the robot's default sources
     gait: Path | None = None  # a certified gait file to run as it is (instead of a policy)
     form: Form = DEFAULT_FORM
     k: int = DEFAULT_K
@@ -293,7 +293,7 @@ def _gait_to_run(
     robot: RobotDescription, args: DemoSettings, duration: float, out: Path
 ) -> tuple[GaitFile, str]:
     """The first source (``--gait``, ``--policy``, else :func:`default_sources`) that gives a
-    certified gait: a gait file as it is, a policy or ``openloop`` rolled out and distilled.
+    certified gait: a gait file as it is, a policy or ``handmade`` rolled out and distilled.
     Returns the gait and its source; raises DemoError when none does."""
     candidates = (
         [str(args.gait)]
@@ -302,7 +302,7 @@ def _gait_to_run(
         if args.policy
         else default_sources(robot)
     )
-    if not args.policy and candidates == ["openloop"]:
+    if not args.policy and candidates == [HANDMADE]:
         _say(f"no committed {robot.name} policy in {ZOO}: using the hand-made gait")
     outcome: tuple[GaitFile, str] | str = "no source"
     for number, source in enumerate(candidates):

@@ -99,7 +99,7 @@ def rollout(tmp_path_factory: pytest.TempPathFactory) -> Path:
     folder = tmp_path_factory.mktemp("bench")
     subprocess.run(
         [
-            *(sys.executable, "-m", "studio", "rollout", "openloop", "--robot", "seels"),
+            *(sys.executable, "-m", "studio", "rollout", "handmade", "--robot", "seels"),
             *("--steps", "120", "--out", str(folder / "rollout.npz")),
         ],
         cwd=ROOT,

@@ -29,7 +29,7 @@ def add_demo_command(
     add_robot(demo, default="eels")
     demo.add_argument(
         "--policy",
-        help="policy .zip, or `openloop` (default: the first of the robot's committed zoo "
+        help="policy .zip, or `handmade` (default: the first of the robot's committed zoo "
         "policies, zoo/ROBOT-smooth, zoo/ROBOT then zoo/ROBOT-residual, that distils "
         "into a certifiable gait, else the hand-made gait)",
     )
@@ -123,7 +123,7 @@ def build_parser() -> argparse.ArgumentParser:
     rollout.add_argument(
         "policy",
         type=Path,
-        help="a policy .zip from `train`, or `openloop`: the hand-made gait, ramped in from rest",
+        help="a policy .zip from `train`, or `handmade`: the hand-made gait, ramped in from rest",
     )
     add_robot(rollout, bundled_only=True)
     rollout.add_argument("--config", type=Path, help="env settings (default: the run's config)")

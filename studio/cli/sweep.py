@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from studio.cli.args import add_robot
-from studio.learn.config import TrainConfig, config_path
+from studio.learn.config import ExperimentConfig, config_path
 from studio.learn.sweep import parse_grid, parse_seeds, sweep, with_settings
 from studio.view.curves import plot_learning_curve
 
@@ -72,7 +72,7 @@ def add_sweep_command(commands: Any) -> None:
 
 
 def main_sweep(args: argparse.Namespace) -> int:
-    config = TrainConfig.load(config_path(args.config), args.robot)
+    config = ExperimentConfig.load(config_path(args.config), args.robot)
     if args.total_timesteps is not None:
         config = with_settings(config, {"train.total_timesteps": args.total_timesteps})
     grid = parse_grid(args.grid)

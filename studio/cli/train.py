@@ -7,7 +7,7 @@ import os
 from dataclasses import replace
 from pathlib import Path
 
-from studio.learn.config import TrainConfig, config_path
+from studio.learn.config import ExperimentConfig, config_path
 from studio.learn.train import run_robot, train
 from studio.view.curves import plot_learning_curve
 
@@ -24,9 +24,9 @@ def main_train(
     if robot is None:
         robot = run_robot(out)
     if resume:
-        settings = TrainConfig.load(out / "config.toml")
+        settings = ExperimentConfig.load(out / "config.toml")
     else:
-        settings = TrainConfig.load(config_path(config), robot)
+        settings = ExperimentConfig.load(config_path(config), robot)
     if total_timesteps is not None:
         settings = replace(settings, train=replace(settings.train, total_timesteps=total_timesteps))
     os.environ.setdefault("OMP_NUM_THREADS", "1")

@@ -7,7 +7,7 @@ ACF *sculpts* the chain onto a backbone curve at discrete keyframes of one gait 
   along arc length s, travelling in time: κ_v = A_v sin(2π(f t + s/λ)) about the body y axis
   (pitch) and κ_h = A_h sin(2π(f t + s/λ) + π/2) about z (yaw), integrated through a
   twist-free (Bishop) frame from the identity at s = 0.  The shape is the hand-made gait's
-  (``studio.task.openloop``): its per-assembly pitch and yaw divided by the link length.
+  (``studio.task.handmade``): its per-assembly pitch and yaw divided by the link length.
 * **Fit** (:func:`fit_chain`): the head sits at the curve's start, its link along the chord to
   the curve; then a sliding window of ``window`` assemblies moves from head to tail, each step
   one link further, minimising (L-BFGS-B, joint position limits as bounds, twists inside their
@@ -42,8 +42,8 @@ from studio.gaits.fit import Fit, fit_fourier
 from studio.gaits.limits import Projection, project
 from studio.gaits.periodic import ProjectedFit, commensurate, finish_fit
 from studio.gaits.pipeline import DEFAULT_K, gait_from_fit
+from studio.task.handmade import SidewindingWave
 from studio.task.metrics import Detection, joint_trajectory, jump_events, windup_events
-from studio.task.openloop import SidewindingWave
 
 FloatArray = npt.NDArray[np.float64]
 TWO_PI = 2.0 * math.pi

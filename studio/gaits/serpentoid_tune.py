@@ -56,7 +56,7 @@ from studio.gaits.cmaes import run_strategy
 from studio.gaits.limits import ENVELOPE_HEADROOM, ramps, scale_into_limits
 from studio.gaits.search import FAILED, ReplayScore, SearchSettings, evaluate_gait
 from studio.sim.replay import DEFAULT_DURATION
-from studio.task.openloop import (
+from studio.task.handmade import (
     FREQUENCY_HZ,
     PHASE_PER_ASSEMBLY,
     PITCH_AMPLITUDE,
@@ -104,7 +104,7 @@ class Eq1Parameters:
 
 
 def hand_made_parameters(robot: RobotDescription) -> Eq1Parameters:
-    """The hand-made serpentoid sidewinder (``studio.task.openloop``: pitch 0.4, yaw 0.8 rad, 0.5
+    """The hand-made serpentoid sidewinder (``studio.task.handmade``: pitch 0.4, yaw 0.8 rad, 0.5
     Hz, 2π/5 rad per assembly, yaw leading by π/2) as eq. 1.  On SEELS it is that gait exactly; on
     EELS the same numbers drive twist (even) and bend (odd), and fail the replay's tracking
     check there (measured: 0.49 rad sustained against 0.40 allowed).  Raises ValueError unless

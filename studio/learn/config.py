@@ -15,9 +15,13 @@ from studio.gaits.pipeline import DEFAULT_K
 from studio.task import LineFollowConfig
 from studio.task.config import SCRIPTED_RAMP, check_choices, read_config
 
+# ``warm_start``'s value for the hand-made gait until 2026-12-21, read as "handmade" (the zoo's
+# first-stage runs were made with it).
+LEGACY_WARM_START = "openloop"
+
 
 @dataclass(frozen=True)
-class PPOSettings:
+class PPOConfig:
     n_envs: int = 8
     n_steps: int = 256  # per env, per update
     batch_size: int = 512
@@ -33,7 +37,7 @@ class PPOSettings:
 
 
 @dataclass(frozen=True)
-class TrainSettings:
+class TrainConfig:
     total_timesteps: int = 2_000_000
     # "batch" (blocks as below, each block's copies stepped as one numpy batch:
     # studio.task.batch), "blocks" (the copies cut into vec_blocks blocks, one in this process
@@ -46,9 +50,9 @@ class TrainSettings:
     eval_every: int = 50_000  # timesteps
     checkpoint_minutes: float = 5.0
     eval_seed: int = 0
-    # Opt-in curriculum (studio.learn.warmstart): "openloop" clones the hand-made gait before PPO,
+    # Opt-in curriculum (studio.learn.warmstart): "handmade" clones the hand-made gait before PPO,
     # "gait" the gait file warm_start_gait (relative to the folder holding the studio package).
-    warm_start: Literal["none", "openloop", "gait"] = "none"
+    warm_start: Literal["none", "handmade", "gait"] = "none"
     warm_start_gait: str = ""
     warm_start_episodes: int = 16
     warm_start_noise: float = 0.1  # std of the noise on executed demonstration actions
@@ -96,22 +100,24 @@ def _project_path(text: str) -> Path | None:
 
 
 @dataclass(frozen=True)
-class TrainConfig:
+class ExperimentConfig:
     env: LineFollowConfig
-    ppo: PPOSettings
-    train: TrainSettings
+    ppo: PPOConfig
+    train: TrainConfig
 
     @classmethod
-    def load(cls, path: str | Path, robot: str | None = None) -> TrainConfig:
+    def load(cls, path: str | Path, robot: str | None = None) -> ExperimentConfig:
         """A config file resolved for ``robot`` (``studio.task.config.read_config``)."""
         data = read_config(path, robot)
-        ppo = data.get("ppo", {})
+        ppo, train = data.get("ppo", {}), data.get("train", {})
+        if train.get("warm_start") == LEGACY_WARM_START:  # a run folder's from before the rename
+            train = dict(train, warm_start="handmade")
         if "net_arch" in ppo:
             ppo = dict(ppo, net_arch=tuple(ppo["net_arch"]))
         return cls(
             env=LineFollowConfig.from_mapping(data.get("env", {})),
-            ppo=replace(PPOSettings(), **ppo),
-            train=replace(TrainSettings(), **data.get("train", {})),
+            ppo=replace(PPOConfig(), **ppo),
+            train=replace(TrainConfig(), **train),
         )
 
     def to_toml(self) -> str:

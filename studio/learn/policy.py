@@ -15,10 +15,18 @@ import numpy.typing as npt
 from shared.robot import RobotDescription
 from studio.extras import require
 from studio.task import LineFollowConfig, LineFollowEnv
-from studio.task.openloop_policy import open_loop_policy
 from studio.task.rollout import Policy, file_hash
+from studio.task.scripted import handmade_policy
 
-OPENLOOP = "openloop"  # the policy argument that names the hand-made gait
+HANDMADE = "handmade"  # the policy argument that names the hand-made gait
+# The name it had until 2026-12-21 (run folders' command.txt and older notes say `rollout
+# openloop`), still understood: every certified gait runs open loop, so it named nothing.
+LEGACY_HANDMADE = "openloop"
+
+
+def names_handmade(policy: str | Path) -> bool:
+    """Whether a policy argument names the hand-made gait (:data:`HANDMADE`, or its old name)."""
+    return str(policy) in (HANDMADE, LEGACY_HANDMADE)
 
 
 def env_config(policy: Path, explicit: Path | None) -> LineFollowConfig:
@@ -32,7 +40,7 @@ def env_config(policy: Path, explicit: Path | None) -> LineFollowConfig:
     return (LineFollowConfig.from_toml(beside) if beside.exists() else LineFollowConfig()).nominal()
 
 
-def openloop_config() -> LineFollowConfig:
+def handmade_config() -> LineFollowConfig:
     """The env the hand-made gait is recorded in: set-points swept linearly across each policy
     step, and a 50 m corridor — the gait does not steer, and the fitter wants all 30 s of it."""
     return replace(LineFollowConfig(), setpoint_hold="linear", corridor=50.0)
@@ -41,15 +49,15 @@ def openloop_config() -> LineFollowConfig:
 def policy_in_env(
     robot: str | RobotDescription, policy: str | Path, config: Path | None = None
 ) -> tuple[LineFollowEnv, Policy, str | None]:
-    """The env a policy runs in, the policy as a function, and its hash (None for openloop).
+    """The env a policy runs in, the policy as a function, and its hash (None: hand-made).
 
     ``policy`` is a PPO ``.zip`` (env settings: ``config``, else the run's ``config.toml``
-    beside it) or :data:`OPENLOOP` (env: ``config``, else :func:`openloop_config`).  Raises
+    beside it) or :data:`HANDMADE` (env: ``config``, else :func:`handmade_config`).  Raises
     FileNotFoundError for a missing policy file."""
-    if str(policy) == OPENLOOP:
-        settings = LineFollowConfig.from_toml(config) if config else openloop_config()
+    if names_handmade(policy):
+        settings = LineFollowConfig.from_toml(config) if config else handmade_config()
         env = LineFollowEnv(robot, settings)
-        return env, open_loop_policy(env), None
+        return env, handmade_policy(env), None
     path = Path(policy)
     if not path.exists():
         raise FileNotFoundError(f"{path}: no such policy file")

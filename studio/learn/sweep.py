@@ -32,12 +32,12 @@ from typing import Any
 
 from studio.errors import ConfigError
 from studio.extras import require
-from studio.learn.config import PPOSettings, TrainConfig, TrainSettings
+from studio.learn.config import ExperimentConfig, PPOConfig, TrainConfig
 from studio.learn.train import is_better, train
 from studio.sim.cluster import connect
 from studio.task.config import LineFollowConfig
 
-TABLES: dict[str, type] = {"env": LineFollowConfig, "ppo": PPOSettings, "train": TrainSettings}
+TABLES: dict[str, type] = {"env": LineFollowConfig, "ppo": PPOConfig, "train": TrainConfig}
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -83,7 +83,7 @@ def parse_grid(items: Sequence[str]) -> dict[str, list[Any]]:
     return grid
 
 
-def with_settings(config: TrainConfig, settings: dict[str, Any]) -> TrainConfig:
+def with_settings(config: ExperimentConfig, settings: dict[str, Any]) -> ExperimentConfig:
     """``config`` with ``{TABLE.KEY: value}`` applied, each checked as the config file's is."""
     tables = {"env": asdict(config.env), "ppo": asdict(config.ppo), "train": asdict(config.train)}
     for key, value in settings.items():
@@ -91,10 +91,10 @@ def with_settings(config: TrainConfig, settings: dict[str, Any]) -> TrainConfig:
         tables[table][name] = value
     ppo: dict[str, Any] = dict(tables["ppo"], net_arch=tuple(tables["ppo"]["net_arch"]))
     try:
-        return TrainConfig(
+        return ExperimentConfig(
             env=LineFollowConfig.from_mapping(tables["env"]),
-            ppo=PPOSettings(**ppo),
-            train=TrainSettings(**tables["train"]),
+            ppo=PPOConfig(**ppo),
+            train=TrainConfig(**tables["train"]),
         )
     except (TypeError, ValueError) as exc:
         raise ConfigError(f"grid settings {settings}: {exc}") from exc
@@ -122,7 +122,7 @@ class Trial:
 
 def _run_trial(
     params: dict[str, Any],
-    config: TrainConfig,
+    config: ExperimentConfig,
     robot: str,
     runs: str,
     plan: dict[str, tuple[int, dict[str, Any]]],
@@ -149,7 +149,7 @@ def _run_trial(
 
 
 def sweep(
-    config: TrainConfig,
+    config: ExperimentConfig,
     robot: str,
     out: Path,
     seeds: Sequence[int],
@@ -215,7 +215,7 @@ def _trial(folder: Path, seed: int, point: dict[str, Any], name: str) -> Trial:
     return Trial(name, seed, point, folder, best)
 
 
-def best_per_seed(trials: Sequence[Trial], settings: TrainSettings) -> dict[int, Trial | None]:
+def best_per_seed(trials: Sequence[Trial], settings: TrainConfig) -> dict[int, Trial | None]:
     """Per seed, the trial whose kept policy the selection rule prefers (None: no trial kept
     one).  A tie keeps the earlier trial, as a run keeps its earlier best."""
     chosen: dict[int, Trial | None] = {}
@@ -250,7 +250,7 @@ def _relative(path: Path, out: Path) -> str:
     return os.path.relpath(path.resolve(), out.resolve())
 
 
-def write_table(trials: Sequence[Trial], out: Path, train_settings: TrainSettings) -> str:
+def write_table(trials: Sequence[Trial], out: Path, train_settings: TrainConfig) -> str:
     """``out/sweep.md`` (every trial, then the best per seed) and ``out/sweep.json``."""
     best = best_per_seed(trials, train_settings)
 

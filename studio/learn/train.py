@@ -42,7 +42,7 @@ from shared.robot import load_robot
 from studio.errors import ConfigError
 from studio.extras import require
 from studio.learn.config import (
-    TrainConfig,
+    ExperimentConfig,
 )
 from studio.task import LineFollowConfig, LineFollowEnv
 from studio.task.metrics import SidewindingReport
@@ -109,7 +109,7 @@ CSV_FIELDS = (
 def train(
     robot: str,
     out: Path,
-    config: TrainConfig,
+    config: ExperimentConfig,
     seed: int = 0,
     resume: bool = False,
     progress: bool = True,
@@ -160,7 +160,7 @@ def train(
     return evaluations.summary()
 
 
-def make_vec_env(robot: str, config: TrainConfig, seed: int) -> Any:
+def make_vec_env(robot: str, config: ExperimentConfig, seed: int) -> Any:
     """The vectorised env ``[train] vec_env`` names, ``[ppo] n_envs`` copies seeded from
     ``seed``."""
     from studio.learn.vecenv import BlockVecEnv
@@ -183,7 +183,7 @@ def make_vec_env(robot: str, config: TrainConfig, seed: int) -> Any:
     return vec_env.DummyVecEnv(factories)
 
 
-def new_model(robot: str, config: TrainConfig, seed: int) -> Any:
+def new_model(robot: str, config: ExperimentConfig, seed: int) -> Any:
     """A fresh SB3 PPO over :func:`make_vec_env` with the ``[ppo]`` settings (torch on
     ``[train] torch_threads`` threads)."""
     sb3 = require("stable_baselines3")
@@ -232,7 +232,7 @@ def _load_parameters(model: Any, path: Path) -> None:
         raise ConfigError(f"init_policy {path} does not fit this run's policy: {exc}") from exc
 
 
-def _warm_start(model: Any, robot: str, config: TrainConfig, seed: int, out: Path) -> None:
+def _warm_start(model: Any, robot: str, config: ExperimentConfig, seed: int, out: Path) -> None:
     from studio.learn.warmstart import clone, collect_demonstrations
 
     t = config.train
@@ -281,7 +281,7 @@ class _Evaluations(BaseCallback):
         self,
         out: Path,
         robot: str,
-        config: TrainConfig,
+        config: ExperimentConfig,
         on_evaluation: Callable[[dict[str, Any]], None] | None = None,
     ) -> None:
         super().__init__()

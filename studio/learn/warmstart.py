@@ -2,14 +2,14 @@
 
 The policy keeps the paper's formulation (observation → joint set-points, the same env and
 reward); only its initial weights change.  Demonstrations are collected in the line-following env
-itself: each episode drives the robot with the open-loop gait (``studio.task.openloop``) from a
+itself: each episode drives the robot with the open-loop gait (``studio.task.handmade``) from a
 random phase, ramped in from rest like the onboard ramp-in, with Gaussian noise added to the
 *executed* action while the label stays the clean gait action (DART-style noise injection, so the
 clone sees and corrects the states its own errors lead to). The actor's mean is fitted to the labels
 by least squares and the critic to the episodes' discounted returns, so PPO starts from a moving
 gait with a value function that knows it.
 
-Selected by ``[train] warm_start = "openloop"`` (the hand-made gait) or ``"gait"`` (the gait
+Selected by ``[train] warm_start = "handmade"`` (the hand-made gait) or ``"gait"`` (the gait
 file ``warm_start_gait``: a distilled or searched gait, evaluated by the shared evaluator); the
 default ``"none"`` is PPO from scratch.
 """
@@ -30,8 +30,8 @@ from studio.errors import FitError
 from studio.extras import require
 from studio.task import LineFollowConfig, LineFollowEnv
 from studio.task.config import SCRIPTED_RAMP
-from studio.task.openloop import FREQUENCY_HZ, gait_setpoints
-from studio.task.openloop_policy import open_loop_actions
+from studio.task.handmade import FREQUENCY_HZ, gait_setpoints
+from studio.task.scripted import open_loop_actions
 
 FloatArray = npt.NDArray[np.float64]
 

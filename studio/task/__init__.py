@@ -4,9 +4,9 @@ Above :mod:`studio.sim`, below the gaits and learning layers:
 
 * :mod:`studio.task.config` and :mod:`studio.task.line_follow` — the task settings (one typed
   table) and the gymnasium environment (observation, action modes, reward, termination);
-* :mod:`studio.task.openloop` — the hand-made sidewinders: the task's reference motion (the
+* :mod:`studio.task.handmade` — the hand-made sidewinders: the task's reference motion (the
   residual action mode's base, the warm start's demonstrations, the model's sanity checks) and
-  the baselines; :mod:`studio.task.openloop_policy` runs one as the env's scripted policy;
+  the baselines; :mod:`studio.task.scripted` runs one as the env's scripted policy;
 * :mod:`studio.task.rollout` — a recorded episode (the file fitting reads) and
   :mod:`studio.task.metrics`, the sidewinding gates.
 

@@ -24,8 +24,8 @@ import numpy.typing as npt
 from shared.chassis import DEGENERATE, ChassisFrame, virtual_chassis
 from studio.errors import ConfigError
 from studio.sim.batch import PhysicsBatch
+from studio.task.handmade import FREQUENCY_HZ as BASE_FREQUENCY_HZ
 from studio.task.line_follow import LineFollowEnv, shape_setpoint
-from studio.task.openloop import FREQUENCY_HZ as BASE_FREQUENCY_HZ
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]

@@ -16,7 +16,7 @@ from studio.errors import ConfigError
 from studio.sim.replay import LINE_YAW_OFFSET
 
 # s over which a scripted run of a gait blends in from the resting pose (the hand-made gait's
-# `rollout openloop`, the warm start's demonstrations, the residual env's base): the one default.
+# `rollout handmade`, the warm start's demonstrations, the residual env's base): the one default.
 # Not the onboard schedule's RAMP_IN, which is a phase.
 SCRIPTED_RAMP = 4.0
 
@@ -60,7 +60,7 @@ class LineFollowConfig:
     setpoint_hold: Literal["zero", "linear"] = "zero"
     # "absolute": the paper's formulation, the action is the joint set-points.  "residual" (a
     # structured option, reported apart): the set-points are the robot's hand-made sidewinder
-    # (``studio.task.openloop``, blended in from rest over ``base_ramp`` s) plus action ×
+    # (``studio.task.handmade``, blended in from rest over ``base_ramp`` s) plus action ×
     # ``residual_range`` rad, and the observation gains the base gait's phase (sin, cos).
     action_mode: Literal["absolute", "residual"] = "absolute"
     residual_range: float = 0.3  # rad reached by action ±1 in residual mode

@@ -57,8 +57,8 @@ from shared.robot import RobotDescription, load_robot
 from studio.errors import ConfigError
 from studio.sim.physics import DivergenceError, SnakePhysics
 from studio.task.config import LineFollowConfig
-from studio.task.openloop import FREQUENCY_HZ as BASE_FREQUENCY_HZ
-from studio.task.openloop import ramped_open_loop
+from studio.task.handmade import FREQUENCY_HZ as BASE_FREQUENCY_HZ
+from studio.task.handmade import ramped_open_loop
 
 FloatArray = npt.NDArray[np.float64]
 

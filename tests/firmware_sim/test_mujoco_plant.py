@@ -14,7 +14,7 @@ from firmware_sim.plants.mujoco_plant import MujocoPlant, TelemetryWriter, read_
 from shared.gaiteval import coefficients, evaluate
 from shared.mit import ENTER_MOTOR_MODE, MitRanges, encode_commands
 from shared.robot import load_robot
-from studio.task.openloop import serpentoid_sidewinding_gait
+from studio.task.handmade import serpentoid_sidewinding_gait
 
 
 def test_torque_drives_the_joint_and_stops_hold() -> None:

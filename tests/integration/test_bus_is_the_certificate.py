@@ -49,7 +49,8 @@ ROOT = Path(__file__).resolve().parents[2]
     [
         ("studio/zoo/gaits/seels-straight-k2h-cma.json", "seels", 17.2, 0.03, 0.15),
         ("gaits/eels-learned-fourier-k4h.json", "eels", 20.0, 0.1, None),
-        # The demo's `--policy openloop --duration 4` formula (committed as the demo made it).
+        # The demo's `--policy openloop --duration 4` formula (committed as the demo made it; the
+        # hand-made gait's name is `handmade` now).
         ("tests/integration/data/eels-demo-openloop-4s.json", "eels", 4.0, 0.1, None),
     ],
 )

@@ -20,8 +20,7 @@ from firmware_sim.process import FirmwareProcess
 from onboard.cli import apply_realtime_options, main
 from shared.gaitsig import sign_gait
 from shared.minisign import generate_key, write_key_pair
-
-from ..onboard.test_verify import certify_by_hand
+from tests.certified import certify_by_hand
 
 
 @pytest.fixture

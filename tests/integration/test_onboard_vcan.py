@@ -15,8 +15,7 @@ import pytest
 from shared.gaitsig import sign_gait
 from shared.minisign import generate_key, write_key_pair
 from shared.robot import description_hash, load_robot
-
-from ..onboard.test_verify import certify_by_hand
+from tests.certified import certify_by_hand
 
 pytestmark = pytest.mark.vcan
 BIN = Path(sys.executable).parent

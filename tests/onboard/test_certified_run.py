@@ -19,10 +19,10 @@ from onboard.cli import main
 from onboard.executor import Executor, ExecutorConfig, ExecutorConfigError, State
 from shared.gaitfile import parse_gait
 from shared.robot import description_hash, load_robot
+from tests.certified import certify_by_hand
 
 from .test_executor import EchoBus
 from .test_executor_arming import LockStep, PoseBus
-from .test_verify import certify_by_hand
 
 ROBOT = load_robot("eels")
 

@@ -12,8 +12,7 @@ from onboard.cli import main
 from onboard.faultrecord import RECORD, RunRecord, UnacknowledgedFaultError
 from shared.gaitsig import sign_gait
 from shared.minisign import generate_key, write_key_pair
-
-from .test_verify import certify_by_hand
+from tests.certified import certify_by_hand
 
 
 def test_a_clean_end_leaves_no_record_and_a_fault_one_that_must_be_acknowledged(

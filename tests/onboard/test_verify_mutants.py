@@ -28,7 +28,7 @@ from shared.gaitfile import Certificate, CheckResult, JointBounds, ReplayMetrics
 from shared.gaitsig import sign_gait
 from shared.minisign import Verified, generate_key, write_key_pair
 from shared.robot import load_robot
-from tests.onboard.test_verify import certify_by_hand
+from tests.certified import certify_by_hand
 
 ROBOT = load_robot("eels")
 PATH = Path("gait.json")

@@ -24,7 +24,7 @@ def test_demo_runs_the_signed_gait_over_can(tmp_path: Path) -> None:
     # off: 1.211-1.225 over 5 runs and 1.216 in lock-step, a plant difference in its ramp-in not
     # yet found (docs/results.md).  The EELS demo is `make demo`'s, with the learned gait.
     out = tmp_path / "demo"
-    argv = ["demo", "--robot", "seels", "--policy", "openloop", "--duration", "4"]
+    argv = ["demo", "--robot", "seels", "--policy", "handmade", "--duration", "4"]
     code = main([*argv, "--out", str(out)])
     summary = json.loads((out / "summary.json").read_text())
     assert code == 0, summary
@@ -55,7 +55,7 @@ def test_demo_refuses_a_used_output_folder(tmp_path: Path, capsys) -> None:  # t
 
 def test_default_sources_try_the_paper_policies_then_the_residual_one() -> None:
     sources = default_sources(load_robot("eels"))
-    assert sources[-1] == "openloop"
+    assert sources[-1] == "handmade"
     committed = [Path(s) for s in sources[:-1]]
     names = ("eels-smooth", "eels", "eels-residual")
     assert [p.parent.name for p in committed] == [
@@ -67,7 +67,7 @@ def test_default_sources_try_the_paper_policies_then_the_residual_one() -> None:
 
 def test_demo_refuses_two_sources_before_writing_anything(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
     out = tmp_path / "demo"
-    argv = ["demo", "--gait", str(ROOT / "gaits/seels-fourier-k4h.json"), "--policy", "openloop"]
+    argv = ["demo", "--gait", str(ROOT / "gaits/seels-fourier-k4h.json"), "--policy", "handmade"]
     assert main([*argv, "--out", str(out)]) == 2
     assert "give one" in capsys.readouterr().err
     assert not out.exists()

@@ -55,11 +55,11 @@ def test_the_studio_refuses_a_node_id_over_one_byte_with_exit_2(
     assert "CAN ID 300" in err and "one byte" in err and err.count("\n") == 1
 
 
-def test_openloop_rollout_and_demo_start_without_torch() -> None:
-    """`rollout openloop` and the demo's modules import no learning library (torch takes ~2 s
+def test_handmade_rollout_and_demo_start_without_torch() -> None:
+    """`rollout handmade` and the demo's modules import no learning library (torch takes ~2 s
     to import); only loading a policy .zip does."""
     code = (
-        "import sys, studio.cli.rollout, studio.demo, studio.task.openloop_policy\n"
+        "import sys, studio.cli.rollout, studio.demo, studio.task.scripted\n"
         "print(sorted(m for m in ('torch', 'stable_baselines3') if m in sys.modules))"
     )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

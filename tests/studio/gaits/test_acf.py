@@ -28,8 +28,8 @@ from studio.gaits.acf import (
     sidewinding_backbone,
 )
 from studio.gaits.certify import certify
+from studio.task.handmade import universal_joint_sidewinding
 from studio.task.metrics import jump_events, windup_events
-from studio.task.openloop import universal_joint_sidewinding
 
 EELS = load_robot("eels")
 SEELS = load_robot("seels")

@@ -23,7 +23,7 @@ from studio.cli.app import main as studio_main
 from studio.gaits.certify import CertificationError, certify, retarget, sustained_tracking_error
 from studio.gaits.limits import ramps
 from studio.gaits.pipeline import BACKOFF_FLOOR, distil, refused_on_tracking_only
-from studio.task.openloop import serpentoid_sidewinding_gait
+from studio.task.handmade import serpentoid_sidewinding_gait
 from studio.task.rollout import load_rollout
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -89,7 +89,7 @@ def test_sustained_tracking_error_is_the_executor_guards_view() -> None:
 def seels_rollout(tmp_path_factory: pytest.TempPathFactory) -> Path:
     path = tmp_path_factory.mktemp("rollout") / "seels.npz"
     code = studio_main(
-        ["rollout", "openloop", "--robot", "seels", "--steps", "240", "--out", str(path)]
+        ["rollout", "handmade", "--robot", "seels", "--steps", "240", "--out", str(path)]
     )
     assert code == 0
     return path

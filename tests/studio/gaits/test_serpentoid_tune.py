@@ -25,7 +25,7 @@ from studio.gaits.serpentoid_tune import (
     search_box,
     tune_serpentoid,
 )
-from studio.task.openloop import serpentoid_sidewinding_gait
+from studio.task.handmade import serpentoid_sidewinding_gait
 
 SEELS = load_robot("seels")
 EELS = load_robot("eels")

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from studio.gaits.pipeline import DEFAULT_K
-from studio.learn.config import TrainSettings
+from studio.learn.config import TrainConfig
 from studio.learn.evaluation import draw_config, evaluate_policy
 from studio.sim.physics import FRICTION_SPAN
 from studio.task import LineFollowConfig
@@ -24,4 +24,4 @@ def test_an_experiment_without_friction_draws_gets_the_evaluations_own_range() -
 
 def test_the_distilled_k_is_the_pipelines() -> None:
     assert evaluate_policy.__kwdefaults__["distil_k"] == DEFAULT_K
-    assert TrainSettings().distil_k == DEFAULT_K
+    assert TrainConfig().distil_k == DEFAULT_K

@@ -9,7 +9,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from studio.learn.policy import OPENLOOP, env_config, openloop_config, policy_in_env
+from studio.learn.config import ExperimentConfig
+from studio.learn.policy import (
+    HANDMADE,
+    LEGACY_HANDMADE,
+    env_config,
+    handmade_config,
+    names_handmade,
+    policy_in_env,
+)
 from studio.task import LineFollowConfig
 from studio.task.rollout import file_hash
 
@@ -49,15 +57,36 @@ def test_a_trained_policy_acts_deterministically_and_is_named_by_its_hash() -> N
 
 
 def test_the_hand_made_gait_has_no_hash_and_its_own_env(tmp_path: Path) -> None:
-    env, act, digest = policy_in_env("seels", OPENLOOP)
-    assert digest is None and env.config == openloop_config()
+    env, act, digest = policy_in_env("seels", HANDMADE)
+    assert digest is None and env.config == handmade_config()
     assert env.config.setpoint_hold == "linear" and env.config.corridor == 50.0
     obs, _ = env.reset(seed=0)
     assert np.asarray(act(obs)).shape == env.action_space.shape
     explicit = tmp_path / "env.toml"
     explicit.write_text("[env]\ncorridor = 9.0\n")
-    env, _, _ = policy_in_env("seels", OPENLOOP, explicit)
+    env, _, _ = policy_in_env("seels", HANDMADE, explicit)
     assert env.config == replace(LineFollowConfig(), corridor=9.0)
+
+
+def test_the_hand_made_gaits_old_name_still_runs_it() -> None:
+    """``openloop`` (its name until 2026-12-21, in run folders and notes) is the same policy."""
+    assert names_handmade(HANDMADE) and names_handmade(LEGACY_HANDMADE)
+    assert not names_handmade("handmade.zip") and not names_handmade(Path("runs/openloop.zip"))
+    env, act, digest = policy_in_env("seels", HANDMADE)
+    old_env, old_act, old_digest = policy_in_env("seels", LEGACY_HANDMADE)
+    assert digest is None and old_digest is None and old_env.config == env.config
+    obs, _ = env.reset(seed=0)
+    old_obs, _ = old_env.reset(seed=0)
+    for _ in range(5):
+        np.testing.assert_array_equal(act(obs), old_act(old_obs))
+
+
+def test_a_first_stage_run_folder_with_the_old_warm_start_name_loads() -> None:
+    """zoo/eels was trained with ``warm_start = "openloop"``: read as the hand-made gait."""
+    assert 'warm_start = "openloop"' in (ZOO / "eels" / "config.toml").read_text()
+    config = ExperimentConfig.load(ZOO / "eels" / "config.toml", "eels")
+    assert config.train.warm_start == "handmade"
+    assert 'warm_start = "handmade"' in config.to_toml()
 
 
 def test_a_missing_policy_file_is_named(tmp_path: Path) -> None:

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from studio.errors import ConfigError
-from studio.learn.config import TrainConfig, TrainSettings, config_path
+from studio.learn.config import ExperimentConfig, TrainConfig, config_path
 from studio.learn.sweep import Trial, best_per_seed, parse_grid, parse_seeds, with_settings
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -60,7 +60,7 @@ def test_seeds_and_grids_are_read_as_written() -> None:
     ):
         with pytest.raises(ConfigError, match=message):
             parse_grid([bad])
-    config = TrainConfig.load(config_path("default"), "seels")
+    config = ExperimentConfig.load(config_path("default"), "seels")
     changed = with_settings(config, {"ppo.net_arch": [64, 64], "env.c1_safety": 0.5})
     assert changed.ppo.net_arch == (64, 64) and changed.env.c1_safety == 0.5
     with pytest.raises(ConfigError, match="vec_env is"):
@@ -74,7 +74,7 @@ def _trial(name: str, seed: int, **best: object) -> Trial:
 
 
 def test_the_best_per_seed_follows_the_runs_own_selection_rule() -> None:
-    settings = TrainSettings(speed_tie=0.05)
+    settings = TrainConfig(speed_tie=0.05)
     trials = [
         # scored runs: the higher (passes, keeps, -divergence) wins; a tie keeps the first
         _trial("a", 0, score=[True, True, -0.4], counting_speed=1.0, lateral_divergence=0.4),

@@ -14,14 +14,14 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from studio.cli.app import main
-from studio.learn.config import CONFIG_DIR, TrainConfig, TrainSettings, config_path
+from studio.learn.config import CONFIG_DIR, ExperimentConfig, TrainConfig, config_path
 from studio.learn.train import is_better, train
 from studio.task import LineFollowConfig, LineFollowEnv
 
 
 @pytest.mark.parametrize("robot", ["eels", "seels"])
 def test_committed_configs_load(robot: str) -> None:
-    config = TrainConfig.load(config_path(), robot)
+    config = ExperimentConfig.load(config_path(), robot)
     assert config.env.c8_roll > 0  # the anti-rolling shaping is on
     assert config.ppo.n_envs >= 1
     text = config.to_toml()
@@ -29,10 +29,10 @@ def test_committed_configs_load(robot: str) -> None:
 
 
 def test_config_round_trips_through_the_run_directory(tmp_path: Path) -> None:
-    config = TrainConfig.load(config_path(), "eels")
+    config = ExperimentConfig.load(config_path(), "eels")
     path = tmp_path / "config.toml"
     path.write_text(config.to_toml())
-    assert TrainConfig.load(path) == config
+    assert ExperimentConfig.load(path) == config
 
 
 def _distance(model: PPO, config: LineFollowConfig) -> float:
@@ -71,7 +71,7 @@ def test_ppo_learns_to_move_on_a_reduced_task() -> None:
 
 
 def test_train_writes_its_artefacts_and_resumes(tmp_path: Path) -> None:
-    config = TrainConfig.load(config_path(), "seels")
+    config = ExperimentConfig.load(config_path(), "seels")
     config = replace(
         config,
         env=replace(config.env, max_steps=20),
@@ -151,7 +151,7 @@ def test_best_policy_rule_breaks_speed_ties_by_lateral_divergence() -> None:
         ({"vec_env": "threads"}, "vec_env"),
         ({"vec_blocks": 0}, "vec_blocks"),
         ({"speed_tie": -0.1}, "speed_tie"),
-        ({"init_policy": "p.zip", "warm_start": "openloop"}, "both set"),
+        ({"init_policy": "p.zip", "warm_start": "handmade"}, "both set"),
         ({"warm_start": "gait"}, "go together"),
         ({"warm_start_gait": "g.json"}, "go together"),
         ({"warm_start": "file"}, "warm_start is"),
@@ -159,10 +159,10 @@ def test_best_policy_rule_breaks_speed_ties_by_lateral_divergence() -> None:
 )
 def test_bad_train_settings_are_refused(settings: dict[str, object], message: str) -> None:
     with pytest.raises(ValueError, match=message):
-        TrainSettings(**settings)  # type: ignore[arg-type]
+        TrainConfig(**settings)  # type: ignore[arg-type]
 
 
-def _tiny(config: TrainConfig, **train_settings: object) -> TrainConfig:
+def _tiny(config: ExperimentConfig, **train_settings: object) -> ExperimentConfig:
     return replace(
         config,
         env=replace(config.env, max_steps=20),
@@ -176,7 +176,7 @@ def _tiny(config: TrainConfig, **train_settings: object) -> TrainConfig:
 def test_a_run_starts_from_init_policy_and_refuses_one_that_does_not_fit(
     tmp_path: Path,
 ) -> None:
-    config = _tiny(TrainConfig.load(config_path(), "seels"))
+    config = _tiny(ExperimentConfig.load(config_path(), "seels"))
     train("seels", tmp_path / "first", config, seed=1, progress=False)
     saved = tmp_path / "first" / "checkpoint.zip"
     before = PPO.load(saved, device="cpu").policy.state_dict()
@@ -188,7 +188,7 @@ def test_a_run_starts_from_init_policy_and_refuses_one_that_does_not_fit(
     for name, value in before.items():
         np.testing.assert_array_equal(after[name].numpy(), value.numpy(), err_msg=name)
     # A residual-mode run cannot start from an absolute-set-point network (2 more inputs).
-    residual = TrainConfig.load(config_path("residual"), "eels")
+    residual = ExperimentConfig.load(config_path("residual"), "eels")
     eels = _tiny(residual, init_policy=str(saved))
     with pytest.raises(ValueError, match="does not fit"):
         train("eels", tmp_path / "third", eels, progress=False)
@@ -199,7 +199,7 @@ def test_a_run_starts_from_init_policy_and_refuses_one_that_does_not_fit(
 
 def test_committed_fine_tuning_configs_start_from_committed_zoo_policies() -> None:
     for name, robot in (("residual-straight", "eels"), ("straight", "eels"), ("straight", "seels")):
-        config = TrainConfig.load(config_path(name), robot)
+        config = ExperimentConfig.load(config_path(name), robot)
         path = config.train.init_policy_path()
         assert path is not None and path.is_file(), (name, robot)
         assert robot in path.parts[-2] and config.train.speed_tie > 0
@@ -212,14 +212,14 @@ def test_every_committed_experiment_loads_for_the_robots_it_is_for(tmp_path: Pat
             only = tomllib.loads(path.read_text()).get("experiment", {}).get("robots")
             if only is not None and robot not in only:
                 with pytest.raises(ValueError, match="only, not"):
-                    TrainConfig.load(path, robot)
+                    ExperimentConfig.load(path, robot)
                 continue
-            config = TrainConfig.load(path, robot)
+            config = ExperimentConfig.load(path, robot)
             loaded += 1
             # What a run writes into its folder loads back the same, with no robot named.
             written = tmp_path / f"{path.stem}-{robot}.toml"
             written.write_text(config.to_toml())
-            assert TrainConfig.load(written) == config, (path.name, robot)
+            assert ExperimentConfig.load(written) == config, (path.name, robot)
         assert loaded >= 1, path.name
 
 
@@ -231,25 +231,25 @@ def test_config_files_by_name_per_robot_and_their_refusals(tmp_path: Path) -> No
     with pytest.raises(FileNotFoundError, match="no such config"):
         config_path(tmp_path / "missing.toml")
     straight = config_path("straight")
-    eels, seels = (TrainConfig.load(straight, robot) for robot in ("eels", "seels"))
+    eels, seels = (ExperimentConfig.load(straight, robot) for robot in ("eels", "seels"))
     assert eels.train.init_policy.endswith("zoo/eels/policy.zip")
     assert seels.train.init_policy.endswith("zoo/seels/policy.zip")
     assert replace(eels, train=seels.train) == seels  # only the per-robot table differs
     with pytest.raises(ValueError, match="name the robot"):
-        TrainConfig.load(straight)
+        ExperimentConfig.load(straight)
     with pytest.raises(ValueError, match="for seels only, not eels"):
-        TrainConfig.load(config_path("robust"), "eels")
+        ExperimentConfig.load(config_path("robust"), "eels")
     bad = tmp_path / "bad.toml"
     bad.write_text("[robots.eels.reward]\nc1 = 1\n")
     with pytest.raises(ValueError, match=r"robots\.eels\.reward"):
-        TrainConfig.load(bad, "eels")
+        ExperimentConfig.load(bad, "eels")
     bad.write_text("[rewards]\nc1 = 1\n")
     with pytest.raises(ValueError, match="unknown tables rewards"):
-        TrainConfig.load(bad, "eels")
+        ExperimentConfig.load(bad, "eels")
 
 
 def test_blocks_train_the_same_network_as_dummy(tmp_path: Path) -> None:
-    base = _tiny(TrainConfig.load(config_path(), "seels"))
+    base = _tiny(ExperimentConfig.load(config_path(), "seels"))
     weights = []
     for vec_env in ("dummy", "blocks"):
         config = replace(base, train=replace(base.train, vec_env=vec_env, total_timesteps=128))

@@ -5,7 +5,7 @@ import pytest
 
 from shared.chassis import ChassisFrame, chassis_track, virtual_chassis
 from shared.robot import load_robot
-from studio.task.openloop import run_open_loop, serpentoid_sidewinding
+from studio.task.handmade import run_open_loop, serpentoid_sidewinding
 
 
 def _rotation(rng: np.random.Generator) -> np.ndarray:

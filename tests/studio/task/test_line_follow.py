@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from studio.learn.config import TrainSettings
+from studio.learn.config import TrainConfig
 from studio.task import ENV_IDS, LineFollowConfig, LineFollowEnv
 
 
@@ -143,5 +143,5 @@ def test_mode_settings_are_checked_against_their_declared_choices() -> None:
     with pytest.raises(ValueError, match=r"setpoint_hold is 'zero' or 'linear', got 'cubic'"):
         LineFollowConfig(setpoint_hold="cubic")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match=r"vec_env is 'batch', 'blocks', 'subproc' or 'dummy'"):
-        TrainSettings(vec_env="threads")  # type: ignore[arg-type]
+        TrainConfig(vec_env="threads")  # type: ignore[arg-type]
     assert LineFollowConfig(setpoint_hold="linear").setpoint_hold == "linear"

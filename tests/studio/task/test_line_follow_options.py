@@ -16,7 +16,7 @@ from shared.robot import load_robot
 from studio.gaits.search import gait_with
 from studio.learn.warmstart import clone, collect_demonstrations, demonstration_period
 from studio.task import LineFollowConfig, LineFollowEnv
-from studio.task.openloop import FREQUENCY_HZ, open_loop_gait
+from studio.task.handmade import FREQUENCY_HZ, open_loop_gait
 
 
 def test_linear_hold_sweeps_from_the_previous_setpoint() -> None:

@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 
 from shared.robot import load_robot
+from studio.task.handmade import run_open_loop, serpentoid_sidewinding
 from studio.task.metrics import (
     full_rolls,
     sidewinding_report,
     spectral_concentration,
     travel_angle_deg,
 )
-from studio.task.openloop import run_open_loop, serpentoid_sidewinding
 
 
 def _report_of_open_loop():  # type: ignore[no-untyped-def]

@@ -7,7 +7,7 @@ import pytest
 
 from shared.robot import load_robot
 from studio.task import LineFollowConfig, LineFollowEnv
-from studio.task.openloop import serpentoid_sidewinding
+from studio.task.handmade import serpentoid_sidewinding
 from studio.task.rollout import (
     file_hash,
     load_rollout,
@@ -17,7 +17,7 @@ from studio.task.rollout import (
 )
 
 
-def _open_loop_policy(env: LineFollowEnv):  # type: ignore[no-untyped-def]
+def _handmade_policy(env: LineFollowEnv):  # type: ignore[no-untyped-def]
     setpoints = serpentoid_sidewinding(load_robot("seels"))
     clock = [0.0]
 
@@ -30,7 +30,7 @@ def _open_loop_policy(env: LineFollowEnv):  # type: ignore[no-untyped-def]
 
 def test_rollout_records_every_field_and_round_trips(tmp_path: Path) -> None:
     env = LineFollowEnv("seels", LineFollowConfig(max_steps=80))
-    rollout = record_rollout(env, _open_loop_policy(env), seed=0, policy_hash=None)
+    rollout = record_rollout(env, _handmade_policy(env), seed=0, policy_hash=None)
     assert rollout.steps == 80
     assert rollout.meta["end"] == "truncated"
     assert rollout.position.shape == (80, 20)
@@ -52,14 +52,14 @@ def test_rollout_records_every_field_and_round_trips(tmp_path: Path) -> None:
 
 def test_rollout_is_deterministic() -> None:
     env = LineFollowEnv("seels", LineFollowConfig(max_steps=40))
-    first = record_rollout(env, _open_loop_policy(env), seed=2)
-    second = record_rollout(env, _open_loop_policy(env), seed=2)
+    first = record_rollout(env, _handmade_policy(env), seed=2)
+    second = record_rollout(env, _handmade_policy(env), seed=2)
     np.testing.assert_array_equal(first.position, second.position)
 
 
 def test_report_of_a_recorded_open_loop_sidewinder() -> None:
     env = LineFollowEnv("seels", LineFollowConfig(max_steps=300))
-    report = rollout_report(record_rollout(env, _open_loop_policy(env), seed=0), [])
+    report = rollout_report(record_rollout(env, _handmade_policy(env), seed=0), [])
     assert report.passes, report.failures
     assert report.counting_speed > 0.2
 

@@ -12,10 +12,10 @@ import pytest
 from studio.learn.evaluation import Evaluation, distilled_better, policy_better
 from studio.sim.physics import SnakePhysics
 from studio.task import LineFollowConfig, LineFollowEnv
+from studio.task.handmade import ramped_open_loop
 from studio.task.line_follow import action_rate_cost, setpoint_acc_cost, shape_setpoint
 from studio.task.metrics import SidewindingReport, power_share_below
-from studio.task.openloop import ramped_open_loop
-from studio.task.openloop_policy import open_loop_actions
+from studio.task.scripted import open_loop_actions
 
 
 def test_the_low_pass_answers_a_step_as_a_first_order_filter() -> None:

@@ -18,8 +18,8 @@ from shared.mit import MitRanges, encode_commands, encode_replies
 from shared.robot import load_robot
 from studio.cli.app import main as studio_main
 from studio.task import LineFollowConfig, LineFollowEnv
-from studio.task.openloop_policy import open_loop_policy
 from studio.task.rollout import load_rollout, record_rollout, save_rollout
+from studio.task.scripted import handmade_policy
 from studio.view.recording import _hold_last, load_run, rerun_command
 
 pytestmark = pytest.mark.usefixtures("quiet_home")
@@ -54,7 +54,7 @@ def test_rollout_recording(tmp_path: Path) -> None:
     rollout_path, out = tmp_path / "r.npz", tmp_path / "r.rrd"
     assert (
         studio_main(
-            ["rollout", "openloop", "--robot", "eels", "--steps", "60", "--out", str(rollout_path)]
+            ["rollout", "handmade", "--robot", "eels", "--steps", "60", "--out", str(rollout_path)]
         )
         == 0
     )
@@ -192,7 +192,7 @@ def test_the_line_is_drawn_where_the_episode_drew_it(tmp_path: Path) -> None:
     (and goal), not the task's defaults."""
     config = LineFollowConfig(max_steps=10, randomize_start_yaw=True, goal_distance=7.0)
     env = LineFollowEnv("seels", config)
-    rollout = record_rollout(env, open_loop_policy(env), seed=3)
+    rollout = record_rollout(env, handmade_policy(env), seed=3)
     path = tmp_path / "r.npz"
     save_rollout(rollout, path)
     run = load_run(path)

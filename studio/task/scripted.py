@@ -1,6 +1,6 @@
 """The hand-made open-loop gait as actions of the line-following env: a scripted policy.
 
-Used by ``rollout openloop``, the demo's fallback, the warm start's demonstrations and the
+Used by ``rollout handmade``, the demo's fallback, the warm start's demonstrations and the
 physics-step benchmark.  No learning library is imported here (``studio.learn.warmstart`` needs
 torch; this does not), so those commands start without it.
 """
@@ -13,8 +13,8 @@ import numpy as np
 import numpy.typing as npt
 
 from studio.task.config import SCRIPTED_RAMP
+from studio.task.handmade import SetpointFn, ramped_open_loop
 from studio.task.line_follow import LineFollowEnv
-from studio.task.openloop import SetpointFn, ramped_open_loop
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -43,7 +43,7 @@ def open_loop_actions(
     return np.asarray(np.clip(setpoints / env.action_range, -1.0, 1.0))
 
 
-def open_loop_policy(
+def handmade_policy(
     env: LineFollowEnv, ramp_in: float = SCRIPTED_RAMP
 ) -> Callable[[object], FloatArray]:
     """The hand-made gait as a policy of ``env``, for one episode from reset

@@ -15,14 +15,14 @@ import pytest
 from shared.gaiteval import coefficients, positions
 from shared.gaitfile import dump_gait, parse_gait
 from shared.robot import load_robot
-from studio.task.metrics import average_speed, travel_angle_deg
-from studio.task.openloop import (
+from studio.task.handmade import (
     SidewindingWave,
     run_open_loop,
     serpentoid_sidewinding,
     serpentoid_sidewinding_gait,
     universal_joint_sidewinding,
 )
+from studio.task.metrics import average_speed, travel_angle_deg
 
 WARM_UP = 200  # samples (2 s) of start-up before speeds are measured
 

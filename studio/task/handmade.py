@@ -64,7 +64,7 @@ def _is_pitch(axis: tuple[float, float, float]) -> bool:
 
 
 def serpentoid_sidewinding_gait(
-    robot: RobotDescription, wave: SidewindingWave | None = None, gait_id: str = "seels-openloop"
+    robot: RobotDescription, wave: SidewindingWave | None = None, gait_id: str = "seels-handmade"
 ) -> GaitFile:
     """The serpentoid sidewinder of a bend-bend robot as a (uncertified) eq. 9 gait file.
 
@@ -110,7 +110,7 @@ def serpentoid_sidewinding_gait(
         ramp_out=2.0,
         provenance=Provenance(
             created_at="2026-12-13T00:00:00Z",
-            code_version="studio.task.openloop",
+            code_version="studio.task.handmade",
             note="hand-made serpentoid sidewinder (pitch 0.4, yaw 0.8 rad, 0.5 Hz)",
         ),
     )
