@@ -27,6 +27,7 @@ from stable_baselines3 import PPO
 
 from studio.learn.train import evaluate
 from studio.task import LineFollowConfig
+from studio.task.config import RandomisationConfig
 
 ZOO = Path(__file__).resolve().parents[1] / "studio" / "zoo"
 TARGET_DIVERGENCE = 0.5  # m, the RL issue's limit
@@ -57,8 +58,7 @@ def main() -> int:
         robot = json.loads((entry / "metrics.json").read_text())["robot"]
         config = dataclasses.replace(
             LineFollowConfig.from_toml(entry / "config.toml"),
-            friction_range=(low, high),
-            randomize_start_yaw=True,
+            randomisation=RandomisationConfig(start_yaw=True, friction_range=(low, high)),
             physics_dt=0.0,  # the description's step, whatever step training used
         )
         model = PPO.load(entry / "policy.zip", device="cpu")

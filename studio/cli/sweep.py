@@ -17,7 +17,7 @@ EPILOG = """\
 examples:
   snakegait-studio sweep smooth-robust --robot eels --seeds 0-3 --out sweeps/eels
   snakegait-studio sweep default --robot seels --seeds 0-19 \\
-      --grid ppo.learning_rate=1e-4,3e-5 --grid env.c1_safety=0.5,1.0 --out sweeps/grid
+      --grid ppo.learning_rate=1e-4,3e-5 --grid env.reward.c1_safety=0.5,1.0 --out sweeps/grid
   snakegait-studio sweep default --robot seels --seeds 0-19 --address HEAD:6379 --out /shared/s
 
 Each trial is a training run in OUT/runs/<trial>/ (config, checkpoints, learning curve, best

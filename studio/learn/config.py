@@ -121,15 +121,23 @@ class ExperimentConfig:
         )
 
     def to_toml(self) -> str:
-        lines = []
+        """The file that loads as this config (a run folder's ``config.toml``): each table's
+        settings, then its own tables (``[env.reward]`` …); unset (None) settings left out."""
+        lines: list[str] = []
         for table in ("env", "ppo", "train"):
-            lines.append(f"[{table}]")
-            for key, value in asdict(getattr(self, table)).items():
-                if value is None:
-                    continue
-                lines.append(f"{key} = {_toml_value(value)}")
-            lines.append("")
+            _toml_table(lines, table, asdict(getattr(self, table)))
         return "\n".join(lines)
+
+
+def _toml_table(lines: list[str], name: str, values: dict[str, Any]) -> None:
+    lines.append(f"[{name}]")
+    inner = {key: value for key, value in values.items() if isinstance(value, dict)}
+    for key, value in values.items():
+        if value is not None and key not in inner:
+            lines.append(f"{key} = {_toml_value(value)}")
+    lines.append("")
+    for key, value in inner.items():
+        _toml_table(lines, f"{name}.{key}", value)
 
 
 def _toml_value(value: Any) -> str:

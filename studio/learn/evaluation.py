@@ -21,6 +21,7 @@ from typing import Any
 from studio.gaits.pipeline import DEFAULT_K, distil
 from studio.sim.physics import FRICTION_SPAN
 from studio.task import LineFollowConfig, LineFollowEnv
+from studio.task.config import RandomisationConfig
 from studio.task.metrics import SidewindingReport, power_share_below
 from studio.task.rollout import Rollout, record_rollout, rollout_report
 
@@ -111,8 +112,10 @@ def draw_config(config: LineFollowConfig) -> LineFollowConfig:
     """The settings of an evaluation's draws: the nominal model, friction from the experiment's
     ``friction_range`` (``studio.sim.physics.FRICTION_SPAN`` when it has none), a random
     start yaw."""
-    friction = config.friction_range or FRICTION_SPAN
-    return replace(config.nominal(), friction_range=friction, randomize_start_yaw=True)
+    friction = config.randomisation.friction_range or FRICTION_SPAN
+    return replace(
+        config.nominal(), randomisation=RandomisationConfig(start_yaw=True, friction_range=friction)
+    )
 
 
 def evaluate_policy(

@@ -35,7 +35,7 @@ from studio.extras import require
 from studio.learn.config import ExperimentConfig, PPOConfig, TrainConfig
 from studio.learn.train import is_better, train
 from studio.sim.cluster import connect
-from studio.task.config import LineFollowConfig
+from studio.task.config import FLAT_NAMES, GROUPS, LineFollowConfig
 
 TABLES: dict[str, type] = {"env": LineFollowConfig, "ppo": PPOConfig, "train": TrainConfig}
 
@@ -64,7 +64,9 @@ def _value(text: str) -> Any:
 
 def parse_grid(items: Sequence[str]) -> dict[str, list[Any]]:
     """``TABLE.KEY=V1,V2,…`` items as {``TABLE.KEY``: values}; TABLE is env, ppo or train and
-    KEY one of its settings.  A list value goes in brackets: ``ppo.net_arch=[64,64],[128,128]``."""
+    KEY one of its settings (in env's own tables: ``env.reward.c1_safety``; the flat name of
+    before the grouping, ``env.c1_safety``, is read as that).  A list value goes in brackets:
+    ``ppo.net_arch=[64,64],[128,128]``."""
     grid: dict[str, list[Any]] = {}
     for item in items:
         key, sep, values = item.partition("=")
@@ -75,20 +77,33 @@ def parse_grid(items: Sequence[str]) -> dict[str, list[Any]]:
             )
         if table not in TABLES:
             raise ConfigError(f"grid {item!r}: the table is env, ppo or train, not {table!r}")
-        known = {f.name for f in fields(TABLES[table])}
-        if name not in known:
+        if table == "env" and name in FLAT_NAMES:
+            name = ".".join(FLAT_NAMES[name])
+        if name not in _settings(TABLES[table]):
             raise ConfigError(f"grid {item!r}: [{table}] has no setting {name!r}")
         parts = re.split(r",(?![^\[]*\])", values)  # commas outside brackets
         grid[f"{table}.{name}"] = [_value(p.strip()) for p in parts]
     return grid
 
 
+def _settings(kind: type) -> set[str]:
+    """The dotted names of a config dataclass's settings, its own tables' included."""
+    names = set()
+    for f in fields(kind):
+        inner = GROUPS.get(f.name) if kind is LineFollowConfig else None
+        names |= {f"{f.name}.{n}" for n in _settings(inner)} if inner else {f.name}
+    return names
+
+
 def with_settings(config: ExperimentConfig, settings: dict[str, Any]) -> ExperimentConfig:
     """``config`` with ``{TABLE.KEY: value}`` applied, each checked as the config file's is."""
     tables = {"env": asdict(config.env), "ppo": asdict(config.ppo), "train": asdict(config.train)}
     for key, value in settings.items():
-        table, _, name = key.partition(".")
-        tables[table][name] = value
+        *path, name = key.split(".")
+        values = tables
+        for table in path:
+            values = values[table]
+        values[name] = value
     ppo: dict[str, Any] = dict(tables["ppo"], net_arch=tuple(tables["ppo"]["net_arch"]))
     try:
         return ExperimentConfig(
@@ -103,7 +118,7 @@ def with_settings(config: ExperimentConfig, settings: dict[str, Any]) -> Experim
 def _label(seed: int, point: dict[str, Any]) -> str:
     """A trial's folder name: the seed and its grid values."""
     words = [f"seed{seed}"] + [
-        f"{key.partition('.')[2]}={json.dumps(value).replace(' ', '')}"
+        f"{key.rpartition('.')[2]}={json.dumps(value).replace(' ', '')}"
         for key, value in point.items()
     ]
     return re.sub(r"[^A-Za-z0-9_.=,+-]", "_", "-".join(words))

@@ -60,13 +60,13 @@ def collect_demonstrations(
     with no period, or (clock) one whose period is not the clock's."""
     env = LineFollowEnv(robot, config)
     rng = np.random.default_rng(seed)
-    clock = config.observation == "clock"
+    clock = config.observation.mode == "clock"
     period = demonstration_period(env.robot, gait)
-    if clock and not _whole_periods(1.0 / config.clock_hz, period):
+    if clock and not _whole_periods(1.0 / config.observation.clock_hz, period):
         raise FitError(
             f"the warm start's gait repeats every {period!r} s, and 1/clock_hz (clock_hz = "
-            f"{config.clock_hz!r} Hz) must be a whole number of those: the labels must be a "
-            "function of the clock's phase"
+            f"{config.observation.clock_hz!r} Hz) must be a whole number of those: the labels "
+            "must be a function of the clock's phase"
         )
     if clock:
         # A policy of the phase alone: the gait from phase 0, with no ramp in the labels (one

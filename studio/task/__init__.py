@@ -20,7 +20,13 @@ from __future__ import annotations
 
 import gymnasium as gym
 
-from studio.task.config import LineFollowConfig
+from studio.task.config import (
+    LineFollowConfig,
+    ObservationConfig,
+    RandomisationConfig,
+    RewardConfig,
+    ShapingConfig,
+)
 from studio.task.line_follow import LineFollowEnv
 
 ENV_IDS = {"eels": "snakegait/LineFollow-eels-v0", "seels": "snakegait/LineFollow-seels-v0"}
@@ -34,4 +40,12 @@ for _robot, _env_id in ENV_IDS.items():
             disable_env_checker=True,  # checked by the tests; it costs per step otherwise
         )
 
-__all__ = ["ENV_IDS", "LineFollowConfig", "LineFollowEnv"]
+__all__ = [
+    "ENV_IDS",
+    "LineFollowConfig",
+    "LineFollowEnv",
+    "ObservationConfig",
+    "RandomisationConfig",
+    "RewardConfig",
+    "ShapingConfig",
+]

@@ -167,10 +167,10 @@ class LineFollowBatch:
             alive, _wrap_half_turn(self.psi - previous_psi) / c.policy_dt, self.psi_rate
         )
         terms: dict[str, FloatArray] = {
-            "progress": c.progress_weight * (previous_p - self.p) / c.policy_dt,
-            "safety": c.c1_safety * np.exp(-(self.d**2) / c.c2_safety_width),
-            "action": -c.c3_action * np.einsum("ij,ij->i", a, a) / a.shape[1],
-            "heading": c.c4_heading * np.exp(-(self.psi**2) / c.c5_heading_width),
+            "progress": c.reward.progress_weight * (previous_p - self.p) / c.policy_dt,
+            "safety": c.reward.c1_safety * np.exp(-(self.d**2) / c.reward.c2_safety_width),
+            "action": -c.reward.c3_action * np.einsum("ij,ij->i", a, a) / a.shape[1],
+            "heading": c.reward.c4_heading * np.exp(-(self.psi**2) / c.reward.c5_heading_width),
         }
         if self._shaping:
             terms.update(
@@ -179,9 +179,11 @@ class LineFollowBatch:
                 )
             )
         tracking = np.array([env.physics.tracking_fault for env in self.envs])
-        tracking_fault = tracking & c.terminate_on_tracking_fault
-        if c.tracking_fault_penalty:
-            terms["tracking_fault"] = np.where(tracking_fault, -c.tracking_fault_penalty, 0.0)
+        tracking_fault = tracking & c.shaping.terminate_on_tracking_fault
+        if c.shaping.tracking_fault_penalty:
+            terms["tracking_fault"] = np.where(
+                tracking_fault, -c.shaping.tracking_fault_penalty, 0.0
+            )
         reward = sum(terms.values(), np.zeros(len(self)))
         self.previous_action = a
         self.before_previous_desired = self.previous_desired
@@ -268,10 +270,10 @@ class LineFollowBatch:
     def _observation(self, rows: npt.NDArray[np.int64]) -> npt.NDArray[np.float32]:
         c, members = self.config, self.physics.members
         steps = self.steps[rows]
-        if c.observation == "clock":
-            angle = 2 * math.pi * c.clock_hz * steps * c.policy_dt
+        if c.observation.mode == "clock":
+            angle = 2 * math.pi * c.observation.clock_hz * steps * c.policy_dt
             return np.stack((np.sin(angle), np.cos(angle)), axis=1).astype(np.float32)
-        lateral = self.side[rows] if c.signed_lateral else self.d[rows]
+        lateral = self.side[rows] if c.observation.signed_lateral else self.d[rows]
         positions = np.stack([members[i].joint_positions() for i in rows])
         velocities = np.stack([members[i].joint_velocities() for i in rows])
         previous = (
@@ -284,7 +286,7 @@ class LineFollowBatch:
             (lateral / c.corridor)[:, None],
             positions / self.action_range,
             (self.psi[rows] / (math.pi / 2))[:, None],
-            (self.psi_rate[rows] / c.psi_rate_scale)[:, None],
+            (self.psi_rate[rows] / c.observation.psi_rate_scale)[:, None],
             previous,
             velocities / self.rate_limits,
         ]
@@ -293,7 +295,7 @@ class LineFollowBatch:
             parts += [np.sin(angle)[:, None], np.cos(angle)[:, None]]
         obs = np.concatenate(parts, axis=1)
         clipped: npt.NDArray[np.float32] = np.clip(
-            obs, -c.observation_clip, c.observation_clip
+            obs, -c.observation.clip, c.observation.clip
         ).astype(np.float32)
         return clipped
 
@@ -307,44 +309,45 @@ class LineFollowBatch:
     ) -> dict[str, FloatArray]:
         """``LineFollowEnv._shaping_terms`` over the batch (0 for a diverged copy)."""
         c, first, members = self.config, self.envs[0], self.physics.members
+        s = c.shaping
         joints = a.shape[1]
         live = np.flatnonzero(alive)
         terms: dict[str, FloatArray] = {}
-        if c.c6_contact:
+        if s.c6_contact:
             touching = np.zeros(len(self))
             touching[live] = self._links_touching(live)
-            terms["contact"] = -c.c6_contact * np.maximum(0.0, c.min_contacts - touching) * alive
-        if c.c7_height:
+            terms["contact"] = -s.c6_contact * np.maximum(0.0, s.min_contacts - touching) * alive
+        if s.c7_height:
             highest = np.zeros(len(self))
             highest[live] = self.points[:, :, 2].max(axis=1)
-            excess = np.maximum(0.0, highest - c.height_limit)
-            terms["height"] = -c.c7_height * excess * alive
-        if c.c8_roll:
+            excess = np.maximum(0.0, highest - s.height_limit)
+            terms["height"] = -s.c7_height * excess * alive
+        if s.c8_roll:
             before, after, long_axis = previous_axes[:, 2], self.axes[:, 2], self.axes[:, 0]
             roll = np.arctan2(
                 (_cross(before, after) * long_axis).sum(axis=1), (before * after).sum(axis=1)
             )
-            terms["roll"] = -c.c8_roll * np.abs(roll) / c.policy_dt * alive
-        if c.c9_torque:
+            terms["roll"] = -s.c8_roll * np.abs(roll) / c.policy_dt * alive
+        if s.c9_torque:
             load = np.array([m.data.actuator_force[m._actuator_index] for m in members])
             load = load / self.torque_limits
-            terms["torque"] = -c.c9_torque * (load * load).sum(axis=1) / joints * alive
-        if c.c10_tracking:
+            terms["torque"] = -s.c9_torque * (load * load).sum(axis=1) / joints * alive
+        if s.c10_tracking:
             worst = np.array([m.last_tracking_error for m in members])
-            terms["tracking"] = -c.c10_tracking * np.maximum(0.0, worst - c.tracking_free) * alive
-        if c.c11_clamp:
-            terms["clamp"] = -c.c11_clamp * (clamped / (first.commands_per_step * joints))
-        if c.c12_action_rate:
+            terms["tracking"] = -s.c10_tracking * np.maximum(0.0, worst - s.tracking_free) * alive
+        if s.c11_clamp:
+            terms["clamp"] = -s.c11_clamp * (clamped / (first.commands_per_step * joints))
+        if s.c12_action_rate:
             delta = a - self.previous_action
-            terms["action_rate"] = -c.c12_action_rate * (delta * delta).sum(axis=1) / joints
-        if c.c13_setpoint_acc:
+            terms["action_rate"] = -s.c12_action_rate * (delta * delta).sum(axis=1) / joints
+        if s.c13_setpoint_acc:
             scale = self.action_range
             second = (
                 desired / scale
                 - 2.0 * (self.previous_desired / scale)
                 + self.before_previous_desired / scale
             )
-            terms["setpoint_acc"] = -c.c13_setpoint_acc * (second * second).sum(axis=1) / joints
+            terms["setpoint_acc"] = -s.c13_setpoint_acc * (second * second).sum(axis=1) / joints
         return terms
 
     def _links_touching(self, live: npt.NDArray[np.int64]) -> FloatArray:

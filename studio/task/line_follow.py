@@ -107,24 +107,25 @@ class LineFollowEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
         self.rate_limits = self.robot.velocity_limits()
         self.torque_limits = self.robot.torque_limits()
         c = self.config
+        s = c.shaping
         self._shaping = bool(
-            c.c6_contact
-            or c.c7_height
-            or c.c8_roll
-            or c.c9_torque
-            or c.c10_tracking
-            or c.c11_clamp
-            or c.c12_action_rate
-            or c.c13_setpoint_acc
+            s.c6_contact
+            or s.c7_height
+            or s.c8_roll
+            or s.c9_torque
+            or s.c10_tracking
+            or s.c11_clamp
+            or s.c12_action_rate
+            or s.c13_setpoint_acc
         )
         # The most a set-point may move in one policy step under ``rate_bound``, rad.
         self.step_bound = c.rate_share * self.rate_limits * c.policy_dt
         n = self.robot.n_joints
-        limit = self.config.observation_clip
+        limit = self.config.observation.clip
         self._base = self._base_setpoints() if c.action_mode == "residual" else None
-        self._blend = self._clock_blend() if c.observation == "clock" else None
+        self._blend = self._clock_blend() if c.observation.mode == "clock" else None
         extra = 2 if self._base is not None else 0
-        size = 2 if c.observation == "clock" else 4 + 3 * n + extra
+        size = 2 if c.observation.mode == "clock" else 4 + 3 * n + extra
         self.observation_space = spaces.Box(-limit, limit, shape=(size,), dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float32)
         self._frame: ChassisFrame | None = None
@@ -187,14 +188,14 @@ class LineFollowEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
 
     def _observation(self) -> npt.NDArray[np.float32]:
         c = self.config
-        if c.observation == "clock":
-            angle = 2 * math.pi * c.clock_hz * self._steps * c.policy_dt
+        if c.observation.mode == "clock":
+            angle = 2 * math.pi * c.observation.clock_hz * self._steps * c.policy_dt
             return np.array([math.sin(angle), math.cos(angle)], dtype=np.float32)
         obs = np.concatenate(
             [
                 [self._p / c.goal_distance, self._lateral() / c.corridor],
                 self.physics.joint_positions() / self.action_range,
-                [self._psi / (math.pi / 2), self._psi_rate / c.psi_rate_scale],
+                [self._psi / (math.pi / 2), self._psi_rate / c.observation.psi_rate_scale],
                 # With a filter or rate bound the executed set-point is a state of its own:
                 # the policy sees it (normalised) where it would see its previous action.
                 self._previous_desired / self.action_range
@@ -205,14 +206,14 @@ class LineFollowEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
             ]
         )
         clipped: npt.NDArray[np.float32] = np.clip(
-            obs, -c.observation_clip, c.observation_clip
+            obs, -c.observation.clip, c.observation.clip
         ).astype(np.float32)
         return clipped
 
     def _lateral(self) -> float:
         """d_t as observed: the distance from the line, or with ``signed_lateral`` the signed
         offset (+ left of the line), so the policy knows which way to steer."""
-        return self._side if self.config.signed_lateral else self._d
+        return self._side if self.config.observation.signed_lateral else self._d
 
     def _phase(self) -> list[float]:
         if self._base is None:
@@ -238,30 +239,31 @@ class LineFollowEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
     ) -> dict[str, float]:
         """The optional terms that keep a learned gait a real sidewinder (all ≤ 0)."""
         c, physics = self.config, self.physics
+        s = c.shaping
         terms: dict[str, float] = {}
-        if c.c6_contact:
+        if s.c6_contact:
             touching = int(physics.links_in_contact().sum())
-            terms["contact"] = -c.c6_contact * max(0, c.min_contacts - touching)
-        if c.c7_height:
+            terms["contact"] = -s.c6_contact * max(0, s.min_contacts - touching)
+        if s.c7_height:
             highest = float(physics.link_positions()[:, 2].max())
-            terms["height"] = -c.c7_height * max(0.0, highest - c.height_limit)
-        if c.c8_roll and previous_axes is not None and self._frame is not None:
+            terms["height"] = -s.c7_height * max(0.0, highest - s.height_limit)
+        if s.c8_roll and previous_axes is not None and self._frame is not None:
             terms["roll"] = (
-                -c.c8_roll * abs(roll_increment(previous_axes, self._frame.axes)) / (c.policy_dt)
+                -s.c8_roll * abs(roll_increment(previous_axes, self._frame.axes)) / (c.policy_dt)
             )
-        if c.c9_torque:
+        if s.c9_torque:
             load = physics.joint_torques() / self.torque_limits
-            terms["torque"] = -c.c9_torque * float(load @ load) / load.size
-        if c.c10_tracking:
-            excess = max(0.0, physics.last_tracking_error - c.tracking_free)
-            terms["tracking"] = -c.c10_tracking * excess
-        if c.c11_clamp:
+            terms["torque"] = -s.c9_torque * float(load @ load) / load.size
+        if s.c10_tracking:
+            excess = max(0.0, physics.last_tracking_error - s.tracking_free)
+            terms["tracking"] = -s.c10_tracking * excess
+        if s.c11_clamp:
             share = clamped / (self.commands_per_step * self.robot.n_joints)
-            terms["clamp"] = -c.c11_clamp * share
-        if c.c12_action_rate:
-            terms["action_rate"] = -c.c12_action_rate * action_rate_cost(a, self._previous_action)
-        if c.c13_setpoint_acc:
-            terms["setpoint_acc"] = -c.c13_setpoint_acc * setpoint_acc_cost(
+            terms["clamp"] = -s.c11_clamp * share
+        if s.c12_action_rate:
+            terms["action_rate"] = -s.c12_action_rate * action_rate_cost(a, self._previous_action)
+        if s.c13_setpoint_acc:
+            terms["setpoint_acc"] = -s.c13_setpoint_acc * setpoint_acc_cost(
                 desired / self.action_range,
                 self._previous_desired / self.action_range,
                 self._before_previous_desired / self.action_range,
@@ -275,9 +277,11 @@ class LineFollowEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
     ) -> tuple[npt.NDArray[np.float32], dict[str, Any]]:
         super().reset(seed=seed)
         c = self.config
-        yaw = float(self.np_random.uniform(-math.pi, math.pi)) if c.randomize_start_yaw else 0.0
-        if c.friction_range is not None:
-            self.physics.model.geom_friction[:, 0] = self.np_random.uniform(*c.friction_range)
+        yaw = float(self.np_random.uniform(-math.pi, math.pi)) if c.randomisation.start_yaw else 0.0
+        if c.randomisation.friction_range is not None:
+            self.physics.model.geom_friction[:, 0] = self.np_random.uniform(
+                *c.randomisation.friction_range
+            )
         self.physics.reset(yaw=yaw)
         self._frame = None
         self._frame = virtual_chassis(
@@ -303,6 +307,7 @@ class LineFollowEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
         self, action: npt.ArrayLike
     ) -> tuple[npt.NDArray[np.float32], float, bool, bool, dict[str, Any]]:
         c = self.config
+        s = c.shaping
         a = np.minimum(np.maximum(np.asarray(action, dtype=np.float64), -1.0), 1.0)
         desired = self._desired(a)
         self.last_desired = desired
@@ -322,18 +327,18 @@ class LineFollowEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
             self._p, self._d, self._psi = self._measure()
             self._psi_rate = _wrap_half_turn(self._psi - previous_psi) / c.policy_dt
         terms = {
-            "progress": c.progress_weight * (previous_p - self._p) / c.policy_dt,
-            "safety": c.c1_safety * math.exp(-(self._d**2) / c.c2_safety_width),
-            "action": -c.c3_action * float(a @ a) / a.size,
-            "heading": c.c4_heading * math.exp(-(self._psi**2) / c.c5_heading_width),
+            "progress": c.reward.progress_weight * (previous_p - self._p) / c.policy_dt,
+            "safety": c.reward.c1_safety * math.exp(-(self._d**2) / c.reward.c2_safety_width),
+            "action": -c.reward.c3_action * float(a @ a) / a.size,
+            "heading": c.reward.c4_heading * math.exp(-(self._psi**2) / c.reward.c5_heading_width),
         }
         if self._shaping:
             terms.update(
                 self._shaping_terms(previous_axes, self._clamps() - clamps_before, a, desired)
             )
-        tracking_fault = c.terminate_on_tracking_fault and self.physics.tracking_fault
-        if c.tracking_fault_penalty:
-            terms["tracking_fault"] = -c.tracking_fault_penalty if tracking_fault else 0.0
+        tracking_fault = s.terminate_on_tracking_fault and self.physics.tracking_fault
+        if s.tracking_fault_penalty:
+            terms["tracking_fault"] = -s.tracking_fault_penalty if tracking_fault else 0.0
         reward = float(sum(terms.values()))
         self._previous_action = a
         self._before_previous_desired = self._previous_desired

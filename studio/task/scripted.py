@@ -35,7 +35,7 @@ def open_loop_actions(
         # A clock policy's label must be one per phase: invert against the gait itself.
         first = (
             ramped_open_loop(env.robot, steps[:1] - env.config.policy_dt, ramp_in, offset, gait)
-            if env.config.observation == "clock"
+            if env.config.observation.mode == "clock"
             else np.zeros((1, setpoints.shape[1]))
         )
         before = np.vstack([first, setpoints[:-1]])

@@ -27,11 +27,11 @@ ROBUST = ZOO / "eels-smooth-robust"  # trained with µ and start-yaw draws at a 
 
 def test_a_run_policy_runs_in_its_own_config_on_the_nominal_model() -> None:
     trained = LineFollowConfig.from_toml(ROBUST / "config.toml")
-    assert trained.friction_range is not None and trained.randomize_start_yaw
+    assert trained.randomisation.friction_range is not None and trained.randomisation.start_yaw
     assert trained.physics_dt > 0
     config = env_config(ROBUST / "policy.zip", None)
     assert config == trained.nominal()  # every other setting is the run's own
-    assert config.friction_range is None and not config.randomize_start_yaw
+    assert config.randomisation.friction_range is None and not config.randomisation.start_yaw
     assert config.physics_dt == 0.0
 
 
@@ -40,7 +40,7 @@ def test_an_explicit_config_wins_at_the_description_step(tmp_path: Path) -> None
     explicit.write_text("[env]\ncorridor = 7.0\nphysics_dt = 0.005\nrandomize_start_yaw = true\n")
     config = env_config(ROBUST / "policy.zip", explicit)
     assert config.corridor == 7.0 and config.physics_dt == 0.0
-    assert config.randomize_start_yaw  # as given: only the step is the description's
+    assert config.randomisation.start_yaw  # as given: only the step is the description's
     lone = tmp_path / "policy.zip"  # no config.toml beside it: the defaults
     assert env_config(lone, None) == LineFollowConfig().nominal()
 

@@ -52,7 +52,12 @@ def test_seeds_and_grids_are_read_as_written() -> None:
             parse_seeds(bad)
     grid = parse_grid(["ppo.learning_rate=1e-4,3e-5", "ppo.net_arch=[64,64],[128,128]"])
     assert grid == {"ppo.learning_rate": [1e-4, 3e-5], "ppo.net_arch": [[64, 64], [128, 128]]}
+    # env's own tables by their dotted names; a flat name of before the grouping as that
+    grouped = parse_grid(["env.reward.c1_safety=0.5,1", "env.observation=state,clock"])
+    assert grouped == {"env.reward.c1_safety": [0.5, 1], "env.observation.mode": ["state", "clock"]}
     for bad, message in (
+        ("env.reward.c99=1", "no setting 'reward.c99'"),
+        ("env.reward=1", "no setting 'reward'"),
         ("learning_rate=1", "TABLE.KEY"),
         ("net.lr=1", "env, ppo or train"),
         ("ppo.lr=1", "no setting 'lr'"),
@@ -61,8 +66,8 @@ def test_seeds_and_grids_are_read_as_written() -> None:
         with pytest.raises(ConfigError, match=message):
             parse_grid([bad])
     config = ExperimentConfig.load(config_path("default"), "seels")
-    changed = with_settings(config, {"ppo.net_arch": [64, 64], "env.c1_safety": 0.5})
-    assert changed.ppo.net_arch == (64, 64) and changed.env.c1_safety == 0.5
+    changed = with_settings(config, {"ppo.net_arch": [64, 64], "env.reward.c1_safety": 0.5})
+    assert changed.ppo.net_arch == (64, 64) and changed.env.reward.c1_safety == 0.5
     with pytest.raises(ConfigError, match="vec_env is"):
         with_settings(config, {"train.vec_env": "threads"})
     with pytest.raises(ConfigError, match="corridor"):

@@ -17,12 +17,13 @@ from studio.cli.app import main
 from studio.learn.config import CONFIG_DIR, ExperimentConfig, TrainConfig, config_path
 from studio.learn.train import is_better, train
 from studio.task import LineFollowConfig, LineFollowEnv
+from studio.task.config import RewardConfig
 
 
 @pytest.mark.parametrize("robot", ["eels", "seels"])
 def test_committed_configs_load(robot: str) -> None:
     config = ExperimentConfig.load(config_path(), robot)
-    assert config.env.c8_roll > 0  # the anti-rolling shaping is on
+    assert config.env.shaping.c8_roll > 0  # the anti-rolling shaping is on
     assert config.ppo.n_envs >= 1
     text = config.to_toml()
     assert "[env]" in text and "[ppo]" in text and "[train]" in text
@@ -50,7 +51,9 @@ def _distance(model: PPO, config: LineFollowConfig) -> float:
 def test_ppo_learns_to_move_on_a_reduced_task() -> None:
     # Reduced task: 2 s episodes, progress reward only.  Measured: 0.00 m before, ~0.7 m after
     # 16k steps (17 s on this machine).
-    config = LineFollowConfig(max_steps=40, c1_safety=0.0, c3_action=0.0, c4_heading=0.0)
+    config = LineFollowConfig(
+        max_steps=40, reward=RewardConfig(c1_safety=0.0, c3_action=0.0, c4_heading=0.0)
+    )
     vec = DummyVecEnv([lambda: Monitor(LineFollowEnv("seels", config)) for _ in range(4)])
     model = PPO(
         "MlpPolicy",

@@ -15,6 +15,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
 
 from studio.learn.vecenv import BlockVecEnv
 from studio.task import LineFollowConfig, LineFollowEnv
+from studio.task.config import RandomisationConfig, ShapingConfig
 
 # Short episodes, so auto-resets happen inside the compared stretch.
 CONFIG = LineFollowConfig(max_steps=7)
@@ -74,14 +75,15 @@ BATCH_CONFIG = LineFollowConfig(
     setpoint_hold="linear",
     action_filter_hz=1.5,
     rate_bound=True,
-    c6_contact=0.5,
-    c7_height=20.0,
-    c8_roll=0.2,
-    c9_torque=0.05,
-    c10_tracking=1.0,
-    c12_action_rate=0.5,
-    randomize_start_yaw=True,
-    friction_range=(0.8, 1.2),
+    shaping=ShapingConfig(
+        c6_contact=0.5,
+        c7_height=20.0,
+        c8_roll=0.2,
+        c9_torque=0.05,
+        c10_tracking=1.0,
+        c12_action_rate=0.5,
+    ),
+    randomisation=RandomisationConfig(start_yaw=True, friction_range=(0.8, 1.2)),
 )
 
 

@@ -10,6 +10,7 @@ import pytest
 from studio.errors import ConfigError
 from studio.task import LineFollowConfig, LineFollowEnv
 from studio.task.batch import LineFollowBatch
+from studio.task.config import ObservationConfig
 
 SMOOTH_ROBUST = LineFollowConfig.from_toml("studio/configs/smooth-robust.toml", "eels")
 CASES = {
@@ -18,10 +19,14 @@ CASES = {
     # Every smoothness and shaping lever, the draws and a coarse physics step.
     "smooth-robust": (
         "eels",
-        replace(SMOOTH_ROBUST, max_steps=9, c11_clamp=0.3, c13_setpoint_acc=0.2),
+        replace(
+            SMOOTH_ROBUST,
+            max_steps=9,
+            shaping=replace(SMOOTH_ROBUST.shaping, c11_clamp=0.3, c13_setpoint_acc=0.2),
+        ),
     ),
     "residual": ("seels", LineFollowConfig(max_steps=9, action_mode="residual")),
-    "clock": ("seels", LineFollowConfig(max_steps=9, observation="clock")),
+    "clock": ("seels", LineFollowConfig(max_steps=9, observation=ObservationConfig(mode="clock"))),
     # A narrow corridor: episodes end by leaving it, between the truncations.
     "corridor": ("seels", LineFollowConfig(max_steps=30, corridor=0.05)),
 }

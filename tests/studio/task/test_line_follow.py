@@ -11,6 +11,7 @@ from gymnasium.utils.env_checker import check_env
 
 from studio.learn.config import TrainConfig
 from studio.task import ENV_IDS, LineFollowConfig, LineFollowEnv
+from studio.task.config import RandomisationConfig
 
 
 @pytest.mark.parametrize("robot", ["eels", "seels"])
@@ -114,7 +115,10 @@ def test_divergence_ends_the_episode_with_a_reason() -> None:
 
 def test_start_yaw_randomisation_turns_the_line_with_the_robot() -> None:
     env = LineFollowEnv(
-        "eels", LineFollowConfig(randomize_start_yaw=True, friction_range=(0.5, 1.5))
+        "eels",
+        LineFollowConfig(
+            randomisation=RandomisationConfig(start_yaw=True, friction_range=(0.5, 1.5))
+        ),
     )
     _, info = env.reset(seed=3)
     yaw = math.atan2(env.line_direction[1], env.line_direction[0]) - math.pi / 2
@@ -129,7 +133,7 @@ def test_config_from_toml(tmp_path: Path) -> None:
     path = tmp_path / "c.toml"
     path.write_text("[env]\ncorridor = 3.0\nc1_safety = 0.2\n[ppo]\nn_steps = 8\n")
     config = LineFollowConfig.from_toml(path)
-    assert (config.corridor, config.c1_safety) == (3.0, 0.2)
+    assert (config.corridor, config.reward.c1_safety) == (3.0, 0.2)
     path.write_text("[env]\ncorridoor = 3.0\n")
     with pytest.raises(ValueError, match="unknown env settings: corridoor"):
         LineFollowConfig.from_toml(path)

@@ -16,7 +16,15 @@ from shared.robot import load_robot
 from studio.gaits.search import gait_with
 from studio.learn.warmstart import clone, collect_demonstrations, demonstration_period
 from studio.task import LineFollowConfig, LineFollowEnv
+from studio.task.config import ObservationConfig, ShapingConfig
 from studio.task.handmade import FREQUENCY_HZ, open_loop_gait
+
+CLOCK = ObservationConfig(mode="clock", clock_hz=0.5)
+
+
+def clocked(config: LineFollowConfig, hz: float) -> LineFollowConfig:
+    """``config`` with its clock observation at ``hz``."""
+    return replace(config, observation=replace(config.observation, clock_hz=hz))
 
 
 def test_linear_hold_sweeps_from_the_previous_setpoint() -> None:
@@ -38,9 +46,10 @@ def test_unknown_hold_is_refused() -> None:
 
 
 def test_tracking_fault_ends_the_episode_where_the_executor_would() -> None:
-    config = LineFollowConfig(
+    shaping = ShapingConfig(
         terminate_on_tracking_fault=True, c10_tracking=1.0, tracking_fault_penalty=50.0
     )
+    config = LineFollowConfig(shaping=shaping)
     env = LineFollowEnv("eels", config)
     env.reset(seed=0)
     # Full-range bang-bang set-points: the PD cannot follow, the executor's guard trips.
@@ -61,7 +70,9 @@ def test_tracking_fault_ends_the_episode_where_the_executor_would() -> None:
 
 
 def test_clamp_penalty_costs_the_share_of_clamped_joint_cycles() -> None:
-    env = LineFollowEnv("seels", LineFollowConfig(c11_clamp=2.0, setpoint_hold="linear"))
+    env = LineFollowEnv(
+        "seels", LineFollowConfig(shaping=ShapingConfig(c11_clamp=2.0), setpoint_hold="linear")
+    )
     env.reset(seed=0)
     # A small step, swept over the policy step, is inside the rate limit: free.
     _, _, _, _, info = env.step(np.full(env.robot.n_joints, 0.05))
@@ -117,7 +128,7 @@ def test_behaviour_cloning_fits_the_open_loop_gait() -> None:
 
 
 def test_clock_observation_is_the_phase_alone_and_its_setpoints_ramp_in() -> None:
-    config = LineFollowConfig(max_steps=80, observation="clock", clock_hz=0.5, base_ramp=2.0)
+    config = LineFollowConfig(max_steps=80, observation=CLOCK, base_ramp=2.0)
     env = LineFollowEnv("seels", config)
     obs, _ = env.reset(seed=0)
     assert env.observation_space.shape == (2,)
@@ -137,7 +148,7 @@ def test_clock_observation_is_the_phase_alone_and_its_setpoints_ramp_in() -> Non
 
 
 def test_clock_warm_start_labels_are_one_per_phase() -> None:
-    config = LineFollowConfig(max_steps=100, corridor=50.0, observation="clock", clock_hz=0.5)
+    config = LineFollowConfig(max_steps=100, corridor=50.0, observation=CLOCK)
     demos = collect_demonstrations("seels", config, episodes=2, noise=0.05, gamma=0.99)
     # Both episodes start at phase 0: the same observation has the same label.
     np.testing.assert_allclose(demos.observations[:100], demos.observations[100:200])
@@ -145,9 +156,9 @@ def test_clock_warm_start_labels_are_one_per_phase() -> None:
     # One period (2 s = 40 steps) later the phase and the label repeat.
     np.testing.assert_allclose(demos.actions[10:50], demos.actions[50:90], atol=1e-9)
     with pytest.raises(ValueError, match="clock_hz"):
-        collect_demonstrations("seels", replace(config, clock_hz=0.7), 1, 0.05, 0.99)
+        collect_demonstrations("seels", clocked(config, 0.7), 1, 0.05, 0.99)
     with pytest.raises(ValueError, match="observation"):
-        LineFollowConfig(observation="camera")
+        ObservationConfig(mode="camera")
 
 
 def _exact_gait(repo: Path, hz: float):  # type: ignore[no-untyped-def]
@@ -163,7 +174,10 @@ def test_warm_start_from_a_gait_file_labels_the_gaits_own_setpoints(repo: Path) 
     gait = _exact_gait(repo, 0.625)  # not the hand-made gait's 0.5 Hz
     assert demonstration_period(load_robot("seels"), gait) == pytest.approx(1.6)
     config = LineFollowConfig(
-        max_steps=70, corridor=50.0, observation="clock", clock_hz=0.625, action_filter_hz=0.0
+        max_steps=70,
+        corridor=50.0,
+        observation=ObservationConfig(mode="clock", clock_hz=0.625),
+        action_filter_hz=0.0,
     )
     demos = collect_demonstrations("seels", config, episodes=1, noise=0.0, gamma=0.99, gait=gait)
     env = LineFollowEnv("seels", config)
@@ -173,11 +187,11 @@ def test_warm_start_from_a_gait_file_labels_the_gaits_own_setpoints(repo: Path) 
     # A clock whose period is not a whole number of the gait's is refused, as is a gait of
     # another robot and one with no exact period.
     with pytest.raises(ValueError, match="clock_hz"):
-        collect_demonstrations("seels", replace(config, clock_hz=0.5), 1, 0.0, 0.99, gait=gait)
+        collect_demonstrations("seels", clocked(config, 0.5), 1, 0.0, 0.99, gait=gait)
     with pytest.raises(ValueError, match="not for eels"):
         collect_demonstrations("eels", config, 1, 0.0, 0.99, gait=gait)
     with pytest.raises(ValueError, match="no period"):
         demonstration_period(load_robot("seels"), load_gait(repo / "gaits/seels-fourier-k4h.json"))
     # Half the clock's rate is two of the gait's periods: accepted.
-    half = replace(config, clock_hz=0.3125, max_steps=5)
+    half = replace(clocked(config, 0.3125), max_steps=5)
     assert collect_demonstrations("seels", half, 1, 0.0, 0.99, gait=gait).actions.shape[0] == 5

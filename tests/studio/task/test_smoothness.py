@@ -12,6 +12,7 @@ import pytest
 from studio.learn.evaluation import Evaluation, distilled_better, policy_better
 from studio.sim.physics import SnakePhysics
 from studio.task import LineFollowConfig, LineFollowEnv
+from studio.task.config import ObservationConfig, ShapingConfig
 from studio.task.handmade import ramped_open_loop
 from studio.task.line_follow import action_rate_cost, setpoint_acc_cost, shape_setpoint
 from studio.task.metrics import SidewindingReport, power_share_below
@@ -74,7 +75,7 @@ def test_action_rate_and_setpoint_acceleration_costs_on_constructed_sequences() 
 
 
 def test_the_env_prices_action_changes_and_setpoint_kinks() -> None:
-    config = LineFollowConfig(c12_action_rate=2.0, c13_setpoint_acc=3.0)
+    config = LineFollowConfig(shaping=ShapingConfig(c12_action_rate=2.0, c13_setpoint_acc=3.0))
     env = LineFollowEnv("eels", config)
     env.reset(seed=0)
     n = env.robot.n_joints
@@ -139,7 +140,7 @@ def test_bad_smoothness_settings_are_refused() -> None:
     with pytest.raises(ValueError, match="rate_share"):
         LineFollowConfig(rate_share=0.0)
     with pytest.raises(ValueError, match="c12_action_rate"):
-        LineFollowConfig(c12_action_rate=-0.1)
+        ShapingConfig(c12_action_rate=-0.1)
 
 
 def _evaluation(passes: bool = True, **changes: object) -> Evaluation:
@@ -222,7 +223,12 @@ def test_the_policy_rule_keeps_the_most_robust_policy_whatever_its_gait_does() -
 def test_the_signed_lateral_offset_tells_the_side_and_nothing_else_changes() -> None:
     obs = {}
     for signed in (False, True):
-        env = LineFollowEnv("eels", LineFollowConfig(signed_lateral=signed, line_yaw_offset=0.3))
+        env = LineFollowEnv(
+            "eels",
+            LineFollowConfig(
+                observation=ObservationConfig(signed_lateral=signed), line_yaw_offset=0.3
+            ),
+        )
         env.reset(seed=0)
         for _ in range(30):
             o, reward, *_ = env.step(np.full(env.robot.n_joints, 0.2))
@@ -238,7 +244,10 @@ def test_the_signed_lateral_offset_tells_the_side_and_nothing_else_changes() -> 
 def test_the_signed_lateral_offset_is_positive_left_of_the_line(shift: float, sign: float) -> None:
     import mujoco  # noqa: PLC0415
 
-    env = LineFollowEnv("eels", LineFollowConfig(signed_lateral=True, line_yaw_offset=0.0))
+    env = LineFollowEnv(
+        "eels",
+        LineFollowConfig(observation=ObservationConfig(signed_lateral=True), line_yaw_offset=0.0),
+    )
     env.reset(seed=0)
     env.physics.data.qpos[1] += shift  # the line runs along +x: +y is its left
     mujoco.mj_forward(env.physics.model, env.physics.data)

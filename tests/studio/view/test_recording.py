@@ -18,6 +18,7 @@ from shared.mit import MitRanges, encode_commands, encode_replies
 from shared.robot import load_robot
 from studio.cli.app import main as studio_main
 from studio.task import LineFollowConfig, LineFollowEnv
+from studio.task.config import RandomisationConfig
 from studio.task.rollout import load_rollout, record_rollout, save_rollout
 from studio.task.scripted import handmade_policy
 from studio.view.recording import _hold_last, load_run, rerun_command
@@ -190,7 +191,9 @@ def test_a_cycle_without_a_frame_holds_the_last_value() -> None:
 def test_the_line_is_drawn_where_the_episode_drew_it(tmp_path: Path) -> None:
     """A random start yaw turns the line with the robot: the view takes the rollout's own line
     (and goal), not the task's defaults."""
-    config = LineFollowConfig(max_steps=10, randomize_start_yaw=True, goal_distance=7.0)
+    config = LineFollowConfig(
+        max_steps=10, randomisation=RandomisationConfig(start_yaw=True), goal_distance=7.0
+    )
     env = LineFollowEnv("seels", config)
     rollout = record_rollout(env, handmade_policy(env), seed=3)
     path = tmp_path / "r.npz"
