@@ -13,7 +13,8 @@
    ``unixcan`` python-can interface (shared/unixcan.py) between the two processes;
 4. the bus run (steering on firmware_sim's IMU) measured from firmware_sim's ground truth with
    the same function as the studio's replay (``studio.sim.replay.line_coordinates``), beside
-   the steered replay and the open-loop one.
+   the steered replay and the open-loop one (``run_demo`` returns them; ``studio.cli.demo``
+   prints the table).
 
 Everything goes under ``--out``: rollout.npz, gait.json(.minisig), keys/ (the DEMO secret key),
 trusted-keys/ (its public half, what the robot would hold), onboard/ (can.log, events.jsonl),
@@ -35,9 +36,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from firmware_sim.plants.mujoco_plant import read_telemetry
 from firmware_sim.process import FirmwareProcess, FirmwareProcessError
 from onboard.logs import read_can_log, read_events
 from shared.errors import GaitFileError, SnakegaitError
@@ -60,8 +58,7 @@ from studio.gaits.pipeline import (
 )
 from studio.gaits.steering import add_steering
 from studio.learn.policy import HANDMADE, policy_in_env
-from studio.sim.busrun import path_metrics
-from studio.sim.physics import SnakePhysics
+from studio.sim.busrun import bus_metrics
 from studio.sim.replay import SteeringRun, replay_gait
 from studio.task.rollout import file_hash, load_rollout, record_rollout, save_rollout
 
@@ -275,20 +272,6 @@ def _onboard_args(
     ]
 
 
-def bus_metrics(telemetry: Path, robot: RobotDescription, run_start: float) -> dict[str, float]:
-    """Distance, speed and lateral divergence of the bus run from firmware_sim's ground truth;
-    the line starts where the robot was when the run began (``run_start``, simulated s)."""
-
-    rows = read_telemetry(telemetry)
-    t = np.array([r["t"] for r in rows])
-    links = np.array([r["links"] for r in rows])
-    masses = SnakePhysics(robot).link_masses()
-    keep = t >= run_start - 1e-9
-    if keep.sum() < 2:
-        raise DemoError(f"{telemetry}: no ground truth after the run started")
-    return path_metrics(links[keep], masses, float(t[keep][-1] - t[keep][0]))
-
-
 def _gait_to_run(
     robot: RobotDescription, args: DemoSettings, duration: float, out: Path
 ) -> tuple[GaitFile, str]:
@@ -318,7 +301,19 @@ def _gait_to_run(
     raise DemoError(f"no certifiable gait: {outcome}")
 
 
-def main_demo(args: DemoSettings) -> int:
+@dataclass(frozen=True)
+class DemoOutcome:
+    """How a demo ended: its exit status (0 ran without fault, 1 faulted, 130 interrupted), the
+    summary it wrote to ``out/summary.json`` (None when interrupted) and its folder."""
+
+    exit_code: int
+    summary: dict[str, Any] | None
+    out: Path
+
+
+def run_demo(args: DemoSettings) -> DemoOutcome:
+    """The demo (see the module text), saying what it does as it goes; the summary table is the
+    command line's to print (``studio.cli.demo``)."""
     started = time.monotonic()
     robot = load_robot(args.robot)
     duration = float(args.duration)
@@ -360,7 +355,7 @@ def main_demo(args: DemoSettings) -> int:
     bus_run = _run_bus(robot, gait_path, trusted, out, duration)
     if bus_run.interrupted:
         _say(f"interrupted: the executor exited {bus_run.onboard_exit}; logs in {out}")
-        return 130
+        return DemoOutcome(130, None, out)
     events = read_events(bus_run.logs)
     summary_event: dict[str, Any] = next(
         (e for e in reversed(events) if e.get("kind") == "summary"), {}
@@ -391,8 +386,7 @@ def main_demo(args: DemoSettings) -> int:
         "wall_s": round(time.monotonic() - started, 1),
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    _print_table(summary, out)
-    return 0 if bus_run.onboard_exit == 0 and not faults else 1
+    return DemoOutcome(0 if bus_run.onboard_exit == 0 and not faults else 1, summary, out)
 
 
 def _replay_metrics(gait: GaitFile, robot: RobotDescription, duration: float) -> Any:
@@ -427,51 +421,3 @@ def _with_steering(gait: GaitFile, robot: RobotDescription, duration: float) -> 
         + "; certified over every admissible u(t)"
     )
     return result.gait
-
-
-def _print_table(s: dict[str, Any], out: Path) -> None:
-    bus, replay = s["bus_run"], s["replay"] or {}
-    free = s.get("open_loop_replay") or {}
-    steered = s.get("steered", False)
-    nan = float("nan")
-
-    def row(name: str, key: str, digits: int) -> tuple[str, str, str, str]:
-        return (
-            name,
-            f"{bus[key]:.{digits}f}",
-            f"{replay.get(key, nan):.{digits}f}",
-            f"{free.get(key, nan):.{digits}f}" if steered else "",
-        )
-
-    rows = [
-        (
-            "",
-            "bus (firmware_sim)",
-            "steered replay" if steered else "studio replay",
-            "open-loop replay" if steered else "",
-        ),
-        row("distance along the line, m", "distance", 2),
-        row("speed, m/s", "speed", 3),
-        row("lateral divergence, m", "lateral_divergence", 2),
-        row("simulated time, s", "duration", 1),
-    ]
-    width = max(len(r[0]) for r in rows)
-    print()
-    print(f"snakegait demo: {s['robot']}, gait {s['gait']} from {s['source']}")
-    print(f"  bus: {s['bus']}; firmware_sim in its {s['firmware_sim']}")
-    print(
-        "  steering on heading (firmware_sim's IMU), holding the gait's line"
-        if steered
-        else "  open-loop (no steering block)"
-    )
-    for name, a, b, c in rows:
-        print(f"  {name:<{width}}  {a:>18}  {b:>14}  {c:>16}")
-    print(f"  bus / replay distance: {s['distance_ratio']:.3f} (goal ≥ 0.95)")
-    print(
-        f"  onboard: {s['frames_sent']} frames sent, {s['cycles']} cycles, {s['overruns']} "
-        f"overruns, {s['clamps']} clamps, faults: {', '.join(s['faults']) or 'none'}, final "
-        f"state {s['final_state']}"
-    )
-    print(f"  logs: {out / 'onboard' / 'can.log'}, {out / 'onboard' / 'events.jsonl'}")
-    print(f"  ground truth: {out / 'telemetry.jsonl'}; summary: {out / 'summary.json'}")
-    print(f"  wall time {s['wall_s']:.0f} s")

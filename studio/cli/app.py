@@ -259,21 +259,9 @@ def _steer(args: argparse.Namespace) -> int:
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from studio.demo import DemoSettings, main_demo
+    from studio.cli.demo import main_demo
 
-    return main_demo(
-        DemoSettings(
-            robot=args.robot,
-            policy=args.policy,
-            gait=args.gait,
-            form=args.form,
-            k=args.k,
-            harmonic=args.harmonic,
-            duration=args.duration,
-            out=args.out,
-            steer=args.steer,
-        )
-    )
+    return main_demo(args)
 
 
 HANDLERS = {

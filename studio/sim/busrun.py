@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import uuid
 from dataclasses import dataclass
+from pathlib import Path
 
 import can
 import numpy as np
@@ -19,11 +20,12 @@ import numpy.typing as npt
 from firmware_sim.bus import FirmwareSim
 from firmware_sim.faults import FaultInjector, FaultsFile
 from firmware_sim.imu import ImuErrors
-from firmware_sim.plants.mujoco_plant import MujocoPlant
+from firmware_sim.plants.mujoco_plant import MujocoPlant, read_telemetry
 from firmware_sim.pose import PoseErrors
 from onboard.executor import Executor, ExecutorConfig, FaultError
 from shared.gaitfile import GaitFile
 from shared.robot import RobotDescription
+from studio.errors import StudioError
 from studio.sim.physics import SnakePhysics
 from studio.sim.replay import line_coordinates, link_centre
 
@@ -53,6 +55,20 @@ class BusRun:
     links: FloatArray  # (cycle + 1, link, 3) m, the plant's link centres from arming on
     events: tuple[tuple[str, str], ...]  # the executor's (kind, line) events
     fault: str | None  # the FAULT's reason, when the run ended in one (after its safe stop)
+
+
+def bus_metrics(telemetry: Path, robot: RobotDescription, run_start: float) -> dict[str, float]:
+    """Distance, speed and lateral divergence of the bus run from firmware_sim's ground truth;
+    the line starts where the robot was when the run began (``run_start``, simulated s)."""
+
+    rows = read_telemetry(telemetry)
+    t = np.array([r["t"] for r in rows])
+    links = np.array([r["links"] for r in rows])
+    masses = SnakePhysics(robot).link_masses()
+    keep = t >= run_start - 1e-9
+    if keep.sum() < 2:
+        raise StudioError(f"{telemetry}: no ground truth after the run started")
+    return path_metrics(links[keep], masses, float(t[keep][-1] - t[keep][0]))
 
 
 def lockstep_bus_run(

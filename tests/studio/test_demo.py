@@ -17,7 +17,7 @@ ROOT = ZOO.parents[1]
 
 @pytest.mark.slow
 @pytest.mark.usefixtures("quiet_home")
-def test_demo_runs_the_signed_gait_over_can(tmp_path: Path) -> None:
+def test_demo_runs_the_signed_gait_over_can(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
     # SEELS: its hand-made gait's 4 s bus run repeats its replay (1.013-1.016 over 6 runs with
     # the executor's old velocity feed-forward; its ready K = 4 gait 1.000 in lock-step without
     # it).  The EELS one's varied 0.84-1.19 with the feed-forward; without it, it is steady but
@@ -39,6 +39,11 @@ def test_demo_runs_the_signed_gait_over_can(tmp_path: Path) -> None:
     assert summary["replay"]["distance"] > 1.0
     assert summary["distance_ratio"] == pytest.approx(1.0, abs=0.1)
     assert summary["frames_sent"] >= 20 * summary["cycles"]
+    # The command line prints the summary's table last (studio.cli.demo), its numbers the file's.
+    printed = capsys.readouterr().out
+    table = printed[printed.index("snakegait demo: seels") :]
+    assert f"bus / replay distance: {summary['distance_ratio']:.3f}" in table
+    assert f"{summary['bus_run']['distance']:.2f}" in table and "wall time" in table
     # The demo folder as a rerun recording: logs placed in the world by the ground truth.
     assert main(["view", str(out), "--out", str(tmp_path / "demo.rrd")]) == 0
     chunks = list(RrdReader(tmp_path / "demo.rrd").stream().to_chunks())
