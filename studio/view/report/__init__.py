@@ -41,7 +41,8 @@ from studio.view.report.figures import (
     figure_training,
 )
 from studio.view.report.markdown import figure_files, write_report, write_timings
-from studio.view.report.measure import AcfOutcome, RobotResults, Row, Timings, run
+from studio.view.report.measure import AcfOutcome, RobotResults, Row
+from studio.view.report.runner import Timings, run
 from studio.view.report.settings import (
     CASES_FILE,
     DEFAULT_CASES,

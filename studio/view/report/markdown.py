@@ -29,7 +29,8 @@ from studio.view.report.figures import (
     figure_training,
     rl_ratio,
 )
-from studio.view.report.measure import RobotResults, Row, Timings
+from studio.view.report.measure import RobotResults, Row
+from studio.view.report.runner import Timings
 from studio.view.report.settings import PAPER_EELS, ReportSettings
 
 FloatArray = npt.NDArray[np.float64]
