@@ -31,7 +31,8 @@ from shared.gaitfile import GaitFile
 from shared.robot import RobotDescription, load_robot
 from studio.errors import StudioError
 from studio.gaits.pipeline import distil
-from studio.gaits.steering import add_steering, run_on_line
+from studio.gaits.steering import add_steering
+from studio.sim.line import run_on_line
 from studio.sim.physics import drawn_variant
 from studio.task.rollout import load_rollout
 

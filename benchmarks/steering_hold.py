@@ -42,9 +42,9 @@ from firmware_sim.imu import ImuErrors
 from firmware_sim.pose import PoseErrors
 from shared.gaitfile import GaitFile, Steering, load_gait
 from shared.robot import load_robot
-from studio.gaits.steering import LINE_YAW_OFFSET, run_on_line
+from studio.sim.line import run_on_line
 from studio.sim.physics import drawn_variant
-from studio.sim.replay import Replay, line_coordinates
+from studio.sim.replay import LINE_YAW_OFFSET, Replay, line_coordinates
 from studio.task import LineFollowConfig
 from studio.task.rollout import file_hash
 

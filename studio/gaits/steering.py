@@ -1,5 +1,5 @@
-"""Giving a gait a steering block and calibrating it (``snakegait-studio steer``), and running
-it steered against a line in worlds the model does not know.
+"""Giving a gait a steering block and calibrating it (``snakegait-studio steer``); a run of it
+steered against a line is ``studio.sim.line.run_on_line``.
 
 A steering block (gait schema v2, ``shared.steering``) is made in four steps by
 :func:`add_steering`:
@@ -33,8 +33,6 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
-from firmware_sim.imu import ImuErrors
-from firmware_sim.pose import PoseErrors
 from shared.gaiteval import coefficients, common_period, gait_bounds
 from shared.gaitfile import (
     FourierComponent,
@@ -48,13 +46,11 @@ from shared.gaitfile import (
 from shared.robot import RobotDescription
 from shared.steering import steered_bounds, symmetric_bend_taper, wrap_angle
 from studio.errors import StudioError
-from studio.sim.physics import ModelVariant, SnakePhysics
+from studio.sim.physics import SnakePhysics
 from studio.sim.replay import (
-    DEFAULT_DURATION,
     LINE_YAW_OFFSET,
     Replay,
     SteeringRun,
-    line_coordinates,
     replay_gait,
 )
 
@@ -342,35 +338,3 @@ def add_steering(
         }
     )
     return GaitFile.model_validate(steered.model_dump()), calibration, factor
-
-
-@dataclass(frozen=True)
-class SteeredRun:
-    distance: float  # m along the line
-    lateral_max: float  # m
-    lateral_final: float  # m
-    u_max_used: float  # largest |u| commanded
-    replay: Replay
-
-
-def run_on_line(
-    gait: GaitFile,
-    robot: RobotDescription,
-    steer: bool,
-    line_offset: float = 0.0,
-    variant: ModelVariant | None = None,
-    duration: float = DEFAULT_DURATION,
-    imu: ImuErrors | None = None,
-    pose: PoseErrors | None = None,
-) -> SteeredRun:
-    """Replay ``gait`` against a line through the start at ``line_offset`` rad from the gait's
-    nominal line (the robot starts along world x, so it must turn onto it), steered on the
-    line's heading (``steer``) or open-loop, on ``variant``'s model; the heading exact, or
-    through a simulated IMU with ``imu``'s errors; with ``pose``, following the line on a
-    simulated position source's fixes."""
-    run = SteeringRun(heading_offset=line_offset, imu=imu, pose=pose) if steer else None
-    replay = replay_gait(gait, robot, duration=duration, variant=variant, steering=run)
-    along, across = line_coordinates(replay.chassis_origin, LINE_YAW_OFFSET + line_offset)
-    used = 0.0 if replay.steering is None else float(np.abs(replay.steering).max())
-    lateral = np.abs(across)
-    return SteeredRun(float(along[-1]), float(lateral.max()), float(across[-1]), used, replay)

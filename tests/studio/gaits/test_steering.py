@@ -15,7 +15,8 @@ from shared.gaitfile import GaitFile, load_gait
 from shared.robot import load_robot
 from studio.errors import StudioError
 from studio.gaits.certify import certify, worst_patterns
-from studio.gaits.steering import add_steering, run_on_line, tapers, time_scaled
+from studio.gaits.steering import add_steering, tapers, time_scaled
+from studio.sim.line import run_on_line
 from studio.sim.replay import SteeringRun, replay_gait
 
 ROOT = Path(__file__).resolve().parents[3]
