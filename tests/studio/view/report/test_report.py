@@ -125,6 +125,6 @@ def test_the_cases_are_package_data_and_a_bad_cases_file_is_refused(tmp_path: Pa
 
 def test_the_report_reads_its_hand_made_gaits_from_the_zoo_as_the_robot_has_them() -> None:
     """The zoo's copies (package data, so an installed report runs) are the signed gaits/ ones."""
-    root = Path(__file__).resolve().parents[3] / "gaits"
+    root = Path(__file__).resolve().parents[4] / "gaits"
     for name in ("eels-fourier-k4h.json", "seels-fourier-k4h.json"):
         assert (ZOO_GAITS / name).read_bytes() == (root / name).read_bytes(), name
