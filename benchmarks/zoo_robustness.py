@@ -25,7 +25,7 @@ from pathlib import Path
 
 from stable_baselines3 import PPO
 
-from studio.learn.train import evaluate
+from studio.learn.evaluation import deterministic_report
 from studio.task import LineFollowConfig
 from studio.task.config import RandomisationConfig
 
@@ -62,7 +62,7 @@ def main() -> int:
             physics_dt=0.0,  # the description's step, whatever step training used
         )
         model = PPO.load(entry / "policy.zip", device="cpu")
-        reports = [evaluate(model, robot, config, seed) for seed in seeds]
+        reports = [deterministic_report(model, robot, config, seed) for seed in seeds]
         speeds = [r.counting_speed for r in reports]
         lateral = [r.lateral_divergence for r in reports]
         passing = sum(r.passes for r in reports)

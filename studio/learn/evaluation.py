@@ -1,4 +1,5 @@
-"""One training evaluation: the policy's deterministic rollouts, and the gait it distils into.
+"""Training evaluations: the policy's deterministic rollouts and the gait it distils into, and the
+rules that keep the best policy.
 
 The product of the studio is a certified formula, so an evaluation scores what that formula does
 (``[train] select_on = "distilled"``): the nominal rollout (the description's own model: its
@@ -172,3 +173,36 @@ def evaluate_policy(
         distilled_ratio=ratio,
         distilled_divergence=divergence,
     )
+
+
+def deterministic_report(
+    model: Any, robot: str, config: LineFollowConfig, seed: int
+) -> SidewindingReport:
+    """Sidewinding metrics of the deterministic rollout of ``model``, at the robot
+    description's physics step (whatever step training used)."""
+    env = LineFollowEnv(robot, replace(config, physics_dt=0.0))
+    rollout = record_rollout(env, lambda obs: model.predict(obs, deterministic=True)[0], seed=seed)
+    twist = [int(i) for i in env.robot.twist_mask().nonzero()[0]]
+    return rollout_report(rollout, twist)
+
+
+def is_better(
+    speed: float,
+    divergence: float,
+    best_speed: float,
+    best_divergence: float,
+    top_speed: float,
+    tie: float,
+) -> bool:
+    """The best-policy rule for a passing evaluation against the kept one.
+
+    ``top_speed`` is the fastest passing evaluation before this one.  Within ``tie`` m/s of
+    the fastest (this one included) the smaller lateral divergence wins; a kept policy that
+    fell out of that band loses to any evaluation in it; otherwise the faster wins.
+    """
+    low = max(top_speed, speed) - tie
+    if speed < low:
+        return False
+    if best_speed < low:
+        return True
+    return divergence < best_divergence

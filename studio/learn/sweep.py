@@ -8,7 +8,7 @@ curve and best policy, as ``train`` writes them, resumable with ``train --resume
 each evaluation to Tune.  When every trial has ended, ``DIR/sweep.md`` and ``DIR/sweep.json``
 give each trial's kept policy and, per seed, the best of them: among runs that select on the
 evaluation score (``select_on = "policy"`` or ``"distilled"``) the higher score, the way a run
-keeps its own best; among runs that select on speed, :func:`studio.learn.train.is_better` over
+keeps its own best; among runs that select on speed, :func:`studio.learn.evaluation.is_better` over
 their kept evaluations.  A trial whose run never kept a policy has none to offer.
 
 ``--address``: where Ray runs (``studio.sim.cluster``): by default a Ray started on this machine
@@ -33,7 +33,8 @@ from typing import Any
 from studio.errors import ConfigError
 from studio.extras import require
 from studio.learn.config import ExperimentConfig, PPOConfig, TrainConfig
-from studio.learn.train import is_better, train
+from studio.learn.evaluation import is_better
+from studio.learn.train import train
 from studio.sim.cluster import connect
 from studio.task.config import FLAT_NAMES, GROUPS, LineFollowConfig
 

@@ -44,9 +44,15 @@ from studio.extras import require
 from studio.learn.config import (
     ExperimentConfig,
 )
+from studio.learn.evaluation import (
+    deterministic_report,
+    distilled_better,
+    evaluate_policy,
+    is_better,
+    policy_better,
+)
 from studio.task import LineFollowConfig, LineFollowEnv
 from studio.task.metrics import SidewindingReport
-from studio.task.rollout import record_rollout, rollout_report
 
 # The base class is needed as the module is imported (the rule is in studio.extras).
 if TYPE_CHECKING:
@@ -67,15 +73,6 @@ def _make_env(
         return env
 
     return build
-
-
-def evaluate(model: Any, robot: str, config: LineFollowConfig, seed: int) -> SidewindingReport:
-    """Sidewinding metrics of the deterministic rollout of ``model``, at the robot
-    description's physics step (whatever step training used)."""
-    env = LineFollowEnv(robot, replace(config, physics_dt=0.0))
-    rollout = record_rollout(env, lambda obs: model.predict(obs, deterministic=True)[0], seed=seed)
-    twist = [int(i) for i in env.robot.twist_mask().nonzero()[0]]
-    return rollout_report(rollout, twist)
 
 
 CSV_FIELDS = (
@@ -273,9 +270,10 @@ class _Checkpoints(BaseCallback):
 
 class _Evaluations(BaseCallback):
     """Every ``[train] eval_every`` steps (the untrained policy first): the deterministic
-    evaluation (:func:`evaluate`, or ``studio.learn.evaluation`` when selecting on more than
-    speed), a row of ``learning_curve.csv``, and ``best_policy.zip`` / ``best_metrics.json``
-    when the row beats the kept one (see the module text); ``on_evaluation`` gets the row."""
+    evaluation (:func:`studio.learn.evaluation.deterministic_report`, or its
+    :func:`~studio.learn.evaluation.evaluate_policy` when selecting on more than speed), a row
+    of ``learning_curve.csv``, and ``best_policy.zip`` / ``best_metrics.json`` when the row
+    beats the kept one (see the module text); ``on_evaluation`` gets the row."""
 
     def __init__(
         self,
@@ -336,8 +334,6 @@ class _Evaluations(BaseCallback):
         t = self.config.train
         evaluation = None
         if t.select_on != "speed":
-            from studio.learn.evaluation import evaluate_policy
-
             evaluation = evaluate_policy(
                 lambda obs: self.model.predict(obs, deterministic=True)[0],
                 self.robot,
@@ -348,7 +344,7 @@ class _Evaluations(BaseCallback):
             )
             report = evaluation.report
         else:
-            report = evaluate(self.model, self.robot, self.config.env, t.eval_seed)
+            report = deterministic_report(self.model, self.robot, self.config.env, t.eval_seed)
         wall = self.wall_offset + time.monotonic() - self.started
         row = {
             "timesteps": self.num_timesteps,
@@ -371,8 +367,6 @@ class _Evaluations(BaseCallback):
                 writer.writeheader()
             writer.writerow(row)
         if evaluation is not None:
-            from studio.learn.evaluation import distilled_better, policy_better
-
             rule = distilled_better if t.select_on == "distilled" else policy_better
             better = rule(evaluation, self.best_score)
         else:
@@ -430,28 +424,6 @@ class _Bar(BaseCallback):
                 best=f"{best:.2f}" if best > -math.inf else "-",
             )
         return True
-
-
-def is_better(
-    speed: float,
-    divergence: float,
-    best_speed: float,
-    best_divergence: float,
-    top_speed: float,
-    tie: float,
-) -> bool:
-    """The best-policy rule for a passing evaluation against the kept one.
-
-    ``top_speed`` is the fastest passing evaluation before this one.  Within ``tie`` m/s of
-    the fastest (this one included) the smaller lateral divergence wins; a kept policy that
-    fell out of that band loses to any evaluation in it; otherwise the faster wins.
-    """
-    low = max(top_speed, speed) - tie
-    if speed < low:
-        return False
-    if best_speed < low:
-        return True
-    return divergence < best_divergence
 
 
 def run_robot(out: Path) -> str:

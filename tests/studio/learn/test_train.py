@@ -15,7 +15,8 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 from studio.cli.app import main
 from studio.learn.config import CONFIG_DIR, ExperimentConfig, TrainConfig, config_path
-from studio.learn.train import is_better, train
+from studio.learn.evaluation import is_better
+from studio.learn.train import train
 from studio.task import LineFollowConfig, LineFollowEnv
 from studio.task.config import RewardConfig
 
