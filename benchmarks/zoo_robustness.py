@@ -4,9 +4,9 @@
 Each zoo entry's metrics come from a single rollout: flat ground, µ = 1, the line along the
 start pose.  This rolls each policy out again, ``--seeds`` times, with the ground-and-link
 friction drawn from ``--friction LOW HIGH`` and the start yaw drawn uniformly (the env's
-``friction_range`` / ``randomize_start_yaw``; the line turns with the robot), and prints the
-counting speed, the lateral divergence of each rollout, and how many pass the sidewinding gates
-and the 0.5 m divergence target.
+``[env.randomisation]`` ``friction_range`` / ``start_yaw``; the line turns with the robot), and
+prints the counting speed, the lateral divergence of each rollout, and how many pass the
+sidewinding gates and the 0.5 m divergence target.
 
     .venv/bin/python benchmarks/zoo_robustness.py [--entries eels eels-straight ...]
         [--seeds 5] [--first-seed 0] [--friction 0.8 1.2]
