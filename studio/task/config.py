@@ -1,7 +1,9 @@
-"""Settings of the line-following task: rates, scales, reward weights C1..C5, termination.
+"""Settings of the line-following task: rates, actions, termination, and its reward (C1..C5),
+shaping, observation and randomisation tables.
 
-Defaults are the values committed for both robots; a TOML file's ``[env]`` table overrides any of
-them (``LineFollowConfig.from_toml``).  Units are in the names or comments.
+Defaults are the values committed for both robots; a TOML file's ``[env]`` table and its
+``[env.reward]``, ``[env.shaping]``, ``[env.observation]`` and ``[env.randomisation]`` tables
+override any of them (``LineFollowConfig.from_toml``).  Units are in the names or comments.
 """
 
 from __future__ import annotations
@@ -121,14 +123,18 @@ GROUPS: dict[str, type] = {
     "randomisation": RandomisationConfig,
 }
 # Until 2026-12-21 ``[env]`` was one flat table (the zoo's run folders are): each old name and
-# where it lives now.  Read as before; a run folder written since has the grouped tables.
-FLAT_NAMES: dict[str, tuple[str, str]] = {
-    **{f.name: (group, f.name) for group, kind in GROUPS.items() for f in fields(kind)},
-    "observation": ("observation", "mode"),
-    "observation_clip": ("observation", "clip"),
-    "randomize_start_yaw": ("randomisation", "start_yaw"),
+# where it lives now, (table, setting).  Read as before; a run folder written since is grouped.
+# Three settings had another name there; the rest kept theirs.
+FLAT_RENAMED = {
+    "mode": "observation",
+    "clip": "observation_clip",
+    "start_yaw": "randomize_start_yaw",
 }
-del FLAT_NAMES["mode"], FLAT_NAMES["clip"], FLAT_NAMES["start_yaw"]
+FLAT_NAMES: dict[str, tuple[str, str]] = {
+    FLAT_RENAMED.get(f.name, f.name): (group, f.name)
+    for group, kind in GROUPS.items()
+    for f in fields(kind)
+}
 
 
 @dataclass(frozen=True)

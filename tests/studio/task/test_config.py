@@ -67,17 +67,11 @@ def test_the_grouped_tables_and_the_flat_names_of_before_load_the_same() -> None
         observation=ObservationConfig(mode="clock", clock_hz=0.25, clip=5.0),
         randomisation=RandomisationConfig(start_yaw=True, friction_range=(0.9, 1.1)),
     )
-    # every flat name of before is read, each into its own table
-    assert set(FLAT_NAMES) == {
-        f.name for kind in GROUPS.values() for f in fields(kind) if f.name not in FLAT_RENAMED
-    } | set(FLAT_RENAMED.values())
-
-
-FLAT_RENAMED = {
-    "mode": "observation",
-    "clip": "observation_clip",
-    "start_yaw": "randomize_start_yaw",
-}
+    # every setting of every table has one flat name, and no flat name is a top-level setting
+    settings = {(group, f.name) for group, kind in GROUPS.items() for f in fields(kind)}
+    assert sorted(FLAT_NAMES.values()) == sorted(settings)
+    top = {f.name for f in fields(LineFollowConfig)} - set(GROUPS)
+    assert not top & set(FLAT_NAMES)
 
 
 @pytest.mark.parametrize(
