@@ -167,19 +167,19 @@ def _variants(settings: SearchSettings) -> list[ModelVariant | None]:
     return [ModelVariant(f"µ {mu}", friction=mu) for mu in settings.frictions] or [None]
 
 
-def evaluate_gait(gait: GaitFile, robot: RobotDescription, settings: SearchSettings) -> ReplayScore:
+def score_gait(gait: GaitFile, robot: RobotDescription, settings: SearchSettings) -> ReplayScore:
     """Replay ``gait`` for ``settings.duration`` s and score it (see the module text): on the
     robot's model, or on each of ``settings.frictions``, keeping the worst."""
-    return evaluate_gaits([gait], robot, settings)[0]
+    return score_gaits([gait], robot, settings)[0]
 
 
-def evaluate_gaits(
+def score_gaits(
     gaits: list[GaitFile],
     robot: RobotDescription,
     settings: SearchSettings,
     pool: Executor | None = None,
 ) -> list[ReplayScore]:
-    """:func:`evaluate_gait` of every gait, their replays on ``pool`` (or on
+    """:func:`score_gait` of every gait, their replays on ``pool`` (or on
     ``settings.workers`` processes)."""
     variants = _variants(settings)
     jobs = [(gait, settings.duration, v) for gait in gaits for v in variants]
@@ -217,7 +217,7 @@ def search(
         return gait_with(gait, projected, robot, f"{base_id}-cma", note)
 
     size = settings.dimensions(n)
-    start = evaluate_gait(make(np.zeros(size)), robot, settings)
+    start = score_gait(make(np.zeros(size)), robot, settings)
     options = {
         "seed": settings.seed + 1,  # cma treats 0 as "draw one"
         "maxfevals": settings.budget,
@@ -233,7 +233,7 @@ def search(
         )
 
         def generation(points: Sequence[FloatArray]) -> list[tuple[FloatArray, ReplayScore]]:
-            results = evaluate_gaits([make(x) for x in points], robot, settings, pool)
+            results = score_gaits([make(x) for x in points], robot, settings, pool)
             return [
                 (np.asarray(x, dtype=np.float64), result)
                 for x, result in zip(points, results, strict=True)

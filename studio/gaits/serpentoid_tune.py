@@ -19,13 +19,12 @@ limits before it is replayed (:func:`project_into_limits`: offsets into the enve
 parity's amplitude scaled down until the proved rate, acceleration and envelope bounds hold, as
 ``studio.gaits.limits.scale_into_limits`` does for any gait); a candidate whose projection still
 fails ``studio.gaits.certify.bound_checks`` is scored ``FAILED`` without a replay.  The score is
-``studio.gaits.search.evaluate_gait``'s (distance along the line − weight × lateral excess,
-``FAILED``
-when the replay would not certify), so the baseline and the direct search answer to one
+``studio.gaits.search.score_gait``'s (distance along the line − weight × lateral excess,
+``FAILED`` when the replay would not certify), so the baseline and the direct search answer to one
 objective.  CMA-ES only ranks: it is told ``FAILED`` + distance for a failed replay (every
 failure below every pass, failures ordered by how far they went), so a generation of failures
 — the whole neighbourhood of a start that fails, as the hand-made numbers do on EELS — still
-gives it a direction instead of a flat landscape; the scores reported are evaluate_gait's.
+gives it a direction instead of a flat landscape; the scores reported are score_gait's.
 
 ω_s spans [−π, π] rather than [0, π]: per integer joint index ω_s ≡ ω_s + 2π, so that is every
 spatial frequency, and the sign is the wave's direction along the chain — half the gaits,
@@ -54,7 +53,7 @@ from studio.extras import require
 from studio.gaits.certify import Certification, acceleration_limits, bound_checks, certify, now_utc
 from studio.gaits.cmaes import run_strategy
 from studio.gaits.limits import ENVELOPE_HEADROOM, ramps, scale_into_limits
-from studio.gaits.search import FAILED, ReplayScore, SearchSettings, evaluate_gait
+from studio.gaits.search import FAILED, ReplayScore, SearchSettings, score_gait
 from studio.sim.replay import DEFAULT_DURATION
 from studio.task.handmade import (
     FREQUENCY_HZ,
@@ -307,17 +306,17 @@ class TuneResult:
     history: list[tuple[int, float]] = field(default_factory=list)  # (evaluations, best score)
 
 
-def evaluate_parameters(
+def score_parameters(
     params: Eq1Parameters, robot: RobotDescription, settings: SearchSettings
 ) -> tuple[Eq1Parameters, ReplayScore]:
     """Project ``params`` (:func:`project_into_limits`), then score their gait with
-    ``studio.gaits.search.evaluate_gait``; ``FAILED`` without a replay if the projected gait still
+    ``studio.gaits.search.score_gait``; ``FAILED`` without a replay if the projected gait still
     misses ``studio.gaits.certify.bound_checks``.  Returns (projected parameters, evaluation)."""
     projected = project_into_limits(params, robot)
     gait = eq1_gait(robot, projected)
     if not all(check.passed for check in bound_checks(gait, robot)):
         return projected, ReplayScore(FAILED, 0.0, math.inf, False)
-    return projected, evaluate_gait(gait, robot, settings)
+    return projected, score_gait(gait, robot, settings)
 
 
 def _ranking(evaluation: ReplayScore) -> float:
@@ -370,7 +369,7 @@ def tune_serpentoid(
         return Eq1Parameters.from_array(np.clip(x, box_low, box_high) * STEPS)
 
     x0 = np.clip(start.as_array() / STEPS, box_low, box_high)
-    start_params, start_eval = evaluate_parameters(point(x0), robot, settings)
+    start_params, start_eval = score_parameters(point(x0), robot, settings)
     options: dict[str, object] = {
         "seed": seed + 1,  # cma treats 0 as "draw one"
         "maxfevals": budget,
@@ -384,7 +383,7 @@ def tune_serpentoid(
     outcome = run_strategy(
         strategy,
         budget,
-        lambda points: [evaluate_parameters(point(x), robot, settings) for x in points],
+        lambda points: [score_parameters(point(x), robot, settings) for x in points],
         score=lambda result: result.score,
         rank=_ranking,
         start=(start_params, start_eval),

@@ -14,7 +14,7 @@ from shared.robot import load_robot
 from studio.cli.app import main
 from studio.gaits.limits import scale_into_limits
 from studio.gaits.pipeline import fourier_form
-from studio.gaits.search import SearchSettings, candidate, evaluate_gait, gait_with, search
+from studio.gaits.search import SearchSettings, candidate, gait_with, score_gait, search
 
 ROBOT = load_robot("seels")
 
@@ -90,9 +90,9 @@ def test_a_gait_of_another_robot_is_refused(repo: Path) -> None:
 
 def test_lateral_divergence_beyond_the_limit_costs_distance(repo: Path) -> None:
     start = _detuned(repo)
-    free = evaluate_gait(start, ROBOT, SearchSettings(duration=6.0, lateral_limit=10.0))
+    free = score_gait(start, ROBOT, SearchSettings(duration=6.0, lateral_limit=10.0))
     assert free.certifiable and free.score == pytest.approx(free.distance)
-    costly = evaluate_gait(
+    costly = score_gait(
         start, ROBOT, SearchSettings(duration=6.0, lateral_limit=0.0, lateral_weight=10.0)
     )
     assert costly.score == pytest.approx(free.distance - 10.0 * free.lateral)
@@ -115,11 +115,11 @@ def test_search_command_writes_a_certified_gait(
 def test_with_frictions_a_candidate_scores_its_worst_replay(repo: Path) -> None:
     start = _detuned(repo)
     short = SearchSettings(duration=4.0, lateral_limit=10.0)
-    each = [evaluate_gait(start, ROBOT, replace(short, frictions=(mu,))) for mu in (0.6, 1.0, 1.4)]
+    each = [score_gait(start, ROBOT, replace(short, frictions=(mu,))) for mu in (0.6, 1.0, 1.4)]
     assert len({round(e.distance, 9) for e in each}) == 3  # friction changes the replay
-    worst = evaluate_gait(start, ROBOT, replace(short, frictions=(0.6, 1.0, 1.4)))
+    worst = score_gait(start, ROBOT, replace(short, frictions=(0.6, 1.0, 1.4)))
     assert worst.score == min(e.score for e in each)
-    assert evaluate_gait(start, ROBOT, replace(short, frictions=(1.0,))) == each[1]
+    assert score_gait(start, ROBOT, replace(short, frictions=(1.0,))) == each[1]
     with pytest.raises(ValueError, match="frictions"):
         SearchSettings(frictions=(0.0,))
 
