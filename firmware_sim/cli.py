@@ -24,6 +24,7 @@ from firmware_sim.monitor import BusMonitor, Record
 from firmware_sim.plants import IdealPlant
 from firmware_sim.pose import PoseErrors
 from shared import __version__
+from shared.canbus import BusOpenError, add_bus_arguments, open_bus
 from shared.errors import SnakegaitError
 from shared.robot import RobotDescription, bundled_robots, load_robot
 
@@ -52,8 +53,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="ideal: independent joint inertias at 1 kHz (numpy only); mujoco: the whole robot "
         "at the description's timestep (needs mujoco)",
     )
-    parser.add_argument("--interface", default="socketcan", help="python-can interface")
-    parser.add_argument("--channel", default="vcan0", help="python-can channel (default vcan0)")
+    add_bus_arguments(parser, channel="vcan0")
     parser.add_argument(
         "--faults", type=Path, help="TOML fault injection (see firmware_sim/faults.py)"
     )
@@ -255,11 +255,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"snakegait-fwsim: {exc}", file=sys.stderr)
         return 2
     try:
-        bus = can.Bus(interface=args.interface, channel=args.channel)
-    except (can.CanError, OSError, ValueError) as exc:
-        print(
-            f"snakegait-fwsim: cannot open {args.interface}:{args.channel}: {exc}", file=sys.stderr
-        )
+        bus = open_bus(args.interface, args.channel)
+    except BusOpenError as exc:
+        print(f"snakegait-fwsim: {exc}", file=sys.stderr)
         return 2
     _enlarge_receive_buffer(bus)
     stop = threading.Event()

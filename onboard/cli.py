@@ -13,7 +13,6 @@ from collections.abc import Sequence
 from pathlib import Path
 from types import FrameType
 
-import can
 import numpy as np
 
 from onboard.executor import Executor, ExecutorConfig, ExecutorConfigError, FaultError
@@ -22,6 +21,7 @@ from onboard.logs import RunLog
 from onboard.sdnotify import Notifier
 from onboard.verify import verify_gait_file
 from shared import __version__
+from shared.canbus import BusOpenError, add_bus_arguments, open_bus
 from shared.errors import SnakegaitError, printable
 from shared.gaitfile import GaitFile
 from shared.robot import RobotDescription, bundled_robots, describe, load_robot
@@ -65,8 +65,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("gait", type=Path, help="gait .json (its .minisig beside it)")
     run.add_argument("--keys", type=Path, required=True, help="directory of trusted *.pub")
     run.add_argument("--robot", required=True, help="bundled name or a .toml")
-    run.add_argument("--interface", default="socketcan", help="python-can interface")
-    run.add_argument("--channel", default="can0", help="python-can channel (default can0)")
+    add_bus_arguments(run, channel="can0")
     run.add_argument(
         "--rate-hz",
         type=float,
@@ -267,12 +266,9 @@ def _run_on_bus(
     record: RunRecord | None,
 ) -> int:
     try:
-        bus = can.Bus(interface=args.interface, channel=args.channel)
-    except (can.CanError, OSError, ValueError, NotImplementedError) as exc:
-        print(
-            f"snakegait-onboard: cannot open {args.interface}:{args.channel}: {exc}",
-            file=sys.stderr,
-        )
+        bus = open_bus(args.interface, args.channel)
+    except BusOpenError as exc:
+        print(f"snakegait-onboard: {exc}", file=sys.stderr)
         return 2
     log = RunLog(args.log_dir, channel=args.channel) if args.log_dir else None
     systemd = Notifier()
