@@ -1,10 +1,11 @@
 """Distillation fidelity: replayed distance of the fitted gait vs the rollout's, K = 1 … 16.
 
     python benchmarks/fit_distance.py ROLLOUT.npz [--k 1 2 4 8 16] [--modes harmonic independent]
-        [--steer [--axis y|z] [--draws N]]
+        [--signal setpoint|commanded|position] [--steer [--axis y|z] [--draws N]]
 
 For each K and fourier mode (and the serpentoid once) it fits the rollout's guarded set-points
-(``studio.gaits.periodic``, ``studio.gaits.limits``), replays the gait closed-loop for the
+(``--signal``: or the policy's commanded set-points before the guards, or the measured joint
+angles; ``studio.gaits.periodic``, ``studio.gaits.limits``), replays the gait closed-loop for the
 rollout's own duration
 (``studio.sim.replay``: executor schedule, onboard guards) and prints the distance along the line
 against the rollout's, with whether the gait would certify and the wall time of fit + certify
@@ -49,6 +50,13 @@ def main() -> None:
         default=["scale"],
         help="how a fit is made certifiable (studio.gaits.limits.project); several: side by side",
     )
+    parser.add_argument(
+        "--signal",
+        choices=["setpoint", "commanded", "position"],
+        default="setpoint",
+        help="what is fitted: the guarded set-points (the default, the pipeline's), the "
+        "policy's commanded ones, or the measured joint angles",
+    )
     parser.add_argument("--no-serpentoid", action="store_true")
     parser.add_argument("--steer", action="store_true", help="also steer each fit (module text)")
     parser.add_argument("--axis", choices=["y", "z"], help="--steer: bends about this axis only")
@@ -68,7 +76,10 @@ def main() -> None:
     duration = float(rollout.time[-1])
     reference = float(rollout.distance[-1])
     end = rollout.meta["end"]
-    print(f"{args.rollout}: {robot.name}, {reference:.2f} m in {duration:.1f} s ({end})")
+    print(
+        f"{args.rollout}: {robot.name}, {reference:.2f} m in {duration:.1f} s ({end}); fitting "
+        f"its {args.signal} signal"
+    )
     print(
         f"{'form':<22} {'K':>3} {'project':>11} {'rms rad':>8} {'wall s':>6} {'replay m':>9} "
         f"{'ratio':>6} {'lat m':>6}  certified"
@@ -91,6 +102,7 @@ def main() -> None:
             duration=duration,
             name="bench",
             projection=projection,
+            signal=args.signal,
         )
         fit_s = time.perf_counter() - started  # fit, certification and replay together
         summary, result = distilled.summary, distilled.certification

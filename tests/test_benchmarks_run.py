@@ -25,7 +25,10 @@ TINY: dict[str, tuple[list[str], str]] = {
     "demo_reliability.py": (["--runs", "1", "--robot", "seels", "--duration", "2"], " of 1"),
     "env_speed.py": (["--steps", "40", "--repeats", "1"], "steps/s"),
     "fault_properties.py": (["--scenarios", "4"], "violations"),
-    "fit_distance.py": ([ROLLOUT, "--k", "1", "--modes", "harmonic", "--no-serpentoid"], "K"),
+    "fit_distance.py": (
+        [ROLLOUT, "--k", "1", "--modes", "harmonic", "--no-serpentoid", "--signal", "position"],
+        "fitting its position signal",
+    ),
     "fuzz_gait.py": (["--inputs", "40"], "findings: 0"),
     "fwsim_speed.py": ([], "commands handled/s"),
     "gait_sensitivity.py": (
