@@ -1,4 +1,4 @@
-"""shared.canbus: the daemons' one set of bus options, and a bus that cannot open refused by name."""
+"""shared.canbus: the daemons' one set of bus options; a bus that cannot open, refused by name."""
 
 from __future__ import annotations
 
