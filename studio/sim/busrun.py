@@ -1,7 +1,7 @@
 """The bus run in lock-step: ``snakegait-onboard``'s executor and firmware_sim's MuJoCo plant on
 one python-can virtual bus, firmware_sim stepped to each cycle's deadline, every frame crossing
 the bus as in the demo and no command landing late; and the path metrics of link centres, which
-the demo's real-time bus run shares.
+the demo's real-time bus run shares (:func:`bus_metrics`, from firmware_sim's telemetry file).
 
 Used by ``tests/integration/test_bus_is_the_certificate.py`` and ``benchmarks/bus_fidelity.py``
 to hold a bus run against the certified replay (``studio.sim.replay``).  Units: m, s, rad.
