@@ -80,19 +80,18 @@ def parse_grid(items: Sequence[str]) -> dict[str, list[Any]]:
             raise ConfigError(f"grid {item!r}: the table is env, ppo or train, not {table!r}")
         if table == "env" and name in FLAT_NAMES:
             name = ".".join(FLAT_NAMES[name])
-        if name not in _settings(TABLES[table]):
+        if name not in _settings(table):
             raise ConfigError(f"grid {item!r}: [{table}] has no setting {name!r}")
         parts = re.split(r",(?![^\[]*\])", values)  # commas outside brackets
         grid[f"{table}.{name}"] = [_value(p.strip()) for p in parts]
     return grid
 
 
-def _settings(kind: type) -> set[str]:
-    """The dotted names of a config dataclass's settings, its own tables' included."""
-    names = set()
-    for f in fields(kind):
-        inner = GROUPS.get(f.name) if kind is LineFollowConfig else None
-        names |= {f"{f.name}.{n}" for n in _settings(inner)} if inner else {f.name}
+def _settings(table: str) -> set[str]:
+    """The dotted names of a table's settings (env's own tables': ``reward.c1_safety`` …)."""
+    names = {f.name for f in fields(TABLES[table])}
+    if table == "env":  # FLAT_NAMES says where every setting of env's tables lives
+        names = (names - set(GROUPS)) | {f"{group}.{name}" for group, name in FLAT_NAMES.values()}
     return names
 
 
