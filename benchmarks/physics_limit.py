@@ -2,12 +2,13 @@
 """How close PPO's training runs to the physics limit (issue: collection ≥ 0.8 of it, end to end
 ≥ 0.6), by robot and physics step, three figures in one run.
 
-1. **The physics limit**: bare ``mj_step`` per second on all cores, one process per core, each
-   stepping its share of ``n_envs`` robots, all at once.  The robots walk the hand-made
-   sidewinder (its set-points written once per env step, one ``mj_step(nstep=…)`` call per robot
-   and env step), so the contacts and solver work are those of a moving snake; nothing else runs.
-   Divided by the physics steps in one env step, it is the env steps per second no training can
-   beat on this machine.
+1. **The physics limit**: bare ``mj_step`` per second on all cores, the faster of two ways of
+   stepping ``n_envs`` robots: one process per core, each stepping its share with one
+   ``mj_step(nstep=…)`` call per robot and env step, all at once; and one ``mujoco.batch`` over
+   all of them on every core, one native call per env step.  The robots walk the hand-made
+   sidewinder (its set-points written once per env step), so the contacts and solver work are
+   those of a moving snake; nothing else runs.  Divided by the physics steps in one env step, it
+   is the env steps per second no training can beat on this machine.
 2. **PPO**: the model built exactly as ``snakegait-studio train`` builds it from the config,
    one warm-up update, then ``learn`` timed over ``--steps`` env steps, split into collecting
    rollouts (env steps, guards, rewards, the policy's forward passes) and the gradient updates.
@@ -18,7 +19,7 @@ PPO run.  This VM's speed drifts (2× within minutes), so compare the ratios, ea
 shares one row's machine, and with ``--repeats`` alternate the vec envs row by row.
 
     .venv/bin/python benchmarks/physics_limit.py [--robot eels seels] [--physics-dt 0.005 0.002]
-        [--config smooth-robust] [--vec-env batch] [--steps 20480] [--seconds 3]
+        [--config smooth-robust] [--vec-env batch] [--n-envs 64] [--steps 32768] [--seconds 3]
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import mujoco
 import numpy as np
+from mujoco import batch as native
 from train_speed import measure  # a benchmark beside this one
 
 from shared.robot import load_robot
@@ -47,6 +49,19 @@ from studio.learn.config import ExperimentConfig, config_path
 from studio.sim.batch import available_cores
 from studio.sim.physics import SnakePhysics
 from studio.task.handmade import ramped_open_loop
+
+
+def _walking(robot: str, count: int, physics_dt: float, steps_per_env_step: int) -> tuple:
+    """``count`` robots a few steps into the hand-made gait, and their set-points: 30 s of it,
+    ramped in, phase-shifted per robot so that they do not step in lock-step."""
+    description = load_robot(robot)
+    members = [SnakePhysics(description, timestep=physics_dt) for _ in range(count)]
+    env_dt = steps_per_env_step * physics_dt
+    times = env_dt * np.arange(int(30.0 / env_dt))
+    tracks = [ramped_open_loop(description, times, 2.0, offset=0.37 * k) for k in range(count)]
+    for physics in members:  # off the ground's first contact: into the gait
+        mujoco.mj_step(physics.model, physics.data, nstep=20)
+    return members, np.stack(tracks, axis=1)  # (row, robot, joint)
 
 
 def _step_robots(
@@ -60,31 +75,49 @@ def _step_robots(
 ) -> None:
     """In a worker process: ``count`` robots walking the hand-made gait, stepped bare for
     ``seconds`` once every worker is ready; puts the MuJoCo steps taken on ``results``."""
-    description = load_robot(robot)
-    members = [SnakePhysics(description, timestep=physics_dt) for _ in range(count)]
-    env_dt = steps_per_env_step * physics_dt
-    # 30 s of the gait, ramped in, phase-shifted per robot so they do not step in lock-step.
-    times = env_dt * np.arange(int(30.0 / env_dt))
-    tracks = [ramped_open_loop(description, times, 2.0, offset=0.37 * k) for k in range(count)]
+    members, tracks = _walking(robot, count, physics_dt, steps_per_env_step)
     actuators = members[0]._actuator_index
-    for physics in members:  # off the ground's first contact: into the gait
-        mujoco.mj_step(physics.model, physics.data, nstep=20)
     ready.wait()
     done, row = 0, 0
     end = time.perf_counter() + seconds
     while time.perf_counter() < end:
-        for physics, track in zip(members, tracks, strict=True):
-            physics.data.ctrl[actuators] = track[row % len(track)]
+        setpoints = tracks[row % len(tracks)]
+        for physics, setpoint in zip(members, setpoints, strict=True):
+            physics.data.ctrl[actuators] = setpoint
             mujoco.mj_step(physics.model, physics.data, nstep=steps_per_env_step)
         done += count * steps_per_env_step
         row += 1
     results.put(done)
 
 
+def native_limit(
+    robot: str, n_envs: int, physics_dt: float, steps_per_env_step: int, seconds: float
+) -> float:
+    """Bare MuJoCo steps per second of one ``mujoco.batch`` over ``n_envs`` robots on every
+    core, one call per env step, the set-points written between the calls."""
+    members, tracks = _walking(robot, n_envs, physics_dt, steps_per_env_step)
+    kind = mujoco.mjtState.mjSTATE_INTEGRATION
+    batch = native.Batch(members[0].model, n_envs, nthread=available_cores())
+    for i, physics in enumerate(members):
+        row = np.empty(batch.nstate)
+        mujoco.mj_getState(physics.model, physics.data, row, kind)
+        batch.state[i] = row
+    ctrl, actuators = batch.bind("ctrl"), members[0]._actuator_index
+    done, row = 0, 0
+    start = time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        ctrl[:, actuators] = tracks[row % len(tracks)]
+        batch.step(nstep=steps_per_env_step)
+        done += n_envs * steps_per_env_step
+        row += 1
+    return done / (time.perf_counter() - start)
+
+
 def physics_limit(
     robot: str, n_envs: int, physics_dt: float, steps_per_env_step: int, seconds: float
 ) -> float:
-    """Bare MuJoCo steps per second over all cores (one process each), ``n_envs`` robots in all."""
+    """Bare MuJoCo steps per second over all cores (one process each), ``n_envs`` robots in
+    all."""
     cores = min(available_cores(), n_envs)
     shares = [round((k + 1) * n_envs / cores) - round(k * n_envs / cores) for k in range(cores)]
     context = mp.get_context("forkserver")
@@ -113,7 +146,9 @@ def row(args: argparse.Namespace) -> dict:
     description = load_robot(args.robot)
     physics_dt = dt or description.physics.timestep
     steps_per_env_step = round(1.0 / (env.policy_rate_hz * physics_dt))
-    limit = physics_limit(args.robot, ppo.n_envs, physics_dt, steps_per_env_step, args.seconds)
+    processes = physics_limit(args.robot, ppo.n_envs, physics_dt, steps_per_env_step, args.seconds)
+    batched = native_limit(args.robot, ppo.n_envs, physics_dt, steps_per_env_step, args.seconds)
+    limit = max(processes, batched)
     timed = measure(
         args.robot,
         replace(config, env=env, ppo=ppo),
@@ -130,6 +165,8 @@ def row(args: argparse.Namespace) -> dict:
         "n_envs": ppo.n_envs,
         "vec_env": args.vec_env[0],
         "mj_steps_per_s": limit,
+        "processes_mj_steps_per_s": processes,
+        "native_mj_steps_per_s": batched,
         "limit_env_steps_per_s": limit_env,
         "collect_env_steps_per_s": collect_rate,
         "collect_ratio": collect_rate / limit_env,
@@ -168,11 +205,12 @@ def main() -> int:
         f"config {args.config}, {args.steps} timed PPO steps a row"
     )
     print(
-        "| robot | physics step | vec env | copies | bare mj_step/s | limit, env steps/s "
+        "| robot | physics step | vec env | copies | bare mj_step/s: processes | native batch "
+        "| limit, env steps/s "
         "| collecting, env steps/s | collecting / limit | end to end, env steps/s "
         "| end to end / limit |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for robot in args.robots:
         for dt in args.physics_dt:
             for vec_env in [v for _ in range(args.repeats) for v in args.vec_env]:
@@ -184,12 +222,13 @@ def main() -> int:
                 done = subprocess.run(command, capture_output=True, text=True, check=False)
                 if done.returncode != 0:
                     last = (done.stderr.strip().splitlines() or ["no output"])[-1]
-                    print(f"| {robot} | {dt} | {vec_env} | failed: {last} |||||||", flush=True)
+                    print(f"| {robot} | {dt} | {vec_env} | failed: {last} ||||||||", flush=True)
                     continue
                 r = json.loads(done.stdout.strip().splitlines()[-1])
                 print(
                     f"| {robot} | {r['physics_dt'] * 1000:g} ms | {vec_env} | {r['n_envs']} "
-                    f"| {r['mj_steps_per_s']:,.0f} | {r['limit_env_steps_per_s']:,.0f} "
+                    f"| {r['processes_mj_steps_per_s']:,.0f} | {r['native_mj_steps_per_s']:,.0f} "
+                    f"| {r['limit_env_steps_per_s']:,.0f} "
                     f"| {r['collect_env_steps_per_s']:,.0f} | {r['collect_ratio']:.2f} "
                     f"| {r['end_to_end_env_steps_per_s']:,.0f} | {r['end_to_end_ratio']:.2f} |",
                     flush=True,

@@ -39,11 +39,12 @@ class PPOConfig:
 @dataclass(frozen=True)
 class TrainConfig:
     total_timesteps: int = 2_000_000
-    # "batch" (blocks as below, each block's copies stepped as one numpy batch:
-    # studio.task.batch), "blocks" (the copies cut into vec_blocks blocks, one in this process
-    # and the others in worker processes, each copy stepped on its own: studio.learn.vecenv),
-    # "subproc" (one process per copy) or "dummy" (one after the other in this process).  All
-    # give the same numbers; they differ in speed (benchmarks/physics_limit.py).
+    # "batch" (every copy in this process, stepped as one numpy batch with the physics of all
+    # of them in one native call on every core: studio.task.batch), "blocks" (the copies cut
+    # into vec_blocks blocks, one in this process and the others in worker processes, each copy
+    # stepped on its own: studio.learn.vecenv), "subproc" (one process per copy) or "dummy" (one
+    # after the other in this process).  All give the same numbers; they differ in speed
+    # (benchmarks/physics_limit.py: "batch" gains with many copies).
     vec_env: Literal["batch", "blocks", "subproc", "dummy"] = "blocks"
     vec_blocks: int = 2
     torch_threads: int = 1

@@ -171,7 +171,7 @@ def make_vec_env(robot: str, config: ExperimentConfig, seed: int) -> Any:
         for i in range(config.ppo.n_envs)
     ]
     if batched:
-        batch = BlockVecEnv(factories, shares=settings.vec_blocks, batched=True)
+        batch = BlockVecEnv(factories, shares=1, batched=True)  # the physics on every core
         return vec_env.VecMonitor(batch)
     if settings.vec_env == "blocks":
         return BlockVecEnv(factories, shares=settings.vec_blocks)

@@ -12,9 +12,10 @@ SB3's ``VecEnv.seed`` assigns them, so observations, rewards and episode ends ar
 of a ``DummyVecEnv`` over the same factories: only the wall time differs.
 
 With ``batched=True`` (``[train] vec_env = "batch"``) each block steps its copies as one
-``studio.task.batch.LineFollowBatch`` (one numpy pass per step for the block) instead of one by
-one; the factories then build bare ``LineFollowEnv``s and ``VecMonitor`` keeps the episode
-returns.  The numbers are the same (observations to the float32 cast of figures equal to
+``studio.task.batch.LineFollowBatch`` (one numpy pass per step for the block, the physics of all
+its copies in one native call on the block's share of the cores: both cores for one block)
+instead of one by one; the factories then build bare ``LineFollowEnv``s and ``VecMonitor`` keeps
+the episode returns.  The numbers are the same (observations to the float32 cast of figures equal to
 1e-12).
 """
 
@@ -29,6 +30,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from studio.extras import require
+from studio.sim.batch import available_cores
 from studio.task.batch import LineFollowBatch
 
 # The base class is needed as the module is imported (the rule is in studio.extras).
@@ -96,13 +98,14 @@ class _Block:
 
 class _BatchBlock(_Block):
     """Copies stepped as one :class:`studio.task.batch.LineFollowBatch`: the guards, the
-    chassis, the observations and the rewards in one numpy pass per step for the block, each
-    copy's physics by its own ``SnakePhysics``.  The factories build bare ``LineFollowEnv``s
-    (no ``Monitor``: ``VecMonitor`` over the vectorised env keeps the episode returns)."""
+    chassis, the observations and the rewards in one numpy pass per step for the block, the
+    physics of all its copies in one native call on ``threads`` threads.  The factories build
+    bare ``LineFollowEnv``s (no ``Monitor``: ``VecMonitor`` over the vectorised env keeps the
+    episode returns)."""
 
-    def __init__(self, env_fns: Sequence[Callable[[], Any]]) -> None:
+    def __init__(self, env_fns: Sequence[Callable[[], Any]], threads: int = 1) -> None:
         super().__init__(env_fns)
-        self.batch = LineFollowBatch(self.envs, threads=1)
+        self.batch = LineFollowBatch(self.envs, threads=threads)
         for i, env in enumerate(self.envs):  # copies reset by their factory are live now
             if env._frame is not None:
                 self.batch._load(i)
@@ -143,14 +146,16 @@ class _BatchBlock(_Block):
         self.batch.close()
 
 
-def _worker(remote: Any, parent: Any, pickled_fns: bytes, batched: bool = False) -> None:
+def _worker(
+    remote: Any, parent: Any, pickled_fns: bytes, batched: bool = False, threads: int = 1
+) -> None:
     """A worker process's loop: one block, one message in and one out per command.  An
     exception in a copy goes back as ("error", traceback) and ends the worker."""
     parent.close()
     block: _Block | None = None
     try:
         fns = require("cloudpickle").loads(pickled_fns)
-        block = _BatchBlock(fns) if batched else _Block(fns)
+        block = _BatchBlock(fns, threads) if batched else _Block(fns)
         while True:
             command, payload = remote.recv()
             if command == "close":
@@ -202,8 +207,10 @@ class BlockVecEnv(VecEnv):
         # step (measured: 3 copies here and 5 in the worker ran 26 % slower than 4 and 4).
         bounds = [round(k * n / shares) for k in range(shares + 1)]
         self._blocks = [range(bounds[k], bounds[k + 1]) for k in range(shares)]
-        block_type = _BatchBlock if batched else _Block
-        self._local = block_type([env_fns[i] for i in self._blocks[0]])
+        # A batched block's physics threads: its share of the cores (one block: all of them).
+        threads = max(1, available_cores() // shares)
+        local = [env_fns[i] for i in self._blocks[0]]
+        self._local = _BatchBlock(local, threads) if batched else _Block(local)
         context = mp.get_context(start_method)
         self._remotes, self._processes = [], []
         for block in self._blocks[1:]:
@@ -212,7 +219,7 @@ class BlockVecEnv(VecEnv):
             # typeshed's get_context(str) is a BaseContext, which lacks the Process every
             # real context (fork, forkserver, spawn) has.
             process = context.Process(  # type: ignore[attr-defined]
-                target=_worker, args=(child, remote, fns, batched), daemon=True
+                target=_worker, args=(child, remote, fns, batched, threads), daemon=True
             )
             process.start()
             child.close()

@@ -1,36 +1,47 @@
-"""Many robots' physics stepped together: the guards over the whole batch in numpy, the physics
-on a few threads.
+"""Many robots' physics stepped together in native code: the guards over the whole batch in
+numpy, every robot's command cycles of one step in one ``mujoco.batch`` call on a few threads.
 
-MuJoCo's ``mj_step`` releases the GIL, so threads that each own a contiguous group of robots
-step them in parallel on as many cores; Python is paid once per batch for the guards (every
-robot's every command cycle in one array operation), and per robot only for the few lines around
-each cycle's ``mj_step`` (set the controls, read the angles), which overlap the other threads'
-physics.  Each robot keeps its own :class:`~studio.sim.physics.SnakePhysics` (model, data,
-tracking watch, clamp counts), and its cycles run through that robot's own
-:meth:`~studio.sim.physics.SnakePhysics.apply_setpoints`: a batch moves every robot exactly as
-stepping them one by one does, to the bit (``tests/studio/sim/test_batch.py``).
+:class:`PhysicsBatch` keeps each robot's simulation as a row of a ``mujoco.batch.Batch`` (its
+own model, so µ may differ per robot): a step's set-points, every command cycle of it, go in as
+one control array, and MuJoCo's threads step all robots through them with no Python between the
+steps and the GIL released.  Python is paid once per batch: the guards (every robot's every
+cycle in one array operation), the tracking watch and the divergence checks run over the batch
+axis, and what the task reads after a step (joint angles and rates, link centres, actuator
+forces, which links touch the ground) are arrays over the batch, refreshed by MuJoCo after each
+call.  MuJoCo's batch steps a row exactly as ``mj_step`` steps an ``MjData``, so a batch moves
+every robot as its own :class:`~studio.sim.physics.SnakePhysics` would, to the bit
+(``tests/studio/sim/test_batch.py``).
+
+Each robot keeps its :class:`~studio.sim.physics.SnakePhysics` (model, guards, clamp counts,
+tracking watch), whose counters the batch updates every step; its ``MjData`` is the batch's
+only at the hand-overs: :meth:`PhysicsBatch.load` after the robot was reset (or stepped) on its
+own, :meth:`PhysicsBatch.store` before anyone reads its data.
 
 :func:`physics_rate` measures what the same threads do with no guards and no task around the
-physics: the limit a batched env is judged against (``benchmarks/physics_limit.py``).
+physics: one of the limits a batched env is judged against (``benchmarks/physics_limit.py``).
 """
 
 from __future__ import annotations
 
+import math
 import os
 import time
 from collections.abc import Sequence
-from concurrent.futures import Future, ThreadPoolExecutor
 
 import mujoco
 import numpy as np
 import numpy.typing as npt
+from mujoco import batch as native
 
 from onboard.guards import envelope_guard
 from studio.errors import ConfigError
-from studio.sim.physics import DivergenceError, SnakePhysics
+from studio.sim.physics import DIVERGED_JOINT_SPEED, SnakePhysics
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
+BoolArray = npt.NDArray[np.bool_]
+
+_INTEGRATION = mujoco.mjtState.mjSTATE_INTEGRATION  # the rows: state, controls, warm start
 
 
 def available_cores() -> int:
@@ -41,17 +52,13 @@ def available_cores() -> int:
         return os.cpu_count() or 1
 
 
-def _groups(count: int, threads: int) -> list[range]:
-    """``count`` robots cut into ``threads`` contiguous, even groups."""
-    bounds = [round(k * count / threads) for k in range(threads + 1)]
-    return [range(bounds[k], bounds[k + 1]) for k in range(threads)]
-
-
 class PhysicsBatch:
     """Robots of one description (same joints, command rate and physics step) stepped together.
 
-    ``threads``: how many threads step the physics (None: one per core); the calling thread is
-    one of them.  Close the batch (or use it as a context manager) to end the others.
+    ``threads``: how many threads step the physics (None: one per core), the calling thread
+    among them.  The members' own ``MjData`` are set aside: call :meth:`load` after resetting a
+    member, :meth:`store` to bring its ``MjData`` up to date.  Close the batch (or use it as a
+    context manager) to end its threads.
     """
 
     def __init__(self, members: Sequence[SnakePhysics], threads: int | None = None) -> None:
@@ -73,15 +80,31 @@ class PhysicsBatch:
         if threads < 1:
             raise ConfigError(f"threads must be at least 1, got {threads}")
         self.threads = min(threads, len(self.members))
-        self._groups = _groups(len(self.members), self.threads)
-        self._pool = (
-            ThreadPoolExecutor(self.threads - 1, thread_name_prefix="physics")
-            if self.threads > 1
-            else None
-        )
         self.envelope = first.envelope
         self.max_rate = first.max_rate
         self.command_dt = first.command_dt
+        self._substeps = first.substeps_per_command
+        model = first.model
+        # One MjData per robot (persistent): store() hands a robot's whole data back.
+        self._batch: native.Batch | None = native.Batch(
+            model, len(self.members), nthread=self.threads, persistent=True
+        )
+        self._batch.set_models([physics.model for physics in self.members])
+        self._qpos_index, self._qvel_index = first._qpos_index, first._qvel_index
+        self._actuators = first._actuator_index
+        links, joints = first.robot.links.count, first.robot.n_joints
+        # The recording sensors (studio.sim.physics): link centres, actuator forces, touches.
+        self._touch = slice(3 * links + joints, 4 * links + joints)
+        self._warning_ids = first._warning_ids
+        self._nu = model.nu
+        b = self._batch
+        self.qpos, self.qvel, self.time = b.bind("qpos"), b.bind("qvel"), b.bind("time")
+        self._ctrl = b.bind("ctrl")
+        self._site_xpos, self._force = b.bind("site_xpos"), b.bind("actuator_force")
+        self._sensors = b.bind("sensordata")
+        self._link_sites = first._link_sites
+        for i in range(len(self.members)):
+            self.load(i)
 
     def __len__(self) -> int:
         return len(self.members)
@@ -93,13 +116,57 @@ class PhysicsBatch:
         self.close()
 
     def close(self) -> None:
-        if self._pool is not None:
-            self._pool.shutdown(wait=True)
-            self._pool = None
+        self._batch = None  # its threads end with it
+
+    def _native(self) -> native.Batch:
+        if self._batch is None:
+            raise RuntimeError("the physics batch is closed")
+        return self._batch
+
+    # --- the hand-overs ----------------------------------------------------------------------
+
+    def load(self, index: int) -> None:
+        """Take member ``index``'s simulation (its ``MjData`` and model, as after its own reset
+        or steps) into the batch; its warning counters start from the member's."""
+        b, physics = self._native(), self.members[index]
+        row = np.empty(b.nstate)
+        mujoco.mj_getState(physics.model, physics.data, row, _INTEGRATION)
+        b.state[index] = row
+        b.warning[index] = [(w.lastinfo, w.number) for w in physics.data.warning]
+        b.set_models([member.model for member in self.members])  # µ may have been redrawn
+
+    def store(self, index: int) -> None:
+        """Write member ``index``'s simulation from the batch back into its ``MjData`` (state,
+        warm start, derived fields and contacts, as its own steps would have left them)."""
+        self._native().get_data(index, self.members[index].data)
+
+    # --- what the task reads after a step ------------------------------------------------------
 
     def setpoints(self) -> FloatArray:
         """Every robot's last applied set-point, (robot, joint), rad."""
         return np.array([physics.setpoint for physics in self.members])
+
+    def joint_positions(self, rows: Sequence[int] | IntArray | slice = slice(None)) -> FloatArray:
+        """Measured joint angles, (robot, joint), rad."""
+        return np.array(self.qpos[rows][:, self._qpos_index])
+
+    def joint_velocities(self, rows: Sequence[int] | IntArray | slice = slice(None)) -> FloatArray:
+        """Measured joint rates, (robot, joint), rad/s."""
+        return np.array(self.qvel[rows][:, self._qvel_index])
+
+    def link_positions(self, rows: Sequence[int] | IntArray | slice = slice(None)) -> FloatArray:
+        """Every link's centre, (robot, link, 3), m: ``SnakePhysics.link_positions``."""
+        return np.array(self._site_xpos[rows][:, self._link_sites])
+
+    def joint_torques(self) -> FloatArray:
+        """Actuator torques of the last physics step, (robot, joint), N·m."""
+        return np.array(self._force[:, self._actuators])
+
+    def links_in_contact(self, rows: Sequence[int] | IntArray | slice = slice(None)) -> BoolArray:
+        """Which links touch the ground, (robot, link): ``SnakePhysics.links_in_contact``, from
+        each link's contact sensor."""
+        touching: BoolArray = self._sensors[rows][:, self._touch] > 0
+        return touching
 
     # --- the guards over the batch -------------------------------------------------------
 
@@ -144,58 +211,86 @@ class PhysicsBatch:
         limited = np.count_nonzero(commands != inside.command, axis=(1, 2))
         return self._apply(commands, enveloped, limited)
 
-    # --- the physics on the threads ------------------------------------------------------
+    # --- the physics in one call -------------------------------------------------------
 
     def _apply(
         self, setpoints: FloatArray, enveloped: IntArray, limited: IntArray
     ) -> list[str | None]:
-        for physics, envelope, rate in zip(self.members, enveloped, limited, strict=True):
-            physics.guard_counts.envelope += int(envelope)
-            physics.guard_counts.rate_limit += int(rate)
-        diverged: list[str | None] = [None] * len(self.members)
-        futures: list[Future[None]] = []
-        if self._pool is not None:
-            futures = [
-                self._pool.submit(self._run_group, group, setpoints, diverged)
-                for group in self._groups[1:]
-            ]
-        self._run_group(self._groups[0], setpoints, diverged)
-        for future in futures:
-            future.result()
+        """Every robot's cycles at ``setpoints`` (robot, cycle, joint), in one native call; then
+        :meth:`SnakePhysics.apply_setpoints`'s bookkeeping over the batch (tracking watched at
+        each cycle's end, divergence once at the end)."""
+        b, n = self._native(), self._substeps
+        cycles = setpoints.shape[1]
+        control = np.repeat(self._ctrl[:, None, :], cycles, axis=1)
+        control[:, :, self._actuators] = setpoints
+        before = b.warning[:, self._warning_ids, 1].copy()
+        failed: dict[int, str] = {}
+        try:
+            recorded = b.rollout(cycles * n, np.repeat(control, n, axis=1), record=("qpos",))
+            qpos = recorded["qpos"]
+        except native.SimulationError as exc:  # those robots kept their state before the call
+            failed = {int(i): f"MuJoCo error: {b.error(int(i))}" for i in exc.ids}
+            qpos = np.repeat(self.qpos[:, None, :], cycles * n, axis=1)
+        measured = qpos[:, n - 1 :: n][:, :, self._qpos_index]
+        self._watch_tracking(measured, setpoints)
+        risen = b.warning[:, self._warning_ids, 1] > before
+        diverged: list[str | None] = []
+        for i, physics in enumerate(self.members):
+            physics.guard_counts.envelope += int(enveloped[i])
+            physics.guard_counts.rate_limit += int(limited[i])
+            physics.setpoint = setpoints[i, -1]
+            diverged.append(failed.get(i) or self._divergence(i, risen[i]))
         return diverged
 
-    def _run_group(self, group: range, setpoints: FloatArray, diverged: list[str | None]) -> None:
-        for i in group:
-            try:
-                self.members[i].apply_setpoints(setpoints[i])
-            except DivergenceError as exc:
-                diverged[i] = str(exc)
+    def _watch_tracking(self, measured: FloatArray, setpoints: FloatArray) -> None:
+        """``tracking_error_run`` for every robot (``SnakePhysics.apply_setpoints``'s watch):
+        the streaks carried per joint, the fault latched, the largest error kept."""
+        error = np.abs(measured - setpoints)  # (robot, cycle, joint)
+        worst = error.max(axis=(1, 2))
+        for i, physics in enumerate(self.members):
+            limit, needed = physics._tracking
+            physics.last_tracking_error = float(worst[i])
+            if not worst[i] > limit:  # the usual case: within the limit every cycle
+                physics._tracking_streak = np.zeros_like(physics._tracking_streak)
+                continue
+            over = error[i] > limit
+            index = np.arange(over.shape[0])[:, None]
+            last_within = np.maximum.accumulate(np.where(over, -1, index), axis=0)
+            streaks = np.where(
+                last_within < 0, physics._tracking_streak + index + 1, index - last_within
+            )
+            physics._tracking_streak = streaks[-1]
+            if np.any(streaks >= needed):
+                physics.tracking_fault = True
+
+    def _divergence(self, i: int, risen: BoolArray) -> str | None:
+        """Why robot ``i``'s physics diverged in the last call (``SnakePhysics
+        ._check_divergence``'s tests, in its order), or None."""
+        t = float(self.time[i])
+        if risen.any():
+            warning = mujoco.mjtWarning(int(self._warning_ids[np.flatnonzero(risen)[0]]))
+            return f"MuJoCo warning {warning.name} at t={t:.3f} s"
+        if not (math.isfinite(self.qpos[i].sum()) and math.isfinite(self.qvel[i].sum())):
+            return f"non-finite state at t={t:.3f} s"
+        fastest = float(np.abs(self.qvel[i, self._qvel_index]).max())
+        if fastest > DIVERGED_JOINT_SPEED:
+            return (
+                f"a joint reached {fastest:.0f} rad/s at t={t:.3f} s "
+                f"(limit {DIVERGED_JOINT_SPEED:.0f})"
+            )
+        return None
 
 
 def physics_rate(batch: PhysicsBatch, steps: int, seconds: float = 2.0) -> float:
     """MuJoCo steps per second, all robots and threads together, of the bare physics: every
     robot stepped ``steps`` physics steps per call (one env step's worth), its controls held,
     on the batch's threads, for at least ``seconds``."""
-    members = batch.members
-
-    def run(group: range) -> int:
-        for i in group:
-            mujoco.mj_step(members[i].model, members[i].data, nstep=steps)
-        return len(group) * steps
-
-    pool = ThreadPoolExecutor(batch.threads) if batch.threads > 1 else None
-    groups = _groups(len(members), batch.threads)
+    b = batch._native()
     done = 0
     start = time.perf_counter()
-    try:
-        while True:
-            if pool is None:
-                done += run(groups[0])
-            else:
-                done += sum(pool.map(run, groups))
-            elapsed = time.perf_counter() - start
-            if elapsed >= seconds:
-                return done / elapsed
-    finally:
-        if pool is not None:
-            pool.shutdown()
+    while True:
+        b.step(nstep=steps)
+        done += len(batch) * steps
+        elapsed = time.perf_counter() - start
+        if elapsed >= seconds:
+            return done / elapsed

@@ -137,11 +137,13 @@ def _compile_model(robot: RobotDescription, variant: ModelVariant | None = None)
 
 
 def _add_recording_sensors(spec: mujoco.MjSpec, robot: RobotDescription) -> None:
-    """What a planned replay records each command cycle without Python in the loop
-    (``studio.sim.planned``, ``mujoco.rollout``), as sensors: each link centre's position
-    (``framepos``: the step's ``site_xpos``), then each joint's actuator force
-    (``actuatorfrc``: its ``actuator_force``), in the description's order.  Sensors are computed
-    from the state in the step's forward pass; the dynamics do not see them."""
+    """What a planned replay and a batch (``studio.sim.planned``, ``studio.sim.batch``) read
+    each step without Python in the loop, as sensors: each link centre's position (``framepos``:
+    the step's ``site_xpos``), then each joint's actuator force (``actuatorfrc``: its
+    ``actuator_force``), in the description's order, then for each link whether it touches the
+    ground (``contact`` with the ground, its ``found`` count: :meth:`SnakePhysics
+    .links_in_contact` where positive).  Sensors are computed from the state in the step's
+    forward pass; the dynamics do not see them."""
     for k in range(robot.links.count):
         spec.add_sensor(
             name=f"link_{k:02d}_centre_pos",
@@ -155,6 +157,17 @@ def _add_recording_sensors(spec: mujoco.MjSpec, robot: RobotDescription) -> None
             type=mujoco.mjtSensor.mjSENS_ACTUATORFRC,
             objtype=mujoco.mjtObj.mjOBJ_ACTUATOR,
             objname=name,
+        )
+    found = 1 << int(mujoco.mjtConDataField.mjCONDATA_FOUND)
+    for k in range(robot.links.count):
+        spec.add_sensor(
+            name=f"link_{k:02d}_touch",
+            type=mujoco.mjtSensor.mjSENS_CONTACT,
+            objtype=mujoco.mjtObj.mjOBJ_GEOM,
+            objname=f"link_{k:02d}_geom",
+            reftype=mujoco.mjtObj.mjOBJ_GEOM,
+            refname="ground",
+            intprm=[found, 0, 1],  # the data "found", no reduction, one slot
         )
 
 

@@ -2,14 +2,15 @@
 
 :class:`LineFollowBatch` steps ``N`` :class:`~studio.task.line_follow.LineFollowEnv` copies as
 one: the set-points, the guards (``studio.sim.batch``), the virtual chassis, the observations and
-every reward term are computed over the batch axis; the physics runs on a few threads.  The
+every reward term are computed over the batch axis; the physics of every copy runs in one native
+``mujoco.batch`` call per step, on a few threads.  The
 single-robot env stays the reference: reset is its own (once an episode), and a batch step gives
 the same states, rewards and observations as stepping each copy (``tests/studio/task/
 test_batch.py``: 1e-12 on the float64 figures, bit for bit on the physics).
 
 Between resets the batch owns the task state (the chassis frame, the previous actions, the
-step count); :meth:`LineFollowBatch.sync` writes it back into a copy, for whoever reads the
-copy's attributes.
+step count) and the physics state; :meth:`LineFollowBatch.sync` writes both back into a copy,
+for whoever reads the copy's attributes.
 """
 
 from __future__ import annotations
@@ -70,7 +71,6 @@ class LineFollowBatch:
         self._link_masses = first.physics.link_masses()
         self._weight_sum = self._link_masses.sum()
         self._shaping = first._shaping
-        self._ground, self._geom_link = first.physics._ground, first.physics._geom_link
         self._links = first.robot.links.count
         self.points = np.zeros((n, self._links, 3))
         # The task state of every copy, loaded from it at each reset.
@@ -112,6 +112,7 @@ class LineFollowBatch:
         env = self.envs[i]
         frame = env._frame
         assert frame is not None
+        self.physics.load(i)
         self.steps[i] = env._steps
         self.p[i], self.d[i], self.psi[i] = env._p, env._d, env._psi
         self.side[i], self.psi_rate[i] = env._side, env._psi_rate
@@ -126,8 +127,9 @@ class LineFollowBatch:
         self._loaded[i] = True
 
     def sync(self, index: int) -> None:
-        """Write the batch's task state of copy ``index`` back into the copy."""
+        """Write the batch's task and physics state of copy ``index`` back into the copy."""
         env, i = self.envs[index], index
+        self.physics.store(i)
         env._steps = int(self.steps[i])
         env._p, env._d, env._psi = float(self.p[i]), float(self.d[i]), float(self.psi[i])
         env._side, env._psi_rate = float(self.side[i]), float(self.psi_rate[i])
@@ -224,16 +226,14 @@ class LineFollowBatch:
     def _measure(self, alive: BoolArray) -> None:
         """(p, d, ψ) and the continuous chassis frame of every live copy (the link centres are
         kept in ``self.points`` for the shaping terms)."""
-        members = self.physics.members
         rows: slice | npt.NDArray[np.int64]
         if alive.all():  # the usual case: whole arrays, no fancy indexing
-            rows, live = slice(None), members
+            rows = slice(None)
         else:
             rows = np.flatnonzero(alive)
-            live = [members[i] for i in rows]
-            if not live:
+            if not rows.size:
                 return
-        points = np.array([m.data.site_xpos[m._link_sites] for m in live])
+        points = self.physics.link_positions(rows)
         if not math.isfinite(points.sum()):
             raise ValueError("points hold NaN or inf")
         self.points = points
@@ -268,14 +268,14 @@ class LineFollowBatch:
         self.psi[rows] = _wrap_half_turn(np.arctan2(ux * ay - uy * ax, ux * ax + uy * ay))
 
     def _observation(self, rows: npt.NDArray[np.int64]) -> npt.NDArray[np.float32]:
-        c, members = self.config, self.physics.members
+        c = self.config
         steps = self.steps[rows]
         if c.observation.mode == "clock":
             angle = 2 * math.pi * c.observation.clock_hz * steps * c.policy_dt
             return np.stack((np.sin(angle), np.cos(angle)), axis=1).astype(np.float32)
         lateral = self.side[rows] if c.observation.signed_lateral else self.d[rows]
-        positions = np.stack([members[i].joint_positions() for i in rows])
-        velocities = np.stack([members[i].joint_velocities() for i in rows])
+        positions = self.physics.joint_positions(rows)
+        velocities = self.physics.joint_velocities(rows)
         previous = (
             self.previous_desired[rows] / self.action_range
             if c.shapes_setpoints
@@ -329,8 +329,7 @@ class LineFollowBatch:
             )
             terms["roll"] = -s.c8_roll * np.abs(roll) / c.policy_dt * alive
         if s.c9_torque:
-            load = np.array([m.data.actuator_force[m._actuator_index] for m in members])
-            load = load / self.torque_limits
+            load = self.physics.joint_torques() / self.torque_limits
             terms["torque"] = -s.c9_torque * (load * load).sum(axis=1) / joints * alive
         if s.c10_tracking:
             worst = np.array([m.last_tracking_error for m in members])
@@ -351,20 +350,9 @@ class LineFollowBatch:
         return terms
 
     def _links_touching(self, live: npt.NDArray[np.int64]) -> FloatArray:
-        """How many links of each live copy touch the ground: ``links_in_contact`` for the
-        batch in one pass over every copy's contacts."""
-        members = self.physics.members
-        pairs = [members[i].data.contact.geom for i in live]
-        counts = np.array([len(p) for p in pairs])
-        if not counts.sum():
-            return np.zeros(len(live))
-        every = np.concatenate(pairs)
-        owner = np.repeat(np.arange(len(live)), counts)
-        hit = every == self._ground
-        links = self._geom_link[every[:, ::-1][hit]]
-        touching = np.zeros((len(live), self._links + 1), dtype=bool)
-        touching[np.broadcast_to(owner[:, None], hit.shape)[hit], links] = True
-        result: FloatArray = touching[:, :-1].sum(axis=1).astype(np.float64)
+        """How many links of each live copy touch the ground (``links_in_contact``, from the
+        batch's contact sensors)."""
+        result: FloatArray = self.physics.links_in_contact(live).sum(axis=1).astype(np.float64)
         return result
 
     def _infos(
@@ -378,7 +366,8 @@ class LineFollowBatch:
         clamps = self._clamps()
         goal = self.config.goal_distance
         infos = []
-        for i, member in enumerate(self.physics.members):
+        times = self.physics.time
+        for i in range(len(self)):
             reason = diverged[i]
             infos.append(
                 {
@@ -386,7 +375,7 @@ class LineFollowBatch:
                     "d": float(self.d[i]),
                     "psi": float(self.psi[i]),
                     "distance": goal - float(self.p[i]),
-                    "time": member.time,
+                    "time": float(times[i]),
                     "guard_clamps": int(clamps[i]),
                     "reward_terms": {
                         name: (float(values[i]) if reason is None else 0.0)

@@ -1,4 +1,5 @@
-"""studio.sim.batch.PhysicsBatch: robots stepped together move as each does alone, to the bit."""
+"""studio.sim.batch.PhysicsBatch: robots stepped together in one native call move as each does
+alone, to the bit."""
 
 from __future__ import annotations
 
@@ -41,19 +42,67 @@ def test_hold_sweep_and_track_match_the_single_robot_calls(threads: int) -> None
                 physics._guarded_cycles(rows)  # what command() does, over several cycles
         previous = desired
         assert diverged == [None, None, None]
-        for one, member in zip(alone, together, strict=True):
-            np.testing.assert_array_equal(member.data.qpos, one.data.qpos)
+        for i, (one, member) in enumerate(zip(alone, together, strict=True)):
+            np.testing.assert_array_equal(batch.qpos[i], one.data.qpos)
+            np.testing.assert_array_equal(batch.qvel[i], one.data.qvel)
+            np.testing.assert_array_equal(batch.joint_positions()[i], one.joint_positions())
+            np.testing.assert_array_equal(batch.joint_velocities()[i], one.joint_velocities())
+            np.testing.assert_array_equal(batch.link_positions()[i], one.link_positions())
+            np.testing.assert_array_equal(batch.joint_torques()[i], one.joint_torques())
+            np.testing.assert_array_equal(batch.links_in_contact()[i], one.links_in_contact())
+            assert batch.time[i] == one.time
             np.testing.assert_array_equal(member.setpoint, one.setpoint)
             assert member.guard_counts == one.guard_counts
             assert member.last_tracking_error == one.last_tracking_error
     assert together[0].guard_counts.envelope > 0 and together[0].guard_counts.rate_limit > 0
+    assert batch.links_in_contact().any()  # the contact comparison compared touches
+    # Handed back, a robot's own data is as its twin's, derived fields and contacts included,
+    # and it steps on alone as its twin does.
+    batch.store(1)
+    for name in ("qpos", "qvel", "qacc_warmstart", "site_xpos", "actuator_force"):
+        np.testing.assert_array_equal(getattr(together[1].data, name), getattr(alone[1].data, name))
+    np.testing.assert_array_equal(together[1].links_in_contact(), alone[1].links_in_contact())
+    together[1].hold(np.full(joints, 0.2), 5)
+    alone[1].hold(np.full(joints, 0.2), 5)
+    np.testing.assert_array_equal(together[1].data.qpos, alone[1].data.qpos)
     batch.close()
+
+
+def test_a_robot_reset_on_its_own_is_taken_back_with_its_new_friction() -> None:
+    alone, together = _robots(2), _robots(2)
+    joints = alone[0].robot.n_joints
+    with PhysicsBatch(together, threads=2) as batch:
+        for physics_list in (alone, together):
+            physics_list[0].model.geom_friction[:, 0] = 0.55
+            physics_list[0].reset(yaw=0.4)
+        batch.load(0)
+        for _ in range(4):
+            batch.hold(np.full((2, joints), 0.6), 5)
+            for physics in alone:
+                physics.hold(np.full(joints, 0.6), 5)
+        for i, one in enumerate(alone):
+            np.testing.assert_array_equal(batch.qpos[i], one.data.qpos)
+
+
+def test_the_touch_sensors_are_the_contact_list() -> None:
+    robot = load_robot("eels")
+    physics = SnakePhysics(robot, timestep=0.005)
+    touches = physics.model.nsensordata - (3 * robot.links.count + robot.n_joints)
+    assert touches == robot.links.count
+    rng = np.random.default_rng(5)
+    seen = 0
+    for _ in range(40):
+        physics.hold(rng.uniform(-0.8, 0.8, robot.n_joints), 5)
+        sensed = physics.data.sensordata[-robot.links.count :] > 0
+        np.testing.assert_array_equal(sensed, physics.links_in_contact())
+        seen += int(sensed.sum())
+    assert 0 < seen < 40 * robot.links.count  # some links touched, not all always
 
 
 def test_a_diverged_robot_is_reported_and_the_others_step_on() -> None:
     members = _robots(2)
     members[1].data.qvel[:] = np.nan  # a blown-up state
-    with PhysicsBatch(members, threads=2) as batch:
+    with PhysicsBatch(members, threads=2) as batch:  # taken in as it is
         diverged = batch.hold(np.zeros((2, members[0].robot.n_joints)), 2)
     assert diverged[0] is None
     assert diverged[1] is not None and "t=" in diverged[1]

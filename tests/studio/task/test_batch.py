@@ -50,7 +50,7 @@ def test_a_batch_steps_as_its_copies_do_one_by_one(case: str) -> None:
         for i, env in enumerate(reference):
             obs, reward, ended, cut, info = env.step(actions[i])
             np.testing.assert_array_equal(
-                batch.physics.members[i].data.qpos, env.physics.data.qpos
+                batch.physics.qpos[i], env.physics.data.qpos
             )  # the physics to the bit
             assert rewards[i] == pytest.approx(reward, abs=1e-12)
             for key in ("p", "d", "psi", "distance", "time"):
