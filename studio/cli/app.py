@@ -97,8 +97,9 @@ def build_parser() -> argparse.ArgumentParser:
             "checkpoints, the learning curve (CSV + PNG) and the best sidewinding policy. "
             "Fine-tuning stages start from a saved policy ([train] init_policy, e.g. "
             "--config straight); [train] vec_env = 'blocks' steps the envs on every core "
-            "with the same numbers as one process ('batch': each core's block as one numpy "
-            "batch). Many seeds at once: see `sweep`."
+            "with the same numbers as one process ('batch': every copy as one numpy batch, "
+            "the physics of all of them in one native call on every core; fastest with many "
+            "copies, e.g. [ppo] n_envs = 64). Many seeds at once: see `sweep`."
         ),
     )
     add_robot(

@@ -12,10 +12,11 @@ call.  MuJoCo's batch steps a row exactly as ``mj_step`` steps an ``MjData``, so
 every robot as its own :class:`~studio.sim.physics.SnakePhysics` would, to the bit
 (``tests/studio/sim/test_batch.py``).
 
-Each robot keeps its :class:`~studio.sim.physics.SnakePhysics` (model, guards, clamp counts,
-tracking watch), whose counters the batch updates every step; its ``MjData`` is the batch's
-only at the hand-overs: :meth:`PhysicsBatch.load` after the robot was reset (or stepped) on its
-own, :meth:`PhysicsBatch.store` before anyone reads its data.
+Each robot keeps its :class:`~studio.sim.physics.SnakePhysics` (model, guards), but while it is
+in the batch the batch holds its simulation and its bookkeeping (last set-point, clamp counts,
+tracking streaks and fault) as arrays over the robots; the two meet only at the hand-overs:
+:meth:`PhysicsBatch.load` after the robot was reset (or stepped) on its own,
+:meth:`PhysicsBatch.store` before anyone reads the robot's own data or attributes.
 
 :func:`physics_rate` measures what the same threads do with no guards and no task around the
 physics: one of the limits a batched env is judged against (``benchmarks/physics_limit.py``).
@@ -56,9 +57,14 @@ class PhysicsBatch:
     """Robots of one description (same joints, command rate and physics step) stepped together.
 
     ``threads``: how many threads step the physics (None: one per core), the calling thread
-    among them.  The members' own ``MjData`` are set aside: call :meth:`load` after resetting a
-    member, :meth:`store` to bring its ``MjData`` up to date.  Close the batch (or use it as a
-    context manager) to end its threads.
+    among them.  The members' own ``MjData`` and bookkeeping are set aside: call :meth:`load`
+    after resetting a member, :meth:`store` to bring it up to date.  Close the batch (or use it
+    as a context manager) to end its threads.
+
+    Per robot, after each step: :attr:`qpos`, :attr:`qvel`, :attr:`time` (the state),
+    :attr:`setpoint` (rad), :attr:`envelope_clamps` and :attr:`rate_clamps` (joint-cycles),
+    :attr:`tracking_fault` (latched until the robot is reset) and :attr:`last_tracking_error`
+    (rad, the largest over the last step's cycles).
     """
 
     def __init__(self, members: Sequence[SnakePhysics], threads: int | None = None) -> None:
@@ -103,7 +109,16 @@ class PhysicsBatch:
         self._site_xpos, self._force = b.bind("site_xpos"), b.bind("actuator_force")
         self._sensors = b.bind("sensordata")
         self._link_sites = first._link_sites
-        for i in range(len(self.members)):
+        count, joints = len(self.members), first.robot.n_joints
+        self.setpoint = np.zeros((count, joints))
+        self.envelope_clamps = np.zeros(count, dtype=np.int64)
+        self.rate_clamps = np.zeros(count, dtype=np.int64)
+        self.tracking_streak = np.zeros((count, joints), dtype=np.int64)
+        self.tracking_fault = np.zeros(count, dtype=bool)
+        self.last_tracking_error = np.zeros(count)
+        self._tracking_limit = np.array([m._tracking[0] for m in self.members])
+        self._tracking_cycles = np.array([m._tracking[1] for m in self.members])
+        for i in range(count):
             self.load(i)
 
     def __len__(self) -> int:
@@ -126,25 +141,44 @@ class PhysicsBatch:
     # --- the hand-overs ----------------------------------------------------------------------
 
     def load(self, index: int) -> None:
-        """Take member ``index``'s simulation (its ``MjData`` and model, as after its own reset
+        """Take member ``index`` (its ``MjData``, model and bookkeeping, as after its own reset
         or steps) into the batch; its warning counters start from the member's."""
-        b, physics = self._native(), self.members[index]
+        b, physics, i = self._native(), self.members[index], index
         row = np.empty(b.nstate)
         mujoco.mj_getState(physics.model, physics.data, row, _INTEGRATION)
-        b.state[index] = row
-        b.warning[index] = [(w.lastinfo, w.number) for w in physics.data.warning]
+        b.state[i] = row
+        b.warning[i] = [(w.lastinfo, w.number) for w in physics.data.warning]
         b.set_models([member.model for member in self.members])  # µ may have been redrawn
+        self.setpoint[i] = physics.setpoint
+        self.envelope_clamps[i] = physics.guard_counts.envelope
+        self.rate_clamps[i] = physics.guard_counts.rate_limit
+        self.tracking_streak[i] = physics._tracking_streak
+        self.tracking_fault[i] = physics.tracking_fault
+        self.last_tracking_error[i] = physics.last_tracking_error
 
     def store(self, index: int) -> None:
-        """Write member ``index``'s simulation from the batch back into its ``MjData`` (state,
-        warm start, derived fields and contacts, as its own steps would have left them)."""
-        self._native().get_data(index, self.members[index].data)
+        """Write member ``index`` back from the batch: its ``MjData`` (state, warm start,
+        derived fields and contacts, as its own steps would have left them) and its
+        bookkeeping."""
+        physics, i = self.members[index], index
+        self._native().get_data(i, physics.data)
+        physics.setpoint = self.setpoint[i].copy()
+        physics.guard_counts.envelope = int(self.envelope_clamps[i])
+        physics.guard_counts.rate_limit = int(self.rate_clamps[i])
+        physics._tracking_streak = self.tracking_streak[i].copy()
+        physics.tracking_fault = bool(self.tracking_fault[i])
+        physics.last_tracking_error = float(self.last_tracking_error[i])
 
     # --- what the task reads after a step ------------------------------------------------------
 
     def setpoints(self) -> FloatArray:
         """Every robot's last applied set-point, (robot, joint), rad."""
-        return np.array([physics.setpoint for physics in self.members])
+        return self.setpoint.copy()
+
+    def clamps(self) -> IntArray:
+        """Every robot's guard clamps so far (envelope and rate limit), joint-cycles."""
+        total: IntArray = self.envelope_clamps + self.rate_clamps
+        return total
 
     def joint_positions(self, rows: Sequence[int] | IntArray | slice = slice(None)) -> FloatArray:
         """Measured joint angles, (robot, joint), rad."""
@@ -231,37 +265,40 @@ class PhysicsBatch:
         except native.SimulationError as exc:  # those robots kept their state before the call
             failed = {int(i): f"MuJoCo error: {b.error(int(i))}" for i in exc.ids}
             qpos = np.repeat(self.qpos[:, None, :], cycles * n, axis=1)
-        measured = qpos[:, n - 1 :: n][:, :, self._qpos_index]
-        self._watch_tracking(measured, setpoints)
+        self._watch_tracking(qpos[:, n - 1 :: n][:, :, self._qpos_index], setpoints)
+        self.envelope_clamps += enveloped
+        self.rate_clamps += limited
+        self.setpoint = setpoints[:, -1].copy()
         risen = b.warning[:, self._warning_ids, 1] > before
-        diverged: list[str | None] = []
-        for i, physics in enumerate(self.members):
-            physics.guard_counts.envelope += int(enveloped[i])
-            physics.guard_counts.rate_limit += int(limited[i])
-            physics.setpoint = setpoints[i, -1]
-            diverged.append(failed.get(i) or self._divergence(i, risen[i]))
+        qvel = self.qvel[:, self._qvel_index]
+        finite = np.isfinite(self.qpos).all(axis=1) & np.isfinite(self.qvel).all(axis=1)
+        fastest = np.abs(qvel).max(axis=1)
+        suspect = risen.any(axis=1) | ~finite | (fastest > DIVERGED_JOINT_SPEED)
+        diverged: list[str | None] = [None] * len(self.members)
+        for row in np.flatnonzero(suspect):  # the rare case, robot by robot
+            diverged[row] = self._divergence(int(row), risen[row])
+        for i, message in failed.items():
+            diverged[i] = message
         return diverged
 
     def _watch_tracking(self, measured: FloatArray, setpoints: FloatArray) -> None:
-        """``tracking_error_run`` for every robot (``SnakePhysics.apply_setpoints``'s watch):
-        the streaks carried per joint, the fault latched, the largest error kept."""
-        error = np.abs(measured - setpoints)  # (robot, cycle, joint)
-        worst = error.max(axis=(1, 2))
-        for i, physics in enumerate(self.members):
-            limit, needed = physics._tracking
-            physics.last_tracking_error = float(worst[i])
-            if not worst[i] > limit:  # the usual case: within the limit every cycle
-                physics._tracking_streak = np.zeros_like(physics._tracking_streak)
-                continue
-            over = error[i] > limit
-            index = np.arange(over.shape[0])[:, None]
-            last_within = np.maximum.accumulate(np.where(over, -1, index), axis=0)
-            streaks = np.where(
-                last_within < 0, physics._tracking_streak + index + 1, index - last_within
-            )
-            physics._tracking_streak = streaks[-1]
-            if np.any(streaks >= needed):
-                physics.tracking_fault = True
+        """``tracking_error_run`` for every robot at once (``SnakePhysics.apply_setpoints``'s
+        watch), ``measured`` and ``setpoints`` (robot, cycle, joint): the streaks carried per
+        joint, the fault latched, the largest error kept."""
+        error = np.abs(measured - setpoints)
+        self.last_tracking_error = error.max(axis=(1, 2))
+        limit = self._tracking_limit
+        if not (self.last_tracking_error > limit).any():  # the usual case: all within
+            self.tracking_streak[:] = 0
+            return
+        over = error > limit[:, None, None]
+        index = np.arange(over.shape[1])[None, :, None]
+        last_within = np.maximum.accumulate(np.where(over, -1, index), axis=1)
+        streaks = np.where(
+            last_within < 0, self.tracking_streak[:, None, :] + index + 1, index - last_within
+        )
+        self.tracking_streak = streaks[:, -1]
+        self.tracking_fault |= (streaks >= self._tracking_cycles[:, None, None]).any(axis=(1, 2))
 
     def _divergence(self, i: int, risen: BoolArray) -> str | None:
         """Why robot ``i``'s physics diverged in the last call (``SnakePhysics

@@ -180,8 +180,7 @@ class LineFollowBatch:
                     previous_axes, self._clamps() - clamps_before, a, desired, alive
                 )
             )
-        tracking = np.array([env.physics.tracking_fault for env in self.envs])
-        tracking_fault = tracking & c.shaping.terminate_on_tracking_fault
+        tracking_fault = self.physics.tracking_fault & c.shaping.terminate_on_tracking_fault
         if c.shaping.tracking_fault_penalty:
             terms["tracking_fault"] = np.where(
                 tracking_fault, -c.shaping.tracking_fault_penalty, 0.0
@@ -216,12 +215,7 @@ class LineFollowBatch:
         return shape_setpoint(self.previous_desired, target, c.filter_alpha, first._step_bound())
 
     def _clamps(self) -> npt.NDArray[np.int64]:
-        return np.array(
-            [
-                env.physics.guard_counts.envelope + env.physics.guard_counts.rate_limit
-                for env in self.envs
-            ]
-        )
+        return self.physics.clamps()
 
     def _measure(self, alive: BoolArray) -> None:
         """(p, d, ψ) and the continuous chassis frame of every live copy (the link centres are
@@ -308,7 +302,7 @@ class LineFollowBatch:
         alive: BoolArray,
     ) -> dict[str, FloatArray]:
         """``LineFollowEnv._shaping_terms`` over the batch (0 for a diverged copy)."""
-        c, first, members = self.config, self.envs[0], self.physics.members
+        c, first = self.config, self.envs[0]
         s = c.shaping
         joints = a.shape[1]
         live = np.flatnonzero(alive)
@@ -332,7 +326,7 @@ class LineFollowBatch:
             load = self.physics.joint_torques() / self.torque_limits
             terms["torque"] = -s.c9_torque * (load * load).sum(axis=1) / joints * alive
         if s.c10_tracking:
-            worst = np.array([m.last_tracking_error for m in members])
+            worst = self.physics.last_tracking_error
             terms["tracking"] = -s.c10_tracking * np.maximum(0.0, worst - s.tracking_free) * alive
         if s.c11_clamp:
             terms["clamp"] = -s.c11_clamp * (clamped / (first.commands_per_step * joints))
@@ -363,29 +357,40 @@ class LineFollowBatch:
         tracking_fault: BoolArray,
         diverged: list[str | None],
     ) -> list[dict[str, Any]]:
-        clamps = self._clamps()
-        goal = self.config.goal_distance
-        infos = []
-        times = self.physics.time
-        for i in range(len(self)):
-            reason = diverged[i]
-            infos.append(
-                {
-                    "p": float(self.p[i]),
-                    "d": float(self.d[i]),
-                    "psi": float(self.psi[i]),
-                    "distance": goal - float(self.p[i]),
-                    "time": float(times[i]),
-                    "guard_clamps": int(clamps[i]),
-                    "reward_terms": {
-                        name: (float(values[i]) if reason is None else 0.0)
-                        for name, values in terms.items()
-                    },
-                    "reached_goal": bool(reached[i]),
-                    "left_corridor": bool(left_corridor[i]),
-                    "tracking_fault": bool(tracking_fault[i]),
-                    "diverged": reason,
-                    "step": int(self.steps[i]),
-                }
-            )
-        return infos
+        # Whole columns to Python floats at once (per-element conversion is most of the cost).
+        names = list(terms)
+        alive = np.array([reason is None for reason in diverged])
+        stacked = np.stack([terms[name] for name in names], axis=1)
+        values = np.where(alive[:, None], stacked, 0.0).tolist()  # a diverged copy: all 0
+        columns = zip(
+            self.p.tolist(),
+            self.d.tolist(),
+            self.psi.tolist(),
+            (self.config.goal_distance - self.p).tolist(),
+            self.physics.time.tolist(),
+            self._clamps().tolist(),
+            values,
+            reached.tolist(),
+            left_corridor.tolist(),
+            tracking_fault.tolist(),
+            diverged,
+            self.steps.tolist(),
+            strict=True,
+        )
+        return [
+            {
+                "p": p,
+                "d": d,
+                "psi": psi,
+                "distance": distance,
+                "time": t,
+                "guard_clamps": clamps,
+                "reward_terms": dict(zip(names, row, strict=True)),
+                "reached_goal": goal,
+                "left_corridor": left,
+                "tracking_fault": fault,
+                "diverged": reason,
+                "step": step,
+            }
+            for p, d, psi, distance, t, clamps, row, goal, left, fault, reason, step in columns
+        ]

@@ -42,7 +42,7 @@ def test_hold_sweep_and_track_match_the_single_robot_calls(threads: int) -> None
                 physics._guarded_cycles(rows)  # what command() does, over several cycles
         previous = desired
         assert diverged == [None, None, None]
-        for i, (one, member) in enumerate(zip(alone, together, strict=True)):
+        for i, one in enumerate(alone):
             np.testing.assert_array_equal(batch.qpos[i], one.data.qpos)
             np.testing.assert_array_equal(batch.qvel[i], one.data.qvel)
             np.testing.assert_array_equal(batch.joint_positions()[i], one.joint_positions())
@@ -51,17 +51,24 @@ def test_hold_sweep_and_track_match_the_single_robot_calls(threads: int) -> None
             np.testing.assert_array_equal(batch.joint_torques()[i], one.joint_torques())
             np.testing.assert_array_equal(batch.links_in_contact()[i], one.links_in_contact())
             assert batch.time[i] == one.time
-            np.testing.assert_array_equal(member.setpoint, one.setpoint)
-            assert member.guard_counts == one.guard_counts
-            assert member.last_tracking_error == one.last_tracking_error
-    assert together[0].guard_counts.envelope > 0 and together[0].guard_counts.rate_limit > 0
+            np.testing.assert_array_equal(batch.setpoint[i], one.setpoint)
+            assert batch.envelope_clamps[i] == one.guard_counts.envelope
+            assert batch.rate_clamps[i] == one.guard_counts.rate_limit
+            assert batch.last_tracking_error[i] == one.last_tracking_error
+            np.testing.assert_array_equal(batch.tracking_streak[i], one._tracking_streak)
+            assert batch.tracking_fault[i] == one.tracking_fault
+    assert batch.envelope_clamps[0] > 0 and batch.rate_clamps[0] > 0
     assert batch.links_in_contact().any()  # the contact comparison compared touches
+    assert batch.tracking_streak.any()  # the streaks compared were carried, not all zero
     # Handed back, a robot's own data is as its twin's, derived fields and contacts included,
     # and it steps on alone as its twin does.
     batch.store(1)
     for name in ("qpos", "qvel", "qacc_warmstart", "site_xpos", "actuator_force"):
         np.testing.assert_array_equal(getattr(together[1].data, name), getattr(alone[1].data, name))
     np.testing.assert_array_equal(together[1].links_in_contact(), alone[1].links_in_contact())
+    assert together[1].guard_counts == alone[1].guard_counts
+    assert together[1].tracking_fault == alone[1].tracking_fault
+    np.testing.assert_array_equal(together[1].setpoint, alone[1].setpoint)
     together[1].hold(np.full(joints, 0.2), 5)
     alone[1].hold(np.full(joints, 0.2), 5)
     np.testing.assert_array_equal(together[1].data.qpos, alone[1].data.qpos)
@@ -122,3 +129,27 @@ def test_the_bare_rate_counts_the_steps_it_took() -> None:
         rate = physics_rate(batch, steps=4, seconds=0.2)
         # at least one round of 2 robots x 4 steps, in a plausible time
         assert 8 / 0.2 / 50 < rate < 1e7
+
+
+def test_the_tracking_watch_latches_as_each_robot_latches_alone() -> None:
+    robot = load_robot("seels")
+
+    def tight(limit: float) -> SnakePhysics:
+        return SnakePhysics(robot, timestep=0.005, tracking_limit=limit, tracking_cycles=3)
+
+    limits = [0.02, 0.05, 10.0]  # rad: two that fault at different times, one that never does
+    alone, together = [tight(x) for x in limits], [tight(x) for x in limits]
+    joints = robot.n_joints
+    faulted_at: list[list[int]] = [[], [], []]
+    with PhysicsBatch(together, threads=2) as batch:
+        for step in range(10):
+            target = np.full((3, joints), 0.1 * step)
+            batch.hold(target, 2)
+            for i, one in enumerate(alone):
+                one.hold(target[i], 2)
+                assert batch.tracking_fault[i] == one.tracking_fault
+                np.testing.assert_array_equal(batch.tracking_streak[i], one._tracking_streak)
+                if one.tracking_fault:
+                    faulted_at[i].append(step)
+    assert faulted_at[0] and faulted_at[1] and not faulted_at[2]
+    assert faulted_at[0][0] <= faulted_at[1][0]  # the tighter limit no later
