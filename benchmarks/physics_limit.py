@@ -13,6 +13,8 @@
    one warm-up update, then ``learn`` timed over ``--steps`` env steps, split into collecting
    rollouts (env steps, guards, rewards, the policy's forward passes) and the gradient updates.
 3. **The ratios**: collection's env steps/s over the limit, and end to end (updates included).
+   The limit is measured both ways before and again after the PPO run, and the fastest of the
+   four is the one divided by (this VM drifts within a row: a slow moment must not flatter).
 
 Every row runs in its own process (no row warms the next), the limit measured right before its
 PPO run.  This VM's speed drifts (2× within minutes), so compare the ratios, each of which
@@ -146,9 +148,8 @@ def row(args: argparse.Namespace) -> dict:
     description = load_robot(args.robot)
     physics_dt = dt or description.physics.timestep
     steps_per_env_step = round(1.0 / (env.policy_rate_hz * physics_dt))
-    processes = physics_limit(args.robot, ppo.n_envs, physics_dt, steps_per_env_step, args.seconds)
-    batched = native_limit(args.robot, ppo.n_envs, physics_dt, steps_per_env_step, args.seconds)
-    limit = max(processes, batched)
+    bare = (args.robot, ppo.n_envs, physics_dt, steps_per_env_step, args.seconds)
+    processes, batched = [physics_limit(*bare)], [native_limit(*bare)]
     timed = measure(
         args.robot,
         replace(config, env=env, ppo=ppo),
@@ -157,6 +158,11 @@ def row(args: argparse.Namespace) -> dict:
         args.steps,
         None,
     )
+    # Measured again after PPO, the faster of the two kept: this VM's speed drifts within a
+    # row, and a limit caught in a slow moment would flatter the ratios.
+    processes.append(physics_limit(*bare))
+    batched.append(native_limit(*bare))
+    limit = max(*processes, *batched)
     limit_env = limit / steps_per_env_step
     collect_rate = timed["steps"] / (timed["wall_s"] * timed["collect_share"])
     return {
@@ -165,8 +171,8 @@ def row(args: argparse.Namespace) -> dict:
         "n_envs": ppo.n_envs,
         "vec_env": args.vec_env[0],
         "mj_steps_per_s": limit,
-        "processes_mj_steps_per_s": processes,
-        "native_mj_steps_per_s": batched,
+        "processes_mj_steps_per_s": max(processes),
+        "native_mj_steps_per_s": max(batched),
         "limit_env_steps_per_s": limit_env,
         "collect_env_steps_per_s": collect_rate,
         "collect_ratio": collect_rate / limit_env,

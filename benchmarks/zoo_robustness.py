@@ -9,7 +9,12 @@ prints the counting speed, the lateral divergence of each rollout, and how many 
 sidewinding gates and the 0.5 m divergence target.
 
     .venv/bin/python benchmarks/zoo_robustness.py [--entries eels eels-straight ...]
-        [--seeds 5] [--first-seed 0] [--friction 0.8 1.2]
+        [--runs DIR ...] [--robot eels] [--seeds 5] [--first-seed 0] [--friction 0.8 1.2]
+
+``--runs`` checks training run folders (``snakegait-studio train --out DIR``: their
+``config.toml`` and kept ``best_policy.zip``, for ``--robot``) the same way, e.g. a recipe re-run
+before it goes into the zoo.  Every row also gives the nominal rollout (µ = 1, yaw 0, the
+description's physics step): the distance in its steps and whether it passes the gates.
 
 Seeds ``--first-seed`` … + ``--seeds`` − 1.  Training's evaluations (``[train] eval_draws``) draw
 with seeds 1, 2, 3, …, so a policy kept on them has seen three of the default five draws:
@@ -36,8 +41,12 @@ TARGET_DIVERGENCE = 0.5  # m, the RL issue's limit
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument(
-        "--entries", nargs="+", default=sorted(p.parent.name for p in ZOO.glob("*/policy.zip"))
+        "--entries", nargs="*", default=sorted(p.parent.name for p in ZOO.glob("*/policy.zip"))
     )
+    parser.add_argument(
+        "--runs", nargs="*", default=[], type=Path, help="training run folders to check too"
+    )
+    parser.add_argument("--robot", default="eels", help="the robot of --runs (default eels)")
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--first-seed", type=int, default=0)
     parser.add_argument("--friction", type=float, nargs=2, default=(0.8, 1.2))
@@ -50,18 +59,27 @@ def main() -> int:
     )
     print(
         "| entry | counting speed, m/s | distance, m | lateral divergence, m | gates pass "
-        "| ≤ 0.5 m |"
+        "| ≤ 0.5 m | nominal: distance, m, gates |"
     )
-    print("|---|---|---|---|---|---|")
-    for name in args.entries:
-        entry = ZOO / name
-        robot = json.loads((entry / "metrics.json").read_text())["robot"]
-        config = dataclasses.replace(
-            LineFollowConfig.from_toml(entry / "config.toml"),
-            randomisation=RandomisationConfig(start_yaw=True, friction_range=(low, high)),
+    print("|---|---|---|---|---|---|---|")
+    checked = [
+        (name, ZOO / name / "policy.zip", json.loads((ZOO / name / "metrics.json").read_text()))
+        for name in args.entries
+    ]
+    checked += [(str(run), run / "best_policy.zip", {"robot": args.robot}) for run in args.runs]
+    for name, policy, metrics in checked:
+        robot = metrics["robot"]
+        nominal_config = dataclasses.replace(
+            LineFollowConfig.from_toml(policy.parent / "config.toml"),
+            randomisation=RandomisationConfig(),
             physics_dt=0.0,  # the description's step, whatever step training used
         )
-        model = PPO.load(entry / "policy.zip", device="cpu")
+        config = dataclasses.replace(
+            nominal_config,
+            randomisation=RandomisationConfig(start_yaw=True, friction_range=(low, high)),
+        )
+        model = PPO.load(policy, device="cpu")
+        nominal = deterministic_report(model, robot, nominal_config, 0)
         reports = [deterministic_report(model, robot, config, seed) for seed in seeds]
         speeds = [r.counting_speed for r in reports]
         lateral = [r.lateral_divergence for r in reports]
@@ -71,7 +89,8 @@ def main() -> int:
             f"| {name} | {min(speeds):.3f}–{max(speeds):.3f} "
             f"| {min(r.distance for r in reports):.2f}–{max(r.distance for r in reports):.2f} "
             f"| {' '.join(f'{d:.2f}' for d in lateral)} "
-            f"| {passing}/{args.seeds} | {within}/{args.seeds} |",
+            f"| {passing}/{args.seeds} | {within}/{args.seeds} "
+            f"| {nominal.distance:.2f}, {'pass' if nominal.passes else 'fail'} |",
             flush=True,
         )
     return 0

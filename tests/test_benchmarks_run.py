@@ -66,6 +66,13 @@ TINY: dict[str, tuple[list[str], str]] = {
     ),
     "steering_turn.py": (["--duration", "8", "--at", "1"], "turns settled"),
     "steering_square.py": (["--duration", "3"], "waypoints within"),
+    "recipe_time.py": (
+        [
+            *("--out", "{tmp}/recipe", "--budgets", "64", "64", "64"),
+            *("--n-envs", "2", "--n-steps", "16", "--batch-size", "32"),
+        ],
+        "| all |",
+    ),
     "search_speed.py": (
         [
             *("--gait", "gaits/seels-serpentoid.json", "--robot", "seels"),
