@@ -90,6 +90,7 @@ class PhysicsBatch:
         self.max_rate = first.max_rate
         self.command_dt = first.command_dt
         self._substeps = first.substeps_per_command
+        self._timestep = float(first.model.opt.timestep)
         model = first.model
         # One MjData per robot (persistent): store() hands a robot's whole data back.
         self._batch: native.Batch | None = native.Batch(
@@ -98,11 +99,11 @@ class PhysicsBatch:
         self._batch.set_models([physics.model for physics in self.members])
         self._qpos_index, self._qvel_index = first._qpos_index, first._qvel_index
         self._actuators = first._actuator_index
-        links, joints = first.robot.links.count, first.robot.n_joints
-        # The recording sensors (studio.sim.physics): link centres, actuator forces, touches.
-        self._touch = slice(3 * links + joints, 4 * links + joints)
+        # The touch sensors among the recording sensors (studio.sim.physics), one per link.
+        touch = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, "link_00_touch")
+        start = int(model.sensor_adr[touch])
+        self._touch = slice(start, start + first.robot.links.count)
         self._warning_ids = first._warning_ids
-        self._nu = model.nu
         b = self._batch
         self.qpos, self.qvel, self.time = b.bind("qpos"), b.bind("qvel"), b.bind("time")
         self._ctrl = b.bind("ctrl")
@@ -258,6 +259,9 @@ class PhysicsBatch:
         control = np.repeat(self._ctrl[:, None, :], cycles, axis=1)
         control[:, :, self._actuators] = setpoints
         before = b.warning[:, self._warning_ids, 1].copy()
+        # Where each robot's step ends: a robot whose warnings rise stops stepping there in the
+        # batch, and its message gives the time its own steps would have reached.
+        ends = self.time + cycles * n * self._timestep
         failed: dict[int, str] = {}
         try:
             recorded = b.rollout(cycles * n, np.repeat(control, n, axis=1), record=("qpos",))
@@ -276,7 +280,7 @@ class PhysicsBatch:
         suspect = risen.any(axis=1) | ~finite | (fastest > DIVERGED_JOINT_SPEED)
         diverged: list[str | None] = [None] * len(self.members)
         for row in np.flatnonzero(suspect):  # the rare case, robot by robot
-            diverged[row] = self._divergence(int(row), risen[row])
+            diverged[row] = self._divergence(int(row), risen[row], float(ends[row]))
         for i, message in failed.items():
             diverged[i] = message
         return diverged
@@ -300,10 +304,9 @@ class PhysicsBatch:
         self.tracking_streak = streaks[:, -1]
         self.tracking_fault |= (streaks >= self._tracking_cycles[:, None, None]).any(axis=(1, 2))
 
-    def _divergence(self, i: int, risen: BoolArray) -> str | None:
+    def _divergence(self, i: int, risen: BoolArray, t: float) -> str | None:
         """Why robot ``i``'s physics diverged in the last call (``SnakePhysics
-        ._check_divergence``'s tests, in its order), or None."""
-        t = float(self.time[i])
+        ._check_divergence``'s tests, in its order, its message at time ``t``), or None."""
         if risen.any():
             warning = mujoco.mjtWarning(int(self._warning_ids[np.flatnonzero(risen)[0]]))
             return f"MuJoCo warning {warning.name} at t={t:.3f} s"

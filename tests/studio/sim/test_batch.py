@@ -9,7 +9,7 @@ import pytest
 from shared.robot import load_robot
 from studio.errors import ConfigError
 from studio.sim.batch import PhysicsBatch, physics_rate
-from studio.sim.physics import SnakePhysics
+from studio.sim.physics import DivergenceError, SnakePhysics
 
 
 def _robots(count: int) -> list[SnakePhysics]:
@@ -112,7 +112,11 @@ def test_a_diverged_robot_is_reported_and_the_others_step_on() -> None:
     with PhysicsBatch(members, threads=2) as batch:  # taken in as it is
         diverged = batch.hold(np.zeros((2, members[0].robot.n_joints)), 2)
     assert diverged[0] is None
-    assert diverged[1] is not None and "t=" in diverged[1]
+    alone = _robots(2)[1]
+    alone.data.qvel[:] = np.nan
+    with pytest.raises(DivergenceError) as raised:
+        alone.hold(np.zeros(alone.robot.n_joints), 2)
+    assert diverged[1] == str(raised.value)  # the same reason, at the same time
 
 
 def test_a_batch_refuses_robots_that_do_not_share_a_step() -> None:
