@@ -17,16 +17,12 @@ in the batch the batch holds its simulation and its bookkeeping (last set-point,
 tracking streaks and fault) as arrays over the robots; the two meet only at the hand-overs:
 :meth:`PhysicsBatch.load` after the robot was reset (or stepped) on its own,
 :meth:`PhysicsBatch.store` before anyone reads the robot's own data or attributes.
-
-:func:`physics_rate` measures what the same threads do with no guards and no task around the
-physics: one of the limits a batched env is judged against (``benchmarks/physics_limit.py``).
 """
 
 from __future__ import annotations
 
 import math
 import os
-import time
 from collections.abc import Sequence
 
 import mujoco
@@ -319,18 +315,3 @@ class PhysicsBatch:
                 f"(limit {DIVERGED_JOINT_SPEED:.0f})"
             )
         return None
-
-
-def physics_rate(batch: PhysicsBatch, steps: int, seconds: float = 2.0) -> float:
-    """MuJoCo steps per second, all robots and threads together, of the bare physics: every
-    robot stepped ``steps`` physics steps per call (one env step's worth), its controls held,
-    on the batch's threads, for at least ``seconds``."""
-    b = batch._native()
-    done = 0
-    start = time.perf_counter()
-    while True:
-        b.step(nstep=steps)
-        done += len(batch) * steps
-        elapsed = time.perf_counter() - start
-        if elapsed >= seconds:
-            return done / elapsed

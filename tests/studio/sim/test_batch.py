@@ -8,7 +8,7 @@ import pytest
 
 from shared.robot import load_robot
 from studio.errors import ConfigError
-from studio.sim.batch import PhysicsBatch, physics_rate
+from studio.sim.batch import PhysicsBatch
 from studio.sim.physics import DivergenceError, SnakePhysics
 
 
@@ -126,13 +126,6 @@ def test_a_batch_refuses_robots_that_do_not_share_a_step() -> None:
         PhysicsBatch(mixed)
     with pytest.raises(ConfigError, match="threads"):
         PhysicsBatch(mixed[:1], threads=0)
-
-
-def test_the_bare_rate_counts_the_steps_it_took() -> None:
-    with PhysicsBatch(_robots(2), threads=2) as batch:
-        rate = physics_rate(batch, steps=4, seconds=0.2)
-        # at least one round of 2 robots x 4 steps, in a plausible time
-        assert 8 / 0.2 / 50 < rate < 1e7
 
 
 def test_the_tracking_watch_latches_as_each_robot_latches_alone() -> None:
