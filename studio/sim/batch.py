@@ -21,7 +21,6 @@ tracking streaks and fault) as arrays over the robots; the two meet only at the 
 
 from __future__ import annotations
 
-import math
 import os
 from collections.abc import Sequence
 
@@ -30,9 +29,14 @@ import numpy as np
 import numpy.typing as npt
 from mujoco import batch as native
 
-from onboard.guards import envelope_guard
+from onboard.guards import envelope_guard, tracking_error_run
 from studio.errors import ConfigError
-from studio.sim.physics import DIVERGED_JOINT_SPEED, SnakePhysics
+from studio.sim.physics import (
+    DIVERGED_JOINT_SPEED,
+    WARNING_IDS,
+    SnakePhysics,
+    divergence_reason,
+)
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -99,7 +103,6 @@ class PhysicsBatch:
         touch = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, "link_00_touch")
         start = int(model.sensor_adr[touch])
         self._touch = slice(start, start + first.robot.links.count)
-        self._warning_ids = first._warning_ids
         b = self._batch
         self.qpos, self.qvel, self.time = b.bind("qpos"), b.bind("qvel"), b.bind("time")
         self._ctrl = b.bind("ctrl")
@@ -113,8 +116,15 @@ class PhysicsBatch:
         self.tracking_streak = np.zeros((count, joints), dtype=np.int64)
         self.tracking_fault = np.zeros(count, dtype=bool)
         self.last_tracking_error = np.zeros(count)
-        self._tracking_limit = np.array([m._tracking[0] for m in self.members])
-        self._tracking_cycles = np.array([m._tracking[1] for m in self.members])
+        # The robots by their tracking limit and cycles (one group where they share a
+        # description's [safety]), each group watched by the executor's own guard.
+        groups: dict[tuple[float, int], list[int]] = {}
+        for i, physics in enumerate(self.members):
+            groups.setdefault(physics._tracking, []).append(i)
+        self._tracking_groups: list[tuple[tuple[float, int], slice | IntArray]] = [
+            (key, np.array(rows) if len(groups) > 1 else slice(None))  # one: no copies
+            for key, rows in groups.items()
+        ]
         for i in range(count):
             self.load(i)
 
@@ -254,7 +264,7 @@ class PhysicsBatch:
         cycles = setpoints.shape[1]
         control = np.repeat(self._ctrl[:, None, :], cycles, axis=1)
         control[:, :, self._actuators] = setpoints
-        before = b.warning[:, self._warning_ids, 1].copy()
+        before = b.warning[:, WARNING_IDS, 1].copy()
         # Where each robot's step ends: a robot whose warnings rise stops stepping there in the
         # batch, and its message gives the time its own steps would have reached.
         ends = self.time + cycles * n * self._timestep
@@ -269,49 +279,36 @@ class PhysicsBatch:
         self.envelope_clamps += enveloped
         self.rate_clamps += limited
         self.setpoint = setpoints[:, -1].copy()
-        risen = b.warning[:, self._warning_ids, 1] > before
+        risen = b.warning[:, WARNING_IDS, 1] > before
         qvel = self.qvel[:, self._qvel_index]
         finite = np.isfinite(self.qpos).all(axis=1) & np.isfinite(self.qvel).all(axis=1)
         fastest = np.abs(qvel).max(axis=1)
         suspect = risen.any(axis=1) | ~finite | (fastest > DIVERGED_JOINT_SPEED)
         diverged: list[str | None] = [None] * len(self.members)
         for row in np.flatnonzero(suspect):  # the rare case, robot by robot
-            diverged[row] = self._divergence(int(row), risen[row], float(ends[row]))
+            i = int(row)
+            diverged[i] = divergence_reason(
+                risen[i], self.qpos[i], self.qvel[i], self._qvel_index, float(ends[i])
+            )
         for i, message in failed.items():
             diverged[i] = message
         return diverged
 
     def _watch_tracking(self, measured: FloatArray, setpoints: FloatArray) -> None:
-        """``tracking_error_run`` for every robot at once (``SnakePhysics.apply_setpoints``'s
-        watch), ``measured`` and ``setpoints`` (robot, cycle, joint): the streaks carried per
-        joint, the fault latched, the largest error kept."""
-        error = np.abs(measured - setpoints)
-        self.last_tracking_error = error.max(axis=(1, 2))
-        limit = self._tracking_limit
-        if not (self.last_tracking_error > limit).any():  # the usual case: all within
-            self.tracking_streak[:] = 0
-            return
-        over = error > limit[:, None, None]
-        index = np.arange(over.shape[1])[None, :, None]
-        last_within = np.maximum.accumulate(np.where(over, -1, index), axis=1)
-        streaks = np.where(
-            last_within < 0, self.tracking_streak[:, None, :] + index + 1, index - last_within
-        )
-        self.tracking_streak = streaks[:, -1]
-        self.tracking_fault |= (streaks >= self._tracking_cycles[:, None, None]).any(axis=(1, 2))
-
-    def _divergence(self, i: int, risen: BoolArray, t: float) -> str | None:
-        """Why robot ``i``'s physics diverged in the last call (``SnakePhysics
-        ._check_divergence``'s tests, in its order, its message at time ``t``), or None."""
-        if risen.any():
-            warning = mujoco.mjtWarning(int(self._warning_ids[np.flatnonzero(risen)[0]]))
-            return f"MuJoCo warning {warning.name} at t={t:.3f} s"
-        if not (math.isfinite(self.qpos[i].sum()) and math.isfinite(self.qvel[i].sum())):
-            return f"non-finite state at t={t:.3f} s"
-        fastest = float(np.abs(self.qvel[i, self._qvel_index]).max())
-        if fastest > DIVERGED_JOINT_SPEED:
-            return (
-                f"a joint reached {fastest:.0f} rad/s at t={t:.3f} s "
-                f"(limit {DIVERGED_JOINT_SPEED:.0f})"
+        """``SnakePhysics.apply_setpoints``'s watch for every robot, ``measured`` and
+        ``setpoints`` (robot, cycle, joint): ``tracking_error_run`` over each group's robots at
+        once (their joints side by side), the streaks carried, the fault latched, each robot's
+        largest error kept."""
+        self.last_tracking_error = np.abs(measured - setpoints).max(axis=(1, 2))
+        cycles, joints = measured.shape[1:]
+        by_cycle = measured.transpose(1, 0, 2), setpoints.transpose(1, 0, 2)  # (cycle, robot, j)
+        for (limit, needed), rows in self._tracking_groups:
+            streak, lost, _ = tracking_error_run(
+                by_cycle[0][:, rows].reshape(cycles, -1),
+                by_cycle[1][:, rows].reshape(cycles, -1),
+                limit,
+                self.tracking_streak[rows].reshape(-1),
+                needed,
             )
-        return None
+            self.tracking_streak[rows] = streak.reshape(-1, joints)
+            self.tracking_fault[rows] |= lost.reshape(-1, joints).any(axis=1)

@@ -38,6 +38,8 @@ from studio.errors import ConfigError
 FloatArray = npt.NDArray[np.float64]
 DIVERGED_JOINT_SPEED = 100.0  # rad/s: far beyond anything the 5 rad/s set-point limit allows
 _WARNINGS = ("mjWARN_BADQACC", "mjWARN_BADQPOS", "mjWARN_BADQVEL", "mjWARN_BADCTRL")
+# Their indices in MjData.warning, in that order.
+WARNING_IDS = np.array([int(getattr(mujoco.mjtWarning, w)) for w in _WARNINGS])
 
 
 IntArray = npt.NDArray[np.int64]
@@ -274,7 +276,6 @@ class SnakePhysics:
         # geom id -> link index (the link count: not a link's geom), for the contact test
         self._geom_link: IntArray = np.full(m.ngeom, self.robot.links.count, dtype=np.int64)
         self._geom_link[self._link_geoms] = np.arange(self.robot.links.count)
-        self._warning_ids = np.array([int(getattr(mujoco.mjtWarning, w)) for w in _WARNINGS])
         if friction is not None:
             m.geom_friction[:, 0] = friction
         self.reset()
@@ -429,18 +430,31 @@ class SnakePhysics:
 
     def _check_divergence(self) -> None:
         d = self.data
-        if d.warning.number[self._warning_ids].any():
-            raised = np.flatnonzero(d.warning.number[self._warning_ids])
-            warning = mujoco.mjtWarning(int(self._warning_ids[raised[0]]))
-            raise DivergenceError(f"MuJoCo warning {warning.name} at t={d.time:.3f} s")
-        if not (math.isfinite(d.qpos.sum()) and math.isfinite(d.qvel.sum())):
-            raise DivergenceError(f"non-finite state at t={d.time:.3f} s")
-        fastest = float(np.abs(d.qvel[self._qvel_index]).max())
-        if fastest > DIVERGED_JOINT_SPEED:
-            raise DivergenceError(
-                f"a joint reached {fastest:.0f} rad/s at t={d.time:.3f} s "
-                f"(limit {DIVERGED_JOINT_SPEED:.0f})"
-            )
+        reason = divergence_reason(
+            d.warning.number[WARNING_IDS] > 0, d.qpos, d.qvel, self._qvel_index, float(d.time)
+        )
+        if reason is not None:
+            raise DivergenceError(reason)
+
+
+def divergence_reason(
+    warned: npt.NDArray[np.bool_], qpos: FloatArray, qvel: FloatArray, joints: Index, t: float
+) -> str | None:
+    """Why a robot's physics diverged, or None: a MuJoCo warning of :data:`WARNING_IDS`
+    raised (``warned``, one flag each), a non-finite state, or a joint (``qvel[joints]``) faster
+    than :data:`DIVERGED_JOINT_SPEED`, tested in that order; the message gives time ``t``.
+    :class:`SnakePhysics` raises it, ``studio.sim.batch`` reports it per robot."""
+    if warned.any():
+        warning = mujoco.mjtWarning(int(WARNING_IDS[np.flatnonzero(warned)[0]]))
+        return f"MuJoCo warning {warning.name} at t={t:.3f} s"
+    if not (math.isfinite(qpos.sum()) and math.isfinite(qvel.sum())):
+        return f"non-finite state at t={t:.3f} s"
+    fastest = float(np.abs(qvel[joints]).max())
+    if fastest > DIVERGED_JOINT_SPEED:
+        return (
+            f"a joint reached {fastest:.0f} rad/s at t={t:.3f} s (limit {DIVERGED_JOINT_SPEED:.0f})"
+        )
+    return None
 
 
 def drawn_variant(

@@ -197,7 +197,7 @@ class LineFollowBatch:
         if alive.any():
             rows = np.flatnonzero(alive)
             self.last_observation[rows] = self._observation(rows)
-        infos = self._infos(terms, reached, left_corridor, tracking_fault, diverged)
+        infos = self._infos(terms, reached, left_corridor, tracking_fault, diverged, alive)
         return self.last_observation.copy(), reward, terminated, truncated, infos
 
     def _desired(self, a: FloatArray) -> FloatArray:
@@ -356,10 +356,10 @@ class LineFollowBatch:
         left_corridor: BoolArray,
         tracking_fault: BoolArray,
         diverged: list[str | None],
+        alive: BoolArray,
     ) -> list[dict[str, Any]]:
         # Whole columns to Python floats at once (per-element conversion is most of the cost).
         names = list(terms)
-        alive = np.array([reason is None for reason in diverged])
         stacked = np.stack([terms[name] for name in names], axis=1)
         values = np.where(alive[:, None], stacked, 0.0).tolist()  # a diverged copy: all 0
         columns = zip(
