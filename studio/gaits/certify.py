@@ -99,10 +99,15 @@ def acceleration_limits(robot: RobotDescription) -> np.ndarray:
     return np.asarray(torque / inertia, dtype=np.float64)
 
 
+def _within(value: float, limit: float) -> bool:
+    """A check's verdict: ``value`` finite and at most ``limit`` (and the float slack)."""
+    return bool(np.isfinite(value) and value <= limit + _SLACK)
+
+
 def _check(
     name: str, value: float, limit: float, margin: float, unit: str, detail: str
 ) -> CheckResult:
-    passed = bool(np.isfinite(value) and value <= limit + _SLACK)
+    passed = _within(value, limit)
     return CheckResult(
         name=name,
         passed=passed,
@@ -207,10 +212,32 @@ def sustained_tracking_error(error: np.ndarray, cycles: int) -> float:
     return float(windows.min(axis=-1).max())
 
 
-def replay_checks(replay: Replay, robot: RobotDescription) -> list[CheckResult]:
+def _largest_twist(position: np.ndarray, robot: RobotDescription) -> float:
     twist = robot.twist_mask()
+    return float(np.abs(position[:, twist]).max()) if twist.any() else 0.0
+
+
+def replay_prefix_failure(
+    robot: RobotDescription, error: np.ndarray, position: np.ndarray
+) -> str | None:
+    """Why a replay whose rows so far are ``error`` (|set-point − measured|) and ``position``
+    (measured), rad, (time, joint), already fails :func:`replay_checks`' tracking or twist
+    check, or None.  Both values are maxima over the rows, so a replay that fails them here
+    fails them in full: a search can stop such a candidate's replay early
+    (``studio.sim.planned.GiveUp``, with ``robot`` bound) and score it the same."""
+    limit = TRACKING_SHARE * robot.safety.tracking_error_limit
+    sustained = sustained_tracking_error(error, robot.safety.tracking_error_cycles)
+    if not _within(sustained, limit):
+        return f"sustained tracking error {sustained:.4f} rad past {limit:.4f}"
+    twist, bound = _largest_twist(position, robot), robot.twist_bound()
+    if not _within(twist, bound):
+        return f"|twist| {twist:.4f} rad past ±{bound:.4f}"
+    return None
+
+
+def replay_checks(replay: Replay, robot: RobotDescription) -> list[CheckResult]:
     bound = robot.twist_bound()
-    measured_twist = float(np.abs(replay.position[:, twist]).max()) if twist.any() else 0.0
+    measured_twist = _largest_twist(replay.position, robot)
     error = np.abs(replay.setpoint - replay.position)
     tracking = float(error.max()) if error.size else 0.0
     limit = TRACKING_SHARE * robot.safety.tracking_error_limit

@@ -29,6 +29,7 @@ end (:func:`studio.gaits.certify.certify`), so what comes out is a certified gai
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -43,7 +44,13 @@ from shared.gaitfile import GaitFile, dump_gait, parse_gait
 from shared.robot import RobotDescription
 from studio.errors import ConfigError, FitError
 from studio.extras import require
-from studio.gaits.certify import Certification, certify, periodic_span, replay_checks
+from studio.gaits.certify import (
+    Certification,
+    certify,
+    periodic_span,
+    replay_checks,
+    replay_prefix_failure,
+)
 from studio.gaits.cmaes import run_strategy
 from studio.gaits.limits import ramps, scale_into_limits
 from studio.gaits.pipeline import fourier_form
@@ -183,7 +190,10 @@ def score_gaits(
     ``settings.workers`` processes)."""
     variants = _variants(settings)
     jobs = [(gait, settings.duration, v) for gait in gaits for v in variants]
-    replays = replay_population(jobs, robot, settings.workers, pool)
+    # A replay that already fails certification's tracking or twist check stops there: it
+    # scores FAILED whatever its remainder (the same search to the bit, less physics).
+    give_up = functools.partial(replay_prefix_failure, robot)
+    replays = replay_population(jobs, robot, settings.workers, pool, give_up)
     scores = [_score(replay, robot, settings) for replay in replays]
     per_gait = len(variants)
     return [

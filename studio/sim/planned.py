@@ -15,7 +15,7 @@ the same replay to the bit (``tests/studio/sim/test_planned.py``), at several ti
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -36,6 +36,11 @@ from studio.sim.physics import DIVERGED_JOINT_SPEED, DivergenceError, SnakePhysi
 ROLLOUT_CHUNK = 1000
 
 FloatArray = npt.NDArray[np.float64]
+# Asked after each ``mujoco.rollout`` call with the run so far, (|set-point − measured|,
+# measured), rows as :class:`PlannedRun`'s positions (row 0 at arming, error 0): why the run
+# already fails what it is for, or None to go on.  It must judge only what more cycles cannot
+# mend (a sustained error already past its limit), so a run it stops would have failed anyway.
+GiveUp = Callable[[FloatArray, FloatArray], str | None]
 
 
 @dataclass(frozen=True)
@@ -107,6 +112,8 @@ class PlannedRun:
     links: FloatArray  # (T + 1, link, 3) m: the link centres
     guard_clamps: int
     diverged: str | None
+    # Why the run was stopped short by ``give_up`` (its rows end at the call that told), or None.
+    gave_up: str | None = None
 
 
 def run_planned(
@@ -115,6 +122,7 @@ def run_planned(
     robot: RobotDescription,
     duration: float,
     chunk: int | None = None,
+    give_up: GiveUp | None = None,
 ) -> PlannedRun:
     """Run ``gait`` open loop on ``physics`` (at rest, as built) for ``duration`` s of gait
     between its ramps: the schedule and guards first (:func:`plan`), then the physics, in
@@ -122,7 +130,9 @@ def run_planned(
     Python between the steps).  A run
     in which MuJoCo warned or the state went non-finite or too fast is run again cycle by cycle
     (:func:`_run_cycles`), which stops at the first cycle whose physics diverged, as the
-    per-cycle path does: the same run to the bit either way."""
+    per-cycle path does: the same run to the bit either way.  ``give_up`` (:data:`GiveUp`) is
+    asked after each call; when it gives a reason the run ends there, ``gave_up`` saying why
+    (a search's candidate that already fails its checks needs no more physics)."""
     m, d = physics.model, physics.data
     dt = physics.command_dt
     start = physics.joint_positions()
@@ -136,18 +146,20 @@ def run_planned(
     state0 = np.empty(mujoco.mj_stateSize(m, kind))
     mujoco.mj_getState(m, d, state0, kind)
     warmstart0 = d.qacc_warmstart.copy()
-    rolled = _roll_out(physics, robot, first, setpoints, chunk or ROLLOUT_CHUNK)
+    rolled = _roll_out(physics, robot, first, setpoints, chunk or ROLLOUT_CHUNK, give_up)
     if rolled is not None:
-        time, q, tau, links = rolled
+        (time, q, tau, links), reason = rolled
+        done = len(time) - 1  # cycles run: all of them, unless give_up stopped the run
         return PlannedRun(
             time=time,
-            phase=schedule.phase,
-            setpoint=setpoints,
+            phase=schedule.phase[:done],
+            setpoint=setpoints[:done],
             position=q,
             torque=tau,
             links=links,
             guard_clamps=enveloped + limited,
             diverged=None,
+            gave_up=reason,
         )
     mujoco.mj_resetData(m, d)  # back to arming (its warnings cleared), for the cycle-by-cycle run
     mujoco.mj_setState(m, d, state0, kind)
@@ -174,13 +186,15 @@ def _roll_out(
     first: tuple[FloatArray, FloatArray],
     setpoints: FloatArray,
     chunk: int,
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None:
-    """(time, q, τ, link centres), row 0 at arming (``first``: q and the link centres) and one
-    row per cycle after it, of the cycles at ``setpoints`` stepped by ``mujoco.rollout`` from
-    ``physics``'s state; None when MuJoCo warned, or a cycle ended non-finite or with a joint
-    faster than the divergence limit (the caller runs those cycle by cycle).  The sensors
-    (``physics._add_recording_sensors``) give each cycle's last step's link centres and actuator
-    forces, the values the loop reads off the data after the step."""
+    give_up: GiveUp | None = None,
+) -> tuple[tuple[FloatArray, FloatArray, FloatArray, FloatArray], str | None] | None:
+    """((time, q, τ, link centres), None), row 0 at arming (``first``: q and the link centres)
+    and one row per cycle after it, of the cycles at ``setpoints`` stepped by ``mujoco.rollout``
+    from ``physics``'s state; None when MuJoCo warned, or a cycle ended non-finite or with a
+    joint faster than the divergence limit (the caller runs those cycle by cycle).  When
+    ``give_up`` gives a reason after a call, the rows end there and the reason comes second.
+    The sensors (``physics._add_recording_sensors``) give each cycle's last step's link centres
+    and actuator forces, the values the loop reads off the data after the step."""
     m, d = physics.model, physics.data
     n, cycles = physics.substeps_per_command, len(setpoints)
     links_n, joints_n = robot.links.count, robot.n_joints
@@ -212,7 +226,15 @@ def _roll_out(
         readings = sensors[0, n - 1 :: n]
         links[rows] = readings[:, : 3 * links_n].reshape(count, links_n, 3)
         tau[rows] = readings[:, 3 * links_n : 3 * links_n + joints_n]
-    return time, q, tau, links
+        done = begin + count
+        if give_up is not None and done < cycles:
+            error = np.zeros((done + 1, joints_n))
+            error[1:] = np.abs(setpoints[:done] - q[1 : done + 1])
+            reason = give_up(error, q[: done + 1])
+            if reason is not None:
+                end = done + 1
+                return (time[:end], q[:end], tau[:end], links[:end]), reason
+    return (time, q, tau, links), None
 
 
 def _run_cycles(

@@ -33,7 +33,7 @@ from shared.robot import RobotDescription
 from shared.steering import TaperShape
 from studio.sim.cluster import work_pool
 from studio.sim.physics import DivergenceError, ModelVariant, SnakePhysics
-from studio.sim.planned import run_planned, schedule_cycles
+from studio.sim.planned import GiveUp, run_planned, schedule_cycles
 
 FloatArray = npt.NDArray[np.float64]
 # s of gait a replay covers unless told otherwise: a "periodic" file's, a search candidate's,
@@ -106,6 +106,8 @@ class Replay:
     steering: FloatArray | None = None  # (T,) the steering input u, when the replay steered
     # (T,) rad: reference − heading − travel angle, as the controller last saw it (NaN before)
     heading_error: FloatArray | None = None
+    # Why the replay was stopped short (``replay_gait``'s ``give_up``): it ends there; or None.
+    gave_up: str | None = None
 
     def metrics(self) -> ReplayMetrics:
         along, across = line_coordinates(self.chassis_origin)
@@ -236,6 +238,7 @@ def replay_gait(
     observer: Callable[[SnakePhysics], None] | None = None,
     steering: SteeringRun | None = None,
     planned: bool = True,
+    give_up: GiveUp | None = None,
 ) -> Replay:
     """Ramp-in, ``duration`` s of gait (default: the file's, or 30 s when periodic), ramp-out.
 
@@ -248,13 +251,14 @@ def replay_gait(
 
     An open-loop replay (no steering, no observer) is planned in advance
     (``studio.sim.planned``); ``planned=False`` runs it cycle by cycle instead, with the same
-    result to the bit.
+    result to the bit.  ``give_up`` (``studio.sim.planned.GiveUp``) may stop a planned replay
+    short once it already fails (``gave_up`` says why); other replays run in full.
     """
     if duration is None:
         duration = gait.duration if isinstance(gait.duration, float) else DEFAULT_DURATION
     physics = SnakePhysics(robot, variant=variant)
     if planned and steering is None and observer is None:
-        return _planned_replay(physics, gait, robot, duration)
+        return _planned_replay(physics, gait, robot, duration, give_up)
     c = coefficients(gait)
     windows = RampWindows.for_kinds([j.kind for j in robot.joints])
     dt = physics.command_dt
@@ -319,9 +323,13 @@ def replay_gait(
 
 
 def _planned_replay(
-    physics: SnakePhysics, gait: GaitFile, robot: RobotDescription, duration: float
+    physics: SnakePhysics,
+    gait: GaitFile,
+    robot: RobotDescription,
+    duration: float,
+    give_up: GiveUp | None = None,
 ) -> Replay:
-    run = run_planned(physics, gait, robot, duration)
+    run = run_planned(physics, gait, robot, duration, give_up=give_up)
     masses = physics.link_masses()
     return Replay(
         time=run.time,
@@ -333,6 +341,7 @@ def _planned_replay(
         chassis_origin=(masses / masses.sum()) @ run.links,
         guard_clamps=run.guard_clamps,
         diverged=run.diverged,
+        gave_up=run.gave_up,
     )
 
 
@@ -340,9 +349,9 @@ def _planned_replay(
 ReplayJob = tuple[GaitFile, float | None, ModelVariant | None]
 
 
-def _replay_job(robot: RobotDescription, job: ReplayJob) -> Replay:
+def _replay_job(robot: RobotDescription, job: ReplayJob, give_up: GiveUp | None = None) -> Replay:
     gait, duration, variant = job
-    return replay_gait(gait, robot, duration=duration, variant=variant)
+    return replay_gait(gait, robot, duration=duration, variant=variant, give_up=give_up)
 
 
 def replay_population(
@@ -350,18 +359,21 @@ def replay_population(
     robot: RobotDescription,
     workers: int = 1,
     pool: Executor | None = None,
+    give_up: GiveUp | None = None,
 ) -> list[Replay]:
     """The open-loop replay of every job, in order: in this process (``workers`` 1), on
     ``pool`` when given (``studio.sim.cluster.work_pool``: processes here or Ray; a search keeps
     one for all its generations, as a process start costs about a replay), or on a pool of
-    ``workers`` processes made for the call.  The jobs go out
-    in a few chunks per worker."""
+    ``workers`` processes made for the call.  The jobs go out in a few chunks per worker, or
+    one at a time with ``give_up`` (``replay_gait``'s, for every job: a replay it stops costs
+    less, and a worker that finishes early takes the next job)."""
     if workers < 1:
         raise ValueError(f"workers must be at least 1, got {workers}")
     if pool is None and (workers == 1 or len(jobs) < 2):
-        return [_replay_job(robot, job) for job in jobs]
-    chunk = max(1, math.ceil(len(jobs) / (2 * workers)))
+        return [_replay_job(robot, job, give_up) for job in jobs]
+    chunk = 1 if give_up is not None else max(1, math.ceil(len(jobs) / (2 * workers)))
+    args = ([robot] * len(jobs), jobs, [give_up] * len(jobs))
     if pool is not None:
-        return list(pool.map(_replay_job, [robot] * len(jobs), jobs, chunksize=chunk))
+        return list(pool.map(_replay_job, *args, chunksize=chunk))
     with work_pool(min(workers, len(jobs))) as made:
-        return list(made.map(_replay_job, [robot] * len(jobs), jobs, chunksize=chunk))
+        return list(made.map(_replay_job, *args, chunksize=chunk))

@@ -20,7 +20,13 @@ from shared.gaiteval import GaitCoefficients, coefficients, evaluate
 from shared.gaitfile import GaitFile, load_gait, parse_gait
 from shared.robot import RobotDescription, load_robot
 from studio.cli.app import main as studio_main
-from studio.gaits.certify import CertificationError, certify, retarget, sustained_tracking_error
+from studio.gaits.certify import (
+    CertificationError,
+    certify,
+    replay_prefix_failure,
+    retarget,
+    sustained_tracking_error,
+)
 from studio.gaits.limits import ramps
 from studio.gaits.pipeline import BACKOFF_FLOOR, distil, refused_on_tracking_only
 from studio.task.handmade import serpentoid_sidewinding_gait
@@ -83,6 +89,26 @@ def test_sustained_tracking_error_is_the_executor_guards_view() -> None:
     error[5:14, 0] = 0.9  # 9 cycles: a transient for a 10-cycle guard
     error[15:25, 1] = 0.3  # 10 cycles
     assert sustained_tracking_error(error, 10) == pytest.approx(0.3)
+
+
+def test_a_replay_prefix_fails_what_more_rows_cannot_mend() -> None:
+    """``replay_prefix_failure`` (a search's early stop): a reason once the rows so far hold a
+    sustained tracking error past certification's limit, or a twist past its bound; None
+    before, whatever the rows after (a transient shorter than the guard's cycles is none)."""
+    robot = load_robot("eels")
+    joints, cycles = robot.n_joints, robot.safety.tracking_error_cycles
+    limit = 0.8 * robot.safety.tracking_error_limit  # TRACKING_SHARE of the guard's limit
+    error, position = np.zeros((40, joints)), np.zeros((40, joints))
+    error[5 : 5 + cycles - 1, 3] = 2.0 * limit  # one cycle short of the guard's run
+    assert replay_prefix_failure(robot, error, position) is None
+    error[20 : 20 + cycles, 3] = 1.01 * limit
+    assert replay_prefix_failure(robot, error[: 20 + cycles - 1], position[:29]) is None
+    reason = replay_prefix_failure(robot, error[: 20 + cycles], position[: 20 + cycles])
+    assert reason is not None and "tracking" in reason
+    twist = int(np.flatnonzero(robot.twist_mask())[0])
+    position[-1, twist] = -(robot.twist_bound() + 0.01)
+    reason = replay_prefix_failure(robot, np.zeros((40, joints)), position)
+    assert reason is not None and "twist" in reason
 
 
 @pytest.fixture(scope="module")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -12,9 +13,20 @@ from shared.gaiteval import GaitCoefficients, coefficients, gait_bounds, positio
 from shared.gaitfile import load_gait
 from shared.robot import load_robot
 from studio.cli.app import main
+from studio.gaits import search as search_module
 from studio.gaits.limits import scale_into_limits
 from studio.gaits.pipeline import fourier_form
-from studio.gaits.search import SearchSettings, candidate, gait_with, score_gait, search
+from studio.gaits.search import (
+    FAILED,
+    SearchSettings,
+    candidate,
+    gait_with,
+    score_gait,
+    score_gaits,
+    search,
+)
+from studio.sim import planned
+from studio.sim.replay import Replay, replay_gait, replay_population
 
 ROBOT = load_robot("seels")
 
@@ -40,6 +52,38 @@ def test_search_improves_a_detuned_gait_on_a_small_budget(repo: Path) -> None:
     assert result.gait.certificate.replay.distance == pytest.approx(result.best.distance)
     scores = [score for _, score in result.history]
     assert scores == sorted(scores)  # the best so far never gets worse
+
+
+def test_a_failing_candidates_replay_stops_early_and_scores_the_same(
+    repo: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A candidate whose replay already fails certification's tracking check stops there
+    (one ``mujoco.rollout`` call of 50 cycles at a time here) and scores FAILED, as its whole
+    replay does; a passing one runs in full.  The scores are those of whole replays."""
+    base = load_gait(repo / "gaits" / "seels-fourier-k4h.json")
+    c = coefficients(base)
+    # 1.6 × the amplitudes: sustained tracking error past the limit late in a 3 s replay.
+    loud = GaitCoefficients(c.offset, 1.6 * c.amplitude, c.frequency_hz, c.phase)
+    gaits = [base, gait_with(base, loud, ROBOT, "seels-loud", "too loud for a test")]
+    settings = SearchSettings(duration=3.0)
+    monkeypatch.setattr(planned, "ROLLOUT_CHUNK", 50)
+    seen: list[Replay] = []
+
+    def recorded(*args: Any, **kwargs: Any) -> list[Replay]:
+        replays = replay_population(*args, **kwargs)
+        seen.extend(replays)
+        return replays
+
+    monkeypatch.setattr(search_module, "replay_population", recorded)
+    early = score_gaits(gaits, ROBOT, settings)
+    whole = [replay_gait(gait, ROBOT, duration=3.0) for gait in gaits]
+    assert [r.gave_up for r in whole] == [None, None]
+    assert seen[0].gave_up is None and len(seen[0].time) == len(whole[0].time)
+    assert seen[1].gave_up is not None and "tracking" in seen[1].gave_up
+    assert len(seen[1].time) < len(whole[1].time)
+    assert early[0].certifiable and early[1].score == FAILED and not early[1].certifiable
+    assert early[0] == search_module._score(whole[0], ROBOT, settings)
+    assert early[1].score == search_module._score(whole[1], ROBOT, settings).score
 
 
 def test_every_candidate_stays_inside_the_bounds() -> None:

@@ -92,3 +92,33 @@ def test_a_run_that_diverges_stops_where_the_per_cycle_one_does(
     assert want.diverged is not None and "rad/s" in want.diverged
     assert 10 < len(want.time) < 300  # it stopped inside the ramp-in's few seconds
     _same(replay_gait(gait, description, duration=3.0), want)
+
+
+def test_a_replay_given_up_is_the_full_runs_first_rows(monkeypatch: pytest.MonkeyPatch) -> None:
+    """``give_up`` is asked after every ``mujoco.rollout`` call with the run so far (row 0 at
+    arming, its error 0): the error and angles the full replay has there.  Once it gives a
+    reason the replay ends at that call, row for row the full replay's start; one that never
+    does leaves the replay as it was."""
+    description = load_robot("seels")
+    gait = load_gait(ROOT / "gaits/seels-serpentoid.json")
+    full = replay_gait(gait, description, duration=1.0)
+    monkeypatch.setattr(planned, "ROLLOUT_CHUNK", 40)
+    asked: list[int] = []
+
+    def after_120_cycles(error: np.ndarray, position: np.ndarray) -> str | None:
+        rows = len(error)
+        np.testing.assert_array_equal(error, np.abs(full.setpoint - full.position)[:rows])
+        np.testing.assert_array_equal(position, full.position[:rows])
+        asked.append(rows - 1)
+        return "enough" if rows - 1 > 120 else None
+
+    cut = replay_gait(gait, description, duration=1.0, give_up=after_120_cycles)
+    assert asked == [40, 80, 120, 160] and cut.gave_up == "enough"
+    assert len(cut.time) == 161 and list(cut.phase) == list(full.phase[:161])
+    for name in ("time", "setpoint", "position", "torque", "chassis_origin"):
+        np.testing.assert_array_equal(getattr(cut, name), getattr(full, name)[:161])
+    never = replay_gait(gait, description, duration=1.0, give_up=lambda error, position: None)
+    _same(never, full)
+    assert never.gave_up is None and full.gave_up is None
+    # Only planned replays stop short: the per-cycle path runs in full.
+    _same(replay_gait(gait, description, 1.0, planned=False, give_up=after_120_cycles), full)
