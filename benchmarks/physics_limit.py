@@ -15,6 +15,13 @@
 3. **The ratios**: collection's env steps/s over the limit, and end to end (updates included).
    The limit is measured both ways before and again after the PPO run, and the fastest of the
    four is the one divided by (this VM drifts within a row: a slow moment must not flatter).
+4. **PPO's own physics** (``--vec-env batch`` only): the hand-made gait is not the motion PPO
+   steps, and a step's cost depends on it (its contacts, the solver's work): a sample of the
+   native calls PPO made (every :data:`SAMPLE_EVERY` th, each with the state it started from
+   and its controls) is run again after the PPO run, each from its own state, back to back with
+   nothing between: the same physics alone.  Collection over that rate is the share of
+   collection that is physics of the training's own motion; the rest is the task, the policy and
+   the calls' cold caches.
 
 Every row runs in its own process (no row warms the next), the limit measured right before its
 PPO run.  This VM's speed drifts (2× within minutes), so compare the ratios, each of which
@@ -28,6 +35,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import multiprocessing as mp
 import os
 import platform
@@ -48,7 +56,7 @@ from train_speed import measure  # a benchmark beside this one
 
 from shared.robot import load_robot
 from studio.learn.config import ExperimentConfig, config_path
-from studio.sim.batch import available_cores
+from studio.sim.batch import PhysicsBatch, available_cores
 from studio.sim.physics import SnakePhysics
 from studio.task.handmade import ramped_open_loop
 
@@ -90,6 +98,43 @@ def _step_robots(
         done += count * steps_per_env_step
         row += 1
     results.put(done)
+
+
+SAMPLE_EVERY = 5  # of PPO's native calls, the share kept to be run again alone
+
+
+class RecordedBatch:
+    """A ``mujoco.batch.Batch`` that keeps every :data:`SAMPLE_EVERY` th ``rollout`` call
+    (counted over all its wrappers in ``calls``) with its starting state and controls in
+    ``calls`` (the rest of the batch passes through)."""
+
+    count = 0  # rollout calls so far, over every wrapper
+
+    def __init__(self, batch: native.Batch, calls: list) -> None:
+        self._batch, self._calls = batch, calls
+
+    def rollout(self, nstep: int, control: np.ndarray, **kwargs: Any) -> Any:
+        RecordedBatch.count += 1
+        if RecordedBatch.count % SAMPLE_EVERY == 0:
+            state = np.array(self._batch.state, copy=True)
+            self._calls.append((self._batch, state, control.copy(), nstep))
+        return self._batch.rollout(nstep, control, **kwargs)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._batch, name)
+
+
+def recorded_calls_rate(calls: list) -> float:
+    """MuJoCo steps per second of the recorded calls run again, each from its own state, back
+    to back (the same physics as in training: a restored state steps to the same bits)."""
+    steps, seconds = 0, 0.0
+    for batch, state, control, nstep in calls:
+        batch.state[:] = state
+        start = time.perf_counter()
+        batch.rollout(nstep, control, record=("qpos",))
+        seconds += time.perf_counter() - start
+        steps += nstep * len(state)
+    return steps / seconds if seconds else float("nan")
 
 
 def native_limit(
@@ -150,6 +195,9 @@ def row(args: argparse.Namespace) -> dict:
     steps_per_env_step = round(1.0 / (env.policy_rate_hz * physics_dt))
     bare = (args.robot, ppo.n_envs, physics_dt, steps_per_env_step, args.seconds)
     processes, batched = [physics_limit(*bare)], [native_limit(*bare)]
+    calls: list = []
+    native_of = PhysicsBatch._native
+    PhysicsBatch._native = lambda self: RecordedBatch(native_of(self), calls)  # type: ignore[method-assign]
     timed = measure(
         args.robot,
         replace(config, env=env, ppo=ppo),
@@ -160,6 +208,9 @@ def row(args: argparse.Namespace) -> dict:
     )
     # Measured again after PPO, the faster of the two kept: this VM's speed drifts within a
     # row, and a limit caught in a slow moment would flatter the ratios.
+    PhysicsBatch._native = native_of  # type: ignore[method-assign]
+    own = recorded_calls_rate(calls) / steps_per_env_step
+    calls.clear()
     processes.append(physics_limit(*bare))
     batched.append(native_limit(*bare))
     limit = max(*processes, *batched)
@@ -178,7 +229,16 @@ def row(args: argparse.Namespace) -> dict:
         "collect_ratio": collect_rate / limit_env,
         "end_to_end_env_steps_per_s": timed["steps_per_s"],
         "end_to_end_ratio": timed["steps_per_s"] / limit_env,
+        "own_env_steps_per_s": own,
+        "own_collect_ratio": collect_rate / own,
+        "own_end_to_end_ratio": timed["steps_per_s"] / own,
     }
+
+
+def _figure(value: float, spec: str) -> str:
+    """``value`` as ``spec``, or — where there is none (PPO's calls are recorded with
+    ``batch`` only)."""
+    return "—" if math.isnan(value) else format(value, spec)
 
 
 def main() -> int:
@@ -214,9 +274,10 @@ def main() -> int:
         "| robot | physics step | vec env | copies | bare mj_step/s: processes | native batch "
         "| limit, env steps/s "
         "| collecting, env steps/s | collecting / limit | end to end, env steps/s "
-        "| end to end / limit |"
+        "| end to end / limit | PPO's own calls alone, env steps/s | collecting / that "
+        "| end to end / that |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for robot in args.robots:
         for dt in args.physics_dt:
             for vec_env in [v for _ in range(args.repeats) for v in args.vec_env]:
@@ -228,7 +289,7 @@ def main() -> int:
                 done = subprocess.run(command, capture_output=True, text=True, check=False)
                 if done.returncode != 0:
                     last = (done.stderr.strip().splitlines() or ["no output"])[-1]
-                    print(f"| {robot} | {dt} | {vec_env} | failed: {last} ||||||||", flush=True)
+                    print(f"| {robot} | {dt} | {vec_env} | failed: {last} |||||||||||", flush=True)
                     continue
                 r = json.loads(done.stdout.strip().splitlines()[-1])
                 print(
@@ -236,7 +297,10 @@ def main() -> int:
                     f"| {r['processes_mj_steps_per_s']:,.0f} | {r['native_mj_steps_per_s']:,.0f} "
                     f"| {r['limit_env_steps_per_s']:,.0f} "
                     f"| {r['collect_env_steps_per_s']:,.0f} | {r['collect_ratio']:.2f} "
-                    f"| {r['end_to_end_env_steps_per_s']:,.0f} | {r['end_to_end_ratio']:.2f} |",
+                    f"| {r['end_to_end_env_steps_per_s']:,.0f} | {r['end_to_end_ratio']:.2f} "
+                    f"| {_figure(r['own_env_steps_per_s'], ',.0f')} "
+                    f"| {_figure(r['own_collect_ratio'], '.2f')} "
+                    f"| {_figure(r['own_end_to_end_ratio'], '.2f')} |",
                     flush=True,
                 )
     return 0
