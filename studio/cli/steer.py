@@ -21,7 +21,7 @@ def add_steer_command(commands: argparse._SubParsersAction[argparse.ArgumentPars
         help="give a gait a calibrated steering block (schema 2) and certify it",
         description=(
             "Adds a steering input u to GAIT: the bends' offsets moved by u rad times a taper from "
-            "-1 at the head to +1 at the tail (offset, the default), "
+            "-1 at the head to +1 at the tail (offset, the default; --taper gives any other), "
             "or an amplitude taper on the bends (shrink: for u > 0 the head's bends shrink, for "
             "u < 0 the tail's; symmetric: the other end grows too), |u| ≤ --u-max, "
             "|u̇| ≤ --u-rate, |ü| ≤ --u-accel. Slows the gait just enough for "
@@ -41,6 +41,14 @@ def add_steer_command(commands: argparse._SubParsersAction[argparse.ArgumentPars
         choices=("y", "z"),
         help="taper only the bends about this axis of their link (SEELS: z, its yaw joints; "
         "default every bend)",
+    )
+    steer.add_argument(
+        "--taper",
+        type=_taper,
+        metavar="V,V,…",
+        help="the shape's taper along the steered bends, one value within ±1 per bend from the "
+        "head to the tail (default linear from -1 to +1); e.g. a step, -1 on the head's half "
+        "and +1 on the tail's, bends the body into an arc that turns it more nearly on the spot",
     )
     limits = "; ".join(f"{k} {v[0]:g}, {v[1]:g}, {v[2]:g}" for k, v in SHAPE_LIMITS.items())
     steer.add_argument("--u-max", type=float, help=f"|u| bound (default by shape: {limits})")
@@ -80,6 +88,15 @@ def add_steer_command(commands: argparse._SubParsersAction[argparse.ArgumentPars
         "is then followed without a standing offset)",
     )
     steer.add_argument("--replay-duration", type=float, help="certify: s of a periodic gait")
+
+
+def _taper(text: str) -> tuple[float, ...]:
+    try:
+        return tuple(float(part) for part in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: give comma-separated numbers, one per steered bend"
+        ) from None
 
 
 def calibration_table(calibration: Calibration) -> str:
@@ -122,6 +139,7 @@ def main_steer(args: argparse.Namespace) -> int:
         axis=args.axis,
         dead_reckoning=not args.heading_only,
         travel_from_fixes=args.travel_from_fixes,
+        taper=args.taper,
     )
     print(calibration_table(calibration))
     if factor < 1.0:

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -74,16 +74,34 @@ def _circular_mean(angles: FloatArray) -> float:
 
 
 def tapers(
-    kinds: tuple[str, ...], shape: Shape, bends: tuple[bool, ...] | None = None
+    kinds: tuple[str, ...],
+    shape: Shape,
+    bends: tuple[bool, ...] | None = None,
+    values: Sequence[float] | None = None,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """(offset_taper, taper_positive, taper_negative) per joint for ``shape``, over the bends
-    ``bends`` selects (default: every bend)."""
+    ``bends`` selects (default: every bend), from a taper along them: ``values``, one per chosen
+    bend from the head to the tail, each within ±1 (the u_max they reach, as the default's ends
+    do), or by default linear from −1 at the head to +1 at the tail.  Raises StudioError when
+    ``values`` does not fit the chosen bends."""
     zeros = np.zeros(len(kinds))
     chosen = tuple(
         "bend" if kind == "bend" and (bends is None or bends[j]) else "other"
         for j, kind in enumerate(kinds)
     )
-    s = symmetric_bend_taper(chosen)
+    if values is None:
+        s = symmetric_bend_taper(chosen)
+    else:
+        steered = [j for j, kind in enumerate(chosen) if kind == "bend"]
+        if len(values) != len(steered):
+            raise StudioError(
+                f"the taper has {len(values)} values for {len(steered)} steered bends (one per "
+                "bend from the head to the tail)"
+            )
+        if not all(math.isfinite(v) and abs(v) <= 1.0 for v in values):
+            raise StudioError(f"taper values must be finite and within ±1, got {list(values)}")
+        s = zeros.copy()
+        s[steered] = values
     if shape == "offset":
         return s, zeros, zeros
     if shape == "symmetric":
@@ -244,6 +262,7 @@ def add_steering(
     axis: Literal["y", "z"] | None = None,
     dead_reckoning: bool = True,
     travel_from_fixes: bool = False,
+    taper: Sequence[float] | None = None,
 ) -> tuple[GaitFile, Calibration, float]:
     """``gait`` with a calibrated steering block (module docstring), uncertified, as schema 2;
     returns it, its calibration and the time-scale factor applied for headroom.  The limits
@@ -251,7 +270,9 @@ def add_steering(
     axis of their link (SEELS: ``z``, its yaw joints; default every bend).  ``dead_reckoning``:
     without position fixes the executor holds the line on a dead-reckoned cross-track, not
     only its heading (``onboard.steering``); ``travel_from_fixes``: with fixes it learns the
-    travel angle from them."""
+    travel angle from them; ``taper``: the shape's taper along the steered bends, head to tail
+    (:func:`tapers`; default linear).  A block whose turn falls with u is mirrored (every
+    taper negated), so that u > 0 always turns counter-clockwise."""
     defaults = SHAPE_LIMITS[shape]
     u_max = defaults[0] if u_max is None else u_max
     u_rate_max = defaults[1] if u_rate_max is None else u_rate_max
@@ -265,7 +286,7 @@ def add_steering(
         selected = tuple(j.axis == want for j in robot.joints)
         if not any(selected):
             raise StudioError(f"robot {robot.name} has no bend about {axis} to steer with")
-    offsets, positive, negative = tapers(kinds, shape, selected)
+    offsets, positive, negative = tapers(kinds, shape, selected, taper)
     if not (np.any(offsets) or np.any(positive) or np.any(negative)):
         raise StudioError(f"robot {robot.name} has too few bends for the {shape} shape")
     block = Steering(

@@ -13,6 +13,7 @@ import pytest
 
 from shared.gaitfile import GaitFile, load_gait
 from shared.robot import load_robot
+from studio.cli.app import main as studio_main
 from studio.errors import StudioError
 from studio.gaits.certify import certify, worst_patterns
 from studio.gaits.steering import add_steering, tapers, time_scaled
@@ -147,3 +148,56 @@ def test_an_envelope_past_the_rate_limit_is_refused() -> None:
     result = certify(GaitFile.model_validate(gait.model_dump()), EELS)
     assert not result.passed
     assert any("velocity" in reason for reason in result.reasons)
+
+
+def test_a_given_taper_lands_on_the_steered_bends_head_to_tail() -> None:
+    """``tapers(values=…)``: one value per chosen bend, in chain order, nothing on the other
+    joints; the shrink shape splits it by sign as it does the linear one; a taper that does
+    not fit the bends, or leaves ±1, is refused."""
+    seels = load_robot("seels")
+    kinds = tuple(j.kind for j in seels.joints)
+    yaw = tuple(j.axis == (0.0, 0.0, 1.0) for j in seels.joints)
+    rows = [j for j, chosen in enumerate(yaw) if chosen]
+    step = [-1.0] * (len(rows) // 2) + [1.0] * (len(rows) - len(rows) // 2)
+    offsets, positive, negative = tapers(kinds, "offset", yaw, step)
+    np.testing.assert_array_equal(offsets[rows], step)
+    assert not np.any(np.delete(offsets, rows)) and not np.any(positive) and not np.any(negative)
+    linear = tapers(kinds, "offset", yaw)[0]
+    np.testing.assert_array_equal(tapers(kinds, "offset", yaw, list(linear[rows]))[0], linear)
+    _, positive, negative = tapers(kinds, "shrink", yaw, step)
+    np.testing.assert_array_equal(positive[rows], np.minimum(step, 0.0))
+    np.testing.assert_array_equal(negative[rows], np.maximum(step, 0.0))
+    with pytest.raises(StudioError, match=f"2 values for {len(rows)} steered bends"):
+        tapers(kinds, "offset", yaw, [1.0, -1.0])
+    with pytest.raises(StudioError, match="within ±1"):
+        tapers(kinds, "offset", yaw, [1.5] * len(rows))
+
+
+def test_steer_refuses_a_taper_that_does_not_fit_before_writing(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "steered.json"
+    gait = ROOT / "studio/zoo/gaits/seels-straight-k2h-cma.json"
+    argv = ["steer", str(gait), "--robot", "seels", "--axis", "z", "--out", str(out)]
+    assert studio_main([*argv, "--taper", "1,-1"]) != 0
+    assert "2 values for 10 steered bends" in capsys.readouterr().err and not out.exists()
+    with pytest.raises(SystemExit):
+        studio_main([*argv, "--taper", "1,up"])
+    assert "comma-separated numbers" in capsys.readouterr().err
+
+
+def test_add_steering_calibrates_the_taper_it_is_given() -> None:
+    """A step taper (−1 on the head's half of the bends, +1 on the tail's) instead of the
+    linear one: the block carries it (mirrored as a whole if its turn falls with u) and its
+    calibration is that of the step, which turns harder than the linear taper at the same u."""
+    kinds = tuple(j.kind for j in EELS.joints)
+    bends = sum(kind == "bend" for kind in kinds)
+    step = [-1.0] * (bends // 2) + [1.0] * (bends - bends // 2)
+    stepped, calibration, _ = add_steering(GAIT, EELS, u_max=0.1, duration=6.0, taper=step)
+    block = stepped.steering
+    assert block is not None
+    want, got = tapers(kinds, "offset", None, step)[0], np.asarray(block.offset_taper)
+    assert np.array_equal(got, want) or np.array_equal(got, -want)
+    assert calibration.slope > 0  # mirrored where needed: u > 0 turns counter-clockwise
+    _, linear, _ = add_steering(GAIT, EELS, u_max=0.1, duration=6.0)
+    assert calibration.slope > 1.5 * linear.slope
