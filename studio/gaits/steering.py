@@ -271,8 +271,9 @@ def add_steering(
     without position fixes the executor holds the line on a dead-reckoned cross-track, not
     only its heading (``onboard.steering``); ``travel_from_fixes``: with fixes it learns the
     travel angle from them; ``taper``: the shape's taper along the steered bends, head to tail
-    (:func:`tapers`; default linear).  A block whose turn falls with u is mirrored (every
-    taper negated), so that u > 0 always turns counter-clockwise."""
+    (:func:`tapers`; default linear).  A block whose turn falls with u is mirrored (u → −u:
+    the offset taper negated, the amplitude tapers' signs swapped), so that u > 0 always turns
+    counter-clockwise."""
     defaults = SHAPE_LIMITS[shape]
     u_max = defaults[0] if u_max is None else u_max
     u_rate_max = defaults[1] if u_rate_max is None else u_rate_max
