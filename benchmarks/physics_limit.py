@@ -105,17 +105,14 @@ SAMPLE_EVERY = 5  # of PPO's native calls, the share kept to be run again alone
 
 class RecordedBatch:
     """A ``mujoco.batch.Batch`` that keeps every :data:`SAMPLE_EVERY` th ``rollout`` call
-    (counted over all its wrappers in ``calls``) with its starting state and controls in
-    ``calls`` (the rest of the batch passes through)."""
-
-    count = 0  # rollout calls so far, over every wrapper
+    with its starting state and controls in ``calls`` (the rest of the batch passes through)."""
 
     def __init__(self, batch: native.Batch, calls: list) -> None:
-        self._batch, self._calls = batch, calls
+        self._batch, self._calls, self._count = batch, calls, 0
 
     def rollout(self, nstep: int, control: np.ndarray, **kwargs: Any) -> Any:
-        RecordedBatch.count += 1
-        if RecordedBatch.count % SAMPLE_EVERY == 0:
+        self._count += 1
+        if self._count % SAMPLE_EVERY == 0:
             state = np.array(self._batch.state, copy=True)
             self._calls.append((self._batch, state, control.copy(), nstep))
         return self._batch.rollout(nstep, control, **kwargs)
@@ -196,8 +193,13 @@ def row(args: argparse.Namespace) -> dict:
     bare = (args.robot, ppo.n_envs, physics_dt, steps_per_env_step, args.seconds)
     processes, batched = [physics_limit(*bare)], [native_limit(*bare)]
     calls: list = []
-    native_of = PhysicsBatch._native
-    PhysicsBatch._native = lambda self: RecordedBatch(native_of(self), calls)  # type: ignore[method-assign]
+    built = PhysicsBatch.__init__
+
+    def recording(self: PhysicsBatch, *args: Any, **kwargs: Any) -> None:
+        built(self, *args, **kwargs)
+        self._batch = RecordedBatch(self._native(), calls)  # type: ignore[assignment]
+
+    PhysicsBatch.__init__ = recording  # type: ignore[method-assign]
     timed = measure(
         args.robot,
         replace(config, env=env, ppo=ppo),
@@ -208,7 +210,7 @@ def row(args: argparse.Namespace) -> dict:
     )
     # Measured again after PPO, the faster of the two kept: this VM's speed drifts within a
     # row, and a limit caught in a slow moment would flatter the ratios.
-    PhysicsBatch._native = native_of  # type: ignore[method-assign]
+    PhysicsBatch.__init__ = built  # type: ignore[method-assign]
     own = recorded_calls_rate(calls) / steps_per_env_step
     calls.clear()
     processes.append(physics_limit(*bare))

@@ -212,6 +212,14 @@ def sustained_tracking_error(error: np.ndarray, cycles: int) -> float:
     return float(windows.min(axis=-1).max())
 
 
+def _sustained_tracking(error: np.ndarray, robot: RobotDescription) -> tuple[float, float, int]:
+    """(sustained |set-point − measured|, the limit certification allows it, the guard's
+    cycles) of ``error`` rows (time, joint) on ``robot``."""
+    cycles = robot.safety.tracking_error_cycles
+    limit = TRACKING_SHARE * robot.safety.tracking_error_limit
+    return sustained_tracking_error(error, cycles), limit, cycles
+
+
 def _largest_twist(position: np.ndarray, robot: RobotDescription) -> float:
     twist = robot.twist_mask()
     return float(np.abs(position[:, twist]).max()) if twist.any() else 0.0
@@ -225,8 +233,7 @@ def replay_prefix_failure(
     check, or None.  Both values are maxima over the rows, so a replay that fails them here
     fails them in full: a search can stop such a candidate's replay early
     (``studio.sim.planned.GiveUp``, with ``robot`` bound) and score it the same."""
-    limit = TRACKING_SHARE * robot.safety.tracking_error_limit
-    sustained = sustained_tracking_error(error, robot.safety.tracking_error_cycles)
+    sustained, limit, _ = _sustained_tracking(error, robot)
     if not _within(sustained, limit):
         return f"sustained tracking error {sustained:.4f} rad past {limit:.4f}"
     twist, bound = _largest_twist(position, robot), robot.twist_bound()
@@ -240,9 +247,7 @@ def replay_checks(replay: Replay, robot: RobotDescription) -> list[CheckResult]:
     measured_twist = _largest_twist(replay.position, robot)
     error = np.abs(replay.setpoint - replay.position)
     tracking = float(error.max()) if error.size else 0.0
-    limit = TRACKING_SHARE * robot.safety.tracking_error_limit
-    cycles = robot.safety.tracking_error_cycles
-    sustained = sustained_tracking_error(error, cycles)
+    sustained, limit, cycles = _sustained_tracking(error, robot)
     return [
         _check(
             "replay:diverged",
