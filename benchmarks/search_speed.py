@@ -8,8 +8,16 @@ search took before the planned replays) and one worker, the second as ``snakegai
 search`` runs it now.  The table gives both walls, their ratio, and whether the two found the
 same gait (its score, distance and lateral, to the bit).
 
+Then the ceiling the physics sets: the same gait's whole replay stepped cycle by cycle against
+planned, alone in this process, in turn (``--repeats`` pairs, medians), and the share of the full
+replays' cycles the planned search stepped (a candidate that already fails stops early).  With
+every worker busy all along, the planned search can be at most ``workers × (per-cycle replay /
+planned replay) ÷ that share`` times faster than the per-cycle one: the bound for this machine,
+beside the speed-up measured.  Once the planned replay runs at bare ``mj_step`` speed, only more
+cores (or cheaper physics, which would change the result) raise it.
+
     .venv/bin/python benchmarks/search_speed.py [--gait studio/zoo/gaits/eels-smooth-k4h-cma.json]
-        [--robot eels] [--budget 300] [--duration 30] [--workers 2]
+        [--robot eels] [--budget 300] [--duration 30] [--workers 2] [--repeats 5]
 """
 
 from __future__ import annotations
@@ -18,16 +26,21 @@ import argparse
 import functools
 import os
 import platform
+import statistics
 import time
+from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
-from shared.gaitfile import load_gait
-from shared.robot import load_robot
+from shared.gaitfile import GaitFile, load_gait
+from shared.robot import RobotDescription, load_robot
 from studio.extras import require
 from studio.gaits import search as search_module
 from studio.sim import replay as replay_module
 from studio.sim.batch import available_cores
+from studio.sim.planned import schedule_cycles
+from studio.sim.replay import DEFAULT_DURATION
 
 
 def main() -> int:
@@ -39,6 +52,9 @@ def main() -> int:
     parser.add_argument("--budget", type=int, default=300, help="replays per search")
     parser.add_argument("--duration", type=float, default=30.0, help="s of gait per replay")
     parser.add_argument("--workers", type=int, default=available_cores())
+    parser.add_argument(
+        "--repeats", type=int, default=5, help="pairs of single replays timed for the ceiling"
+    )
     args = parser.parse_args()
     gait, robot = load_gait(args.gait), load_robot(args.robot)
     require("cma")  # its import (scipy.stats, seconds) outside both timings
@@ -51,16 +67,30 @@ def main() -> int:
     print("|---|---|---|---|---|---|---|")
     rows = []
     per_cycle = functools.partial(replay_module.replay_gait, planned=False)
+    stepped = {"cycles": 0, "full": 0}
+    population = search_module.replay_population
+
+    def counting(
+        jobs: Sequence[replay_module.ReplayJob], *args: Any, **kwargs: Any
+    ) -> list[replay_module.Replay]:
+        replays = population(jobs, *args, **kwargs)
+        stepped["cycles"] += sum(len(r.time) - 1 for r in replays)
+        stepped["full"] += sum(_full_cycles(job, robot) for job in jobs)
+        return replays
+
     for label, workers, path in (("per cycle", 1, per_cycle), ("planned", args.workers, None)):
         original = replay_module.replay_gait
         if path is not None:  # the population's jobs look the name up in the module
             replay_module.replay_gait = path  # type: ignore[assignment]
+        else:  # the main process gets every replay back: count the cycles they stepped
+            search_module.replay_population = counting  # type: ignore[assignment]
         try:
             start = time.perf_counter()
             result = search_module.search(gait, robot, replace(base, workers=workers))
             wall = time.perf_counter() - start
         finally:
             replay_module.replay_gait = original
+            search_module.replay_population = population
         best = result.best
         rows.append((wall, best))
         print(
@@ -71,7 +101,46 @@ def main() -> int:
     (slow, slow_best), (fast, fast_best) = rows
     same = slow_best == fast_best
     print(f"\nspeed-up {slow / fast:.2f}×; same best candidate: {'yes' if same else 'NO'}")
+    cycle_s, planned_s, ratios = _single_replays(gait, robot, args.duration, args.repeats)
+    ratio = statistics.median(ratios)
+    share = stepped["cycles"] / stepped["full"]
+    ceiling = args.workers * ratio / share
+    print(
+        f"\nOne replay alone ({args.repeats} pairs in turn): per cycle {cycle_s:.3f} s, planned "
+        f"{planned_s:.3f} s (medians); per cycle / planned {ratio:.2f}× (median of the pairs, "
+        f"{min(ratios):.2f}–{max(ratios):.2f}); the planned search stepped {share:.3f} of its "
+        f"replays' cycles.\nCeiling on {args.workers} processes, every one busy all along: "
+        f"{args.workers} × {ratio:.2f} ÷ {share:.3f} = {ceiling:.2f}× "
+        f"({args.workers * min(ratios) / share:.2f}–{args.workers * max(ratios) / share:.2f}× "
+        f"over the pairs); measured {slow / fast:.2f}×."
+    )
     return 0 if same else 1
+
+
+def _full_cycles(job: replay_module.ReplayJob, robot: RobotDescription) -> int:
+    """The command cycles of ``job``'s whole replay (its schedule, as the replay runs it)."""
+    gait, duration, _ = job
+    if duration is None:
+        duration = gait.duration if isinstance(gait.duration, float) else DEFAULT_DURATION
+    timestep = robot.physics.timestep  # SnakePhysics's command period, to its float
+    dt = round(1.0 / (robot.control.command_rate_hz * timestep)) * timestep
+    return sum(1 for _ in schedule_cycles(gait, duration, dt))
+
+
+def _single_replays(
+    gait: GaitFile, robot: RobotDescription, duration: float, repeats: int
+) -> tuple[float, float, list[float]]:
+    """Median wall of one whole replay of ``gait`` cycle by cycle and planned, in turn, here, and
+    each pair's ratio (per cycle / planned: a pair shares the machine's speed of its moment)."""
+    timings: dict[bool, list[float]] = {False: [], True: []}
+    replay_module.replay_gait(gait, robot, duration)  # the model's first build outside them
+    for _ in range(repeats):
+        for planned in (False, True):
+            start = time.perf_counter()
+            replay_module.replay_gait(gait, robot, duration, planned=planned)
+            timings[planned].append(time.perf_counter() - start)
+    ratios = [slow / fast for slow, fast in zip(timings[False], timings[True], strict=True)]
+    return statistics.median(timings[False]), statistics.median(timings[True]), ratios
 
 
 if __name__ == "__main__":

@@ -76,9 +76,9 @@ TINY: dict[str, tuple[list[str], str]] = {
     "search_speed.py": (
         [
             *("--gait", "gaits/seels-serpentoid.json", "--robot", "seels"),
-            *("--budget", "3", "--duration", "1", "--workers", "2"),
+            *("--budget", "3", "--duration", "1", "--workers", "2", "--repeats", "1"),
         ],
-        "same best candidate: yes",
+        "Ceiling on 2 processes",  # exit 0 only with the same best candidate both ways
     ),
     "soak.py": (["--minutes", "0.05"], "onboard exit"),
     "train_speed.py": (
