@@ -3,6 +3,7 @@
 
     .venv/bin/python benchmarks/steering_hold.py [GAIT] [--robot eels] [--draws 10] [--seed 0]
         [--duration 30] [--yaw 15] [--capsules] [--exact-imu] [--pose] [--dead-reckoning on|off]
+        [--start GAIT …]
 
 GAIT is a gait with a steering block (``snakegait-studio steer``; default the committed
 ``studio/zoo/gaits/eels-smooth-k4h-cma-steer.json``).  Each draw: µ ∈ U(0.8, 1.2), every link's
@@ -21,7 +22,10 @@ world), against the steered replay's distance that many seconds after arming.
 ``--travel-from-fixes on|off`` overrides the block's ``travel_from_fixes`` (with ``--pose``, the
 travel angle learnt from the fixes).  ``--dead-reckoning on|off`` overrides the block's
 ``dead_reckoning`` (without fixes, the line held
-on a dead-reckoned cross-track instead of on heading alone).  Prints, per draw,
+on a dead-reckoned cross-track instead of on heading alone).  ``--start GAIT`` (repeatable)
+gives other starts of the same motion, as ``snakegait-onboard run --start`` does (``snakegait-studio
+steer --mirror``: the mirror image, whose ramp-in turns the body the other way): each draw runs the
+one ``onboard.steering.choose_start`` picks for its line, named in a last column.  Prints, per draw,
 distance along the line and the largest lateral divergence, open-loop (``--no-steer``) and
 steered, the steered run's lateral offset at its end (what the bar's peak does not show: an
 offset gathered turning onto the line and never won back), and the count within the bar.
@@ -40,6 +44,7 @@ import numpy as np
 
 from firmware_sim.imu import ImuErrors
 from firmware_sim.pose import PoseErrors
+from onboard.steering import choose_start
 from shared.gaitfile import GaitFile, Steering, load_gait
 from shared.robot import load_robot
 from studio.sim.line import run_on_line
@@ -108,15 +113,28 @@ def _parser() -> argparse.ArgumentParser:
         type=Path,
         help="zoo run of the policy for the distance bar (default: the gait's own, by its hash)",
     )
+    parser.add_argument(
+        "--start",
+        type=Path,
+        action="append",
+        default=[],
+        metavar="GAIT",
+        help="another start of the same motion (snakegait-onboard run --start): each draw runs "
+        "the start onboard.steering.choose_start picks for its line, open-loop and steered",
+    )
     return parser
 
 
-def _steered_gait(args: argparse.Namespace) -> tuple[GaitFile, Steering]:
-    """The gait with its steering block, the command line's overrides applied, and the block."""
-    gait = load_gait(args.gait)
+def _steered_gait(args: argparse.Namespace, path: Path | None = None) -> tuple[GaitFile, Steering]:
+    """The gait (``path``, default GAIT) with its steering block, the command line's overrides
+    applied, and the block."""
+    path = path or args.gait
+    gait = load_gait(path)
     block = gait.steering
     if block is None:
-        raise SystemExit(f"{args.gait}: no steering block; make one with snakegait-studio steer")
+        raise SystemExit(f"{path}: no steering block; make one with snakegait-studio steer")
+    if args.start and block.start_error is None:
+        raise SystemExit(f"{path}: no start_error to choose a start by; steer it afresh")
     if args.dead_reckoning is not None:
         block = block.model_copy(update={"dead_reckoning": args.dead_reckoning == "on"})
     if args.travel_from_fixes is not None:
@@ -128,6 +146,9 @@ def main() -> None:
     args = _parser().parse_args()
     robot = load_robot(args.robot)
     gait, block = _steered_gait(args)
+    starts = [gait, *(_steered_gait(args, path)[0] for path in args.start)]
+    names = [args.gait.name, *(path.name for path in args.start)]
+    start_errors = [float(g.steering.start_error or 0.0) for g in starts if g.steering]
     reference = policy_reference(gait.provenance.policy_hash, args.policy)
     started = time.perf_counter()
     print(
@@ -138,6 +159,14 @@ def main() -> None:
         f"{'; one-link capsules' if args.capsules else ''}"
         f"{'; line following on position fixes' if args.pose else ''}"
     )
+    if args.start:
+        listed = ", ".join(
+            f"{name} (start_error {math.degrees(error):+.1f}°)"
+            for name, error in zip(names, start_errors, strict=True)
+        )
+        print(
+            f"# starts, one chosen per draw by its line (onboard.steering.choose_start): {listed}"
+        )
     if reference is None:
         print("# no policy to compare the distance with (give --policy)")
     else:
@@ -148,9 +177,9 @@ def main() -> None:
     print(
         "| draw | µ | mass × | line ° | open-loop m along / lateral m "
         "| steered m along / lateral m | steered lateral at the end, m | max |u| "
-        "| steered in the policy's span / policy's |"
+        "| steered in the policy's span / policy's |" + (" start |" if args.start else "")
     )
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|" + ("---|" if args.start else ""))
     rng = np.random.default_rng(args.seed)
     steered_lateral, open_lateral, ratios, ends = [], [], [], []
     policy_ratios: list[float] = []
@@ -160,9 +189,11 @@ def main() -> None:
         yaw = float(rng.uniform(-args.yaw, args.yaw))
         imu = None if args.exact_imu else ImuErrors(seed=draw)
         offset = math.radians(yaw)
-        free = run_on_line(gait, robot, False, offset, variant, args.duration)
+        chosen = choose_start(start_errors, offset) if args.start else 0
+        run = starts[chosen]
+        free = run_on_line(run, robot, False, offset, variant, args.duration)
         pose = PoseErrors(seed=draw) if args.pose else None
-        held = run_on_line(gait, robot, True, offset, variant, args.duration, imu=imu, pose=pose)
+        held = run_on_line(run, robot, True, offset, variant, args.duration, imu=imu, pose=pose)
         open_lateral.append(free.lateral_max)
         steered_lateral.append(held.lateral_max)
         ends.append(abs(held.lateral_final))
@@ -174,7 +205,8 @@ def main() -> None:
         print(
             f"| {draw} | {mu:.3f} | {mass:.3f} | {yaw:+.1f} | {free.distance:.2f} / "
             f"{free.lateral_max:.2f} | {held.distance:.2f} / {held.lateral_max:.2f} | "
-            f"{held.lateral_final:+.2f} | {held.u_max_used:.3f} | {span} |",
+            f"{held.lateral_final:+.2f} | {held.u_max_used:.3f} | {span} |"
+            f"{f' {names[chosen]} |' if args.start else ''}",
             flush=True,
         )
     bar = POSE_BAR if args.pose else BAR

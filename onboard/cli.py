@@ -19,12 +19,14 @@ from onboard.executor import Executor, ExecutorConfig, ExecutorConfigError, Faul
 from onboard.faultrecord import RunRecord
 from onboard.logs import RunLog
 from onboard.sdnotify import Notifier
+from onboard.steering import choose_start
 from onboard.verify import verify_gait_file
 from shared import __version__
 from shared.canbus import BusOpenError, add_bus_arguments, open_bus
 from shared.errors import SnakegaitError, printable
 from shared.gaitfile import GaitFile
 from shared.robot import RobotDescription, bundled_robots, describe, load_robot
+from shared.steering import wrap_angle
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -113,6 +115,18 @@ def build_parser() -> argparse.ArgumentParser:
         "circles (a corner tighter than the gait turns is looped round to). Needs position "
         "fixes ([pose]) or a block that dead-reckons; the route must fit the gait's "
         "certified span",
+    )
+    steer.add_argument(
+        "--start",
+        action="append",
+        default=[],
+        type=Path,
+        metavar="GAIT",
+        help="another start of the same motion (signed and certified like GAIT, its steering "
+        "block with a start_error: snakegait-studio steer --mirror makes GAIT's mirror image, "
+        "whose ramp-in turns the body the other way); repeatable. Each is verified before "
+        "anything is sent, and the one whose heading error when RUNNING begins, its "
+        "start_error plus --heading, is smallest runs",
     )
     steer.add_argument(
         "--no-steer",
@@ -217,6 +231,41 @@ def steering_line(gait: GaitFile, robot: RobotDescription, config: ExecutorConfi
     )
 
 
+def choose_start_file(
+    paths: Sequence[Path],
+    gaits: Sequence[GaitFile],
+    robot: RobotDescription,
+    config: ExecutorConfig,
+) -> tuple[int, str | None]:
+    """Which of ``gaits`` (the run's gait, then its ``--start`` alternatives) runs, and a line
+    saying why (None for a single gait): ``onboard.steering.choose_start`` on their blocks'
+    ``start_error`` and the run's heading.  Raises ExecutorConfigError where starts cannot be
+    chosen (no steering this run, or a start without a measured start_error)."""
+    if len(gaits) == 1:
+        return 0, None
+    if not config.steer or robot.imu is None:
+        why = "--no-steer" if not config.steer else f"{robot.name} names no IMU"
+        raise ExecutorConfigError(f"--start: starts are chosen for steering, and {why}")
+    errors = []
+    for path, gait in zip(paths, gaits, strict=True):
+        block = gait.steering
+        if block is None or block.start_error is None:
+            raise ExecutorConfigError(
+                f"--start: {path.name} has no steering block with a start_error, so nothing "
+                "says where its ramp-in leaves the robot (steer it afresh: snakegait-studio steer)"
+            )
+        errors.append(block.start_error)
+    chosen = choose_start(errors, config.heading_offset)
+    predicted = ", ".join(
+        f"{path.name} {math.degrees(wrap_angle(error + config.heading_offset)):+.1f}°"
+        for path, error in zip(paths, errors, strict=True)
+    )
+    return chosen, (
+        f"start: {paths[chosen].name}, of {len(gaits)} (heading error when RUNNING begins, "
+        f"predicted for the line {math.degrees(config.heading_offset):+.1f}°: {predicted})"
+    )
+
+
 def run_gait(args: argparse.Namespace) -> int:
     """``run``: verify, open the bus, arm, run; signals end it gracefully, twice immediately."""
     robot = load_robot(args.robot)
@@ -234,8 +283,14 @@ def run_gait(args: argparse.Namespace) -> int:
             f"{robot.control.command_rate_hz:g} Hz ([control] command_rate_hz), "
             "and run at no other rate"
         )
-    report = verify_gait_file(args.gait, args.keys, robot)  # before the bus is even opened
+    # Every start verified before the bus is even opened; then the one that runs chosen.
+    paths = [args.gait, *args.start]
+    reports = [verify_gait_file(path, args.keys, robot) for path in paths]
+    chosen, line = choose_start_file(paths, [r.gait for r in reports], robot, config)
+    report = reports[chosen]
     print(report.summary().splitlines()[0], flush=True)
+    if line is not None:
+        print(f"snakegait-onboard: {line}", flush=True)
     print(f"snakegait-onboard: {steering_line(report.gait, robot, config)}", flush=True)
     record = RunRecord(args.log_dir) if args.log_dir else None
     if record is not None and (line := record.check(args.acknowledge_fault)) is not None:

@@ -40,7 +40,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 from shared.gaitfile import Steering, TurnPoint
@@ -86,6 +86,22 @@ def _interpolated_speed(points: list[TurnPoint], u: float) -> float | None:
             share = (u - low.u) / (high.u - low.u) if high.u > low.u else 1.0
             return low.speed + share * (high.speed - low.speed)
     return points[-1].speed
+
+
+def choose_start(start_errors: Sequence[float], heading_offset: float) -> int:
+    """Which of several starts of one motion to run on a line ``heading_offset`` rad
+    counter-clockwise of the gait's: the index whose heading error when RUNNING begins,
+    predicted as its block's ``start_error`` (measured on the gait's own line) plus
+    ``heading_offset`` and wrapped, is the smallest in magnitude; the first on a tie.
+
+    Why: the ramp-in turns a bend-twist sidewinder before steering has authority (EELS's
+    twists roll its links: +14° for the searched formula), and a robot that must then turn
+    29° onto its line while moving gathers 0.5–0.7 m.  The gait's mirror image turns the body
+    the other way in its ramp-in, so one of the two starts nearer to the line."""
+    if not start_errors:
+        raise ValueError("choose_start needs at least one start")
+    predicted = [abs(wrap_angle(error + heading_offset)) for error in start_errors]
+    return predicted.index(min(predicted))
 
 
 @dataclass(frozen=True)

@@ -238,6 +238,14 @@ class Steering(BaseModel):
     # the ramp-in gathers counts.  None (and files written before it): reckoning starts at
     # RUNNING, the line through the robot's place then.
     ramp_in_displacement: tuple[float, float] | None = None
+    # rad: the heading error the controller sees when RUNNING begins, on the gait's own line
+    # (reference − heading − travel angle; nominal model, exact heading), measured by ``steer``.
+    # Of several starts of one motion (``snakegait-onboard run --start``: the gait and its
+    # mirror image, whose ramp-in turns the body the other way) the executor runs the one
+    # whose start_error plus the commanded heading is smallest (``onboard.steering
+    # .choose_start``).  None (and files written before it): not measured; such a file is
+    # run as the only start.
+    start_error: Angle | None = None
     travel_angle: Angle  # rad: direction of travel minus chassis heading
     line_heading: Angle  # rad: the gait's line minus the chassis heading at arming
     required: bool = False  # True: no heading, no run (safe stop) instead of open-loop

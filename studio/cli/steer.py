@@ -11,6 +11,7 @@ from shared.robot import load_robot
 from studio.cli.args import add_robot
 from studio.errors import ConfigError
 from studio.gaits.certify import certify
+from studio.gaits.mirror import mirror_image
 from studio.gaits.pipeline import certification_summary
 from studio.gaits.steering import SHAPE_LIMITS, Calibration, add_steering
 
@@ -87,6 +88,15 @@ def add_steer_command(commands: argparse._SubParsersAction[argparse.ArgumentPars
         "calibration's (a world that turns the direction of travel, e.g. other ground contact, "
         "is then followed without a standing offset)",
     )
+    steer.add_argument(
+        "--mirror",
+        action="store_true",
+        help="steer GAIT's time-reversed mirror image instead (studio.gaits.mirror): the same "
+        "way of travel, its ramp-in turning the body the other way; given to the robot with "
+        "GAIT as a second start (snakegait-onboard run GAIT-steer.json --start "
+        "GAIT-mirror-steer.json), the one nearer the line runs (default out: "
+        "GAIT-mirror-steer.json)",
+    )
     steer.add_argument("--replay-duration", type=float, help="certify: s of a periodic gait")
 
 
@@ -121,9 +131,13 @@ def calibration_table(calibration: Calibration) -> str:
 def main_steer(args: argparse.Namespace) -> int:
     robot = load_robot(args.robot)
     gait = load_gait(args.gait)
-    out = args.out or args.gait.with_name(f"{args.gait.stem}-steer.json")
+    suffix = "-mirror-steer" if args.mirror else "-steer"
+    out = args.out or args.gait.with_name(f"{args.gait.stem}{suffix}.json")
     if out.exists():
         raise ConfigError(f"{out} exists; give another --out or remove it")
+    if args.mirror:
+        gait = mirror_image(gait, robot)
+        print(f"the time-reversed mirror image of {args.gait.name}: {gait.gait_id}")
     print(f"steer {gait.gait_id} on {robot.name}: calibrating ({5} constant-u replays) …")
     steered, calibration, factor = add_steering(
         gait,
@@ -149,7 +163,9 @@ def main_steer(args: argparse.Namespace) -> int:
         raise ConfigError(f"{steered.gait_id}: no steering block was made")
     print(
         f"gains kp {block.kp:.3f} /rad, ki {block.ki:.4f} /(rad·s), averaged over "
-        f"{block.period:.3f} s; certifying over every admissible u(t) …"
+        f"{block.period:.3f} s; heading error when RUNNING begins on the gait's line "
+        f"{math.degrees(block.start_error or 0.0):+.1f}° (start_error); certifying over every "
+        "admissible u(t) …"
     )
     result = certify(steered, robot, replay_duration=args.replay_duration)
     print(certification_summary(result))

@@ -248,6 +248,22 @@ def calibrate(
     return Calibration(tuple(points), travel, line_heading, slope, displacement)
 
 
+def start_error(gait: GaitFile, robot: RobotDescription, block: Steering) -> float:
+    """rad: the heading error the controller sees when RUNNING begins, ``gait`` steered by
+    ``block`` on its own line (nominal model, exact heading): the block's ``start_error``, by
+    which the executor chooses among starts (``onboard.steering.choose_start``)."""
+    replay = replay_gait(gait, robot, duration=block.period, steering=SteeringRun(block=block))
+    if replay.diverged:
+        raise StudioError(f"gait {gait.gait_id}: its steered start diverged: {replay.diverged}")
+    running = np.flatnonzero(replay.phase == "RUNNING")
+    error = math.nan
+    if running.size and replay.heading_error is not None:
+        error = float(replay.heading_error[running[0]])
+    if not math.isfinite(error):
+        raise StudioError(f"gait {gait.gait_id}: no heading error when RUNNING began")
+    return wrap_angle(error)
+
+
 def add_steering(
     gait: GaitFile,
     robot: RobotDescription,
@@ -351,6 +367,7 @@ def add_steering(
             "calibration": calibration.points,
         }
     )
+    block = block.model_copy(update={"start_error": start_error(base, robot, block)})
     steered = base.model_copy(
         update={
             "schema_version": 2,

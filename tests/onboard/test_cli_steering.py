@@ -3,12 +3,14 @@ and checked against the gait and the robot before anything is sent."""
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
+from typing import Any
 
 import pytest
 
-from onboard.cli import build_parser, steering_line
+from onboard.cli import build_parser, choose_start_file, main, steering_line
 from onboard.executor import ExecutorConfig, ExecutorConfigError
 from shared.gaitfile import load_gait
 from shared.robot import load_robot
@@ -54,3 +56,49 @@ def test_waypoints_need_something_that_says_where_the_robot_is() -> None:
 def test_a_route_and_a_commanded_turn_are_refused_together() -> None:
     with pytest.raises(ExecutorConfigError, match="a route sets its own headings"):
         ExecutorConfig(turns=((5.0, 1.0),), waypoints=((5.0, 0.0),))
+
+
+PAIR = (
+    ROOT / "studio/zoo/gaits/eels-smooth-k4h-cma-steer2.json",
+    ROOT / "studio/zoo/gaits/eels-smooth-k4h-cma-mirror-steer.json",
+)
+
+
+def test_the_start_nearest_the_line_is_chosen_and_said() -> None:
+    robot = load_robot("eels")
+    gaits = [load_gait(path) for path in PAIR]
+    right = ExecutorConfig(heading_offset=math.radians(-15.0))
+    chosen, line = choose_start_file(PAIR, gaits, robot, right)
+    assert chosen == 1 and line is not None
+    assert line.startswith(f"start: {PAIR[1].name}, of 2") and "line -15.0°" in line
+    left = ExecutorConfig(heading_offset=math.radians(15.0))
+    assert choose_start_file(PAIR, gaits, robot, left)[0] == 0
+    assert choose_start_file(PAIR[:1], gaits[:1], robot, left) == (0, None)
+
+
+def test_starts_are_refused_where_they_cannot_be_chosen() -> None:
+    robot = load_robot("eels")
+    gaits = [load_gait(path) for path in PAIR]
+    with pytest.raises(ExecutorConfigError, match="chosen for steering, and --no-steer"):
+        choose_start_file(PAIR, gaits, robot, ExecutorConfig(steer=False))
+    no_imu = robot.model_copy(update={"imu": None})
+    with pytest.raises(ExecutorConfigError, match="names no IMU"):
+        choose_start_file(PAIR, gaits, no_imu, ExecutorConfig())
+    # The committed steered gait was calibrated before start_error existed.
+    old = load_gait(STEERED)
+    assert old.steering is not None and old.steering.start_error is None
+    with pytest.raises(ExecutorConfigError, match="has no steering block with a start_error"):
+        choose_start_file((STEERED, PAIR[1]), [old, gaits[1]], robot, ExecutorConfig())
+
+
+def test_a_start_that_fails_verification_stops_the_run_before_the_bus(
+    signed: tuple[Any, Path], capsys: pytest.CaptureFixture[str]
+) -> None:
+    write, keys = signed
+    gait = write(json.loads(PAIR[0].read_text()), "a.json")
+    unsigned = write(json.loads(PAIR[1].read_text()), "b.json", sign=False)
+    argv = ["run", str(gait), "--keys", str(keys), "--robot", "eels", "--start", str(unsigned)]
+    # A channel name no bus could open: reaching the bus would fail differently.
+    assert main([*argv, "--interface", "socketcan", "--channel", "nosuchcan9"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "b.json" in err

@@ -14,6 +14,7 @@ from onboard.steering import (
     Steerer,
     TurnCircles,
     calibrated_speed,
+    choose_start,
     plan_to_point,
 )
 from shared.gaitfile import Steering
@@ -439,3 +440,19 @@ def test_a_travel_angle_the_world_moved_is_learnt_from_fixes(learn: bool) -> Non
     else:
         assert steerer.travel_angle == block.travel_angle
         assert settled == pytest.approx(3.0 * math.tan(math.radians(3.0)), rel=0.2)
+
+
+def test_choose_start_runs_the_start_nearest_its_line() -> None:
+    """Each start's predicted error when RUNNING begins is its start_error plus the line's
+    offset: the committed EELS pair (−4.9° and +8.6°) swaps where they are equally far."""
+    pair = [math.radians(-4.9), math.radians(8.6)]
+    assert choose_start(pair, math.radians(15.0)) == 0  # +10.1° against +23.6°
+    assert choose_start(pair, math.radians(-15.0)) == 1  # −19.9° against −6.4°
+    assert choose_start(pair, math.radians(-1.0)) == 0  # −5.9° against +7.6°
+    assert choose_start(pair, math.radians(-2.0)) == 1  # −6.9° against +6.6°
+    assert choose_start([0.1, -0.1], 0.0) == 0  # a tie: the first, the gait itself
+    assert choose_start([0.3], -2.0) == 0
+    # Wrapped: an error of 350° is one of −10°.
+    assert choose_start([math.radians(20.0), math.radians(350.0)], 0.0) == 1
+    with pytest.raises(ValueError, match="at least one start"):
+        choose_start([], 0.0)

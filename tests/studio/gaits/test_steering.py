@@ -80,6 +80,13 @@ def test_calibration_measures_a_monotone_turn_and_gains_follow_it() -> None:
     assert block.ramp_in_displacement == calibration.ramp_in_displacement
     along, left = calibration.ramp_in_displacement
     assert left < -0.2 and abs(along) < abs(left)
+    # start_error: what the controller sees when RUNNING begins, steered by this very block
+    # on the gait's own line (what the executor chooses among starts by).
+    replay = replay_gait(steered, EELS, duration=block.period, steering=SteeringRun())
+    first = int(np.flatnonzero(replay.phase == "RUNNING")[0])
+    assert replay.heading_error is not None
+    assert block.start_error == pytest.approx(float(replay.heading_error[first]), abs=1e-12)
+    assert 0.0 < abs(block.start_error) < math.radians(30.0)
 
 
 def test_a_family_that_does_not_turn_monotonically_is_refused() -> None:
@@ -201,3 +208,17 @@ def test_add_steering_calibrates_the_taper_it_is_given() -> None:
     assert calibration.slope > 0  # mirrored where needed: u > 0 turns counter-clockwise
     _, linear, _ = add_steering(GAIT, EELS, u_max=0.1, duration=6.0)
     assert calibration.slope > 1.5 * linear.slope
+
+
+def test_steer_mirror_writes_beside_the_gait_and_never_over_a_file(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``--mirror`` steers the gait's mirror image into GAIT-mirror-steer.json by default; an
+    existing file there is refused before anything is calibrated."""
+    gait = tmp_path / "g.json"
+    gait.write_bytes((ROOT / "studio/zoo/gaits/eels-smooth-k4h-cma.json").read_bytes())
+    taken = tmp_path / "g-mirror-steer.json"
+    taken.write_text("keep")
+    assert studio_main(["steer", str(gait), "--robot", "eels", "--mirror"]) != 0
+    err = capsys.readouterr().err
+    assert "g-mirror-steer.json exists" in err and taken.read_text() == "keep"
