@@ -126,7 +126,8 @@ def build_parser() -> argparse.ArgumentParser:
         "block with a start_error: snakegait-studio steer --mirror makes GAIT's mirror image, "
         "whose ramp-in turns the body the other way); repeatable. Each is verified before "
         "anything is sent, and the one whose heading error when RUNNING begins, its "
-        "start_error plus --heading, is smallest runs",
+        "start_error plus --heading (with --waypoint: the first waypoint's bearing), is "
+        "smallest runs",
     )
     steer.add_argument(
         "--no-steer",
@@ -239,8 +240,9 @@ def choose_start_file(
 ) -> tuple[int, str | None]:
     """Which of ``gaits`` (the run's gait, then its ``--start`` alternatives) runs, and a line
     saying why (None for a single gait): ``onboard.steering.choose_start`` on their blocks'
-    ``start_error`` and the run's heading.  Raises ExecutorConfigError where starts cannot be
-    chosen (no steering this run, or a start without a measured start_error)."""
+    ``start_error`` and the way the run first goes (``--heading``, or its first waypoint).
+    Raises ExecutorConfigError where starts cannot be chosen (no steering this run, or a
+    start without a measured start_error)."""
     if len(gaits) == 1:
         return 0, None
     if not config.steer or robot.imu is None:
@@ -255,14 +257,20 @@ def choose_start_file(
                 "says where its ramp-in leaves the robot (steer it afresh: snakegait-studio steer)"
             )
         errors.append(block.start_error)
-    chosen = choose_start(errors, config.heading_offset)
+    # The way the robot must first go, from the gait's line: --heading, or with a route the
+    # bearing of its first waypoint (in the frame --heading turns).
+    offset, towards = config.heading_offset, "the line"
+    if config.waypoints:
+        x, y = config.waypoints[0]
+        offset, towards = offset + math.atan2(y, x), "the first waypoint"
+    chosen = choose_start(errors, offset)
     predicted = ", ".join(
-        f"{path.name} {math.degrees(wrap_angle(error + config.heading_offset)):+.1f}°"
+        f"{path.name} {math.degrees(wrap_angle(error + offset)):+.1f}°"
         for path, error in zip(paths, errors, strict=True)
     )
     return chosen, (
         f"start: {paths[chosen].name}, of {len(gaits)} (heading error when RUNNING begins, "
-        f"predicted for the line {math.degrees(config.heading_offset):+.1f}°: {predicted})"
+        f"predicted for {towards} at {math.degrees(wrap_angle(offset)):+.1f}°: {predicted})"
     )
 
 

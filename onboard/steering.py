@@ -32,7 +32,8 @@ previous waypoint (the first: where the first position was) to the next, and a w
 when the robot comes within ``reach`` of it, or when it has passed it along the leg (then it is
 missed, by its closest approach); after the last, the last leg's line is held.  Every u it
 returns comes through :class:`~shared.steering.InputShaper`, so it is admissible for the
-certificate.  Units: rad, s.
+certificate.  :func:`choose_start` picks, of several starts of one motion (a gait and its mirror
+image), the one whose ramp-in leaves it nearest its line.  Units: rad, s.
 """
 
 from __future__ import annotations
@@ -95,9 +96,9 @@ def choose_start(start_errors: Sequence[float], heading_offset: float) -> int:
     ``heading_offset`` and wrapped, is the smallest in magnitude; the first on a tie.
 
     Why: the ramp-in turns a bend-twist sidewinder before steering has authority (EELS's
-    twists roll its links: +14° for the searched formula), and a robot that must then turn
-    29° onto its line while moving gathers 0.5–0.7 m.  The gait's mirror image turns the body
-    the other way in its ramp-in, so one of the two starts nearer to the line."""
+    twists roll its links: +14° in the searched formula's twist half), and a robot that must
+    then turn ~30° onto its line while moving gathers 0.5–0.7 m.  The gait's mirror image
+    turns the body the other way in its ramp-in, so one of the two starts nearer its line."""
     if not start_errors:
         raise ValueError("choose_start needs at least one start")
     predicted = [abs(wrap_angle(error + heading_offset)) for error in start_errors]

@@ -243,8 +243,8 @@ class Steering(BaseModel):
     # Of several starts of one motion (``snakegait-onboard run --start``: the gait and its
     # mirror image, whose ramp-in turns the body the other way) the executor runs the one
     # whose start_error plus the commanded heading is smallest (``onboard.steering
-    # .choose_start``).  None (and files written before it): not measured; such a file is
-    # run as the only start.
+    # .choose_start``).  None (and files written before it): not measured, and such a file
+    # runs only as the one start of its run.
     start_error: Angle | None = None
     travel_angle: Angle  # rad: direction of travel minus chassis heading
     line_heading: Angle  # rad: the gait's line minus the chassis heading at arming

@@ -70,10 +70,14 @@ def test_the_start_nearest_the_line_is_chosen_and_said() -> None:
     right = ExecutorConfig(heading_offset=math.radians(-15.0))
     chosen, line = choose_start_file(PAIR, gaits, robot, right)
     assert chosen == 1 and line is not None
-    assert line.startswith(f"start: {PAIR[1].name}, of 2") and "line -15.0°" in line
+    assert line.startswith(f"start: {PAIR[1].name}, of 2") and "the line at -15.0°" in line
     left = ExecutorConfig(heading_offset=math.radians(15.0))
     assert choose_start_file(PAIR, gaits, robot, left)[0] == 0
     assert choose_start_file(PAIR[:1], gaits[:1], robot, left) == (0, None)
+    # A route starts the way its first waypoint lies: 45° to the right, then to the left.
+    chosen, line = choose_start_file(PAIR, gaits, robot, ExecutorConfig(waypoints=((5.0, -5.0),)))
+    assert chosen == 1 and line is not None and "the first waypoint at -45.0°" in line
+    assert choose_start_file(PAIR, gaits, robot, ExecutorConfig(waypoints=((5.0, 5.0),)))[0] == 0
 
 
 def test_starts_are_refused_where_they_cannot_be_chosen() -> None:
