@@ -15,11 +15,19 @@ from firmware_sim.faults import parse_faults
 from firmware_sim.imu import ImuErrors
 from firmware_sim.pose import PoseErrors
 from onboard.executor import ExecutorConfig
+from onboard.steering import choose_start
 from shared.chassis import chassis_heading
 from shared.gaitfile import GaitFile, load_gait
 from shared.robot import load_robot
 from studio.sim.busrun import lockstep_bus_run
-from studio.sim.replay import SteeringRun, replay_gait
+from studio.sim.physics import SnakePhysics
+from studio.sim.replay import (
+    LINE_YAW_OFFSET,
+    SteeringRun,
+    line_coordinates,
+    link_centre,
+    replay_gait,
+)
 
 REPO = Path(__file__).resolve().parents[2]
 GAIT = REPO / "studio/zoo/gaits/eels-smooth-k4h-cma-steer.json"
@@ -179,3 +187,39 @@ def test_a_commanded_turn_turns_the_robot_over_the_bus() -> None:
     end = chassis_heading(run.links[-1], masses)
     turned = math.degrees((end - start + math.pi) % (2 * math.pi) - math.pi)
     assert turned < -60.0, turned
+
+
+def test_the_mirror_start_holds_its_line_on_the_bus_as_in_its_replay() -> None:
+    """The second start (`steer --mirror`), chosen for a line 15° to the right
+    (``onboard.steering.choose_start``, as ``run --start`` chooses), steers onto it over the
+    bus: the distance along the line within the open-loop bus test's 2 % of its replay's, and
+    the line held within the hold bar's 0.5 m, as in the replay.  (Not the 0.05 m of lateral
+    the test above holds on the gait's own line: turning at full authority, the bus's
+    quantised set-points move the path by 0.065–0.087 m on ±15° lines, for every EELS steered
+    gait, the committed one included; docs/results.md.)"""
+    robot = load_robot("eels")
+    pair = [load_gait(REPO / f"studio/zoo/gaits/eels-smooth-k4h-cma-{n}.json") for n in NAMES]
+    line = math.radians(-15.0)
+    errors = [g.steering.start_error for g in pair if g.steering is not None]
+    assert len(errors) == 2 and None not in errors
+    gait = pair[choose_start([float(e) for e in errors if e is not None], line)]
+    assert gait.gait_id.endswith("mirror-steer")
+    config = ExecutorConfig(heading_offset=line)
+    bus = lockstep_bus_run(robot, gait, duration=SECONDS, config=config, imu_errors=EXACT)
+    replay = replay_gait(gait, robot, duration=SECONDS, steering=SteeringRun(heading_offset=line))
+    assert replay.steering is not None and np.abs(replay.steering).max() > 0.1
+    assert np.abs(bus.steering).max() > 0.1  # the bus run turned at full authority too
+    # Along and across the line the run holds (the metrics' line is the gait's own).
+    masses = SnakePhysics(robot).link_masses()
+    bus_along, bus_across = line_coordinates(link_centre(bus.links, masses), LINE_YAW_OFFSET + line)
+    along, across = line_coordinates(replay.chassis_origin, LINE_YAW_OFFSET + line)
+    bus_lateral, lateral = float(np.abs(bus_across).max()), float(np.abs(across).max())
+    print(
+        f"along the line bus {bus_along[-1]:.3f} m, replay {along[-1]:.3f} m; across it at "
+        f"most bus {bus_lateral:.3f} m, replay {lateral:.3f} m"
+    )
+    assert bus_along[-1] == pytest.approx(along[-1], rel=0.02)
+    assert bus_lateral <= 0.5 and lateral <= 0.5
+
+
+NAMES = ("steer2", "mirror-steer")
