@@ -194,9 +194,9 @@ def test_the_mirror_start_holds_its_line_on_the_bus_as_in_its_replay() -> None:
     (``onboard.steering.choose_start``, as ``run --start`` chooses), steers onto it over the
     bus: the distance along the line within the open-loop bus test's 2 % of its replay's, and
     the line held within the hold bar's 0.5 m, as in the replay.  (Not the 0.05 m of lateral
-    the test above holds on the gait's own line: turning at full authority, the bus's
-    quantised set-points move the path by 0.065–0.087 m on ±15° lines, for every EELS steered
-    gait, the committed one included; docs/results.md.)"""
+    the test above holds on the gait's own line: turning at full authority, the bus run's
+    path parts from the replay's by 0.065–0.087 m on ±15° lines, for every EELS steered gait,
+    the committed one included; docs/results.md.)"""
     robot = load_robot("eels")
     pair = [load_gait(REPO / f"studio/zoo/gaits/eels-smooth-k4h-cma-{n}.json") for n in NAMES]
     line = math.radians(-15.0)
