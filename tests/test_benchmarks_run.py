@@ -59,7 +59,15 @@ TINY: dict[str, tuple[list[str], str]] = {
     ),
     "physics_step.py": (["--steps", "20"], "steps/s"),
     "process_faults.py": (["--trials", "2"], " of 2 in "),
-    "steering_hold.py": (["--draws", "1", "--duration", "3"], "(the whole bar)"),
+    "steering_hold.py": (
+        [
+            "studio/zoo/gaits/eels-smooth-k4h-cma-steer2.json",
+            *("--start", "studio/zoo/gaits/eels-smooth-k4h-cma-mirror-steer.json"),
+            *("--draws", "1", "--duration", "3"),
+        ],
+        # draw 0's line is 13.8° to the right: the mirror start, named in the last column, runs
+        "| eels-smooth-k4h-cma-mirror-steer.json |",
+    ),
     "steering_cost.py": (
         ["--cycles", "200", "--paced-cycles", "20", "--repeats", "1"],
         "with / without",
