@@ -39,6 +39,7 @@ from studio.extras import require
 from studio.gaits import search as search_module
 from studio.sim import replay as replay_module
 from studio.sim.batch import available_cores
+from studio.sim.physics import SnakePhysics
 from studio.sim.planned import schedule_cycles
 from studio.sim.replay import DEFAULT_DURATION
 
@@ -68,6 +69,7 @@ def main() -> int:
     rows = []
     per_cycle = functools.partial(replay_module.replay_gait, planned=False)
     stepped = {"cycles": 0, "full": 0}
+    command_dt = SnakePhysics(robot).command_dt  # the replays' command period, to its float
     population = search_module.replay_population
 
     def counting(
@@ -75,7 +77,7 @@ def main() -> int:
     ) -> list[replay_module.Replay]:
         replays = population(jobs, *args, **kwargs)
         stepped["cycles"] += sum(len(r.time) - 1 for r in replays)
-        stepped["full"] += sum(_full_cycles(job, robot) for job in jobs)
+        stepped["full"] += sum(_full_cycles(job, command_dt) for job in jobs)
         return replays
 
     for label, workers, path in (("per cycle", 1, per_cycle), ("planned", args.workers, None)):
@@ -117,13 +119,11 @@ def main() -> int:
     return 0 if same else 1
 
 
-def _full_cycles(job: replay_module.ReplayJob, robot: RobotDescription) -> int:
+def _full_cycles(job: replay_module.ReplayJob, dt: float) -> int:
     """The command cycles of ``job``'s whole replay (its schedule, as the replay runs it)."""
     gait, duration, _ = job
     if duration is None:
         duration = gait.duration if isinstance(gait.duration, float) else DEFAULT_DURATION
-    timestep = robot.physics.timestep  # SnakePhysics's command period, to its float
-    dt = round(1.0 / (robot.control.command_rate_hz * timestep)) * timestep
     return sum(1 for _ in schedule_cycles(gait, duration, dt))
 
 

@@ -19,7 +19,7 @@ from onboard.executor import Executor, ExecutorConfig, ExecutorConfigError, Faul
 from onboard.faultrecord import RunRecord
 from onboard.logs import RunLog
 from onboard.sdnotify import Notifier
-from onboard.steering import choose_start
+from onboard.steering import choose_start, predicted_start_errors
 from onboard.verify import verify_gait_file
 from shared import __version__
 from shared.canbus import BusOpenError, add_bus_arguments, open_bus
@@ -265,8 +265,8 @@ def choose_start_file(
         offset, towards = offset + math.atan2(y, x), "the first waypoint"
     chosen = choose_start(errors, offset)
     predicted = ", ".join(
-        f"{path.name} {math.degrees(wrap_angle(error + offset)):+.1f}°"
-        for path, error in zip(paths, errors, strict=True)
+        f"{path.name} {math.degrees(error):+.1f}°"
+        for path, error in zip(paths, predicted_start_errors(errors, offset), strict=True)
     )
     return chosen, (
         f"start: {paths[chosen].name}, of {len(gaits)} (heading error when RUNNING begins, "

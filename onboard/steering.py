@@ -89,11 +89,17 @@ def _interpolated_speed(points: list[TurnPoint], u: float) -> float | None:
     return points[-1].speed
 
 
+def predicted_start_errors(start_errors: Sequence[float], heading_offset: float) -> list[float]:
+    """rad: each start's heading error when RUNNING begins on a line ``heading_offset`` rad
+    counter-clockwise of the gait's, predicted as its block's ``start_error`` (measured on the
+    gait's own line) plus the offset, wrapped."""
+    return [wrap_angle(error + heading_offset) for error in start_errors]
+
+
 def choose_start(start_errors: Sequence[float], heading_offset: float) -> int:
     """Which of several starts of one motion to run on a line ``heading_offset`` rad
-    counter-clockwise of the gait's: the index whose heading error when RUNNING begins,
-    predicted as its block's ``start_error`` (measured on the gait's own line) plus
-    ``heading_offset`` and wrapped, is the smallest in magnitude; the first on a tie.
+    counter-clockwise of the gait's: the index whose :func:`predicted_start_errors` is the
+    smallest in magnitude; the first on a tie.
 
     Why: the ramp-in turns a bend-twist sidewinder before steering has authority (EELS's
     twists roll its links: +14° in the searched formula's twist half), and a robot that must
@@ -101,7 +107,7 @@ def choose_start(start_errors: Sequence[float], heading_offset: float) -> int:
     turns the body the other way in its ramp-in, so one of the two starts nearer its line."""
     if not start_errors:
         raise ValueError("choose_start needs at least one start")
-    predicted = [abs(wrap_angle(error + heading_offset)) for error in start_errors]
+    predicted = [abs(e) for e in predicted_start_errors(start_errors, heading_offset)]
     return predicted.index(min(predicted))
 
 

@@ -10,9 +10,9 @@ other side; run backwards in time, φ_j(−t), it travels back.  So the mirror i
     φ'_j(t) = s_j · φ_j(−t),
 
 goes the way the gait goes, while everything the gait's ramp-in does turns the other way: the
-bend-twist sidewinder's twists settle at −offset and roll its links the other way, so the body
-yaws by about −14° in the ramp-in instead of +14° (``docs/results.md``).  A robot that must
-turn onto a line on one side then starts nearer to it with one of the two
+bend-twist sidewinder's twists settle at −offset and roll its links the other way, so over the
+ramp-in the searched EELS formula's body yaws −16.9° instead of +6.8° (``docs/results.md``).
+A robot that must turn onto a line on one side then starts nearer to it with one of the two
 (``onboard.steering.choose_start``).  The image is a different formula on the same robot, not a
 symmetry of its physics (friction and inertia do not reverse in time): it needs its own
 steering calibration and its own certificate, which ``snakegait-studio steer --mirror`` gives.

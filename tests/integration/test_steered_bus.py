@@ -33,6 +33,7 @@ REPO = Path(__file__).resolve().parents[2]
 GAIT = REPO / "studio/zoo/gaits/eels-smooth-k4h-cma-steer.json"
 EXACT = ImuErrors(attitude_noise=0.0, rate_noise=0.0, bias_walk=0.0, latency=0.0)
 SECONDS = 8.0
+NAMES = ("steer2", "mirror-steer")  # the two starts: studio/zoo/gaits/eels-smooth-k4h-cma-NAME.json
 
 
 def steered_gait(required: bool = False) -> GaitFile:
@@ -220,6 +221,3 @@ def test_the_mirror_start_holds_its_line_on_the_bus_as_in_its_replay() -> None:
     )
     assert bus_along[-1] == pytest.approx(along[-1], rel=0.02)
     assert bus_lateral <= 0.5 and lateral <= 0.5
-
-
-NAMES = ("steer2", "mirror-steer")
