@@ -7,9 +7,11 @@ Each cycle, on a monotonic deadline clock: drain feedback without blocking; eval
 for all joints in one call (the shared evaluator's :class:`~shared.gaiteval.GaitClock`, at the
 cycle's scheduled instant); blend for the ramps; guards (envelope, rate
 limit); fault checks (stale feedback, tracking error, measured twist windup, implausible replies,
-overrun streak); encode all frames (p_des the guarded set-point, v_des 0, the description's kp
-and kd: the law the studio certifies, τ = kp (p − q) − kd q̇); send.  The loop sleeps to just
-before the deadline and spins the rest; a late cycle is counted, never made up by bursting.
+overrun streak); encode all frames (p_des the guarded set-point, v_des by the gait's command
+law — 0, or the set-point's own rate on ``rate_feedforward`` (``shared.command_law``) —, the
+description's kp and kd: the law the studio certified the gait under); send.  The loop sleeps
+to just before the deadline and spins the rest; a late cycle is counted, never made up by
+bursting.
 
 FAULT sends damping commands (kp 0, the actuator's watchdog kd), then ``FD`` to every node, and
 the run ends with the reason.  Every exception that leaves the loop (a bus error from
@@ -56,6 +58,7 @@ from onboard.guards import (
 from onboard.heading import ChassisHeading, ImuReceiver, PoseReceiver, Quaternion
 from onboard.schedule import DONE, RAMP_OUT, RUNNING, PhaseStepper, RampWindows, schedule_target
 from onboard.steering import Steerer
+from shared.command_law import velocity_setpoints
 from shared.errors import SnakegaitError
 from shared.gaiteval import GaitClock, coefficients
 from shared.gaitfile import GaitFile
@@ -210,6 +213,7 @@ class Executor:
         self.ramp_windows = RampWindows.for_kinds([j.kind for j in self.robot.joints])
         self.kp = np.full(n, self.robot.control.kp)
         self.kd = np.full(n, self.robot.control.kd)
+        self._feedforward = self.gait.command_law == "rate_feedforward"
         self.damping_kd = np.array(
             [self.robot.actuator_of(i).watchdog_kd for i in range(n)], dtype=np.float64
         )
@@ -539,19 +543,26 @@ class Executor:
         guards (clamps counted and logged), encode.  Returns the ``(joint, 8)`` frames, a view
         of the encoder's buffer valid until the next call."""
         target, _ = self._target(t_ramp, t_gait, phase)
+        previous = self.command
         self.command, inside, limited = setpoint_guards(
-            self.command, target, self.envelope, self.max_rate, self.dt
+            previous, target, self.envelope, self.max_rate, self.dt
         )
         clamped = int(np.count_nonzero(inside.clamped)) + int(np.count_nonzero(limited.clamped))
         if clamped:
             self.stats.clamps += clamped
             for line in inside.events(self.robot.joint_names, target):
                 self._event("guard", line)
-        # v_des = 0: the law certification proved the gait under, τ = kp (p − q) − kd q̇ (the
-        # studio's position servos).  The gait's rate as a feed-forward, kd (v − q̇), is a
-        # different law: measured on the searched SEELS gait it moved the robot 0.91 m further
-        # off the line than its certificate says (docs/onboard.md, "The command law").
-        return self.encoder.encode(self.command, 0.0, self.kp, self.kd, 0.0)
+        # v_des by the law the gait was certified under (``shared.command_law``): 0 on the
+        # position law, τ = kp (p − q) − kd q̇; the guarded set-point's own rate on the rate
+        # feed-forward.  Never a law the certificate did not replay: sending the gait's rate
+        # under a position-law certificate moved the searched SEELS gait 0.91 m further off
+        # its line than its certificate says (docs/onboard.md, "The command law").
+        velocity: float | npt.NDArray[np.float64] = 0.0
+        if self._feedforward:
+            velocity = velocity_setpoints(
+                "rate_feedforward", previous, self.command[None], self.dt
+            )[0]
+        return self.encoder.encode(self.command, velocity, self.kp, self.kd, 0.0)
 
     def _cycle(self, t_ramp: float, t_gait: float, phase: State) -> None:
         heard = self._drain()

@@ -26,11 +26,12 @@ from typing import Annotated, Literal, Self
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from shared.command_law import CommandLaw
 from shared.errors import GaitFileError, one_line
 from shared.robot import RobotDescription, description_hash
 
 GAIT_SCHEMA_VERSION = (
-    2  # 2 adds the optional steering block; version 1 files load and run as before
+    2  # 2 adds the optional steering block and command law; version 1 files run as before
 )
 MAX_COMPONENTS = 256  # sines per joint: K beyond this is not a "small formula" any more
 SCHEMA_PATH = Path(__file__).resolve().parent / "gait.schema.json"
@@ -280,6 +281,9 @@ class GaitFile(BaseModel):
     certificate: Certificate | None = None
     provenance: Provenance
     steering: Steering | None = None  # schema 2 only; None: the gait runs open-loop
+    # The v_des its command frames carry (``shared.command_law``); schema 2 only for any but
+    # "position", the law of every version 1 file.
+    command_law: CommandLaw = "position"
 
     @property
     def certified_span(self) -> float | None:
@@ -306,6 +310,8 @@ class GaitFile(BaseModel):
                 raise ValueError(
                     f"steering: {len(self.steering.taper_positive)} tapers for {len(names)} joints"
                 )
+        if self.command_law != "position" and self.schema_version < 2:
+            raise ValueError(f"command_law: {self.command_law!r} needs schema_version 2")
         residuals = tuple(r.joint for r in self.provenance.fit_residuals)
         if residuals and residuals != names:
             raise ValueError("provenance.fit_residuals: joints differ from form.joints")
@@ -343,10 +349,13 @@ def load_gait(path: str | Path) -> GaitFile:
 
 def dump_gait(gait: GaitFile) -> str:
     """The canonical text of a gait file: indented JSON with a trailing newline.  A gait
-    without steering has no ``steering`` key, so a version 1 file stays a version 1 file."""
+    without steering has no ``steering`` key, and one on the position law no ``command_law``,
+    so a version 1 file stays a version 1 file, byte for byte."""
     data = gait.model_dump(mode="json")
     if data.get("steering") is None:
         data.pop("steering", None)
+    if data.get("command_law") == "position":
+        data.pop("command_law", None)
     return json.dumps(data, indent=2, allow_nan=False) + "\n"
 
 

@@ -20,7 +20,9 @@ from __future__ import annotations
 from typing import Literal
 from xml.sax.saxutils import quoteattr
 
-from shared.mit import servo_gains
+import numpy as np
+
+from shared.mit import MitRanges, servo_gains
 from shared.robot import RobotDescription
 
 ActuatorKind = Literal["position", "motor"]
@@ -89,10 +91,17 @@ def build_mjcf(robot: RobotDescription, actuator: ActuatorKind = "position") -> 
     out.append("  <actuator>")
     # The position servo runs the firmware's law with the gains the bus carries (quantised).
     kp, kd = servo_gains(robot)
+    v_low, v_high = MitRanges.for_robot(robot).v
+    v_max = np.maximum(
+        np.abs(np.broadcast_to(v_low, kp.shape)), np.abs(np.broadcast_to(v_high, kp.shape))
+    )
     for index, joint in enumerate(robot.joints):
         limit = joint.torque_limit
         if actuator == "position":
-            lower, upper = joint.position_limit
+            # The rate feed-forward law sends ctrl = p + (kd / kp)·v_des (``shared.command_law``),
+            # so the range is the joint's widened by the most any v_des the frame carries adds.
+            reach = float(kd[index] / kp[index] * v_max[index])
+            lower, upper = joint.position_limit[0] - reach, joint.position_limit[1] + reach
             out.append(
                 f"    <position name='{joint.name}' joint='{joint.name}' "
                 f"kp='{float(kp[index])!r}' kv='{float(kd[index])!r}' "

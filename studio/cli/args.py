@@ -77,5 +77,13 @@ def add_fit(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="gait duration in s, or `periodic` (default: the rollout's episode duration)",
     )
+    parser.add_argument(
+        "--law",
+        choices=("position", "rate-feedforward"),
+        default="position",
+        help="the command law its frames go under: position (v_des 0, the default) or "
+        "rate-feedforward (v_des the set-point's own rate: the joints track it closer; with "
+        "--signal position it commands the policy's measured motion as it ran)",
+    )
     parser.add_argument("--gait-id", help="default: ROBOT-FORM[-kK[h]]")
     parser.add_argument("--out", type=Path, required=True, help="gait file to write (.json)")

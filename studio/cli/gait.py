@@ -211,6 +211,7 @@ def _fit_options(args: argparse.Namespace, rollout: Rollout) -> dict[str, Any]:
         "duration": _duration(args.duration, rollout.episode_duration),
         "name": args.gait_id,
         "rollout_hash": file_hash(args.rollout),
+        "command_law": args.law.replace("-", "_"),
     }
 
 

@@ -16,6 +16,7 @@ from typing import Literal
 import numpy as np
 
 from shared import __version__
+from shared.command_law import CommandLaw
 from shared.gaiteval import GaitCoefficients, coefficients, gait_bounds
 from shared.gaitfile import (
     FourierComponent,
@@ -80,9 +81,13 @@ def fit_gait(
     projection: Projection = "scale",
     amplitude_scale: float = 1.0,
     projected: ProjectedFit | None = None,
+    command_law: CommandLaw = "position",
 ) -> tuple[GaitFile, FitSummary]:
     """The uncertified gait file of ``rollout``'s fit.  ``duration`` (s of RUNNING, or
-    ``"periodic"``) defaults to the rollout's episode; ``amplitude_scale`` as
+    ``"periodic"``) defaults to the rollout's episode; ``command_law`` the law its frames are
+    sent under (``shared.command_law``; any but the position law makes it schema 2; a fit of
+    the measured angles on the rate feed-forward is the policy's motion, commanded as it
+    ran); ``amplitude_scale`` as
     :func:`studio.gaits.periodic.finish_fit`'s; ``projected``: the fit already made by
     :func:`studio.gaits.periodic.project_rollout` with these settings (else it is made here).
     Raises ValueError on a rollout that is not ``robot``'s or a K outside 1..256 (the fitter's
@@ -101,6 +106,10 @@ def fit_gait(
         rollout,
         rollout_hash=rollout_hash,
     )
+    if command_law != "position":
+        gait = GaitFile.model_validate(
+            gait.model_copy(update={"schema_version": 2, "command_law": command_law}).model_dump()
+        )
     return gait, summary
 
 
@@ -118,6 +127,7 @@ def distil(
     rollout_hash: str | None = None,
     projection: Projection = "scale",
     tracking_backoff: bool = True,
+    command_law: CommandLaw = "position",
 ) -> Distilled:
     """:func:`fit_gait`, then certify the gait.  The replay covers the gait's whole duration; a
     periodic gait's, ``replay_duration`` s (default: the rollout's episode).
@@ -144,6 +154,7 @@ def distil(
             projection=projection,
             amplitude_scale=scale,
             projected=projected,
+            command_law=command_law,
         )
         span = replay_duration
         if span is None and not isinstance(gait.duration, float):

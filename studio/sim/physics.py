@@ -30,7 +30,9 @@ from onboard.guards import (
     setpoint_guards_track,
     tracking_error_run,
 )
+from shared.command_law import CommandLaw, velocity_setpoints
 from shared.errors import SnakegaitError
+from shared.mit import MitRanges, carried
 from shared.mjcf import build_mjcf
 from shared.robot import RobotDescription
 from studio.errors import ConfigError
@@ -193,6 +195,9 @@ class SnakePhysics:
     # A perturbed model (studio.gaits.robustness); None: the description's.  Its µ, when it gives
     # one, is the µ (give it here or in ``friction``, not both).
     variant: ModelVariant | None = None
+    # The gait's command law (``shared.command_law``): the v_des each cycle's frames carry,
+    # as the bus carries it (quantised); "position": v_des = 0.
+    command_law: CommandLaw = "position"
     model: mujoco.MjModel = field(init=False)
     data: mujoco.MjData = field(init=False)
     guard_counts: GuardCounts = field(init=False, default_factory=GuardCounts)
@@ -271,6 +276,12 @@ class SnakePhysics:
         self._qpos_index = _as_slice(qpos_index)
         self._qvel_index = _as_slice(qvel_index)
         self._actuator_index = _as_slice(actuator_index)
+        # ctrl = p + (kd / kp)·v_des turns the position servo's kp (ctrl − q) − kd q̇ into the
+        # MIT law kp (p − q) + kd (v_des − q̇), with the model's own (variant's) gains.
+        self._feedforward_gain: FloatArray = (
+            -m.actuator_biasprm[actuator_index, 2] / m.actuator_gainprm[actuator_index, 0]
+        )
+        self._ranges = MitRanges.for_robot(self.robot)
         self._link_sites = _as_slice(link_sites)
         self._ground = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "ground")
         # geom id -> link index (the link count: not a link's geom), for the contact test
@@ -400,6 +411,18 @@ class SnakePhysics:
         self.guard_counts.rate_limit += limited
         return self.apply_setpoints(setpoints)
 
+    def controls(self, setpoints: FloatArray, previous: FloatArray) -> FloatArray:
+        """The actuators' ``ctrl`` for guarded set-points (cycle, joint) under the command law,
+        ``previous`` the set-point of the cycle before the first: the set-points themselves on
+        the position law; on the rate feed-forward, each shifted by (kd / kp)·v_des, v_des as
+        the MIT frame carries it.  Every path that steps the physics (cycle by cycle, planned)
+        takes its controls from here."""
+        if self.command_law == "position":
+            return setpoints
+        rate = velocity_setpoints(self.command_law, previous, setpoints, self.command_dt)
+        shifted: FloatArray = setpoints + self._feedforward_gain * carried(self._ranges, "v", rate)
+        return shifted
+
     def apply_setpoints(self, setpoints: FloatArray) -> FloatArray:
         """Apply set-points that have been through the guards (cycle, joint), one command cycle
         each; tracking watched every cycle (from the angles sampled at each cycle's end),
@@ -410,8 +433,8 @@ class SnakePhysics:
         m, d, n = self.model, self.data, self.substeps_per_command
         ctrl, qpos, index, joints = d.ctrl, d.qpos, self._actuator_index, self._qpos_index
         measured = np.empty_like(setpoints)
-        for k, setpoint in enumerate(setpoints):
-            ctrl[index] = setpoint
+        for k, control in enumerate(self.controls(setpoints, self.setpoint)):
+            ctrl[index] = control
             mujoco.mj_step(m, d, nstep=n)
             measured[k] = qpos[joints]
         if self.setpoint_trace is not None:

@@ -146,7 +146,8 @@ def run_planned(
     state0 = np.empty(mujoco.mj_stateSize(m, kind))
     mujoco.mj_getState(m, d, state0, kind)
     warmstart0 = d.qacc_warmstart.copy()
-    rolled = _roll_out(physics, robot, first, setpoints, chunk or ROLLOUT_CHUNK, give_up)
+    controls = physics.controls(setpoints, physics.setpoint)
+    rolled = _roll_out(physics, robot, first, setpoints, controls, chunk or ROLLOUT_CHUNK, give_up)
     if rolled is not None:
         (time, q, tau, links), reason = rolled
         done = len(time) - 1  # cycles run: all of them, unless give_up stopped the run
@@ -164,7 +165,9 @@ def run_planned(
     mujoco.mj_resetData(m, d)  # back to arming (its warnings cleared), for the cycle-by-cycle run
     mujoco.mj_setState(m, d, state0, kind)
     d.qacc_warmstart[:] = warmstart0
-    return _run_cycles(physics, robot, schedule, setpoints, first, guards, enveloped + limited)
+    return _run_cycles(
+        physics, robot, schedule, setpoints, controls, first, guards, enveloped + limited
+    )
 
 
 def _recording(
@@ -185,11 +188,13 @@ def _roll_out(
     robot: RobotDescription,
     first: tuple[FloatArray, FloatArray],
     setpoints: FloatArray,
+    controls: FloatArray,
     chunk: int,
     give_up: GiveUp | None = None,
 ) -> tuple[tuple[FloatArray, FloatArray, FloatArray, FloatArray], str | None] | None:
     """((time, q, τ, link centres), None), row 0 at arming (``first``: q and the link centres)
-    and one row per cycle after it, of the cycles at ``setpoints`` stepped by ``mujoco.rollout``
+    and one row per cycle after it, of the cycles at ``setpoints`` (sent as ``controls``:
+    ``SnakePhysics.controls``, the command law) stepped by ``mujoco.rollout``
     from ``physics``'s state; None when MuJoCo warned, or a cycle ended non-finite or with a
     joint faster than the divergence limit (the caller runs those cycle by cycle).  When
     ``give_up`` gives a reason after a call, the rows end there and the reason comes second.
@@ -205,7 +210,7 @@ def _roll_out(
     qpos_at, qvel_at = 1, 1 + m.nq  # the state vector: time, qpos, qvel, …
     for begin in range(0, cycles, chunk):
         count = min(chunk, cycles - begin)
-        control[:count, physics._actuator_index] = setpoints[begin : begin + count]
+        control[:count, physics._actuator_index] = controls[begin : begin + count]
         mujoco.mj_getState(m, d, state0, kind)
         state, sensors = rollout.rollout(
             m,
@@ -242,6 +247,7 @@ def _run_cycles(
     robot: RobotDescription,
     schedule: Plan,
     setpoints: FloatArray,
+    controls: FloatArray,
     first: tuple[FloatArray, FloatArray],
     guards: tuple[Any, FloatArray, float],
     clamps: int,
@@ -258,7 +264,7 @@ def _run_cycles(
     ctrl, qpos = d.ctrl, d.qpos
     diverged, done = None, cycles
     for k in range(cycles):
-        ctrl[actuators] = setpoints[k]
+        ctrl[actuators] = controls[k]
         mujoco.mj_step(m, d, nstep=n)
         try:
             physics._check_divergence()

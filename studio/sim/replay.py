@@ -256,7 +256,7 @@ def replay_gait(
     """
     if duration is None:
         duration = gait.duration if isinstance(gait.duration, float) else DEFAULT_DURATION
-    physics = SnakePhysics(robot, variant=variant)
+    physics = SnakePhysics(robot, variant=variant, command_law=gait.command_law)
     if planned and steering is None and observer is None:
         return _planned_replay(physics, gait, robot, duration, give_up)
     c = coefficients(gait)
