@@ -76,7 +76,7 @@ def mirror_image(gait: GaitFile, robot: RobotDescription) -> GaitFile:
     return GaitFile.model_validate(
         gait.model_copy(
             update={
-                "schema_version": 1,
+                "schema_version": 1 if gait.command_law == "position" else 2,
                 "gait_id": f"{gait.gait_id}-mirror"[:64],
                 "form": fourier_form(image, robot.joint_names),
                 "steering": None,

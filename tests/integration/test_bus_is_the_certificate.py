@@ -38,6 +38,7 @@ import pytest
 
 from shared.gaitfile import load_gait
 from shared.robot import load_robot
+from studio.gaits.certify import certify
 from studio.sim.busrun import lockstep_bus_run
 from studio.sim.replay import replay_gait
 
@@ -74,3 +75,31 @@ def test_the_bus_run_in_lock_step_is_the_certified_replay(
             metrics.lateral_divergence, abs=lateral_tolerance
         )
     assert bus.metrics["duration"] == pytest.approx(metrics.duration, abs=0.02)
+
+
+def test_a_rate_feedforward_gait_runs_its_own_law_over_the_bus() -> None:
+    # The executor sends v_des = the set-point's rate (shared.command_law) and the replay models
+    # it as the frame carries it: the bus run is the replay of that law, and not of the other.
+    description = load_robot("seels")
+    gait = load_gait(ROOT / "studio/zoo/gaits/seels-straight-k2h-cma.json")
+    gait = gait.model_copy(
+        update={
+            "schema_version": 2,
+            "command_law": "rate_feedforward",
+            "certificate": None,
+            "duration": 8.0,
+        }
+    )
+    certified = certify(gait, description)
+    assert certified.passed, certified.reasons
+    duration = 8.0
+    bus = lockstep_bus_run(description, certified.gait, duration)
+    replay = replay_gait(certified.gait, description, duration=duration)
+    other = replay_gait(gait.model_copy(update={"command_law": "position"}), description, duration)
+    cycles = min(len(bus.setpoint), len(replay.setpoint) - 1)
+    rows = slice(1, cycles + 1)
+    assert np.abs(bus.setpoint[:cycles] - replay.setpoint[rows]).max() < 4e-4
+    joint_gap = np.abs(bus.position[:cycles] - replay.position[rows]).max()
+    other_gap = np.abs(bus.position[:cycles] - other.position[rows]).max()
+    assert joint_gap < 0.03 < other_gap
+    assert bus.metrics["distance"] == pytest.approx(replay.metrics().distance, rel=0.01)

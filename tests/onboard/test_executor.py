@@ -14,7 +14,7 @@ from onboard.executor import Executor, ExecutorConfig, ExecutorConfigError, Faul
 from onboard.guards import Envelope
 from shared.gaiteval import coefficients, positions
 from shared.gaitfile import parse_gait
-from shared.mit import MitRanges, decode_commands, encode_replies
+from shared.mit import MitRanges, carried, decode_commands, encode_replies
 from shared.robot import load_robot
 
 ROBOT = load_robot("eels")
@@ -155,3 +155,33 @@ def test_commands_sample_the_gait_at_the_scheduled_instants(
 def test_bad_settings_are_refused(change: dict[str, float], message: str) -> None:
     with pytest.raises(ExecutorConfigError, match=message):
         ExecutorConfig(**change)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("law", ["position", "rate_feedforward"])
+def test_each_frame_carries_the_velocity_set_point_of_the_gaits_law(
+    example_gait_dict: dict[str, Any], law: str
+) -> None:
+    # v_des is 0 on the position law and the guarded set-point's own rate over the last cycle
+    # on the rate feed-forward (shared.command_law), as the frame carries it.
+    bus, clock = EchoBus(), JitteryClock(0)
+    example = dict(example_gait_dict, schema_version=2, command_law=law)
+    executor = Executor(ROBOT, _gait(example), bus, clock=clock, wait=clock.wait)
+    executor.arm()
+    executor.run(duration=1.0)
+    commands = [m for m in bus.sent if bytes(m.data)[:7] != b"\xff" * 7]
+    frames = np.array([list(m.data) for m in commands[20:]], dtype=np.uint8)
+    ranges = MitRanges.for_robot(ROBOT)
+    sent = [decode_commands(cycle, ranges) for cycle in frames.reshape(-1, 20, 8)]
+    p = np.array([c.p for c in sent])
+    v = np.array([c.v for c in sent])
+    if law == "position":  # 0 as the 12-bit field carries it: half an LSB, +0.0159 rad/s
+        np.testing.assert_array_equal(
+            v, np.broadcast_to(carried(ranges, "v", np.zeros(20)), v.shape)
+        )
+        return
+    # p is quantised to its field on the way, so its difference is good to two of its LSBs.
+    rate = np.diff(p, axis=0) / executor.dt
+    tolerance = ranges.lsb("v").max() + 2 * ranges.lsb("p").max() / executor.dt
+    # (the last cycle's frames are the stop's, which hold the pose)
+    np.testing.assert_allclose(v[1:-1], rate[:-1], atol=tolerance)
+    assert np.abs(v).max() > 1.0  # the gait moves: the feed-forward is not zero

@@ -225,3 +225,27 @@ def test_a_field_name_with_control_characters_stays_on_one_line(
     with pytest.raises(GaitFileError) as caught:
         parse_gait(_text(data), source="g.json")
     assert "\n" not in str(caught.value) and "evil\\nname\\x91" in str(caught.value)
+
+
+def test_the_command_law_is_kept_and_a_position_law_file_stays_as_it_was(
+    example_gait_dict: dict[str, Any],
+) -> None:
+    position = parse_gait(_text(example_gait_dict))
+    assert position.command_law == "position"
+    assert "command_law" not in json.loads(dump_gait(position))  # a version 1 file, unchanged
+    committed = Path(__file__).resolve().parents[2] / "studio/zoo/gaits/eels-smooth-k4h-cma.json"
+    assert dump_gait(load_gait(committed)) == committed.read_text()
+    feedforward = parse_gait(
+        _text(dict(example_gait_dict, schema_version=2, command_law="rate_feedforward"))
+    )
+    assert json.loads(dump_gait(feedforward))["command_law"] == "rate_feedforward"
+    assert parse_gait(dump_gait(feedforward)) == feedforward
+
+
+def test_a_command_law_other_than_position_needs_schema_2(
+    example_gait_dict: dict[str, Any],
+) -> None:
+    with pytest.raises(GaitFileError, match=r"command_law.*schema_version 2"):
+        parse_gait(_text(dict(example_gait_dict, schema_version=1, command_law="rate_feedforward")))
+    with pytest.raises(GaitFileError, match="command_law"):
+        parse_gait(_text(dict(example_gait_dict, schema_version=2, command_law="torque")))

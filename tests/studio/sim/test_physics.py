@@ -1,10 +1,12 @@
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 import pytest
 
+from shared.mit import MitRanges, carried, servo_gains
 from shared.robot import RobotDescription, load_robot
-from studio.sim.physics import DivergenceError, SnakePhysics
+from studio.sim.physics import DivergenceError, ModelVariant, SnakePhysics
 
 
 def _at_rate(robot: RobotDescription, rate_hz: float) -> RobotDescription:
@@ -79,3 +81,29 @@ def test_the_physics_commands_at_the_robots_rate() -> None:
 def test_command_rate_must_divide_the_timestep() -> None:
     with pytest.raises(ValueError, match="whole number"):
         SnakePhysics(_at_rate(load_robot("eels"), 300.0))
+
+
+@pytest.mark.parametrize("gains", [(1.0, 1.0), (0.8, 1.3)])
+def test_the_rate_feedforward_servo_runs_the_mit_law(gains: tuple[float, float]) -> None:
+    # τ = kp (p − q) + kd (v_des − q̇), v_des as the frame carries it, with the model's own gains.
+    robot = load_robot("eels")
+    variant = ModelVariant("gains", kp_scale=gains[0], kd_scale=gains[1])
+    physics = SnakePhysics(robot, variant=variant, command_law="rate_feedforward")
+    rng = np.random.default_rng(1)
+    n = robot.n_joints
+    setpoint = rng.uniform(-0.04, 0.04, n)
+    previous = setpoint - rng.uniform(-0.008, 0.008, n)  # v_des within ±0.8 rad/s
+    d = physics.data
+    d.qvel[physics._qvel_index] = rng.uniform(-0.3, 0.3, n)
+    d.ctrl[physics._actuator_index] = physics.controls(setpoint[None], previous)[0]
+    mujoco.mj_forward(physics.model, d)
+    kp, kd = (g * s for g, s in zip(servo_gains(robot), gains, strict=True))
+    v = carried(MitRanges.for_robot(robot), "v", (setpoint - previous) / physics.command_dt)
+    q, qd = d.qpos[physics._qpos_index], d.qvel[physics._qvel_index]
+    want = kp * (setpoint - q) + kd * (v - qd)
+    assert np.abs(want).max() > 1.0 and np.abs(want).max() < 150.0  # inside the force limits
+    np.testing.assert_allclose(
+        d.actuator_force[physics._actuator_index], want, rtol=1e-12, atol=1e-9
+    )
+    position = SnakePhysics(robot)
+    np.testing.assert_array_equal(position.controls(setpoint[None], previous)[0], setpoint)

@@ -43,6 +43,19 @@ def test_a_planned_replay_is_replay_gait_to_the_bit(
     assert want.phase.tolist().count("RAMP_OUT") > 0  # the whole schedule was compared
 
 
+@pytest.mark.parametrize("variant", [None, ModelVariant("gains", kp_scale=0.8, kd_scale=1.3)])
+def test_a_planned_replay_on_the_rate_feedforward_is_the_per_cycle_one_to_the_bit(
+    variant: ModelVariant | None,
+) -> None:
+    description = load_robot("eels")
+    gait = load_gait(ROOT / "studio/zoo/gaits/eels-smooth-k4h-cma.json")
+    gait = gait.model_copy(update={"schema_version": 2, "command_law": "rate_feedforward"})
+    want = replay_gait(gait, description, duration=3.0, variant=variant, planned=False)
+    _same(replay_gait(gait, description, duration=3.0, variant=variant), want)
+    position = replay_gait(gait.model_copy(update={"command_law": "position"}), description, 3.0)
+    assert np.abs(position.position - want.position).max() > 0.01  # another law, another run
+
+
 def test_a_gait_driven_past_its_guards_counts_the_same_clamps() -> None:
     description = load_robot("seels")
     gait = load_gait(ROOT / "gaits/seels-serpentoid.json")
