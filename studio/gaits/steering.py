@@ -17,7 +17,10 @@ A steering block (gait schema v2, ``shared.steering``) is made in four steps by
    chassis heading) at u = 0; if u > 0 turns the robot clockwise the tapers are mirrored, so
    that a positive u always turns it counter-clockwise; a turn rate that is not monotone in u
    is refused (measured: the shrink taper on ``gaits/eels-learned-fourier-k4h.json`` turns
-   +0.26, +0.20, −0.25, +0.30, +0.59 °/s for u = −0.3 … 0.3, the symmetric one −0.45 … +0.35);
+   +0.26, +0.20, −0.25, +0.30, +0.59 °/s for u = −0.3 … 0.3, the symmetric one −0.45 … +0.35),
+   and so is one of the same sign at both ends of the range, which no u can hold on a heading
+   (measured: the mirror image of the rate feed-forward K = 2 fit of ``zoo/eels-smooth``,
+   −15.7 … −0.04 °/s for u = −0.15 … 0.15);
 4. **gains**: proportional gain for a closed-loop time constant of ``settle_periods`` (1.5) gait
    periods from the calibrated slope (rad/s per unit u), an integral for the drift at u = 0.
 """
@@ -352,6 +355,13 @@ def add_steering(
             f"gait {gait.gait_id}: with the {shape} taper its turn rate is not monotone in u "
             f"({table} °/s for u = {-u_max:g} … {u_max:g}), so no controller can lean on it; "
             "try the other --shape or a smaller --u-max"
+        )
+    if not rates[0] < 0.0 < rates[-1]:
+        table = ", ".join(f"{math.degrees(p.turn_rate):+.2f}" for p in calibration.points)
+        raise StudioError(
+            f"gait {gait.gait_id}: with the {shape} taper every admissible u turns it the same "
+            f"way ({table} °/s for u = {-u_max:g} … {u_max:g}), so it cannot hold a heading; "
+            "try a larger --u-max, the other --shape, or another --taper"
         )
     period = gait_period(base)
     tau = settle_periods * period

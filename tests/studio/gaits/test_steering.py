@@ -16,6 +16,7 @@ from shared.robot import load_robot
 from studio.cli.app import main as studio_main
 from studio.errors import StudioError
 from studio.gaits.certify import certify, worst_patterns
+from studio.gaits.mirror import mirror_image
 from studio.gaits.steering import add_steering, tapers, time_scaled
 from studio.sim.line import run_on_line
 from studio.sim.replay import SteeringRun, replay_gait
@@ -222,3 +223,10 @@ def test_steer_mirror_writes_beside_the_gait_and_never_over_a_file(
     assert studio_main(["steer", str(gait), "--robot", "eels", "--mirror"]) != 0
     err = capsys.readouterr().err
     assert "g-mirror-steer.json exists" in err and taken.read_text() == "keep"
+
+
+def test_a_family_that_turns_one_way_at_every_u_is_refused() -> None:
+    # The mirror image of the rate feed-forward K = 2 fit turns right at every u of its range.
+    fit = load_gait(ROOT / "studio/zoo/gaits/eels-smooth-k2h-ff.json")
+    with pytest.raises(StudioError, match="same way"):
+        add_steering(mirror_image(fit, EELS), EELS, u_max=0.1, duration=8.0)
