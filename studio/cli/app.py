@@ -178,9 +178,11 @@ def build_parser() -> argparse.ArgumentParser:
     from studio.cli.gait import add_commands
 
     add_commands(commands)
+    from studio.cli.retime import add_retime_command
     from studio.cli.steer import add_steer_command
 
     add_steer_command(commands)
+    add_retime_command(commands)
     from studio.cli.sweep import add_sweep_command
 
     add_sweep_command(commands)
@@ -259,6 +261,12 @@ def _steer(args: argparse.Namespace) -> int:
     return main_steer(args)
 
 
+def _retime(args: argparse.Namespace) -> int:
+    from studio.cli.retime import main_retime
+
+    return main_retime(args)
+
+
 def _demo(args: argparse.Namespace) -> int:
     from studio.cli.demo import main_demo
 
@@ -278,6 +286,7 @@ HANDLERS = {
     "search": _gait,
     "tune": _gait,
     "steer": _steer,
+    "retime": _retime,
     "sweep": _sweep,
     "demo": _demo,
     "view": _view,

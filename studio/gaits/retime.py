@@ -1,0 +1,84 @@
+"""A gait retimed at the same rate: every frequency × k, every amplitude ÷ k.
+
+A sine's rate is a·2πf, so the retimed gait ``a/k · sin(2π·kf·t + p)`` keeps every joint's proved
+rate bound, the budget a distilled gait is fitted against (``studio.gaits.limits``: 0.9 of the
+limit), while it swings less and faster: its acceleration bound grows by k and its reach
+shrinks by k.  The offsets, the phases and the provenance stay; the sines are projected back
+into the limits where the acceleration bound passes them (``scale_into_limits``), and the
+ramps are sized afresh.  It is another formula for the physics, so it comes back uncertified
+and without a steering block.
+
+Why: a fit of a policy is scaled down to that rate budget (the policy's own set-points run at
+0.95 of the limit and its joints reach 1.12 of it), and at the fit's own frequency the budget
+goes into amplitude.  Measured on the rate feed-forward K = 2 fit of ``zoo/eels-smooth``'s
+measured joint angles (``docs/results.md``): open loop, 30 s, the cruise goes 1.07 m/s at
+k = 1, 1.18 at 1.15, 1.48–1.50 at 1.2–1.25, 1.28 at 1.3–1.35, and 0.57 at 1.5 (another cycle);
+the policy runs 1.29 m/s.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from shared.gaiteval import GaitCoefficients, coefficients
+from shared.gaitfile import GaitFile, SerpentoidForm
+from shared.robot import RobotDescription
+from studio.errors import StudioError
+from studio.gaits.limits import ramps, scale_into_limits
+from studio.gaits.pipeline import fourier_form
+
+MIN_FACTOR, MAX_FACTOR = 0.25, 4.0  # beyond these a "retime" is another gait altogether
+SCALED = 1.0 - 1e-6  # a scale below this moved a joint; above it is the bounds' rounding only
+
+
+def retimed(gait: GaitFile, robot: RobotDescription, factor: float) -> tuple[GaitFile, np.ndarray]:
+    """``gait`` retimed by ``factor`` (module text), uncertified, and the scale per joint that
+    brought it back into the limits (1, or within :data:`SCALED` of it, where none was needed).
+    Raises StudioError for a serpentoid gait, a gait for another robot's joints, or a factor
+    outside [:data:`MIN_FACTOR`, :data:`MAX_FACTOR`]."""
+    if not (math.isfinite(factor) and MIN_FACTOR <= factor <= MAX_FACTOR):
+        raise StudioError(
+            f"factor {factor:g}: retime by a factor within [{MIN_FACTOR:g}, {MAX_FACTOR:g}]"
+        )
+    if isinstance(gait.form, SerpentoidForm):
+        raise StudioError(f"gait {gait.gait_id!r} is a serpentoid: retime works on fourier gaits")
+    if gait.joint_names != robot.joint_names:
+        raise StudioError(f"gait {gait.gait_id!r} is not for {robot.name} in its joint order")
+    c = coefficients(gait)
+    faster = GaitCoefficients(
+        offset=c.offset.copy(),
+        amplitude=c.amplitude / factor,
+        frequency_hz=c.frequency_hz * factor,
+        phase=c.phase.copy(),
+    )
+    projected, scale = scale_into_limits(faster, robot)
+    ramp_in, ramp_out = ramps(projected, robot)
+    note = f"{gait.gait_id} retimed: frequencies ×{factor:g}, amplitudes ÷{factor:g}"
+    if np.any(scale < SCALED):
+        scaled = ", ".join(
+            f"{name} ×{s:.3f}"
+            for name, s in zip(robot.joint_names, scale, strict=True)
+            if s < SCALED
+        )
+        note += f", scaled into the limits: {scaled}"
+    if gait.provenance.note:
+        note += f"; that gait: {gait.provenance.note}"
+    suffix = f"-x{factor:g}"
+    result = GaitFile.model_validate(
+        gait.model_copy(
+            update={
+                "gait_id": f"{gait.gait_id[: 64 - len(suffix)]}{suffix}",
+                "form": fourier_form(projected, robot.joint_names),
+                "ramp_in": ramp_in,
+                "ramp_out": ramp_out,
+                "steering": None,
+                "certificate": None,
+                "provenance": gait.provenance.model_copy(
+                    update={"note": note, "fit_residuals": ()}
+                ),
+            }
+        ).model_dump()
+    )
+    return result, scale
