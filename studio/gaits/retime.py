@@ -11,9 +11,9 @@ and without a steering block.
 Why: a fit of a policy is scaled down to that rate budget (the policy's own set-points run at
 0.95 of the limit and its joints reach 1.12 of it), and at the fit's own frequency the budget
 goes into amplitude.  Measured on the rate feed-forward K = 2 fit of ``zoo/eels-smooth``'s
-measured joint angles (``docs/results.md``): open loop, 30 s, the cruise goes 1.07 m/s at
-k = 1, 1.18 at 1.15, 1.48–1.50 at 1.2–1.25, 1.28 at 1.3–1.35, and 0.57 at 1.5 (another cycle);
-the policy runs 1.29 m/s.
+measured joint angles (``docs/results.md``; open loop, 30 s of gait, the chassis's straight
+displacement over the last two thirds of RUNNING): 1.07 m/s at k = 1, 1.18 at 1.15, 1.48–1.50
+at 1.2–1.25, 1.28 at 1.3–1.35, 0.57 at 1.5 (another cycle); the policy runs 1.29 m/s.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ from studio.gaits.limits import ramps, scale_into_limits
 from studio.gaits.pipeline import fourier_form
 
 MIN_FACTOR, MAX_FACTOR = 0.25, 4.0  # beyond these a "retime" is another gait altogether
-SCALED = 1.0 - 1e-6  # a scale below this moved a joint; above it is the bounds' rounding only
+SCALED = 1.0 - 1e-4  # a scale below this moved a joint; above it, the bounds' own rounding
 
 
 def retimed(gait: GaitFile, robot: RobotDescription, factor: float) -> tuple[GaitFile, np.ndarray]:
