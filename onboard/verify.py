@@ -56,7 +56,8 @@ class VerifiedGaitReport:
         form = self.gait.form.kind
         lines = [
             f"gait {self.gait.gait_id}: {form}, K = {self.gait.n_components}, "
-            f"robot {self.gait.robot.name}, signed by key {self.signature.key_id_hex}",
+            f"robot {self.gait.robot.name}, command law {self.gait.command_law}, "
+            f"signed by key {self.signature.key_id_hex}",
             f"{'joint':<10} {'max|φ| rad':>11} {'max|φ̇| rad/s':>13} {'max|φ̈| rad/s²':>14}",
         ]
         for name, p, v, a in zip(

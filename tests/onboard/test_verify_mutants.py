@@ -197,7 +197,7 @@ def test_the_report_lists_every_joint_with_its_bounds(example_gait_dict: dict[st
     )
     lines = report.summary().split("\n")
     assert lines[0].startswith(f"gait {gait.gait_id}: fourier, K = ")
-    assert lines[0].endswith("signed by key 0123456789ABCDEF")
+    assert lines[0].endswith("command law position, signed by key 0123456789ABCDEF")
     assert lines[1].split() == ["joint", "max|φ|", "rad", "max|φ̇|", "rad/s", "max|φ̈|", "rad/s²"]
     assert len(lines) == 2 + ROBOT.n_joints
     first = lines[2].split()
