@@ -1,7 +1,8 @@
 """Distillation fidelity: replayed distance of the fitted gait vs the rollout's, K = 1 … 16.
 
     python benchmarks/fit_distance.py ROLLOUT.npz [--k 1 2 4 8 16] [--modes harmonic independent]
-        [--signal setpoint|commanded|position] [--steer [--axis y|z] [--draws N]]
+        [--signal setpoint|commanded|position] [--law position|rate-feedforward]
+        [--steer [--axis y|z] [--draws N]]
 
 For each K and fourier mode (and the serpentoid once) it fits the rollout's guarded set-points
 (``--signal``: or the policy's commanded set-points before the guards, or the measured joint
@@ -57,6 +58,12 @@ def main() -> None:
         help="what is fitted: the guarded set-points (the default, the pipeline's), the "
         "policy's commanded ones, or the measured joint angles",
     )
+    parser.add_argument(
+        "--law",
+        choices=["position", "rate-feedforward"],
+        default="position",
+        help="the command law every fit is made, certified and replayed under (shared.command_law)",
+    )
     parser.add_argument("--no-serpentoid", action="store_true")
     parser.add_argument("--steer", action="store_true", help="also steer each fit (module text)")
     parser.add_argument("--axis", choices=["y", "z"], help="--steer: bends about this axis only")
@@ -78,7 +85,7 @@ def main() -> None:
     end = rollout.meta["end"]
     print(
         f"{args.rollout}: {robot.name}, {reference:.2f} m in {duration:.1f} s ({end}); fitting "
-        f"its {args.signal} signal"
+        f"its {args.signal} signal, {args.law} law"
     )
     print(
         f"{'form':<22} {'K':>3} {'project':>11} {'rms rad':>8} {'wall s':>6} {'replay m':>9} "
@@ -103,6 +110,7 @@ def main() -> None:
             name="bench",
             projection=projection,
             signal=args.signal,
+            command_law=args.law.replace("-", "_"),
         )
         fit_s = time.perf_counter() - started  # fit, certification and replay together
         summary, result = distilled.summary, distilled.certification
