@@ -145,10 +145,10 @@ def _steered_gait(args: argparse.Namespace, path: Path | None = None) -> tuple[G
 def main() -> None:
     args = _parser().parse_args()
     robot = load_robot(args.robot)
-    gait, block = _steered_gait(args)
-    starts = [gait, *(_steered_gait(args, path)[0] for path in args.start)]
+    steered = [_steered_gait(args), *(_steered_gait(args, path) for path in args.start)]
+    (gait, block), starts = steered[0], [g for g, _ in steered]
     names = [args.gait.name, *(path.name for path in args.start)]
-    start_errors = [float(g.steering.start_error or 0.0) for g in starts if g.steering]
+    start_errors = [b.start_error or 0.0 for _, b in steered]  # all measured when --start
     reference = policy_reference(gait.provenance.policy_hash, args.policy)
     started = time.perf_counter()
     print(

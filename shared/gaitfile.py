@@ -329,6 +329,12 @@ class GaitFile(BaseModel):
         return max(len(j.components) for j in self.form.joints)
 
 
+def lowest_schema_version(steering: Steering | None, command_law: CommandLaw) -> Literal[1, 2]:
+    """The lowest schema version a gait with this steering block and command law can have:
+    2 for a steering block or any law but the position law, else 1."""
+    return 2 if steering is not None or command_law != "position" else 1
+
+
 def parse_gait(text: str | bytes, source: str = "<gait>") -> GaitFile:
     """Parse gait JSON; raises GaitFileError with ``source: field.path: reason``."""
     try:

@@ -92,9 +92,7 @@ def build_mjcf(robot: RobotDescription, actuator: ActuatorKind = "position") -> 
     # The position servo runs the firmware's law with the gains the bus carries (quantised).
     kp, kd = servo_gains(robot)
     v_low, v_high = MitRanges.for_robot(robot).v
-    v_max = np.maximum(
-        np.abs(np.broadcast_to(v_low, kp.shape)), np.abs(np.broadcast_to(v_high, kp.shape))
-    )
+    v_max = np.broadcast_to(np.maximum(np.abs(v_low), np.abs(v_high)), kp.shape)
     for index, joint in enumerate(robot.joints):
         limit = joint.torque_limit
         if actuator == "position":

@@ -221,9 +221,11 @@ def make_gait(args: argparse.Namespace, robot: RobotDescription) -> tuple[GaitFi
     return fit_gait(rollout, robot, **_fit_options(args, rollout))
 
 
-def _certify_or_raise(
+def certify_or_raise(
     gait: GaitFile, robot: RobotDescription, duration: float | None
 ) -> Certification:
+    """Certify ``gait`` (``duration``: a periodic gait's replay span) and print the summary;
+    DistillError with the first reasons when it is refused (``certify``, ``steer``, ``retime``)."""
     result = certify(gait, robot, replay_duration=duration)
     print(certification_summary(result))
     if not result.passed:
@@ -250,7 +252,7 @@ def main_gait(args: argparse.Namespace) -> int:
         gait = load_gait(args.gait)
         if args.retarget:
             gait = retarget(gait, robot)
-        result = _certify_or_raise(gait, robot, args.replay_duration)
+        result = certify_or_raise(gait, robot, args.replay_duration)
         save_gait(result.gait, args.gait)
         print(f"certified {args.gait}")
     elif args.command == "keygen":

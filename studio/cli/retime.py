@@ -8,9 +8,9 @@ from pathlib import Path
 from shared.gaitfile import load_gait, save_gait
 from shared.robot import load_robot
 from studio.cli.args import add_robot
+from studio.cli.gait import certify_or_raise
 from studio.errors import ConfigError
 from studio.gaits.certify import certify
-from studio.gaits.pipeline import certification_summary
 from studio.gaits.retime import MAX_FACTOR, MIN_FACTOR, SCALED, retimed
 
 
@@ -77,10 +77,6 @@ def main_retime(args: argparse.Namespace) -> int:
         raise ConfigError(f"{out} exists; give another --out or remove it")
     candidate, scale = retimed(gait, robot, args.factor)
     print(f"{candidate.gait_id}: ramp-in {candidate.ramp_in:.1f} s; certifying …")
-    result = certify(candidate, robot, replay_duration=args.replay_duration)
-    print(certification_summary(result))
-    if not result.passed:
-        raise ConfigError(f"{candidate.gait_id} not certified: " + "; ".join(result.reasons[:3]))
-    save_gait(result.gait, out)
+    save_gait(certify_or_raise(candidate, robot, args.replay_duration).gait, out)
     print(f"wrote {out} (certified; steer it: snakegait-studio steer {out} --robot {robot.name})")
     return 0

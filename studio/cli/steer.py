@@ -9,10 +9,9 @@ from pathlib import Path
 from shared.gaitfile import GaitFile, load_gait, save_gait
 from shared.robot import load_robot
 from studio.cli.args import add_robot
+from studio.cli.gait import certify_or_raise
 from studio.errors import ConfigError
-from studio.gaits.certify import certify
 from studio.gaits.mirror import mirror_image
-from studio.gaits.pipeline import certification_summary
 from studio.gaits.steering import SHAPE_LIMITS, Calibration, add_steering
 
 
@@ -167,11 +166,7 @@ def main_steer(args: argparse.Namespace) -> int:
         f"{math.degrees(block.start_error or 0.0):+.1f}° (start_error); certifying over every "
         "admissible u(t) …"
     )
-    result = certify(steered, robot, replay_duration=args.replay_duration)
-    print(certification_summary(result))
-    if not result.passed:
-        raise ConfigError(f"{steered.gait_id} not certified: " + "; ".join(result.reasons[:3]))
-    certified: GaitFile = result.gait
+    certified: GaitFile = certify_or_raise(steered, robot, args.replay_duration).gait
     save_gait(certified, out)
     print(f"wrote {out} (certified; sign it: snakegait-studio sign {out} --key KEY)")
     return 0

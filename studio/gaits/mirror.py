@@ -31,7 +31,7 @@ from shared.gaiteval import GaitCoefficients, coefficients
 from shared.gaitfile import GaitFile
 from shared.robot import RobotDescription
 from studio.errors import StudioError
-from studio.gaits.pipeline import fourier_form
+from studio.gaits.pipeline import derived_gait
 
 
 def mirror_signs(robot: RobotDescription) -> np.ndarray:
@@ -70,20 +70,5 @@ def mirror_image(gait: GaitFile, robot: RobotDescription) -> GaitFile:
         frequency_hz=c.frequency_hz.copy(),
         phase=phase,
     )
-    note = f"time-reversed mirror image of {gait.gait_id} (studio.gaits.mirror)"
-    if gait.provenance.note:
-        note += f"; that gait: {gait.provenance.note}"
-    return GaitFile.model_validate(
-        gait.model_copy(
-            update={
-                "schema_version": 1 if gait.command_law == "position" else 2,
-                "gait_id": f"{gait.gait_id}-mirror"[:64],
-                "form": fourier_form(image, robot.joint_names),
-                "steering": None,
-                "certificate": None,
-                "provenance": gait.provenance.model_copy(
-                    update={"note": note, "fit_residuals": ()}
-                ),
-            }
-        ).model_dump()
-    )
+    what = f"time-reversed mirror image of {gait.gait_id} (studio.gaits.mirror)"
+    return derived_gait(gait, robot, image, "-mirror", what)

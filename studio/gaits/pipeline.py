@@ -28,6 +28,7 @@ from shared.gaitfile import (
     RobotRef,
     SerpentoidForm,
     SerpentoidJoint,
+    lowest_schema_version,
 )
 from shared.robot import RobotDescription, description_hash
 from studio.gaits.certify import Certification, certify, now_utc
@@ -107,9 +108,9 @@ def fit_gait(
         rollout_hash=rollout_hash,
     )
     if command_law != "position":
-        gait = GaitFile.model_validate(
-            gait.model_copy(update={"schema_version": 2, "command_law": command_law}).model_dump()
-        )
+        version = lowest_schema_version(gait.steering, command_law)
+        update = {"schema_version": version, "command_law": command_law}
+        gait = GaitFile.model_validate(gait.model_copy(update=update).model_dump())
     return gait, summary
 
 
@@ -219,6 +220,37 @@ def certification_summary(result: Certification) -> str:
         )
     lines.extend(f"  REFUSED {c.name}: {c.detail}" for c in failed)
     return "\n".join(lines)
+
+
+def derived_gait(
+    gait: GaitFile,
+    robot: RobotDescription,
+    c: GaitCoefficients,
+    suffix: str,
+    what: str,
+    **updates: object,
+) -> GaitFile:
+    """Another formula made from ``gait`` (``studio.gaits.mirror``, ``studio.gaits.retime``): the
+    fourier gait of ``c`` with ``gait``'s robot, ramps, duration, command law and provenance,
+    its id ``gait``'s plus ``suffix`` (within the id's 64 characters), ``what`` leading its
+    note; uncertified and without a steering block (it is another formula for the physics), at
+    the lowest schema version its law allows.  ``updates``: other fields it changes (ramps)."""
+    note = what if not gait.provenance.note else f"{what}; that gait: {gait.provenance.note}"
+    return GaitFile.model_validate(
+        gait.model_copy(
+            update={
+                "schema_version": lowest_schema_version(None, gait.command_law),
+                "gait_id": f"{gait.gait_id[: 64 - len(suffix)]}{suffix}",
+                "form": fourier_form(c, robot.joint_names),
+                "steering": None,
+                "certificate": None,
+                "provenance": gait.provenance.model_copy(
+                    update={"note": note, "fit_residuals": ()}
+                ),
+                **updates,
+            }
+        ).model_dump()
+    )
 
 
 def fourier_form(c: GaitCoefficients, names: tuple[str, ...]) -> FourierForm:

@@ -27,7 +27,7 @@ from shared.gaitfile import GaitFile, SerpentoidForm
 from shared.robot import RobotDescription
 from studio.errors import StudioError
 from studio.gaits.limits import ramps, scale_into_limits
-from studio.gaits.pipeline import fourier_form
+from studio.gaits.pipeline import derived_gait
 
 MIN_FACTOR, MAX_FACTOR = 0.25, 4.0  # beyond these a "retime" is another gait altogether
 SCALED = 1.0 - 1e-4  # a scale below this moved a joint; above it, the bounds' own rounding
@@ -63,22 +63,6 @@ def retimed(gait: GaitFile, robot: RobotDescription, factor: float) -> tuple[Gai
             if s < SCALED
         )
         note += f", scaled into the limits: {scaled}"
-    if gait.provenance.note:
-        note += f"; that gait: {gait.provenance.note}"
     suffix = f"-x{factor:g}"
-    result = GaitFile.model_validate(
-        gait.model_copy(
-            update={
-                "gait_id": f"{gait.gait_id[: 64 - len(suffix)]}{suffix}",
-                "form": fourier_form(projected, robot.joint_names),
-                "ramp_in": ramp_in,
-                "ramp_out": ramp_out,
-                "steering": None,
-                "certificate": None,
-                "provenance": gait.provenance.model_copy(
-                    update={"note": note, "fit_residuals": ()}
-                ),
-            }
-        ).model_dump()
-    )
+    result = derived_gait(gait, robot, projected, suffix, note, ramp_in=ramp_in, ramp_out=ramp_out)
     return result, scale

@@ -349,15 +349,14 @@ def add_steering(
             calibration.ramp_in_displacement,
         )
     rates = [p.turn_rate for p in calibration.points]
+    table = ", ".join(f"{math.degrees(rate):+.2f}" for rate in rates)
     if any(b <= a for a, b in itertools.pairwise(rates)):
-        table = ", ".join(f"{math.degrees(p.turn_rate):+.2f}" for p in calibration.points)
         raise StudioError(
             f"gait {gait.gait_id}: with the {shape} taper its turn rate is not monotone in u "
             f"({table} °/s for u = {-u_max:g} … {u_max:g}), so no controller can lean on it; "
             "try the other --shape or a smaller --u-max"
         )
     if not rates[0] < 0.0 < rates[-1]:
-        table = ", ".join(f"{math.degrees(p.turn_rate):+.2f}" for p in calibration.points)
         raise StudioError(
             f"gait {gait.gait_id}: with the {shape} taper every admissible u turns it the same "
             f"way ({table} °/s for u = {-u_max:g} … {u_max:g}), so it cannot hold a heading; "
