@@ -24,13 +24,15 @@ from firmware_sim.faults import FaultInjector
 from firmware_sim.imu import ImuErrors, ImuSim
 from firmware_sim.node import ActuatorNode
 from firmware_sim.pose import PoseErrors, PoseSim
+from firmware_sim.torque import TorqueLaw
 from shared.robot import RobotDescription
 
 FloatArray = npt.NDArray[np.float64]
 
 
 class Plant(Protocol):
-    """What the nodes move: joint state arrays in robot order, stepped under joint torques."""
+    """What the nodes move: joint state arrays in robot order, stepped under the nodes' torque
+    laws (``firmware_sim.torque``)."""
 
     @property
     def position(self) -> FloatArray: ...
@@ -38,7 +40,7 @@ class Plant(Protocol):
     @property
     def velocity(self) -> FloatArray: ...
 
-    def step(self, torque: FloatArray, dt: float) -> None: ...
+    def step(self, law: TorqueLaw, dt: float) -> None: ...  # every node's law for dt s
 
     def hold(self, joint: int, position: float) -> None: ...
 
@@ -94,6 +96,7 @@ class FirmwareSim:
         ]
         self._by_id = {node.can_id: index for index, node in enumerate(self.nodes)}
         self.torque = np.zeros(self.robot.n_joints)
+        self._limits = np.array([joint.torque_limit for joint in self.robot.joints])
         # Frames held back (delayed replies, the IMU's latency): (due, seq, CAN ID, data).
         self._pending: list[tuple[float, int, int, bytes]] = []
         self._sequence = 0
@@ -198,15 +201,25 @@ class FirmwareSim:
                 self._locked[index] = float(self.plant.position[index])
 
     def step(self) -> None:
-        """One physics step: every node's torque law, then the plant."""
+        """One physics step: every node's torque law, then the plant under those laws.
+
+        ``torque`` keeps what each node computes at the step's start (what its replies
+        report); the plant integrates the laws themselves (``firmware_sim.torque``)."""
         self._apply_stuck_faults()
+        n = len(self.nodes)
+        constant, stiffness, damping = np.zeros(n), np.zeros(n), np.zeros(n)
         for index, node in enumerate(self.nodes):
             if self.faults is not None and self.faults.dead(node.can_id, self.time):
                 self.torque[index] = 0.0  # a dead node drives nothing
+                constant[index] = stiffness[index] = damping[index] = 0.0
                 continue
             position, velocity = self._sensed(index)
-            self.torque[index] = node.compute_torque(self.time, position, velocity)
-        self.plant.step(self.torque, self.physics_dt)
+            c, k, d = node.law(self.time, position, velocity)
+            self.torque[index] = node.torque
+            if index in self._frozen:  # a frozen encoder: the law of a constant reading
+                c, k, d = c - k * position - d * velocity, 0.0, 0.0
+            constant[index], stiffness[index], damping[index] = c, k, d
+        self.plant.step(TorqueLaw(constant, stiffness, damping, self._limits), self.physics_dt)
         for index, held in self._locked.items():
             self.plant.hold(index, held)
         self.time += self.physics_dt

@@ -139,17 +139,32 @@ class ActuatorNode:
 
     # --- the control law -----------------------------------------------------------------------
 
-    def compute_torque(self, now: float, position: float, velocity: float) -> float:
-        """The torque the firmware applies now (N·m), after the watchdog check."""
+    def servo_law(self, now: float) -> tuple[float, float, float]:
+        """The law the firmware runs now, after the watchdog check, as (constant N·m,
+        stiffness N·m/rad, damping N·m·s/rad): ``τ = constant − stiffness·q − damping·q̇``
+        before saturation, q and q̇ the joint's sensed angle and rate (the zero offset folded
+        into the constant).  The firmware runs it far faster than the physics steps, so the
+        plant integrates it as a law of the state (``firmware_sim.torque``)."""
         if self.mode == Mode.MOTOR and now - self.last_command_at > self.timeout_s:
             self.counters.watchdog_trips += 1
             self._set_mode(Mode.DAMPING, now, f"no command for {self.model.timeout_ms:.0f} ms")
         if self.mode == Mode.REST:
-            torque = 0.0
-        elif self.mode == Mode.DAMPING:
-            torque = -self.model.watchdog_kd * velocity
-        else:
-            p = position - self.zero_offset
-            torque = self.kp * (self.p_des - p) + self.kd * (self.v_des - velocity) + self.t_ff
+            return 0.0, 0.0, 0.0
+        if self.mode == Mode.DAMPING:
+            return 0.0, 0.0, self.model.watchdog_kd
+        constant = self.kp * (self.p_des + self.zero_offset) + self.kd * self.v_des + self.t_ff
+        return constant, self.kp, self.kd
+
+    def law(self, now: float, position: float, velocity: float) -> tuple[float, float, float]:
+        """:meth:`servo_law` now, and the torque it gives at the sensed state (``position``,
+        ``velocity``), saturated to the torque limit, kept as :attr:`torque` (what the replies
+        report as current)."""
+        constant, stiffness, damping = self.servo_law(now)
+        torque = constant - stiffness * position - damping * velocity
         self.torque = max(-self.torque_limit, min(self.torque_limit, torque))
+        return constant, stiffness, damping
+
+    def compute_torque(self, now: float, position: float, velocity: float) -> float:
+        """The torque the firmware applies now (N·m) at the sensed state (:meth:`law`)."""
+        self.law(now, position, velocity)
         return self.torque

@@ -10,9 +10,13 @@ along +x with the description's radius and mass; the ground is a plane; friction
 Actuators: with ``actuator="position"`` (the studio) each joint gets a MuJoCo position servo
 ``τ = kp (ctrl − q) − kd q̇`` clamped to the joint's torque limit, kp and kd as the MIT command
 frame carries them to the firmware (``shared.mit.servo_gains``: 12 bits each); with
-``actuator="motor"`` (firmware_sim) a torque motor whose ``ctrl`` is the firmware's computed
-torque.  Names: joints and actuators carry the description's joint names; bodies ``link_NN``;
-geoms ``link_NN_geom``.
+``actuator="motor"`` (firmware_sim) a torque actuator affine in its joint's state,
+``τ = ctrl + b₁ q + b₂ q̇`` clamped to the same limit: with ``b₁ = b₂ = 0`` (as built) a plain
+torque motor, and with the firmware's law written into them each step (``b₁ = −kp``,
+``b₂ = −kd``, ``ctrl = kp p_des + kd v_des + t_ff``: ``firmware_sim.torque``) the position
+servo's own force, whose damping the integrator then treats as it treats the servo's.
+Names: joints and actuators carry the description's joint names; bodies ``link_NN``; geoms
+``link_NN_geom``.
 """
 
 from __future__ import annotations
@@ -107,8 +111,9 @@ def build_mjcf(robot: RobotDescription, actuator: ActuatorKind = "position") -> 
             )
         else:
             out.append(
-                f"    <motor name='{joint.name}' joint='{joint.name}' "
-                f"ctrlrange='{-limit!r} {limit!r}'/>"
+                f"    <general name='{joint.name}' joint='{joint.name}' gainprm='1' "
+                f"biastype='affine' biasprm='0 0 0' ctrllimited='false' "
+                f"forcerange='{-limit!r} {limit!r}'/>"
             )
     out.append("  </actuator>")
     out.append("</mujoco>")

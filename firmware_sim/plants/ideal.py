@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
+from firmware_sim.torque import TorqueLaw
 from shared.robot import RobotDescription
 
 FloatArray = npt.NDArray[np.float64]
@@ -51,8 +52,10 @@ class IdealPlant:
         self.position[joint] = position
         self.velocity[joint] = 0.0
 
-    def step(self, torque: FloatArray, dt: float) -> None:
-        """Advance by ``dt`` seconds under ``torque`` (joint,)."""
+    def step(self, law: TorqueLaw, dt: float) -> None:
+        """Advance by ``dt`` seconds under the nodes' ``law``, its torque taken at the step's
+        start (explicit: this plant's step is the caller's, ≥ 1 kHz)."""
+        torque = law.torque(self.position, self.velocity)
         acceleration = (torque - self._damping * self.velocity) / self._inertia
         self.velocity = self.velocity + acceleration * dt
         self.position = self.position + self.velocity * dt

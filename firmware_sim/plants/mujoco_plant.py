@@ -1,7 +1,9 @@
 """The ``mujoco`` plant: the whole robot, from the same MJCF text the studio loads.
 
-Built by ``shared.mjcf.build_mjcf(robot, "motor")``: each joint's torque motor receives its node's
-torque at every physics step (2 ms, the description's timestep), the joint limits are the hard
+Built by ``shared.mjcf.build_mjcf(robot, "motor")``: each joint's actuator runs its node's torque
+law (``firmware_sim.torque``) over every physics step (2 ms, the description's timestep), as
+the studio's position servo runs the same law, so a lock-step bus run and the studio's replay
+integrate one physics the same way; the joint limits are the hard
 stops, ground contact is isotropic.  It also publishes what CAN cannot carry — base pose, centre
 of mass, link centres — through :meth:`MujocoPlant.ground_truth`, which :class:`TelemetryWriter`
 appends to a JSON-lines file for evaluation and viewing.
@@ -20,6 +22,7 @@ from typing import Any, TextIO
 import numpy as np
 import numpy.typing as npt
 
+from firmware_sim.torque import TorqueLaw
 from shared.mjcf import build_mjcf
 from shared.robot import RobotDescription
 
@@ -76,9 +79,19 @@ class MujocoPlant:
     def time(self) -> float:
         return float(self.data.time)
 
-    def step(self, torque: FloatArray, dt: float) -> None:
-        """Apply ``torque`` (joint,) for ``dt`` s, in whole physics steps (the rest carries)."""
-        self.data.ctrl[self._actuators] = torque
+    def step(self, law: TorqueLaw, dt: float) -> None:
+        """Run the nodes' ``law`` for ``dt`` s, in whole physics steps (the rest carries).
+
+        Each joint's actuator is affine in its state (``shared.mjcf``'s ``motor`` kind): the
+        law's constant is its control, its stiffness and damping the bias terms, its limit the
+        force range, so MuJoCo's integrator treats the damping as it treats the studio's
+        position servo."""
+        actuators = self._actuators
+        self.data.ctrl[actuators] = law.constant
+        self.model.actuator_biasprm[actuators, 1] = -law.stiffness
+        self.model.actuator_biasprm[actuators, 2] = -law.damping
+        self.model.actuator_forcerange[actuators, 0] = -law.limit
+        self.model.actuator_forcerange[actuators, 1] = law.limit
         self._substeps_left += dt / self.timestep
         steps = int(self._substeps_left + 1e-9)
         if steps:

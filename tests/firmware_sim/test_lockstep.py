@@ -11,6 +11,7 @@ import pytest
 
 from firmware_sim.bus import FirmwareSim
 from firmware_sim.plants import IdealPlant
+from firmware_sim.torque import TorqueLaw
 from shared.mit import ENTER_MOTOR_MODE, MitRanges, decode_replies, encode_commands
 from shared.robot import load_robot
 
@@ -97,13 +98,13 @@ def test_hard_stops_stall_the_joint() -> None:
     robot = load_robot("eels")
     plant = IdealPlant(robot)
     for _ in range(5000):
-        plant.step(np.full(robot.n_joints, 150.0), 0.001)
+        plant.step(TorqueLaw.fixed(np.full(robot.n_joints, 150.0)), 0.001)
     upper = robot.position_limits()[1]
     np.testing.assert_array_equal(plant.position, upper)
     assert plant.position[0] == pytest.approx(2 * math.pi)  # the twist stop
     np.testing.assert_array_equal(plant.velocity, 0.0)
     for _ in range(10):
-        plant.step(np.full(robot.n_joints, -150.0), 0.001)
+        plant.step(TorqueLaw.fixed(np.full(robot.n_joints, -150.0)), 0.001)
     assert np.all(plant.position < upper)  # and it can leave the stop again
 
 
@@ -119,11 +120,11 @@ class _SlowPlant(IdealPlant):
         self.replies_at_step: list[int] = []
         self.received: list[can.Message] = []
 
-    def step(self, torque, dt: float) -> None:  # type: ignore[no-untyped-def]
+    def step(self, law: TorqueLaw, dt: float) -> None:
         import time  # noqa: PLC0415
 
         time.sleep(0.003)
-        super().step(torque, dt)
+        super().step(law, dt)
         self.steps += 1
         self.received += _replies(self.host)
         self.replies_at_step.append(len(self.received))

@@ -6,13 +6,16 @@ import uuid
 from pathlib import Path
 
 import can
+import mujoco
 import numpy as np
 import pytest
 
 from firmware_sim.bus import FirmwareSim
 from firmware_sim.plants.mujoco_plant import MujocoPlant, TelemetryWriter, read_telemetry
+from firmware_sim.torque import TorqueLaw
 from shared.gaiteval import coefficients, evaluate
-from shared.mit import ENTER_MOTOR_MODE, MitRanges, encode_commands
+from shared.mit import ENTER_MOTOR_MODE, MitRanges, encode_commands, servo_gains
+from shared.mjcf import build_mjcf
 from shared.robot import load_robot
 from studio.task.handmade import serpentoid_sidewinding_gait
 
@@ -23,13 +26,51 @@ def test_torque_drives_the_joint_and_stops_hold() -> None:
     torque = np.zeros(robot.n_joints)
     torque[3] = 60.0  # bend_01
     for _ in range(100):
-        plant.step(torque, 0.002)
+        plant.step(TorqueLaw.fixed(torque), 0.002)
     assert plant.position[3] > 0.1
     assert plant.time == pytest.approx(0.2)
     torque[3] = 150.0
     for _ in range(1000):
-        plant.step(torque, 0.002)
+        plant.step(TorqueLaw.fixed(torque), 0.002)
     assert plant.position[3] <= 1.5 + 0.02  # the hard stop holds (soft contact: a little give)
+
+
+@pytest.mark.parametrize("name", ["eels", "seels"])
+def test_under_the_firmwares_law_the_plant_is_the_studios_position_servo(name: str) -> None:
+    """The nodes' PD law handed to the plant as a law of the joint state
+    (``firmware_sim.torque``) moves the robot as the studio's position servo does with the same
+    set-points: the same force, its damping integrated the same (implicit) way.  Held as one
+    torque over each step instead (the law taken at the step's start, what the plant did before),
+    the two part by far more."""
+    robot = load_robot(name)
+    kp, kd = servo_gains(robot)
+    limit = np.array([joint.torque_limit for joint in robot.joints])
+    servo = mujoco.MjModel.from_xml_string(build_mjcf(robot, "position"))
+    index = np.arange(robot.n_joints)
+
+    def target(t: float) -> tuple[np.ndarray, np.ndarray]:
+        w = 2 * np.pi * 0.8
+        return 0.4 * np.sin(w * t + 0.7 * index), 0.4 * w * np.cos(w * t + 0.7 * index)
+
+    def gaps(held_torque: bool) -> float:
+        data = mujoco.MjData(servo)
+        plant = MujocoPlant(robot)
+        worst = 0.0
+        for step in range(750):  # 1.5 s
+            p, v = target(step * plant.timestep)
+            data.ctrl[:] = p + kd / kp * v
+            mujoco.mj_step(servo, data)
+            law = TorqueLaw(kp * p + kd * v, kp, kd, limit)
+            if held_torque:
+                held = law.torque(plant.position, plant.velocity)
+                law = TorqueLaw.fixed(held, float(limit.max()))
+            plant.step(law, plant.timestep)
+            joints = data.qpos[servo.jnt_qposadr[1:]]
+            worst = max(worst, float(np.abs(plant.position - joints).max()))
+        return worst
+
+    assert gaps(held_torque=False) < 1e-12
+    assert gaps(held_torque=True) > 1e-3
 
 
 def test_serpentoid_over_can_moves_the_robot(tmp_path: Path) -> None:

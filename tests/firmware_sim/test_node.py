@@ -71,6 +71,30 @@ def test_pd_law_against_a_hand_computed_torque() -> None:
     assert n.compute_torque(0.004, 0.0, 0.0) == 150.0  # saturated to the torque limit
 
 
+def test_the_law_handed_to_the_plant_is_the_pd_law_with_the_zero_offset_folded_in() -> None:
+    n = node()
+    n.handle(ENTER_MOTOR_MODE, 0.0, 0.0, 0.0)
+    n.handle(SET_ZERO, 0.001, 0.3, 0.0)  # the joint reads 0 at 0.3 rad
+    n.handle(command(0.5, 1.0, 200.0, 10.0, 5.0), 0.002, 0.3, 0.0)
+    constant, stiffness, damping = n.law(0.003, 0.45, -0.2)  # true joint state
+    assert (stiffness, damping) == (n.kp, n.kd)
+    want = n.kp * (n.p_des - (0.45 - 0.3)) + n.kd * (n.v_des + 0.2) + n.t_ff
+    assert constant - stiffness * 0.45 - damping * -0.2 == pytest.approx(want, rel=1e-12)
+    assert n.torque == pytest.approx(want, rel=1e-12)  # what the replies report
+    n.handle(EXIT_MOTOR_MODE, 0.004, 0.0, 0.0)
+    assert n.law(0.005, 0.45, -0.2) == (0.0, 0.0, 0.0)
+
+
+def test_the_watchdogs_damping_is_a_law_of_the_rate_alone() -> None:
+    n = node()
+    n.handle(ENTER_MOTOR_MODE, 0.0, 0.0, 0.0)
+    n.handle(command(0.5, 0.0, 200.0, 10.0, 0.0), 0.001, 0.0, 0.0)
+    later = 0.001 + MODEL.timeout_ms / 1000.0 + 0.01
+    assert n.law(later, 0.2, 1.5) == (0.0, 0.0, MODEL.watchdog_kd)
+    assert n.mode == Mode.DAMPING
+    assert n.torque == pytest.approx(-MODEL.watchdog_kd * 1.5)
+
+
 def test_reply_is_packed_before_the_command_applies() -> None:
     n = node()
     n.handle(ENTER_MOTOR_MODE, 0.0, 0.0, 0.0)

@@ -7,26 +7,28 @@ This caught two law mismatches.  The executor sent the gait's rate as the MIT ve
 kd (v − q̇), which the studio's replay (and so certification) does not model; the searched SEELS
 gait then ran 1.05 m off the line on the bus where its certificate says 0.14 m.  And the
 studio's servos ran the description's gains exactly, where the MIT frame carries them in 12 bits
-(kp 1000 arrives as 1000.244, kd 50 as 50.012): the demo's hand-made EELS formula distilled over
-4 s, most of it ramp-in, went 1.216 of its replay's distance over the bus, and its replay with
-the carried gains goes 4.750 m against the exact gains' 3.890 m (the bus: 4.734 m).  The
-studio's servos now run the carried gains (``shared.mit.servo_gains``).
+(kp 1000 arrives as 1000.244, kd 50 as 50.012); they now run the carried gains
+(``shared.mit.servo_gains``).  (The 4 s formula that showed it, 1.216 of its replay over the
+bus, is a two-path gait, below: the exact gains' replay, 3.890 m, is its lower path.)  Since
+2026-12-22 firmware_sim's plant runs the firmware's law as a law of the joint state, integrated
+as the studio's servo is (``firmware_sim.torque``), where it held each step's torque fixed.
 
-Tolerances, from measurement (2026-12-20; joints and distances with the carried gains):
+Tolerances, from measurement (2026-12-22):
 
 * set-points: the bus's start pose is a reply, quantised to the MIT position field (p = 0
   decodes to +0.00019 rad), so the ramp-in differs by 1.9e-4 rad; after it, by 1e-13.
-* joint angles: 0.010 rad (SEELS), 0.035 rad (EELS) and 0.083 rad (the 4 s formula) at most
-  over the run: quantised p_des, 2 ms at zero gains while arming and the firmware's explicit PD,
-  grown in the contact dynamics (with the exact gains in the replay the 4 s formula's bus joints
-  led by up to 0.17 rad).  With the
-  feed-forward mismatch above the same runs differ by 0.26 and 0.23 rad (and 1.016 of the
-  distance, 0.98 and 0.89 m off the line): the bounds, 0.03 and 0.1 rad, part the two.
-* distance: 0.999 (SEELS), 0.991 (EELS), 0.997 (the 4 s formula; 1.216 with the exact gains).
-* lateral divergence: SEELS 0.158 m against 0.141 m.  An open-loop EELS gait's is chaotic: its
-  heading is set by microslip, and the same bus run with 1, 5 or 20 ms more at rest before the
-  ramp-in ends 2.19, 2.31, 2.24 m off against 2.28 m (replay: 2.13 m).  A line the gait does not
-  hold cannot measure the law to 0.15 m, so the EELS row's law check is the joint angles.
+* joint angles: 0.012 rad (SEELS) and 0.038 rad (EELS) at most over the run (0.010 and
+  0.035 with the plant holding each step's torque): quantised p_des, v_des = 0 arriving as
+  +0.016 rad/s, t_ff = 0 as +0.049 N·m, 2 ms at zero gains while arming, grown in the contact
+  dynamics.  With the feed-forward mismatch above the same runs differ by 0.26 and 0.23 rad (and
+  1.016 of the distance, 0.98 and 0.89 m off the line): the bounds, 0.03 and 0.1 rad, part the
+  two.
+* distance: 1.0005 (SEELS), 0.996 (EELS); 1e-5 rad on the offsets moves their replays within
+  1.0000–1.0003 and 0.996–1.0005.
+* lateral divergence: SEELS 0.139 m against 0.176 m (nudged replays: 0.10–0.19 m).  An open-loop
+  EELS gait's is chaotic: its heading is set by microslip (nudged replays 1.34–2.14 m against
+  2.00 m), so the EELS row's law check is the joint angles.
+* the demo's 4 s formula is not one path at all (its own test below).
 """
 
 from __future__ import annotations
@@ -36,7 +38,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from shared.gaitfile import load_gait
+from shared.gaitfile import GaitFile, load_gait
 from shared.robot import load_robot
 from studio.gaits.certify import certify
 from studio.sim.busrun import lockstep_bus_run
@@ -50,9 +52,6 @@ ROOT = Path(__file__).resolve().parents[2]
     [
         ("studio/zoo/gaits/seels-straight-k2h-cma.json", "seels", 17.2, 0.03, 0.15),
         ("gaits/eels-learned-fourier-k4h.json", "eels", 20.0, 0.1, None),
-        # The demo's `--policy openloop --duration 4` formula (committed as the demo made it; the
-        # hand-made gait's name is `handmade` now).
-        ("tests/integration/data/eels-demo-openloop-4s.json", "eels", 4.0, 0.1, None),
     ],
 )
 def test_the_bus_run_in_lock_step_is_the_certified_replay(
@@ -103,3 +102,36 @@ def test_a_rate_feedforward_gait_runs_its_own_law_over_the_bus() -> None:
     other_gap = np.abs(bus.position[:cycles] - other.position[rows]).max()
     assert joint_gap < 0.03 < other_gap
     assert bus.metrics["distance"] == pytest.approx(replay.metrics().distance, rel=0.01)
+
+
+def _nudged(gait: GaitFile, rng: np.random.Generator, size: float) -> GaitFile:
+    """``gait`` with every joint's offset moved by a normal draw of ``size`` rad."""
+    joints = tuple(
+        joint.model_copy(update={"offset": joint.offset + float(rng.normal(0.0, size))})
+        for joint in gait.form.joints
+    )
+    return gait.model_copy(update={"form": gait.form.model_copy(update={"joints": joints})})
+
+
+def test_the_4s_formula_on_the_bus_lands_where_its_replay_can() -> None:
+    """The demo's ``--policy openloop --duration 4`` formula (committed as the demo made it; the
+    hand-made gait's name is ``handmade`` now) has a replay that is not one path: 1e-5 rad on
+    its offsets, less than the bus's own start pose differs by (7e-5 rad after one cycle), sends
+    it 0.82 or 1.00 of its distance (12 draws: 0.816–1.007).  A bus run can only be asked to land
+    inside that spread, and it does; the servo-gain mismatch found on it (1.216 of the replay)
+    lies outside.  The set-points are still the replay's."""
+    description = load_robot("eels")
+    loaded = load_gait(ROOT / "tests/integration/data/eels-demo-openloop-4s.json")
+    bus = lockstep_bus_run(description, loaded, 4.0)
+    replay = replay_gait(loaded, description, duration=4.0)
+    cycles = min(len(bus.setpoint), len(replay.setpoint) - 1)
+    assert cycles >= int(4.0 * description.control.command_rate_hz)
+    setpoint_gap = np.abs(bus.setpoint[:cycles] - replay.setpoint[1 : cycles + 1]).max()
+    assert setpoint_gap < 4e-4
+    rng = np.random.default_rng(0)
+    distances = [replay.metrics().distance] + [
+        replay_gait(_nudged(loaded, rng, 1e-5), description, duration=4.0).metrics().distance
+        for _ in range(12)
+    ]
+    assert max(distances) / min(distances) > 1.1  # the spread this test is about
+    assert 0.98 * min(distances) <= bus.metrics["distance"] <= 1.02 * max(distances)

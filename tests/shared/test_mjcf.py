@@ -54,7 +54,10 @@ def test_motor_variant_and_bad_kind() -> None:
     root = ET.fromstring(build_mjcf(robot, "motor"))
     actuators = root.find("actuator")
     assert actuators is not None
-    assert {a.tag for a in actuators} == {"motor"}
+    assert {a.tag for a in actuators} == {"general"}  # a torque motor until a law is written in
+    assert {(a.get("biastype"), a.get("biasprm"), a.get("gainprm")) for a in actuators} == {
+        ("affine", "0 0 0", "1")
+    }
     with pytest.raises(ValueError, match="actuator must be"):
         build_mjcf(robot, "velocity")  # type: ignore[arg-type]
 
