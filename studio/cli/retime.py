@@ -39,7 +39,18 @@ def add_retime_command(commands: argparse._SubParsersAction[argparse.ArgumentPar
     group.add_argument(
         "--scan", type=float, nargs="+", metavar="K", help="factors to compare; writes nothing"
     )
-    retime.add_argument("--out", type=Path, help="where to write (default: GAIT-xK.json)")
+    retime.add_argument(
+        "--shift",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help=(
+            "start the retimed formula S s on in its own time (every phase + 2π·f·S), so its "
+            "ramp-in begins at another point of its cycle (default 0); a gait with two cycles "
+            "can settle into one by it"
+        ),
+    )
+    retime.add_argument("--out", type=Path, help="where to write (default: GAIT-xK[-sS].json)")
     retime.add_argument(
         "--replay-duration",
         type=float,
@@ -53,11 +64,15 @@ def main_retime(args: argparse.Namespace) -> int:
     if args.scan:
         if args.out is not None:
             raise ConfigError("--scan writes nothing: give --factor to write a gait")
-        print(f"retime {gait.gait_id} on {robot.name}: {len(args.scan)} factors, each certified")
+        started = f", started {args.shift:g} s on" if args.shift else ""
+        print(
+            f"retime {gait.gait_id} on {robot.name}: {len(args.scan)} factors{started}, "
+            "each certified"
+        )
         print("| factor | ramp-in, s | scaled joints | replay m | m/s | lateral m | certified |")
         print("|---|---|---|---|---|---|---|")
         for factor in args.scan:
-            candidate, scale = retimed(gait, robot, factor)
+            candidate, scale = retimed(gait, robot, factor, args.shift)
             result = certify(candidate, robot, replay_duration=args.replay_duration)
             m = result.metrics
             replay = (
@@ -72,10 +87,11 @@ def main_retime(args: argparse.Namespace) -> int:
                 flush=True,
             )
         return 0
-    out = args.out or args.gait.with_name(f"{args.gait.stem}-x{args.factor:g}.json")
+    shifted = f"-s{args.shift:g}" if args.shift else ""
+    out = args.out or args.gait.with_name(f"{args.gait.stem}-x{args.factor:g}{shifted}.json")
     if out.exists():
         raise ConfigError(f"{out} exists; give another --out or remove it")
-    candidate, scale = retimed(gait, robot, args.factor)
+    candidate, scale = retimed(gait, robot, args.factor, args.shift)
     print(f"{candidate.gait_id}: ramp-in {candidate.ramp_in:.1f} s; certifying …")
     save_gait(certify_or_raise(candidate, robot, args.replay_duration).gait, out)
     print(f"wrote {out} (certified; steer it: snakegait-studio steer {out} --robot {robot.name})")

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from shared.gaiteval import coefficients, gait_bounds
+from shared.gaiteval import coefficients, evaluate, gait_bounds
 from shared.gaitfile import load_gait
 from shared.robot import load_robot
 from studio.cli.app import main as studio_main
@@ -55,6 +55,29 @@ def test_the_retimed_fit_certifies_and_goes_further() -> None:
     assert result.metrics.distance > 1.2 * gait.certificate.replay.distance
 
 
+@pytest.mark.parametrize("shift", [0.34, -1.7, 12.5])
+def test_a_shift_starts_the_retimed_formula_later_in_its_own_time(shift: float) -> None:
+    gait = load_gait(FIT)
+    plain, _ = retimed(gait, EELS, 1.3)
+    moved, _ = retimed(gait, EELS, 1.3, shift)
+    a, b = coefficients(plain), coefficients(moved)
+    t = np.linspace(0.0, 3.0, 301)
+    np.testing.assert_allclose(evaluate(b, t)[0], evaluate(a, t + shift)[0], atol=1e-9)
+    np.testing.assert_allclose(evaluate(b, t)[1], evaluate(a, t + shift)[1], atol=1e-8)
+    assert np.all((b.phase >= 0) & (b.phase < 2 * np.pi))  # still angles within one turn
+    np.testing.assert_array_equal(b.amplitude, a.amplitude)
+    assert moved.gait_id == f"{gait.gait_id}-x1.3-s{shift:g}"
+    assert f"started {shift:g} s on" in (moved.provenance.note or "")
+
+
+def test_no_shift_is_the_plain_retime_to_the_bit() -> None:
+    gait = load_gait(FIT)
+    a, b = retimed(gait, EELS, 1.25)[0], retimed(gait, EELS, 1.25, 0.0)[0]
+    assert a.model_dump() == b.model_dump()
+    with pytest.raises(StudioError, match="shift"):
+        retimed(gait, EELS, 1.25, float("inf"))
+
+
 @pytest.mark.parametrize("factor", [0.1, 5.0, float("nan")])
 def test_a_factor_out_of_range_is_refused(factor: float) -> None:
     with pytest.raises(StudioError, match="factor"):
@@ -82,3 +105,6 @@ def test_the_cli_scans_without_writing_and_writes_once(
     before = written.read_bytes()
     assert studio_main(["retime", str(gait), "--robot", "eels", "--factor", "1.25"]) != 0
     assert "exists" in capsys.readouterr().err and written.read_bytes() == before
+    shift = ["--factor", "1.25", "--shift", "0.2"]
+    assert studio_main(["retime", str(gait), "--robot", "eels", *shift]) == 0
+    assert load_gait(tmp_path / "g-x1.25-s0.2.json").gait_id.endswith("-x1.25-s0.2")
