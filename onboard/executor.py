@@ -68,6 +68,7 @@ from shared.mit import (
     CommandEncoder,
     MitRanges,
     decode_replies,
+    still_torque,
 )
 from shared.robot import RobotDescription
 from shared.steering import TaperShape
@@ -214,9 +215,14 @@ class Executor:
         self.kp = np.full(n, self.robot.control.kp)
         self.kd = np.full(n, self.robot.control.kd)
         self._feedforward = self.gait.command_law == "rate_feedforward"
+        # With v_des = 0 (the position law, the safe stop's damping), t_ff cancels what the
+        # velocity field's zero adds through kd (``shared.mit.still_torque``): the frame then
+        # pushes no joint by more than 0.05 N·m, as the certified replay assumes.
+        self._still = still_torque(self.ranges, self.kd)
         self.damping_kd = np.array(
             [self.robot.actuator_of(i).watchdog_kd for i in range(n)], dtype=np.float64
         )
+        self._still_damping = still_torque(self.ranges, self.damping_kd)
         self.index_of = {can_id: i for i, can_id in enumerate(self.robot.can_ids())}
         self.measured = np.zeros(n)
         self.silent_cycles = np.zeros(n, dtype=np.int64)
@@ -557,12 +563,12 @@ class Executor:
         # feed-forward.  Never a law the certificate did not replay: sending the gait's rate
         # under a position-law certificate moved the searched SEELS gait 0.91 m further off
         # its line than its certificate says (docs/onboard.md, "The command law").
-        velocity: float | npt.NDArray[np.float64] = 0.0
         if self._feedforward:
             velocity = velocity_setpoints(
                 "rate_feedforward", previous, self.command[None], self.dt
             )[0]
-        return self.encoder.encode(self.command, velocity, self.kp, self.kd, 0.0)
+            return self.encoder.encode(self.command, velocity, self.kp, self.kd, 0.0)
+        return self.encoder.encode(self.command, 0.0, self.kp, self.kd, self._still)
 
     def _cycle(self, t_ramp: float, t_gait: float, phase: State) -> None:
         heard = self._drain()
@@ -672,7 +678,9 @@ class Executor:
 
         Best effort, frame by frame: a frame the bus refuses does not keep the others from
         being sent (a node that misses its frames damps on its own watchdog)."""
-        frames = [*self.encoder.encode(self.measured, 0.0, 0.0, self.damping_kd, 0.0)]
+        frames = [
+            *self.encoder.encode(self.measured, 0.0, 0.0, self.damping_kd, self._still_damping)
+        ]
         failed: list[str] = []
         for batch in (frames, [EXIT_MOTOR_MODE] * self.robot.n_joints):
             for joint, (message, frame) in enumerate(zip(self._messages, batch, strict=True)):

@@ -157,6 +157,20 @@ def carried(ranges: MitRanges, field: str, values: ArrayLike) -> FloatArray:
     return uint_to_float(float_to_uint(values, low, high, bits, field), low, high, bits)
 
 
+def still_torque(ranges: MitRanges, kd: ArrayLike) -> FloatArray:
+    """The feed-forward torque (N·m, per joint) to send with v_des = 0 so that the firmware adds
+    as near nothing as the codes allow.  Neither field has a code for 0 (4,095 steps across a
+    symmetric range): v_des = 0 arrives as half a step (+0.0159 rad/s on ±65 rad/s), which the
+    law multiplies by kd (0.79 N·m at kd 50), and t_ff = 0 as +0.0488 N·m (on ±200 N·m): a
+    0.84 N·m push on every joint that a replay of the position law (v_des = t_ff = 0) does not
+    have.  ``-kd·v₀``, kd and v₀ as the frame carries them, nets the two to within half a t_ff
+    step (−0.036 N·m on EELS)."""
+    kd = np.asarray(kd, dtype=np.float64)
+    zero_rate = carried(ranges, "v", np.zeros_like(kd))
+    torque: FloatArray = -carried(ranges, "kd", kd) * zero_rate
+    return torque
+
+
 def servo_gains(robot: RobotDescription) -> tuple[FloatArray, FloatArray]:
     """(kp, kd) per joint as the actuators run them: the description's PD gains as the MIT
     command frame carries them (12 bits each; EELS's kp 1000 arrives as 1000.244).  The studio's

@@ -17,15 +17,15 @@ Tolerances, from measurement (2026-12-22):
 
 * set-points: the bus's start pose is a reply, quantised to the MIT position field (p = 0
   decodes to +0.00019 rad), so the ramp-in differs by 1.9e-4 rad; after it, by 1e-13.
-* joint angles: 0.012 rad (SEELS) and 0.038 rad (EELS) at most over the run (0.010 and
-  0.035 with the plant holding each step's torque): quantised p_des, v_des = 0 arriving as
-  +0.016 rad/s, t_ff = 0 as +0.049 N·m, 2 ms at zero gains while arming, grown in the contact
-  dynamics.  With the feed-forward mismatch above the same runs differ by 0.26 and 0.23 rad (and
-  1.016 of the distance, 0.98 and 0.89 m off the line): the bounds, 0.03 and 0.1 rad, part the
-  two.
-* distance: 1.0005 (SEELS), 0.996 (EELS); 1e-5 rad on the offsets moves their replays within
+* joint angles: 0.008 rad (SEELS) and 0.027 rad (EELS) at most over the run (0.012 and 0.038
+  before the executor's t_ff cancelled the push of the velocity field's zero,
+  ``shared.mit.still_torque``; 0.010 and 0.035 with the plant holding each step's torque):
+  quantised p_des, 2 ms at zero gains while arming, grown in the contact dynamics.  With the
+  feed-forward mismatch above the same runs differ by 0.26 and 0.23 rad (and 1.016 of the
+  distance, 0.98 and 0.89 m off the line): the bounds, 0.03 and 0.1 rad, part the two.
+* distance: 1.0000 (SEELS), 0.995 (EELS); 1e-5 rad on the offsets moves their replays within
   1.0000–1.0003 and 0.996–1.0005.
-* lateral divergence: SEELS 0.139 m against 0.176 m (nudged replays: 0.10–0.19 m).  An open-loop
+* lateral divergence: SEELS 0.182 m against 0.176 m (nudged replays: 0.10–0.19 m).  An open-loop
   EELS gait's is chaotic: its heading is set by microslip (nudged replays 1.34–2.14 m against
   2.00 m), so the EELS row's law check is the joint angles.
 * the demo's 4 s formula is not one path at all (its own test below).
@@ -119,7 +119,8 @@ def test_the_4s_formula_on_the_bus_lands_where_its_replay_can() -> None:
     its offsets, less than the bus's own start pose differs by (7e-5 rad after one cycle), sends
     it 0.82 or 1.00 of its distance (12 draws: 0.816–1.007).  A bus run can only be asked to land
     inside that spread, and it does; the servo-gain mismatch found on it (1.216 of the replay)
-    lies outside.  The set-points are still the replay's."""
+    lies outside.  The set-points are still the replay's.  (Measured: the bus 0.989 of the
+    replay; 0.823 before the executor cancelled the velocity field's zero push, the lower path.)"""
     description = load_robot("eels")
     loaded = load_gait(ROOT / "tests/integration/data/eels-demo-openloop-4s.json")
     bus = lockstep_bus_run(description, loaded, 4.0)

@@ -178,6 +178,10 @@ def test_each_frame_carries_the_velocity_set_point_of_the_gaits_law(
         np.testing.assert_array_equal(
             v, np.broadcast_to(carried(ranges, "v", np.zeros(20)), v.shape)
         )
+        # and t_ff cancels what that zero adds through kd (shared.mit.still_torque): the
+        # firmware's kd·v_des + t_ff is within half a t_ff step of 0, not 0.84 N·m.
+        push = np.array([c.kd * c.v + c.t for c in sent])
+        assert np.abs(push).max() <= ranges.lsb("t").max() / 2
         return
     # p is quantised to its field on the way, so its difference is good to two of its LSBs.
     rate = np.diff(p, axis=0) / executor.dt

@@ -23,6 +23,7 @@ from shared.mit import (
     encode_replies,
     reply_actuator_id,
     special_kind,
+    still_torque,
 )
 from shared.robot import load_robot
 
@@ -229,3 +230,22 @@ def test_ranges_built_directly_are_checked() -> None:
         MitRanges(p=(high, high), v=good.v, kp=good.kp, kd=good.kd, t=good.t, i=good.i)
     with pytest.raises(MitCodecError, match="kd range holds NaN"):
         MitRanges(p=good.p, v=good.v, kp=good.kp, kd=(low, np.nan), t=good.t, i=good.i)
+
+
+@pytest.mark.parametrize("name", ["eels", "seels"])
+def test_the_still_torque_cancels_what_the_zero_rate_adds(name: str) -> None:
+    # v_des = 0 has no code: it decodes as +half a step, which the firmware multiplies by kd;
+    # t_ff = 0 has none either.  The still torque nets the two to within half a t_ff step.
+    robot = load_robot(name)
+    ranges = MitRanges.for_robot(robot)
+    n = robot.n_joints
+    kd = np.full(n, robot.control.kd)
+
+    def push(t: np.ndarray) -> np.ndarray:
+        frames = encode_commands(np.zeros(n), np.zeros(n), robot.control.kp, kd, t, ranges)
+        decoded = decode_commands(frames, ranges)
+        return np.asarray(decoded.kd * decoded.v + decoded.t)
+
+    assert np.all(push(np.zeros(n)) > 0.8)  # measured 0.843 N·m on both robots
+    assert np.abs(push(still_torque(ranges, kd))).max() <= ranges.lsb("t").max() / 2
+    assert np.all(still_torque(ranges, np.zeros(n)) == 0.0)  # no damping, nothing to cancel
