@@ -210,8 +210,7 @@ class FirmwareSim:
         constant, stiffness, damping = np.zeros(n), np.zeros(n), np.zeros(n)
         for index, node in enumerate(self.nodes):
             if self.faults is not None and self.faults.dead(node.can_id, self.time):
-                self.torque[index] = 0.0  # a dead node drives nothing
-                constant[index] = stiffness[index] = damping[index] = 0.0
+                self.torque[index] = 0.0  # a dead node drives nothing (its law stays 0)
                 continue
             position, velocity = self._sensed(index)
             c, k, d = node.law(self.time, position, velocity)

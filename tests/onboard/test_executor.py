@@ -69,6 +69,12 @@ def test_overrun_streak_faults_and_stops_safely(example_gait_dict: dict[str, Any
     assert executor.state == State.FAULT
     assert executor.stats.overruns == 5
     assert [bytes(m.data)[-1] for m in bus.sent[-20:]] == [0xFD] * 20
+    # before FD, the damping frames: kp 0, the watchdog's kd, and t_ff cancelling what the
+    # zero velocity field adds through that kd (shared.mit.still_torque)
+    ranges = MitRanges.for_robot(ROBOT)
+    damping = decode_commands(np.array([list(m.data) for m in bus.sent[-40:-20]], np.uint8), ranges)
+    assert np.all(damping.kp == 0.0) and np.all(damping.kd > 0.0)
+    assert np.abs(damping.kd * damping.v + damping.t).max() <= ranges.lsb("t").max() / 2
 
 
 def test_nothing_but_zero_gains_and_enable_before_armed(example_gait_dict: dict[str, Any]) -> None:
