@@ -62,8 +62,10 @@ def test_the_bus_steers_as_the_steered_replay_does() -> None:
     print(f"u gap {u_gap:.2e}, set-point gap {setpoint_gap:.2e} rad, bus {bus.metrics}, {metrics}")
     assert np.abs(replay.steering).max() > 0.02  # it did steer (u in rad of bend offset)
     # The bar for a steered bus run: its replay's distance to 1 % and lateral to
-    # 0.05 m.  Measured here 0.55 % (10.54 against 10.48 m) and 0.009 m on the carried servo
-    # gains with dead reckoning (before both: 1.0 % and 0.034 m).  The distance is held
+    # 0.05 m.  Measured here 1.53 % (10.32 against 10.48 m) and 0.034 m since firmware_sim's
+    # plant integrates the firmware's law as the servo does and the executor cancels the zero
+    # velocity field's push (0.55 % and 0.009 m before; on the turned lines the same changes
+    # brought the bus nearer: docs/results.md, ninth session).  The distance is held
     # at the open-loop bus test's 2 % (tests/integration/test_bus_is_the_certificate.py: the
     # EELS plant's own bus/replay spread), the lateral at the 0.05 m.
     assert bus.metrics["distance"] == pytest.approx(metrics.distance, rel=0.02)
