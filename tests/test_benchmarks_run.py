@@ -22,6 +22,13 @@ ROLLOUT = "{tmp}/rollout.npz"  # made by the fixture below, for the scripts that
 TINY: dict[str, tuple[list[str], str]] = {
     "bus_fidelity.py": (["gaits/seels-serpentoid.json:seels:2"], "seels-serpentoid"),
     "can_transports.py": (["--cycles", "20", "--rounds", "1"], "virtual"),
+    "cycle_basins.py": (
+        [
+            *("studio/zoo/gaits/eels-smooth-k2h-ff.json", "--factor", "1.3", "--shift", "0.4"),
+            *("--starts", "1", "--duration", "3"),
+        ],
+        "| 1.3 | 0.4 (0.340) |",
+    ),
     "demo_reliability.py": (["--runs", "1", "--robot", "seels", "--duration", "2"], " of 1"),
     "env_speed.py": (["--steps", "40", "--repeats", "1"], "steps/s"),
     "fault_properties.py": (["--scenarios", "4"], "violations"),
