@@ -27,16 +27,16 @@ import numpy as np
 
 from shared.gaiteval import coefficients
 from shared.gaitfile import GaitFile, load_gait
-from shared.robot import load_robot
+from shared.robot import RobotDescription, load_robot
 from studio.gaits.retime import retimed
 from studio.sim.replay import replay_gait
 
 GROUP_GAP = 0.05  # m/s between two cruises that belong to different cycles
 
 
-def cruise(gait: GaitFile, robot_name: str, duration: float) -> float:
+def cruise(gait: GaitFile, robot: RobotDescription, duration: float) -> float:
     """m/s: the chassis's straight displacement over the last two thirds of RUNNING, per s."""
-    replay = replay_gait(gait, load_robot(robot_name), duration=duration)
+    replay = replay_gait(gait, robot, duration=duration)
     rows = np.flatnonzero(replay.phase == "RUNNING")
     if len(rows) < 3:
         return math.nan
@@ -105,9 +105,9 @@ def main() -> int:
             start, _ = retimed(gait, robot, factor, fraction * period)
             start = start.model_copy(update={"certificate": None})
             rng = np.random.default_rng(args.seed)
-            runs = [cruise(start, robot_name, args.duration)]
+            runs = [cruise(start, robot, args.duration)]
             runs += [
-                cruise(nudged(start, rng, args.nudge), robot_name, args.duration)
+                cruise(nudged(start, rng, args.nudge), robot, args.duration)
                 for _ in range(args.starts)
             ]
             listed = " ".join(f"{v:.2f}" for v in runs)

@@ -31,6 +31,7 @@ import numpy as np
 
 from shared.gaitfile import GaitFile
 from shared.robot import RobotDescription, load_robot
+from studio.cli.args import LAW_CHOICES, command_law
 from studio.errors import StudioError
 from studio.gaits.pipeline import distil
 from studio.gaits.steering import add_steering
@@ -60,7 +61,7 @@ def main() -> None:
     )
     parser.add_argument(
         "--law",
-        choices=["position", "rate-feedforward"],
+        choices=LAW_CHOICES,
         default="position",
         help="the command law every fit is made, certified and replayed under (shared.command_law)",
     )
@@ -110,7 +111,7 @@ def main() -> None:
             name="bench",
             projection=projection,
             signal=args.signal,
-            command_law=args.law.replace("-", "_"),
+            command_law=command_law(args.law),
         )
         fit_s = time.perf_counter() - started  # fit, certification and replay together
         summary, result = distilled.summary, distilled.certification

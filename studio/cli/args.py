@@ -6,8 +6,19 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from shared.command_law import COMMAND_LAWS, CommandLaw
 from shared.robot import bundled_robots
 from studio.gaits.pipeline import DEFAULT_FORM, DEFAULT_K
+
+_LAWS: dict[str, CommandLaw] = {law.replace("_", "-"): law for law in COMMAND_LAWS}
+LAW_CHOICES = tuple(_LAWS)  # the command laws as --law spells them
+
+
+def command_law(choice: str) -> CommandLaw:
+    """The command law a ``--law`` choice (:data:`LAW_CHOICES`) names."""
+    if choice not in _LAWS:
+        raise ValueError(f"--law {choice!r}: one of {', '.join(LAW_CHOICES)}")
+    return _LAWS[choice]
 
 
 def robots_text() -> str:
@@ -79,7 +90,7 @@ def add_fit(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--law",
-        choices=("position", "rate-feedforward"),
+        choices=LAW_CHOICES,
         default="position",
         help="the command law its frames go under: position (v_des 0, the default) or "
         "rate-feedforward (v_des the set-point's own rate: the joints track it closer; with "

@@ -19,7 +19,7 @@ from shared.gaitfile import GaitFile, load_gait, save_gait
 from shared.gaitsig import sign_gait
 from shared.minisign import SecretKey, generate_key, key_id_hex, load_secret_key, write_key_pair
 from shared.robot import RobotDescription, load_robot
-from studio.cli.args import add_fit, add_robot
+from studio.cli.args import add_fit, add_robot, command_law
 from studio.errors import ConfigError
 from studio.gaits.certify import Certification, certify, retarget
 from studio.gaits.periodic import FitSummary
@@ -211,7 +211,7 @@ def _fit_options(args: argparse.Namespace, rollout: Rollout) -> dict[str, Any]:
         "duration": _duration(args.duration, rollout.episode_duration),
         "name": args.gait_id,
         "rollout_hash": file_hash(args.rollout),
-        "command_law": args.law.replace("-", "_"),
+        "command_law": command_law(args.law),
     }
 
 

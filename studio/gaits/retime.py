@@ -21,6 +21,7 @@ at 1.27 m/s from every start nudged by 1e-3 rad; from 0.5, into either).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -66,12 +67,10 @@ def retimed(
     )
     projected, scale = scale_into_limits(faster, robot)
     # Shifted after the projection, which a shift cannot change (the bounds are the gait's
-    # extremes over a whole period) but its sampled bounds would move in the last digits.
-    projected = GaitCoefficients(
-        offset=projected.offset,
-        amplitude=projected.amplitude,
-        frequency_hz=projected.frequency_hz,
-        phase=_shifted_phase(projected.phase, projected.frequency_hz, shift),
+    # extremes over a whole period) but its sampled bounds would move in the last digits.  No
+    # shift adds 0.0: the plain retime to the bit.  The file's form wraps the phases.
+    projected = dataclasses.replace(
+        projected, phase=projected.phase + TWO_PI * projected.frequency_hz * shift
     )
     ramp_in, ramp_out = ramps(projected, robot)
     note = f"{gait.gait_id} retimed: frequencies ×{factor:g}, amplitudes ÷{factor:g}"
@@ -87,12 +86,3 @@ def retimed(
     suffix = f"-x{factor:g}" + (f"-s{shift:g}" if shift else "")
     result = derived_gait(gait, robot, projected, suffix, note, ramp_in=ramp_in, ramp_out=ramp_out)
     return result, scale
-
-
-def _shifted_phase(phase: np.ndarray, frequency_hz: np.ndarray, shift: float) -> np.ndarray:
-    """The phases of sines of ``frequency_hz`` started ``shift`` s on (the file's form wraps
-    them into one turn); unchanged, to the bit, for no shift."""
-    if shift == 0.0:
-        return phase.copy()
-    moved: np.ndarray = phase + TWO_PI * frequency_hz * shift
-    return moved
