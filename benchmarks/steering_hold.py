@@ -3,7 +3,7 @@
 
     .venv/bin/python benchmarks/steering_hold.py [GAIT] [--robot eels] [--draws 10] [--seed 0]
         [--duration 30] [--yaw 15] [--capsules] [--exact-imu] [--pose] [--dead-reckoning on|off]
-        [--start GAIT …]
+        [--lookahead M] [--start GAIT …]
 
 GAIT is a gait with a steering block (``snakegait-studio steer``; default the committed
 ``studio/zoo/gaits/eels-smooth-k4h-cma-steer.json``).  Each draw: µ ∈ U(0.8, 1.2), every link's
@@ -21,13 +21,15 @@ run whose ``policy.zip`` has the gait's ``provenance.policy_hash``, or ``--polic
 world), against the steered replay's distance that many seconds after arming.
 ``--travel-from-fixes on|off`` overrides the block's ``travel_from_fixes`` (with ``--pose``, the
 travel angle learnt from the fixes).  ``--dead-reckoning on|off`` overrides the block's
-``dead_reckoning`` (without fixes, the line held
-on a dead-reckoned cross-track instead of on heading alone).  ``--start GAIT`` (repeatable)
-gives other starts of the same motion, as ``snakegait-onboard run --start`` does (``snakegait-studio
-steer --mirror``: the mirror image, whose ramp-in turns the body the other way): each draw runs the
-one ``onboard.steering.choose_start`` picks for its line, named in a last column.  Prints, per draw,
-distance along the line and the largest lateral divergence, open-loop (``--no-steer``) and
-steered, the steered run's lateral offset at its end (what the bar's peak does not show: an
+``dead_reckoning`` (without fixes, the line held on a dead-reckoned cross-track instead of on
+heading alone).  ``--lookahead M`` overrides the block's ``lookahead`` (m: the cross-track,
+fixed or reckoned, turns the reference by atan(cross-track / M), so M over the speed is the
+outer loop's time constant).  ``--start GAIT`` (repeatable) gives other starts of the same
+motion, as ``snakegait-onboard run --start`` does (``snakegait-studio steer --mirror``: the
+mirror image, whose ramp-in turns the body the other way): each draw runs the one
+``onboard.steering.choose_start`` picks for its line, named in a last column.  Prints, per
+draw, distance along the line and the largest lateral divergence, open-loop (``--no-steer``)
+and steered, the steered run's lateral offset at its end (what the bar's peak does not show: an
 offset gathered turning onto the line and never won back), and the count within the bar.
 """
 
@@ -109,6 +111,13 @@ def _parser() -> argparse.ArgumentParser:
         help="override the block's travel_from_fixes (with --pose: learn the travel angle)",
     )
     parser.add_argument(
+        "--lookahead",
+        type=float,
+        metavar="M",
+        help="override the block's lookahead, m (the cross-track turns the reference by "
+        "atan(cross-track / M)); default: as the gait says",
+    )
+    parser.add_argument(
         "--policy",
         type=Path,
         help="zoo run of the policy for the distance bar (default: the gait's own, by its hash)",
@@ -139,6 +148,10 @@ def _steered_gait(args: argparse.Namespace, path: Path | None = None) -> tuple[G
         block = block.model_copy(update={"dead_reckoning": args.dead_reckoning == "on"})
     if args.travel_from_fixes is not None:
         block = block.model_copy(update={"travel_from_fixes": args.travel_from_fixes == "on"})
+    if args.lookahead is not None:
+        if not (math.isfinite(args.lookahead) and args.lookahead > 0):
+            raise SystemExit(f"--lookahead must be > 0 m, got {args.lookahead}")
+        block = block.model_copy(update={"lookahead": args.lookahead})
     return gait.model_copy(update={"steering": block}), block
 
 
@@ -155,6 +168,7 @@ def main() -> None:
         f"# {args.gait.name} on {args.robot}, {args.duration:g} s of gait; |u| ≤ {block.u_max:g}, "
         f"kp {block.kp:.3f}, ki {block.ki:.4f}; IMU {'exact' if args.exact_imu else 'defaults'}"
         f"; dead reckoning {'on' if block.dead_reckoning else 'off'}"
+        f", lookahead {block.lookahead:g} m"
         f"; travel angle {'learnt from fixes' if block.travel_from_fixes else 'calibrated'}"
         f"{'; one-link capsules' if args.capsules else ''}"
         f"{'; line following on position fixes' if args.pose else ''}"
