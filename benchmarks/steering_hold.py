@@ -211,7 +211,8 @@ def main() -> None:
         open_lateral.append(free.lateral_max)
         steered_lateral.append(held.lateral_max)
         ends.append(abs(held.lateral_final))
-        ratios.append(held.distance / max(free.distance, 1e-9))
+        if free.distance > 0:  # an open-loop run that went backwards along the line has none
+            ratios.append(held.distance / free.distance)
         span = "—"
         if reference is not None:
             policy_ratios.append(distance_at(held.replay, offset, reference[2]) / reference[1])
@@ -230,7 +231,8 @@ def main() -> None:
         f"steered: {kept} of {args.draws} draws within {bar} m (lateral "
         f"{min(steered_lateral):.2f}–{max(steered_lateral):.2f} m); open-loop {kept_open} of "
         f"{args.draws} ({min(open_lateral):.2f}–{max(open_lateral):.2f} m); steered distance "
-        f"{min(ratios):.3f}–{max(ratios):.3f} of open-loop's; steered |lateral| at the end "
+        f"{f'{min(ratios):.3f}–{max(ratios):.3f}' if ratios else '—'} of open-loop's (where it "
+        f"went forward, {len(ratios)} of {args.draws}); steered |lateral| at the end "
         f"{min(ends):.2f}–{max(ends):.2f} m; {time.perf_counter() - started:.0f} s"
     )
     if policy_ratios:
