@@ -36,10 +36,8 @@ offset gathered turning onto the line and never won back), and the count within 
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import time
-import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -49,11 +47,10 @@ from firmware_sim.pose import PoseErrors
 from onboard.steering import choose_start
 from shared.gaitfile import GaitFile, Steering, load_gait
 from shared.robot import load_robot
+from studio.gaits.steered_score import policy_reference
 from studio.sim.line import run_on_line
 from studio.sim.physics import drawn_variant
 from studio.sim.replay import LINE_YAW_OFFSET, Replay, line_coordinates
-from studio.task import LineFollowConfig
-from studio.task.rollout import file_hash
 
 DEFAULT_GAIT = (
     Path(__file__).resolve().parent.parent / "studio/zoo/gaits/eels-smooth-k4h-cma-steer.json"
@@ -61,24 +58,6 @@ DEFAULT_GAIT = (
 BAR = 0.5  # m of lateral divergence the issue asks for, heading hold
 POSE_BAR = 0.25  # m, with a pose source
 DISTANCE_BAR = 0.9  # of the policy's distance over its span from rest
-ZOO = Path(__file__).resolve().parent.parent / "studio/zoo"
-
-
-def policy_reference(gait_hash: str | None, run: Path | None) -> tuple[str, float, float] | None:
-    """(run name, distance m, span s) of the policy a gait was distilled from: ``run`` or the
-    zoo run whose policy.zip has ``gait_hash``; None when there is none."""
-    if run is None:
-        runs = [p.parent for p in sorted(ZOO.glob("*/policy.zip")) if file_hash(p) == gait_hash]
-        if not runs:
-            return None
-        run = runs[0]
-    if not (run / "metrics.json").is_file() or not (run / "config.toml").is_file():
-        raise SystemExit(f"{run}: not a training run (it needs metrics.json and config.toml)")
-    metrics = json.loads((run / "metrics.json").read_text())
-    with (run / "config.toml").open("rb") as handle:
-        env = tomllib.load(handle).get("env", {})
-    rate = float(env.get("policy_rate_hz", LineFollowConfig().policy_rate_hz))
-    return run.name, float(metrics["distance"]), float(metrics["steps"]) / rate
 
 
 def distance_at(replay: Replay, line_offset: float, seconds: float) -> float:
@@ -185,7 +164,8 @@ def main() -> None:
         print("# no policy to compare the distance with (give --policy)")
     else:
         print(
-            f"# the policy: zoo/{reference[0]}, {reference[1]:.2f} m in {reference[2]:g} s from "
+            f"# the policy: zoo/{reference.name}, {reference.distance:.2f} m in "
+            f"{reference.span:g} s from "
             f"rest (nominal world); the bar: ≥ {DISTANCE_BAR} of it in that span"
         )
     print(
@@ -215,7 +195,8 @@ def main() -> None:
             ratios.append(held.distance / free.distance)
         span = "—"
         if reference is not None:
-            policy_ratios.append(distance_at(held.replay, offset, reference[2]) / reference[1])
+            along = distance_at(held.replay, offset, reference.span)
+            policy_ratios.append(along / reference.distance)
             span = f"{policy_ratios[-1]:.3f}"
         print(
             f"| {draw} | {mu:.3f} | {mass:.3f} | {yaw:+.1f} | {free.distance:.2f} / "
@@ -241,8 +222,8 @@ def main() -> None:
             for lateral, ratio in zip(steered_lateral, policy_ratios, strict=True)
         )
         print(
-            f"distance in the policy's {reference[2]:g} s: {min(policy_ratios):.3f}–"
-            f"{max(policy_ratios):.3f} of its {reference[1]:.2f} m; within {bar} m and ≥ "
+            f"distance in the policy's {reference.span:g} s: {min(policy_ratios):.3f}–"
+            f"{max(policy_ratios):.3f} of its {reference.distance:.2f} m; within {bar} m and ≥ "
             f"{DISTANCE_BAR} of its distance (the whole bar): {both} of {args.draws}"
         )
 

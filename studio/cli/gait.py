@@ -7,6 +7,7 @@ was, and ``distill`` writes its gait (and signature) only once the gait is certi
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from collections.abc import Callable
@@ -26,6 +27,7 @@ from studio.gaits.periodic import FitSummary
 from studio.gaits.pipeline import certification_summary, distil, fit_gait, fit_summary
 from studio.gaits.search import PHASE_STEP, SearchResult, SearchSettings, search
 from studio.gaits.serpentoid_tune import TuneResult, tune_serpentoid
+from studio.gaits.steered_score import Reference, policy_reference
 from studio.sim.batch import available_cores
 from studio.sim.replay import DEFAULT_DURATION
 from studio.task.rollout import Rollout, file_hash, load_rollout
@@ -180,6 +182,46 @@ def add_commands(
         help="run the replays on Ray instead: 'local' (a Ray started here) or a cluster's head "
         "(HOST:6379); needs the cluster extra, pip install 'snakegait[cluster]'",
     )
+    search.add_argument(
+        "--steered-worlds",
+        type=int,
+        default=0,
+        metavar="N",
+        help="score each candidate steered instead: given the block `steer` would give it and "
+        "run holding a line in N drawn worlds (µ, link masses, the line's heading over "
+        "--yaw-span, the IMU's default errors), scored on the heading-hold bar (0.5 m, 0.9 of "
+        "the policy's distance; studio.gaits.steered_score); --budget then counts candidates, "
+        "each N + 7 replays (8 worlds: about 8 s a candidate on one core); default 0: the "
+        "open-loop score",
+    )
+    search.add_argument(
+        "--world-seed",
+        type=int,
+        default=1000,
+        help="seed of the steered worlds (default 1000; steering_hold.py's bar uses 0, so the "
+        "result is judged in worlds the search has not seen)",
+    )
+    search.add_argument(
+        "--yaw-span",
+        type=float,
+        nargs=2,
+        default=(-15.0, 15.0),
+        metavar=("LOW", "HIGH"),
+        help="degrees from the gait's line the steered worlds' lines span, one per equal slice "
+        "(default -15 15)",
+    )
+    search.add_argument(
+        "--policy",
+        type=Path,
+        help="training run whose distance the steered score is measured against (default: the "
+        "zoo run of GAIT's provenance policy_hash)",
+    )
+    search.add_argument(
+        "--reference-distance",
+        type=float,
+        metavar="M",
+        help="m in --duration s the steered score is measured against, instead of a policy's",
+    )
     search.add_argument("--out", type=Path, required=True, help="gait file to write (.json)")
 
 
@@ -289,13 +331,15 @@ def main_gait(args: argparse.Namespace) -> int:
     return 0
 
 
-def _progress(command: str, budget: int) -> Callable[[int, float], None]:
-    """The progress line of a search: replays so far, the best score, seconds."""
+def _progress(
+    command: str, budget: int, what: str = "replays", unit: str = " m"
+) -> Callable[[int, float], None]:
+    """The progress line of a search: candidates (``what``) so far, the best score, seconds."""
     started = time.monotonic()
 
     def progress(evaluations: int, best: float) -> None:
         print(
-            f"{command}: {evaluations}/{budget} replays, best score {best:.2f} m, "
+            f"{command}: {evaluations}/{budget} {what}, best score {best:.2f}{unit}, "
             f"{time.monotonic() - started:.0f} s",
             file=sys.stderr,
             flush=True,
@@ -339,6 +383,15 @@ def _search(args: argparse.Namespace) -> None:
     robot = load_robot(args.robot)
     if args.out.exists():
         raise FileExistsError(f"{args.out} exists; give a new --out")
+    gait = load_gait(args.gait)
+    reference = None
+    if args.steered_worlds:
+        reference = _reference(gait, args.policy, args.reference_distance, args.duration)
+        print(
+            f"steered scoring: {args.steered_worlds} worlds (seed {args.world_seed}, lines "
+            f"{args.yaw_span[0]:+g} … {args.yaw_span[1]:+g}°) against {reference.distance:.2f} m "
+            f"in {reference.span:g} s ({reference.name or 'given'})"
+        )
     settings = SearchSettings(
         budget=args.budget,
         duration=args.duration,
@@ -350,9 +403,46 @@ def _search(args: argparse.Namespace) -> None:
         seed=args.seed,
         workers=args.workers,
         address=args.address,
+        steered_worlds=args.steered_worlds,
+        world_seed=args.world_seed,
+        yaw_span=(float(args.yaw_span[0]), float(args.yaw_span[1])),
+        reference=reference,
     )
-    progress = _progress("search", settings.budget)
-    _write_found(search(load_gait(args.gait), robot, settings, progress), args.out)
+    steered = settings.steered_worlds > 0  # a steered score is the bar's, not metres
+    progress = (
+        _progress("search", settings.budget, "candidates", "")
+        if steered
+        else _progress("search", settings.budget)
+    )
+    result = search(gait, robot, settings, progress)
+    held = result.best.steered
+    extra = ""
+    if held is not None:
+        rows = ", ".join(f"{lateral:.2f} m / {ratio:.3f}" for lateral, ratio in held.rows)
+        extra = (
+            f"\nsteered in its {len(held.rows)} worlds (lateral / distance over the "
+            f"reference's): {rows}; {held.kept} within the bar; steer it next: "
+            f"snakegait-studio steer {args.out} --robot {robot.name}"
+        )
+    _write_found(result, args.out, extra)
+
+
+def _reference(
+    gait: GaitFile, policy: Path | None, distance: float | None, duration: float
+) -> Reference:
+    """What a steered search measures distance against: ``distance`` m in ``duration`` s, or
+    the policy's (``policy``, or GAIT's by its provenance hash)."""
+    if distance is not None:
+        if not (math.isfinite(distance) and distance > 0):
+            raise ConfigError(f"--reference-distance must be > 0 m, got {distance}")
+        return Reference(distance, duration)
+    found = policy_reference(gait.provenance.policy_hash, policy)
+    if found is None:
+        raise ConfigError(
+            f"no zoo policy has {gait.gait_id}'s policy_hash: give --policy DIR or "
+            "--reference-distance M"
+        )
+    return found
 
 
 def distill_summary(

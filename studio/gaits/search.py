@@ -22,13 +22,17 @@ distance along the line − ``lateral_weight`` × max(0, lateral divergence − 
 with ``frictions`` set, the worst of that over one replay per ground friction µ (a gait that
 keeps to the line on one µ may turn off it on another: this asks for one that holds on all),
 and ``FAILED`` when the replay diverged, a guard clamped, or the tracking error the executor
-watches went past what certification allows.  The best candidate is certified in full at the
+watches went past what certification allows.  With ``steered_worlds`` > 0 the score is instead
+the one ``studio.gaits.steered_score`` gives: the candidate steered afresh and run holding a line
+in that many drawn worlds, judged on the heading-hold bar (the open-loop replay still decides
+whether it is certifiable).  The best candidate is certified in full at the
 end (:func:`studio.gaits.certify.certify`), so what comes out is a certified gait or a refusal.
 """
 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import functools
 import math
 import time
@@ -54,6 +58,7 @@ from studio.gaits.certify import (
 from studio.gaits.cmaes import run_strategy
 from studio.gaits.limits import ramps, scale_into_limits
 from studio.gaits.pipeline import fourier_form
+from studio.gaits.steered_score import Reference, SteeredScore, drawn_worlds, steered_scores
 from studio.sim.cluster import work_pool
 from studio.sim.physics import ModelVariant
 from studio.sim.replay import DEFAULT_DURATION, Replay, replay_population
@@ -81,6 +86,13 @@ class SearchSettings:
     # the same wherever they run.
     workers: int = 1
     address: str | None = None
+    # Steered scoring (studio.gaits.steered_score): each candidate also steered afresh and
+    # scored by heading-hold runs in this many drawn worlds (0: the open-loop score alone), from
+    # ``world_seed``, the lines over ``yaw_span`` degrees, against ``reference``.
+    steered_worlds: int = 0
+    world_seed: int = 1000
+    yaw_span: tuple[float, float] = (-15.0, 15.0)
+    reference: Reference | None = None
 
     def __post_init__(self) -> None:
         if self.budget < 1 or self.duration <= 0 or self.sigma <= 0:
@@ -93,6 +105,10 @@ class SearchSettings:
             raise ConfigError(f"workers must be at least 1, got {self.workers}")
         if not all(math.isfinite(mu) and mu > 0 for mu in self.frictions):
             raise ConfigError(f"frictions must be positive, got {self.frictions}")
+        if self.steered_worlds < 0:
+            raise ConfigError(f"steered_worlds must be ≥ 0, got {self.steered_worlds}")
+        if self.steered_worlds and self.reference is None:
+            raise ConfigError("steered scoring needs a reference distance (the policy's)")
 
     def dimensions(self, n_joints: int) -> int:
         """Numbers in a search point for ``n_joints`` joints: 2J, or 3J with phase shifts."""
@@ -107,6 +123,7 @@ class ReplayScore:
     distance: float  # m along the line
     lateral: float  # m, largest
     certifiable: bool  # the replay passed certification's replay checks
+    steered: SteeredScore | None = None  # with steered scoring: ``score`` is its score
 
 
 @dataclass(frozen=True)
@@ -227,7 +244,26 @@ def search(
         return gait_with(gait, projected, robot, f"{base_id}-cma", note)
 
     size = settings.dimensions(n)
-    start = score_gait(make(np.zeros(size)), robot, settings)
+    worlds = (
+        drawn_worlds(settings.steered_worlds, settings.world_seed, settings.yaw_span)
+        if settings.steered_worlds
+        else []
+    )
+
+    def scored(gaits: list[GaitFile], pool: Executor | None) -> list[ReplayScore]:
+        plain = score_gaits(gaits, robot, settings, pool)
+        if not worlds:
+            return plain
+        assert settings.reference is not None  # SearchSettings checks it
+        certifiable = [result.certifiable for result in plain]
+        steered = steered_scores(
+            gaits, certifiable, robot, worlds, settings.reference, settings.duration, pool
+        )
+        return [
+            dataclasses.replace(result, score=held.score, steered=held)
+            for result, held in zip(plain, steered, strict=True)
+        ]
+
     options = {
         "seed": settings.seed + 1,  # cma treats 0 as "draw one"
         "maxfevals": settings.budget,
@@ -241,9 +277,10 @@ def search(
         pool = (
             stack.enter_context(work_pool(settings.workers, settings.address)) if parallel else None
         )
+        start = scored([make(np.zeros(size))], pool)[0]
 
         def generation(points: Sequence[FloatArray]) -> list[tuple[FloatArray, ReplayScore]]:
-            results = score_gaits([make(x) for x in points], robot, settings, pool)
+            results = scored([make(x) for x in points], pool)
             return [
                 (np.asarray(x, dtype=np.float64), result)
                 for x, result in zip(points, results, strict=True)

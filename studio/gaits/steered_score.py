@@ -1,0 +1,195 @@
+"""A gait scored as the heading-hold bar judges it: steered, in worlds the model does not know
+(``snakegait-studio search --steered-worlds N``).
+
+Why: the plain search scores a formula open-loop on the model's own world, and the fast EELS
+formulas it finds hold a line steered in 3 of 10 unknown worlds: they have two cycles 3–5° apart
+in travel angle and the steering's own transients pick one (``docs/results.md``, Steering,
+2026-12-23).  Scored instead by steered runs in drawn worlds, the search keeps the formulas whose
+motion the loop can hold.
+
+A candidate (an uncertified fourier gait) scores, in this order:
+
+1. :data:`NOT_CERTIFIABLE` when its open-loop replay fails certification's replay checks (the
+   plain search's score says so);
+2. :data:`NOT_STEERABLE` when ``studio.gaits.steering.add_steering`` at its defaults (the block
+   ``snakegait-studio steer GAIT --robot R`` gives it) refuses it: a turn not monotone in u, or
+   one way only;
+3. otherwise, from one steered run per world (the executor's steering in the studio's replay,
+   the IMU at firmware_sim's default errors, ``duration`` s of gait; ``studio.sim.line``), with
+   L the largest lateral divergence and r the distance along the line ``reference.span`` s after
+   arming over ``reference.distance``:
+
+       term = −max(L − LATERAL_FREE, 0) − DISTANCE_WEIGHT · max(DISTANCE_FREE − r, 0)
+       score = mean of the terms + KEPT_BONUS × (worlds with L ≤ BAR_LATERAL and r ≥ BAR_DISTANCE)
+
+   which is the issue's bar (0.5 m, 0.9 of the policy's distance) with a margin inside it, so
+   that a candidate on the edge of a world is not scored as safe.
+
+The worlds (:func:`drawn_worlds`): µ and every link's mass drawn as ``steering_hold.py`` draws
+them, the line's heading from ``yaw_span`` one world per equal slice of it (its ends are always
+represented: the ±15° lines are where formulas fail), the IMU's error seed 100 + the world's
+index.  Draw them from another seed than the bar's (``steering_hold.py`` uses 0) to judge the
+result in worlds the search has not seen.  Units: m, rad (the span in degrees where named).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+from collections.abc import Sequence
+from concurrent.futures import Executor
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from firmware_sim.imu import ImuErrors
+from shared.gaitfile import GaitFile
+from shared.robot import RobotDescription
+from studio.errors import ConfigError, StudioError
+from studio.gaits.steering import add_steering
+from studio.sim.line import run_on_line
+from studio.sim.physics import ModelVariant, drawn_variant
+from studio.sim.replay import LINE_YAW_OFFSET, line_coordinates
+from studio.task import LineFollowConfig
+from studio.task.rollout import file_hash
+
+NOT_CERTIFIABLE = -10.0
+NOT_STEERABLE = -9.0
+LATERAL_FREE = 0.35  # m of lateral divergence that costs nothing
+DISTANCE_FREE = 0.93  # of the reference distance, below which distance costs
+DISTANCE_WEIGHT = 3.0  # score per unit of reference distance short of DISTANCE_FREE
+KEPT_BONUS = 0.1  # per world within the bar
+BAR_LATERAL = 0.5  # m: the issue's heading-hold bar
+BAR_DISTANCE = 0.9  # of the policy's distance over its span from rest
+IMU_SEED = 100  # + the world's index: each world's IMU errors
+ZOO = Path(__file__).resolve().parent.parent / "zoo"
+
+
+@dataclass(frozen=True)
+class Reference:
+    """The distance a steered run is measured against: the policy's ``distance`` m over its
+    ``span`` s from rest (the nominal world)."""
+
+    distance: float
+    span: float
+    name: str = ""  # the zoo run it came from, for the reader
+
+    def __post_init__(self) -> None:
+        if not (self.distance > 0 and self.span > 0):
+            raise ConfigError(f"a reference needs a distance and a span > 0, got {self}")
+
+
+def policy_reference(gait_hash: str | None, run: Path | None = None) -> Reference | None:
+    """The reference of the policy a gait was distilled from: training run ``run``, or the zoo
+    run whose policy.zip has ``gait_hash`` (the gait's ``provenance.policy_hash``); None when
+    there is none.  Its ``metrics.json`` distance over its ``steps`` at its config's
+    ``policy_rate_hz``."""
+    if run is None:
+        runs = [p.parent for p in sorted(ZOO.glob("*/policy.zip")) if file_hash(p) == gait_hash]
+        if not runs:
+            return None
+        run = runs[0]
+    if not (run / "metrics.json").is_file() or not (run / "config.toml").is_file():
+        raise ConfigError(f"{run}: not a training run (it needs metrics.json and config.toml)")
+    metrics = json.loads((run / "metrics.json").read_text())
+    with (run / "config.toml").open("rb") as handle:
+        env = tomllib.load(handle).get("env", {})
+    rate = float(env.get("policy_rate_hz", LineFollowConfig().policy_rate_hz))
+    return Reference(float(metrics["distance"]), float(metrics["steps"]) / rate, run.name)
+
+
+@dataclass(frozen=True)
+class World:
+    variant: ModelVariant
+    line_offset: float  # rad from the gait's line
+    imu_seed: int
+
+
+def drawn_worlds(count: int, seed: int, yaw_span: tuple[float, float]) -> list[World]:
+    """``count`` worlds from ``seed`` (module text); ``yaw_span`` in degrees."""
+    low, high = yaw_span
+    if count < 1 or not (math.isfinite(low) and math.isfinite(high) and low <= high):
+        raise ConfigError(f"need ≥ 1 world and a yaw span low ≤ high, got {count}, {yaw_span}")
+    rng = np.random.default_rng(seed)
+    worlds = []
+    for index in range(count):
+        variant = drawn_variant(rng, f"world{index}")
+        yaw = low + (high - low) * (index + rng.uniform(0.0, 1.0)) / count
+        worlds.append(World(variant, math.radians(yaw), IMU_SEED + index))
+    return worlds
+
+
+@dataclass(frozen=True)
+class SteeredScore:
+    score: float
+    kept: int  # worlds within the bar
+    rows: tuple[tuple[float, float], ...]  # (lateral m, distance / reference) per world
+    reason: str | None = None  # why it scored NOT_CERTIFIABLE or NOT_STEERABLE
+
+
+def steered_score(
+    gait: GaitFile,
+    robot: RobotDescription,
+    worlds: Sequence[World],
+    reference: Reference,
+    duration: float,
+    certifiable: bool,
+) -> SteeredScore:
+    """``gait``'s score (module text); ``certifiable``: its open-loop replay passed the checks."""
+    if not certifiable:
+        return SteeredScore(NOT_CERTIFIABLE, 0, (), "its open-loop replay fails the checks")
+    try:
+        steered, _, _ = add_steering(gait, robot)
+    except StudioError as error:
+        return SteeredScore(NOT_STEERABLE, 0, (), str(error))
+    terms, rows = [], []
+    for world in worlds:
+        held = run_on_line(
+            steered,
+            robot,
+            True,
+            world.line_offset,
+            world.variant,
+            duration,
+            imu=ImuErrors(seed=world.imu_seed),
+        )
+        replay = held.replay
+        along, _ = line_coordinates(replay.chassis_origin, LINE_YAW_OFFSET + world.line_offset)
+        ratio = float(np.interp(reference.span, replay.time, along)) / reference.distance
+        lateral = held.lateral_max
+        terms.append(
+            -max(lateral - LATERAL_FREE, 0.0) - DISTANCE_WEIGHT * max(DISTANCE_FREE - ratio, 0.0)
+        )
+        rows.append((lateral, ratio))
+    kept = sum(lateral <= BAR_LATERAL and ratio >= BAR_DISTANCE for lateral, ratio in rows)
+    return SteeredScore(float(np.mean(terms)) + KEPT_BONUS * kept, kept, tuple(rows))
+
+
+def _job(
+    gait: GaitFile,
+    certifiable: bool,
+    robot: RobotDescription,
+    worlds: Sequence[World],
+    reference: Reference,
+    duration: float,
+) -> SteeredScore:
+    return steered_score(gait, robot, worlds, reference, duration, certifiable)
+
+
+def steered_scores(
+    gaits: Sequence[GaitFile],
+    certifiable: Sequence[bool],
+    robot: RobotDescription,
+    worlds: Sequence[World],
+    reference: Reference,
+    duration: float,
+    pool: Executor | None = None,
+) -> list[SteeredScore]:
+    """:func:`steered_score` of every gait, one job per gait on ``pool`` (or here)."""
+    n = len(gaits)
+    args = (gaits, certifiable, [robot] * n, [worlds] * n, [reference] * n, [duration] * n)
+    if pool is None:
+        return [_job(*job) for job in zip(*args, strict=True)]
+    return list(pool.map(_job, *args))

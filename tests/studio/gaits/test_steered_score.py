@@ -1,0 +1,139 @@
+"""A gait scored steered in drawn worlds (studio.gaits.steered_score) and the search that uses it
+(``search --steered-worlds``), on real replays."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from firmware_sim.imu import ImuErrors
+from shared.gaitfile import load_gait
+from shared.robot import load_robot
+from studio.cli.app import main
+from studio.errors import ConfigError
+from studio.gaits import steered_score as module
+from studio.gaits.mirror import mirror_image
+from studio.gaits.search import SearchSettings, search
+from studio.gaits.steered_score import (
+    BAR_DISTANCE,
+    BAR_LATERAL,
+    DISTANCE_FREE,
+    DISTANCE_WEIGHT,
+    KEPT_BONUS,
+    LATERAL_FREE,
+    NOT_CERTIFIABLE,
+    NOT_STEERABLE,
+    Reference,
+    drawn_worlds,
+    policy_reference,
+    steered_score,
+)
+from studio.gaits.steering import add_steering
+from studio.sim.line import run_on_line
+from studio.sim.physics import FRICTION_SPAN, MASS_SPAN
+from studio.sim.replay import LINE_YAW_OFFSET, line_coordinates
+
+EELS = load_robot("eels")
+SEARCHED = "studio/zoo/gaits/eels-smooth-k4h-cma.json"  # a formula `steer` gives a block
+
+
+def test_the_worlds_put_one_line_in_each_slice_of_the_span_and_repeat_by_seed() -> None:
+    worlds = drawn_worlds(6, 7, (-15.0, 15.0))
+    for index, world in enumerate(worlds):
+        yaw = math.degrees(world.line_offset)
+        assert -15.0 + 5.0 * index <= yaw <= -15.0 + 5.0 * (index + 1)
+        assert FRICTION_SPAN[0] <= world.variant.friction <= FRICTION_SPAN[1]
+        assert MASS_SPAN[0] <= world.variant.mass_scale <= MASS_SPAN[1]
+    assert [world.imu_seed for world in worlds] == list(range(100, 106))
+    assert drawn_worlds(6, 7, (-15.0, 15.0)) == worlds
+    other = drawn_worlds(6, 8, (-15.0, 15.0))
+    assert [w.variant.friction for w in other] != [w.variant.friction for w in worlds]
+    assert all(-15.0 <= math.degrees(w.line_offset) <= 0.0 for w in drawn_worlds(4, 7, (-15, 0)))
+    with pytest.raises(ConfigError):
+        drawn_worlds(0, 7, (-15.0, 15.0))
+    with pytest.raises(ConfigError):
+        drawn_worlds(2, 7, (5.0, -5.0))
+
+
+def test_a_candidate_that_would_not_certify_is_not_steered(
+    repo: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    def never(*args: object, **kwargs: object) -> None:
+        raise AssertionError("a candidate that fails its open-loop checks must not be steered")
+
+    monkeypatch.setattr(module, "add_steering", never)
+    gait = load_gait(repo / SEARCHED)
+    scored = steered_score(gait, EELS, drawn_worlds(1, 0, (0, 0)), Reference(1.0, 1.0), 1.0, False)
+    assert scored.score == NOT_CERTIFIABLE and scored.rows == () and scored.reason
+
+
+def test_a_gait_that_steer_refuses_scores_above_one_that_would_not_certify(repo: Path) -> None:
+    # The mirror image of the feed-forward K = 2 fit turns right at every u (docs/results.md).
+    gait = mirror_image(load_gait(repo / "studio/zoo/gaits/eels-smooth-k2h-ff.json"), EELS)
+    scored = steered_score(gait, EELS, drawn_worlds(1, 0, (0, 0)), Reference(1.0, 1.0), 1.0, True)
+    assert scored.score == NOT_STEERABLE > NOT_CERTIFIABLE
+    assert "same way" in (scored.reason or "")
+
+
+def test_the_score_is_the_bar_on_the_steered_runs_of_its_worlds(repo: Path) -> None:
+    gait = load_gait(repo / SEARCHED)
+    worlds = drawn_worlds(2, 3, (-15.0, 15.0))
+    reference = Reference(4.0, 4.0)  # 1 m/s from rest: a draw within it meets the distance half
+    scored = steered_score(gait, EELS, worlds, reference, 4.0, True)
+    steered, _, _ = add_steering(gait, EELS)  # the block `steer` gives it
+    terms = []
+    for world, (lateral, ratio) in zip(worlds, scored.rows, strict=True):
+        imu = ImuErrors(seed=world.imu_seed)
+        held = run_on_line(steered, EELS, True, world.line_offset, world.variant, 4.0, imu=imu)
+        along, _ = line_coordinates(held.replay.chassis_origin, LINE_YAW_OFFSET + world.line_offset)
+        assert lateral == held.lateral_max
+        assert ratio == float(np.interp(4.0, held.replay.time, along)) / 4.0
+        terms.append(
+            -max(lateral - LATERAL_FREE, 0.0) - DISTANCE_WEIGHT * max(DISTANCE_FREE - ratio, 0.0)
+        )
+    kept = sum(lat <= BAR_LATERAL and r >= BAR_DISTANCE for lat, r in scored.rows)
+    assert scored.kept == kept
+    assert scored.score == pytest.approx(float(np.mean(terms)) + KEPT_BONUS * kept)
+    assert len({round(lat, 6) for lat, _ in scored.rows}) == 2  # the worlds differ
+
+
+def test_a_steered_search_scores_every_candidate_steered(repo: Path) -> None:
+    settings = SearchSettings(
+        budget=3,
+        duration=3.0,
+        popsize=2,
+        steered_worlds=1,
+        reference=Reference(3.0, 3.0),
+    )
+    result = search(load_gait(repo / SEARCHED), EELS, settings)
+    assert result.start.steered is not None and result.best.steered is not None
+    assert result.best.score == result.best.steered.score
+    assert len(result.best.steered.rows) == 1
+    assert result.certification.passed
+    with pytest.raises(ConfigError, match="reference"):
+        SearchSettings(steered_worlds=2)
+    with pytest.raises(ConfigError):
+        SearchSettings(steered_worlds=-1)
+
+
+def test_the_reference_is_the_gaits_policy_found_by_its_hash(repo: Path) -> None:
+    found = policy_reference(load_gait(repo / SEARCHED).provenance.policy_hash)
+    assert found is not None and found.name == "eels-smooth"
+    assert found.span == pytest.approx(30.0) and found.distance == pytest.approx(38.67, abs=0.01)
+    assert policy_reference("sha256:" + "0" * 64) is None
+    with pytest.raises(ConfigError):
+        Reference(0.0, 30.0)
+
+
+def test_the_search_command_needs_a_reference_to_score_steered(
+    repo: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "found.json"
+    argv = ["search", str(repo / "gaits/seels-fourier-k4h.json"), "--robot", "seels"]
+    assert main([*argv, "--steered-worlds", "2", "--out", str(out)]) == 2
+    assert "--reference-distance" in capsys.readouterr().err
+    assert main([*argv, "--steered-worlds", "2", "--reference-distance", "0", "--out", str(out)])
+    assert not out.exists()
