@@ -191,7 +191,7 @@ def add_commands(
         "run holding a line in N drawn worlds (µ, link masses, the line's heading over "
         "--yaw-span, the IMU's default errors), scored on the heading-hold bar (0.5 m, 0.9 of "
         "the policy's distance; studio.gaits.steered_score); --budget then counts candidates, "
-        "each N + 7 replays (8 worlds: about 8 s a candidate on one core); default 0: the "
+        "each N + 7 replays (8 worlds: 241 candidates took 36 min on 2 cores here); default 0: the "
         "open-loop score",
     )
     search.add_argument(
