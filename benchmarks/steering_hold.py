@@ -48,9 +48,8 @@ from onboard.steering import choose_start
 from shared.gaitfile import GaitFile, Steering, load_gait
 from shared.robot import load_robot
 from studio.gaits.steered_score import policy_reference
-from studio.sim.line import run_on_line
+from studio.sim.line import distance_at, run_on_line
 from studio.sim.physics import drawn_variant
-from studio.sim.replay import LINE_YAW_OFFSET, Replay, line_coordinates
 
 DEFAULT_GAIT = (
     Path(__file__).resolve().parent.parent / "studio/zoo/gaits/eels-smooth-k4h-cma-steer.json"
@@ -58,12 +57,6 @@ DEFAULT_GAIT = (
 BAR = 0.5  # m of lateral divergence the issue asks for, heading hold
 POSE_BAR = 0.25  # m, with a pose source
 DISTANCE_BAR = 0.9  # of the policy's distance over its span from rest
-
-
-def distance_at(replay: Replay, line_offset: float, seconds: float) -> float:
-    """m along the line ``seconds`` after arming (the end of the replay if it is shorter)."""
-    along, _ = line_coordinates(replay.chassis_origin, LINE_YAW_OFFSET + line_offset)
-    return float(np.interp(seconds, replay.time, along))
 
 
 def _parser() -> argparse.ArgumentParser:

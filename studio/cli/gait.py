@@ -7,7 +7,6 @@ was, and ``distill`` writes its gait (and signature) only once the gait is certi
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import time
 from collections.abc import Callable
@@ -433,9 +432,7 @@ def _reference(
     """What a steered search measures distance against: ``distance`` m in ``duration`` s, or
     the policy's (``policy``, or GAIT's by its provenance hash)."""
     if distance is not None:
-        if not (math.isfinite(distance) and distance > 0):
-            raise ConfigError(f"--reference-distance must be > 0 m, got {distance}")
-        return Reference(distance, duration)
+        return Reference(distance, duration)  # refuses one that is not > 0
     found = policy_reference(gait.provenance.policy_hash, policy)
     if found is None:
         raise ConfigError(

@@ -34,6 +34,7 @@ result in worlds the search has not seen.  Units: m, rad (the span in degrees wh
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import tomllib
@@ -49,9 +50,8 @@ from shared.gaitfile import GaitFile
 from shared.robot import RobotDescription
 from studio.errors import ConfigError, StudioError
 from studio.gaits.steering import add_steering
-from studio.sim.line import run_on_line
+from studio.sim.line import distance_at, run_on_line
 from studio.sim.physics import ModelVariant, drawn_variant
-from studio.sim.replay import LINE_YAW_OFFSET, line_coordinates
 from studio.task import LineFollowConfig
 from studio.task.rollout import file_hash
 
@@ -77,8 +77,8 @@ class Reference:
     name: str = ""  # the zoo run it came from, for the reader
 
     def __post_init__(self) -> None:
-        if not (self.distance > 0 and self.span > 0):
-            raise ConfigError(f"a reference needs a distance and a span > 0, got {self}")
+        if not all(math.isfinite(v) and v > 0 for v in (self.distance, self.span)):
+            raise ConfigError(f"a reference needs a finite distance and span > 0, got {self}")
 
 
 def policy_reference(gait_hash: str | None, run: Path | None = None) -> Reference | None:
@@ -131,11 +131,11 @@ class SteeredScore:
 
 def steered_score(
     gait: GaitFile,
+    certifiable: bool,
     robot: RobotDescription,
     worlds: Sequence[World],
     reference: Reference,
     duration: float,
-    certifiable: bool,
 ) -> SteeredScore:
     """``gait``'s score (module text); ``certifiable``: its open-loop replay passed the checks."""
     if not certifiable:
@@ -155,9 +155,8 @@ def steered_score(
             duration,
             imu=ImuErrors(seed=world.imu_seed),
         )
-        replay = held.replay
-        along, _ = line_coordinates(replay.chassis_origin, LINE_YAW_OFFSET + world.line_offset)
-        ratio = float(np.interp(reference.span, replay.time, along)) / reference.distance
+        along = distance_at(held.replay, world.line_offset, reference.span)
+        ratio = along / reference.distance
         lateral = held.lateral_max
         terms.append(
             -max(lateral - LATERAL_FREE, 0.0) - DISTANCE_WEIGHT * max(DISTANCE_FREE - ratio, 0.0)
@@ -165,17 +164,6 @@ def steered_score(
         rows.append((lateral, ratio))
     kept = sum(lateral <= BAR_LATERAL and ratio >= BAR_DISTANCE for lateral, ratio in rows)
     return SteeredScore(float(np.mean(terms)) + KEPT_BONUS * kept, kept, tuple(rows))
-
-
-def _job(
-    gait: GaitFile,
-    certifiable: bool,
-    robot: RobotDescription,
-    worlds: Sequence[World],
-    reference: Reference,
-    duration: float,
-) -> SteeredScore:
-    return steered_score(gait, robot, worlds, reference, duration, certifiable)
 
 
 def steered_scores(
@@ -188,8 +176,9 @@ def steered_scores(
     pool: Executor | None = None,
 ) -> list[SteeredScore]:
     """:func:`steered_score` of every gait, one job per gait on ``pool`` (or here)."""
-    n = len(gaits)
-    args = (gaits, certifiable, [robot] * n, [worlds] * n, [reference] * n, [duration] * n)
+    job = functools.partial(
+        steered_score, robot=robot, worlds=worlds, reference=reference, duration=duration
+    )
     if pool is None:
-        return [_job(*job) for job in zip(*args, strict=True)]
-    return list(pool.map(_job, *args))
+        return [job(gait, ok) for gait, ok in zip(gaits, certifiable, strict=True)]
+    return list(pool.map(job, gaits, certifiable))

@@ -52,3 +52,10 @@ def run_on_line(
     used = 0.0 if replay.steering is None else float(np.abs(replay.steering).max())
     lateral = np.abs(across)
     return SteeredRun(float(along[-1]), float(lateral.max()), float(across[-1]), used, replay)
+
+
+def distance_at(replay: Replay, line_offset: float, seconds: float) -> float:
+    """m along the line ``line_offset`` rad from the gait's, ``seconds`` after arming (the end
+    of the replay if it is shorter): the distance the hold bar compares with a policy's."""
+    along, _ = line_coordinates(replay.chassis_origin, LINE_YAW_OFFSET + line_offset)
+    return float(np.interp(seconds, replay.time, along))

@@ -66,14 +66,14 @@ def test_a_candidate_that_would_not_certify_is_not_steered(
 
     monkeypatch.setattr(module, "add_steering", never)
     gait = load_gait(repo / SEARCHED)
-    scored = steered_score(gait, EELS, drawn_worlds(1, 0, (0, 0)), Reference(1.0, 1.0), 1.0, False)
+    scored = steered_score(gait, False, EELS, drawn_worlds(1, 0, (0, 0)), Reference(1.0, 1.0), 1.0)
     assert scored.score == NOT_CERTIFIABLE and scored.rows == () and scored.reason
 
 
 def test_a_gait_that_steer_refuses_scores_above_one_that_would_not_certify(repo: Path) -> None:
     # The mirror image of the feed-forward K = 2 fit turns right at every u (docs/results.md).
     gait = mirror_image(load_gait(repo / "studio/zoo/gaits/eels-smooth-k2h-ff.json"), EELS)
-    scored = steered_score(gait, EELS, drawn_worlds(1, 0, (0, 0)), Reference(1.0, 1.0), 1.0, True)
+    scored = steered_score(gait, True, EELS, drawn_worlds(1, 0, (0, 0)), Reference(1.0, 1.0), 1.0)
     assert scored.score == NOT_STEERABLE > NOT_CERTIFIABLE
     assert "same way" in (scored.reason or "")
 
@@ -82,7 +82,7 @@ def test_the_score_is_the_bar_on_the_steered_runs_of_its_worlds(repo: Path) -> N
     gait = load_gait(repo / SEARCHED)
     worlds = drawn_worlds(2, 3, (-15.0, 15.0))
     reference = Reference(4.0, 4.0)  # 1 m/s from rest: a draw within it meets the distance half
-    scored = steered_score(gait, EELS, worlds, reference, 4.0, True)
+    scored = steered_score(gait, True, EELS, worlds, reference, 4.0)
     steered, _, _ = add_steering(gait, EELS)  # the block `steer` gives it
     terms = []
     for world, (lateral, ratio) in zip(worlds, scored.rows, strict=True):
