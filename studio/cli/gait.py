@@ -22,6 +22,7 @@ from shared.robot import RobotDescription, load_robot
 from studio.cli.args import add_fit, add_robot, command_law
 from studio.errors import ConfigError
 from studio.gaits.certify import Certification, certify, retarget
+from studio.gaits.mirror import mirror_image
 from studio.gaits.periodic import FitSummary
 from studio.gaits.pipeline import certification_summary, distil, fit_gait, fit_summary
 from studio.gaits.search import PHASE_STEP, SearchResult, SearchSettings, search
@@ -221,6 +222,15 @@ def add_commands(
         metavar="M",
         help="m in --duration s the steered score is measured against, instead of a policy's",
     )
+    search.add_argument(
+        "--mirror",
+        action="store_true",
+        help="search from GAIT's time-reversed mirror image instead (studio.gaits.mirror; its "
+        "ramp-in turns the body the other way): a second start for the lines GAIT's ramp-in "
+        "turns away from, to be steered and given to the robot beside GAIT's (snakegait-onboard "
+        "run --start); with --steered-worlds give it those lines' --yaw-span, e.g. -15 0 for a "
+        "gait whose steering block's start_error is negative",
+    )
     search.add_argument("--out", type=Path, required=True, help="gait file to write (.json)")
 
 
@@ -383,6 +393,9 @@ def _search(args: argparse.Namespace) -> None:
     if args.out.exists():
         raise FileExistsError(f"{args.out} exists; give a new --out")
     gait = load_gait(args.gait)
+    if args.mirror:
+        gait = mirror_image(gait, robot)
+        print(f"from the time-reversed mirror image of {args.gait.name}: {gait.gait_id}")
     reference = None
     if args.steered_worlds:
         reference = _reference(gait, args.policy, args.reference_distance, args.duration)

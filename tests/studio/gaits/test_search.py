@@ -15,6 +15,7 @@ from shared.robot import load_robot
 from studio.cli.app import main
 from studio.gaits import search as search_module
 from studio.gaits.limits import scale_into_limits
+from studio.gaits.mirror import mirror_image
 from studio.gaits.pipeline import fourier_form
 from studio.gaits.search import (
     FAILED,
@@ -154,6 +155,24 @@ def test_search_command_writes_a_certified_gait(
     assert "search: 8/8 replays" in printed.err and "wrote" in printed.out
     assert load_gait(out).certificate is not None
     assert main([*argv, "--out", str(out)]) == 2  # never overwrites
+
+
+def test_search_mirror_starts_from_the_gaits_mirror_image(
+    repo: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    start = tmp_path / "start.json"
+    start.write_text(_detuned(repo).model_dump_json())
+    out = tmp_path / "second.json"
+    argv = ["search", str(start), "--robot", "seels", "--budget", "2", "--duration", "4"]
+    assert main([*argv, "--mirror", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    short = SearchSettings(duration=4.0)
+    image = score_gait(mirror_image(_detuned(repo), ROBOT), ROBOT, short)
+    own = score_gait(_detuned(repo), ROBOT, short)
+    assert round(image.distance, 2) != round(own.distance, 2)  # the test can tell them apart
+    assert f"start: {image.distance:.2f} m along the line" in printed
+    found = load_gait(out)
+    assert found.gait_id == "seels-detuned-mirror-cma" and found.certificate is not None
 
 
 def test_with_frictions_a_candidate_scores_its_worst_replay(repo: Path) -> None:
