@@ -211,6 +211,16 @@ def add_commands(
         "(default -15 15)",
     )
     search.add_argument(
+        "--capsule-worlds",
+        type=int,
+        default=0,
+        metavar="K",
+        help="with --steered-worlds, K more worlds drawn the same way but with one-link-long "
+        "capsules (steering_hold.py --capsules: the variant that moves a formula's travel "
+        "angle), their lines again over --yaw-span; each candidate then N + K + 7 replays "
+        "(default 0)",
+    )
+    search.add_argument(
         "--policy",
         type=Path,
         help="training run whose distance the steered score is measured against (default: the "
@@ -399,10 +409,11 @@ def _search(args: argparse.Namespace) -> None:
     reference = None
     if args.steered_worlds:
         reference = _reference(gait, args.policy, args.reference_distance, args.duration)
+        capsules = f" + {args.capsule_worlds} with capsules" if args.capsule_worlds else ""
         print(
-            f"steered scoring: {args.steered_worlds} worlds (seed {args.world_seed}, lines "
-            f"{args.yaw_span[0]:+g} … {args.yaw_span[1]:+g}°) against {reference.distance:.2f} m "
-            f"in {reference.span:g} s ({reference.name or 'given'})"
+            f"steered scoring: {args.steered_worlds}{capsules} worlds (seed {args.world_seed}, "
+            f"lines {args.yaw_span[0]:+g} … {args.yaw_span[1]:+g}°) against "
+            f"{reference.distance:.2f} m in {reference.span:g} s ({reference.name or 'given'})"
         )
     settings = SearchSettings(
         budget=args.budget,
@@ -418,6 +429,7 @@ def _search(args: argparse.Namespace) -> None:
         steered_worlds=args.steered_worlds,
         world_seed=args.world_seed,
         yaw_span=(float(args.yaw_span[0]), float(args.yaw_span[1])),
+        capsule_worlds=args.capsule_worlds,
         reference=reference,
     )
     steered = settings.steered_worlds > 0  # a steered score is the bar's, not metres

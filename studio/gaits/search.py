@@ -92,6 +92,7 @@ class SearchSettings:
     steered_worlds: int = 0
     world_seed: int = 1000
     yaw_span: tuple[float, float] = (-15.0, 15.0)
+    capsule_worlds: int = 0  # more worlds, drawn alike, with one-link capsules
     reference: Reference | None = None
 
     def __post_init__(self) -> None:
@@ -107,6 +108,10 @@ class SearchSettings:
             raise ConfigError(f"frictions must be positive, got {self.frictions}")
         if self.steered_worlds < 0:
             raise ConfigError(f"steered_worlds must be ≥ 0, got {self.steered_worlds}")
+        if self.capsule_worlds < 0 or (self.capsule_worlds and not self.steered_worlds):
+            raise ConfigError(
+                f"capsule_worlds must be ≥ 0 and needs steered_worlds, got {self.capsule_worlds}"
+            )
         if self.steered_worlds and self.reference is None:
             raise ConfigError("steered scoring needs a reference distance (the policy's)")
 
@@ -245,7 +250,12 @@ def search(
 
     size = settings.dimensions(n)
     worlds = (
-        drawn_worlds(settings.steered_worlds, settings.world_seed, settings.yaw_span)
+        drawn_worlds(
+            settings.steered_worlds,
+            settings.world_seed,
+            settings.yaw_span,
+            settings.capsule_worlds,
+        )
         if settings.steered_worlds
         else []
     )

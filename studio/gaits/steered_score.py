@@ -28,8 +28,9 @@ A candidate (an uncertified fourier gait) scores, in this order:
 The worlds (:func:`drawn_worlds`): µ and every link's mass drawn as ``steering_hold.py`` draws
 them, the line's heading from ``yaw_span`` one world per equal slice of it (its ends are always
 represented: the ±15° lines are where formulas fail), the IMU's error seed 100 + the world's
-index.  Draw them from another seed than the bar's (``steering_hold.py`` uses 0) to judge the
-result in worlds the search has not seen.  Units: m, rad (the span in degrees where named).
+index; ``capsule_worlds`` more after them with the one-link capsules.  Draw them from another
+seed than the bar's (``steering_hold.py`` uses 0) to judge the result in worlds the search has
+not seen.  Units: m, rad (the span in degrees where named).
 """
 
 from __future__ import annotations
@@ -51,7 +52,7 @@ from shared.robot import RobotDescription
 from studio.errors import ConfigError, StudioError
 from studio.gaits.steering import add_steering
 from studio.sim.line import distance_at, run_on_line
-from studio.sim.physics import ModelVariant, drawn_variant
+from studio.sim.physics import CapsuleKind, ModelVariant, drawn_variant
 from studio.task import LineFollowConfig
 from studio.task.rollout import file_hash
 
@@ -107,17 +108,28 @@ class World:
     imu_seed: int
 
 
-def drawn_worlds(count: int, seed: int, yaw_span: tuple[float, float]) -> list[World]:
-    """``count`` worlds from ``seed`` (module text); ``yaw_span`` in degrees."""
+def drawn_worlds(
+    count: int, seed: int, yaw_span: tuple[float, float], capsule_worlds: int = 0
+) -> list[World]:
+    """``count`` worlds from ``seed`` (module text); ``yaw_span`` in degrees.  Then
+    ``capsule_worlds`` more, drawn the same way from the same stream but with the one-link-long
+    capsules (``ModelVariant.capsules = "link"``, ``steering_hold.py --capsules``: the variant
+    that moves a formula's travel angle), their lines again one per equal slice of the span; the
+    first ``count`` are the same with or without them."""
     low, high = yaw_span
-    if count < 1 or not (math.isfinite(low) and math.isfinite(high) and low <= high):
-        raise ConfigError(f"need ≥ 1 world and a yaw span low ≤ high, got {count}, {yaw_span}")
+    if count < 1 or capsule_worlds < 0:
+        raise ConfigError(f"need ≥ 1 world and ≥ 0 capsule worlds, got {count}, {capsule_worlds}")
+    if not (math.isfinite(low) and math.isfinite(high) and low <= high):
+        raise ConfigError(f"need a yaw span low ≤ high, got {yaw_span}")
     rng = np.random.default_rng(seed)
-    worlds = []
-    for index in range(count):
-        variant = drawn_variant(rng, f"world{index}")
-        yaw = low + (high - low) * (index + rng.uniform(0.0, 1.0)) / count
-        worlds.append(World(variant, math.radians(yaw), IMU_SEED + index))
+    worlds: list[World] = []
+    kinds: tuple[tuple[CapsuleKind, int], ...] = (("overlap", count), ("link", capsule_worlds))
+    for kind, many in kinds:
+        for slot in range(many):
+            index = len(worlds)
+            variant = drawn_variant(rng, f"world{index}", kind)
+            yaw = low + (high - low) * (slot + rng.uniform(0.0, 1.0)) / many
+            worlds.append(World(variant, math.radians(yaw), IMU_SEED + index))
     return worlds
 
 

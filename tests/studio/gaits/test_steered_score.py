@@ -58,6 +58,22 @@ def test_the_worlds_put_one_line_in_each_slice_of_the_span_and_repeat_by_seed() 
         drawn_worlds(2, 7, (5.0, -5.0))
 
 
+def test_capsule_worlds_follow_the_plain_ones_which_they_leave_as_they_were() -> None:
+    plain = drawn_worlds(4, 7, (-15.0, 15.0))
+    both = drawn_worlds(4, 7, (-15.0, 15.0), capsule_worlds=3)
+    assert both[:4] == plain and all(w.variant.capsules == "overlap" for w in plain)
+    extra = both[4:]
+    assert [w.variant.capsules for w in extra] == ["link"] * 3
+    for slot, world in enumerate(extra):  # their own slices of the span
+        assert -15.0 + 10.0 * slot <= math.degrees(world.line_offset) <= -15.0 + 10.0 * (slot + 1)
+    assert [w.imu_seed for w in both] == list(range(100, 107))
+    assert len({w.variant.friction for w in both}) == 7  # drawn on, not repeated
+    with pytest.raises(ConfigError):
+        drawn_worlds(4, 7, (-15.0, 15.0), capsule_worlds=-1)
+    with pytest.raises(ConfigError, match="needs steered_worlds"):
+        SearchSettings(capsule_worlds=2, reference=Reference(1.0, 1.0))
+
+
 def test_a_candidate_that_would_not_certify_is_not_steered(
     repo: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
