@@ -98,3 +98,13 @@ def add_fit(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--gait-id", help="default: ROBOT-FORM[-kK[h]]")
     parser.add_argument("--out", type=Path, required=True, help="gait file to write (.json)")
+
+
+def taper_values(text: str) -> tuple[float, ...]:
+    """A --taper argument: comma-separated numbers (argparse type)."""
+    try:
+        return tuple(float(part) for part in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: give comma-separated numbers, one per steered bend"
+        ) from None

@@ -19,7 +19,7 @@ from shared.gaitfile import GaitFile, load_gait, save_gait
 from shared.gaitsig import sign_gait
 from shared.minisign import SecretKey, generate_key, key_id_hex, load_secret_key, write_key_pair
 from shared.robot import RobotDescription, load_robot
-from studio.cli.args import add_fit, add_robot, command_law
+from studio.cli.args import add_fit, add_robot, command_law, taper_values
 from studio.errors import ConfigError
 from studio.gaits.certify import Certification, certify, retarget
 from studio.gaits.mirror import mirror_image
@@ -27,7 +27,7 @@ from studio.gaits.periodic import FitSummary
 from studio.gaits.pipeline import certification_summary, distil, fit_gait, fit_summary
 from studio.gaits.search import PHASE_STEP, SearchResult, SearchSettings, search
 from studio.gaits.serpentoid_tune import TuneResult, tune_serpentoid
-from studio.gaits.steered_score import Reference, policy_reference
+from studio.gaits.steered_score import BlockOptions, Reference, policy_reference
 from studio.sim.batch import available_cores
 from studio.sim.replay import DEFAULT_DURATION
 from studio.task.rollout import Rollout, file_hash, load_rollout
@@ -219,6 +219,24 @@ def add_commands(
         "capsules (steering_hold.py --capsules: the variant that moves a formula's travel "
         "angle), their lines again over --yaw-span; each candidate then N + K + 7 replays "
         "(default 0)",
+    )
+    search.add_argument(
+        "--steer-axis",
+        choices=("y", "z"),
+        help="with --steered-worlds, the block each candidate is given tapers only the bends "
+        "about this axis, as `steer --axis` (SEELS: z)",
+    )
+    search.add_argument(
+        "--steer-u-max",
+        type=float,
+        metavar="U",
+        help="with --steered-worlds, the block's |u| bound, as `steer --u-max` (SEELS: 0.13)",
+    )
+    search.add_argument(
+        "--steer-taper",
+        type=taper_values,
+        metavar="V,V,…",
+        help="with --steered-worlds, the block's taper, as `steer --taper`",
     )
     search.add_argument(
         "--policy",
@@ -430,6 +448,7 @@ def _search(args: argparse.Namespace) -> None:
         world_seed=args.world_seed,
         yaw_span=(float(args.yaw_span[0]), float(args.yaw_span[1])),
         capsule_worlds=args.capsule_worlds,
+        block=BlockOptions(args.steer_axis, args.steer_u_max, args.steer_taper),
         reference=reference,
     )
     steered = settings.steered_worlds > 0  # a steered score is the bar's, not metres

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from shared.gaitfile import GaitFile, load_gait, save_gait
 from shared.robot import load_robot
-from studio.cli.args import add_robot
+from studio.cli.args import add_robot, taper_values
 from studio.cli.gait import certify_or_raise
 from studio.errors import ConfigError
 from studio.gaits.mirror import mirror_image
@@ -44,7 +44,7 @@ def add_steer_command(commands: argparse._SubParsersAction[argparse.ArgumentPars
     )
     steer.add_argument(
         "--taper",
-        type=_taper,
+        type=taper_values,
         metavar="V,V,…",
         help="the shape's taper along the steered bends, one value within ±1 per bend from the "
         "head to the tail (default linear from -1 to +1); e.g. a step, -1 on the head's half "
@@ -97,15 +97,6 @@ def add_steer_command(commands: argparse._SubParsersAction[argparse.ArgumentPars
         "GAIT-mirror-steer.json)",
     )
     steer.add_argument("--replay-duration", type=float, help="certify: s of a periodic gait")
-
-
-def _taper(text: str) -> tuple[float, ...]:
-    try:
-        return tuple(float(part) for part in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"{text!r}: give comma-separated numbers, one per steered bend"
-        ) from None
 
 
 def calibration_table(calibration: Calibration) -> str:

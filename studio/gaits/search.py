@@ -58,7 +58,13 @@ from studio.gaits.certify import (
 from studio.gaits.cmaes import run_strategy
 from studio.gaits.limits import ramps, scale_into_limits
 from studio.gaits.pipeline import fourier_form
-from studio.gaits.steered_score import Reference, SteeredScore, drawn_worlds, steered_scores
+from studio.gaits.steered_score import (
+    BlockOptions,
+    Reference,
+    SteeredScore,
+    drawn_worlds,
+    steered_scores,
+)
 from studio.sim.cluster import work_pool
 from studio.sim.physics import ModelVariant
 from studio.sim.replay import DEFAULT_DURATION, Replay, replay_population
@@ -94,6 +100,8 @@ class SearchSettings:
     yaw_span: tuple[float, float] = (-15.0, 15.0)
     capsule_worlds: int = 0  # more worlds, drawn alike, with one-link capsules
     reference: Reference | None = None
+    # The steering block's options each candidate is given (steer's defaults unless set).
+    block: BlockOptions = field(default_factory=BlockOptions)
 
     def __post_init__(self) -> None:
         if self.budget < 1 or self.duration <= 0 or self.sigma <= 0:
@@ -267,7 +275,14 @@ def search(
         assert settings.reference is not None  # SearchSettings checks it
         certifiable = [result.certifiable for result in plain]
         steered = steered_scores(
-            gaits, certifiable, robot, worlds, settings.reference, settings.duration, pool
+            gaits,
+            certifiable,
+            robot,
+            worlds,
+            settings.reference,
+            settings.duration,
+            pool,
+            settings.block,
         )
         return [
             dataclasses.replace(result, score=held.score, steered=held)

@@ -11,9 +11,9 @@ A candidate (an uncertified fourier gait) scores, in this order:
 
 1. :data:`NOT_CERTIFIABLE` when its open-loop replay fails certification's replay checks (the
    plain search's score says so);
-2. :data:`NOT_STEERABLE` when ``studio.gaits.steering.add_steering`` at its defaults (the block
-   ``snakegait-studio steer GAIT --robot R`` gives it) refuses it: a turn not monotone in u, or
-   one way only;
+2. :data:`NOT_STEERABLE` when ``studio.gaits.steering.add_steering`` refuses it (at its
+   defaults, the block ``snakegait-studio steer GAIT --robot R`` gives it, unless
+   :class:`BlockOptions` say otherwise): a turn not monotone in u, or one way only;
 3. otherwise, from one steered run per world (the executor's steering in the studio's replay,
    the IMU at firmware_sim's default errors, ``duration`` s of gait; ``studio.sim.line``), with
    L the largest lateral divergence and r the distance along the line ``reference.span`` s after
@@ -43,6 +43,7 @@ from collections.abc import Sequence
 from concurrent.futures import Executor
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 
@@ -134,6 +135,21 @@ def drawn_worlds(
 
 
 @dataclass(frozen=True)
+class BlockOptions:
+    """What ``snakegait-studio steer`` is told beyond its defaults, for the block each candidate
+    is given (``add_steering``'s ``axis``, ``u_max`` and ``taper``; None: its default).  SEELS
+    steers on its yaw joints (``axis="z"``, ``u_max`` 0.13), which its defaults refuse."""
+
+    axis: Literal["y", "z"] | None = None
+    u_max: float | None = None
+    taper: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        if self.u_max is not None and not (math.isfinite(self.u_max) and self.u_max > 0):
+            raise ConfigError(f"a block's u_max must be > 0, got {self.u_max}")
+
+
+@dataclass(frozen=True)
 class SteeredScore:
     score: float
     kept: int  # worlds within the bar
@@ -148,12 +164,16 @@ def steered_score(
     worlds: Sequence[World],
     reference: Reference,
     duration: float,
+    block: BlockOptions = BlockOptions(),
 ) -> SteeredScore:
-    """``gait``'s score (module text); ``certifiable``: its open-loop replay passed the checks."""
+    """``gait``'s score (module text); ``certifiable``: its open-loop replay passed the checks;
+    ``block``: the steering block's options (``steer``'s defaults unless given)."""
     if not certifiable:
         return SteeredScore(NOT_CERTIFIABLE, 0, (), "its open-loop replay fails the checks")
     try:
-        steered, _, _ = add_steering(gait, robot)
+        steered, _, _ = add_steering(
+            gait, robot, u_max=block.u_max, axis=block.axis, taper=block.taper
+        )
     except StudioError as error:
         return SteeredScore(NOT_STEERABLE, 0, (), str(error))
     terms, rows = [], []
@@ -186,10 +206,16 @@ def steered_scores(
     reference: Reference,
     duration: float,
     pool: Executor | None = None,
+    block: BlockOptions = BlockOptions(),
 ) -> list[SteeredScore]:
     """:func:`steered_score` of every gait, one job per gait on ``pool`` (or here)."""
     job = functools.partial(
-        steered_score, robot=robot, worlds=worlds, reference=reference, duration=duration
+        steered_score,
+        robot=robot,
+        worlds=worlds,
+        reference=reference,
+        duration=duration,
+        block=block,
     )
     if pool is None:
         return [job(gait, ok) for gait, ok in zip(gaits, certifiable, strict=True)]

@@ -12,6 +12,7 @@ import pytest
 from firmware_sim.imu import ImuErrors
 from shared.gaitfile import load_gait
 from shared.robot import load_robot
+from studio.cli import gait as cli_gait
 from studio.cli.app import main
 from studio.errors import ConfigError
 from studio.gaits import steered_score as module
@@ -26,6 +27,7 @@ from studio.gaits.steered_score import (
     LATERAL_FREE,
     NOT_CERTIFIABLE,
     NOT_STEERABLE,
+    BlockOptions,
     Reference,
     drawn_worlds,
     policy_reference,
@@ -72,6 +74,30 @@ def test_capsule_worlds_follow_the_plain_ones_which_they_leave_as_they_were() ->
         drawn_worlds(4, 7, (-15.0, 15.0), capsule_worlds=-1)
     with pytest.raises(ConfigError, match="needs steered_worlds"):
         SearchSettings(capsule_worlds=2, reference=Reference(1.0, 1.0))
+
+
+def test_block_options_steer_a_gait_that_steers_defaults_refuse(repo: Path) -> None:
+    seels = load_robot("seels")
+    gait = load_gait(repo / "studio/zoo/gaits/seels-straight-k2h-cma.json")
+    worlds, reference = drawn_worlds(1, 0, (0.0, 0.0)), Reference(1.0, 1.0)
+    refused = steered_score(gait, True, seels, worlds, reference, 1.0)
+    assert refused.score == NOT_STEERABLE and "not monotone" in (refused.reason or "")
+    yaw = BlockOptions(axis="z", u_max=0.13)  # as steer --axis z --u-max 0.13 gives it
+    held = steered_score(gait, True, seels, worlds, reference, 1.0, yaw)
+    assert held.reason is None and held.score > NOT_STEERABLE and len(held.rows) == 1
+    steered, _, _ = add_steering(gait, seels, u_max=0.13, axis="z")
+    run = run_on_line(
+        steered,
+        seels,
+        True,
+        worlds[0].line_offset,
+        worlds[0].variant,
+        1.0,
+        imu=ImuErrors(seed=worlds[0].imu_seed),
+    )
+    assert held.rows[0][0] == run.lateral_max  # the run scored is that block's
+    with pytest.raises(ConfigError):
+        BlockOptions(u_max=0.0)
 
 
 def test_a_candidate_that_would_not_certify_is_not_steered(
@@ -152,4 +178,26 @@ def test_the_search_command_needs_a_reference_to_score_steered(
     assert main([*argv, "--steered-worlds", "2", "--out", str(out)]) == 2
     assert "--reference-distance" in capsys.readouterr().err
     assert main([*argv, "--steered-worlds", "2", "--reference-distance", "0", "--out", str(out)])
+    assert not out.exists()
+
+
+def test_the_search_command_gives_candidates_the_block_it_is_told(
+    repo: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    seen: list[SearchSettings] = []
+
+    def capture(gait, robot, settings, progress):  # type: ignore[no-untyped-def]
+        seen.append(settings)
+        raise ConfigError("captured")  # nothing searched, nothing written
+
+    monkeypatch.setattr(cli_gait, "search", capture)
+    out = tmp_path / "found.json"
+    argv = ["search", str(repo / "studio/zoo/gaits/seels-straight-k2h-cma.json"), "--robot"]
+    steer = ["--steer-axis", "z", "--steer-u-max", "0.13", "--steer-taper", "1,0.5,-1"]
+    tail = ["--steered-worlds", "3", "--capsule-worlds", "2", "--reference-distance", "30"]
+    assert main([*argv, "seels", *steer, *tail, "--out", str(out)]) == 2
+    assert seen[0].block == BlockOptions("z", 0.13, (1.0, 0.5, -1.0))
+    assert seen[0].capsule_worlds == 2 and seen[0].steered_worlds == 3
+    assert main([*argv, "seels", *tail, "--out", str(out)]) == 2
+    assert seen[1].block == BlockOptions()  # steer's defaults
     assert not out.exists()
