@@ -120,6 +120,8 @@ class SearchSettings:
             raise ConfigError(
                 f"capsule_worlds must be ≥ 0 and needs steered_worlds, got {self.capsule_worlds}"
             )
+        if self.block != BlockOptions() and not self.steered_worlds:
+            raise ConfigError(f"a steering block's options need steered_worlds, got {self.block}")
         if self.steered_worlds and self.reference is None:
             raise ConfigError("steered scoring needs a reference distance (the policy's)")
 

@@ -200,4 +200,5 @@ def test_the_search_command_gives_candidates_the_block_it_is_told(
     assert seen[0].capsule_worlds == 2 and seen[0].steered_worlds == 3
     assert main([*argv, "seels", *tail, "--out", str(out)]) == 2
     assert seen[1].block == BlockOptions()  # steer's defaults
-    assert not out.exists()
+    assert main([*argv, "seels", *steer, "--out", str(out)]) == 2  # not steered: refused
+    assert len(seen) == 2 and not out.exists()
