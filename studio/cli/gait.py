@@ -239,6 +239,14 @@ def add_commands(
         help="with --steered-worlds, the block's taper, as `steer --taper`",
     )
     search.add_argument(
+        "--steer-certified",
+        action="store_true",
+        help="with --steered-worlds, also certify each candidate's steering envelope (the "
+        "analytic bounds and the u = ±u_max and reversing replays `steer` runs; 3 replays more "
+        "each) and score one refused there as not steerable, so that the best is one `steer` "
+        "accepts (a SEELS search's best was refused without it)",
+    )
+    search.add_argument(
         "--policy",
         type=Path,
         help="training run whose distance the steered score is measured against (default: the "
@@ -448,7 +456,9 @@ def _search(args: argparse.Namespace) -> None:
         world_seed=args.world_seed,
         yaw_span=(float(args.yaw_span[0]), float(args.yaw_span[1])),
         capsule_worlds=args.capsule_worlds,
-        block=BlockOptions(args.steer_axis, args.steer_u_max, args.steer_taper),
+        block=BlockOptions(
+            args.steer_axis, args.steer_u_max, args.steer_taper, args.steer_certified
+        ),
         reference=reference,
     )
     steered = settings.steered_worlds > 0  # a steered score is the bar's, not metres

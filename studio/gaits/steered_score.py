@@ -13,7 +13,8 @@ A candidate (an uncertified fourier gait) scores, in this order:
    plain search's score says so);
 2. :data:`NOT_STEERABLE` when ``studio.gaits.steering.add_steering`` refuses it (at its
    defaults, the block ``snakegait-studio steer GAIT --robot R`` gives it, unless
-   :class:`BlockOptions` say otherwise): a turn not monotone in u, or one way only;
+   :class:`BlockOptions` say otherwise): a turn not monotone in u, or one way only; with
+   ``BlockOptions.certified``, also when certification refuses the block's envelope;
 3. otherwise, from one steered run per world (the executor's steering in the studio's replay,
    the IMU at firmware_sim's default errors, ``duration`` s of gait; ``studio.sim.line``), with
    L the largest lateral divergence and r the distance along the line ``reference.span`` s after
@@ -51,6 +52,7 @@ from firmware_sim.imu import ImuErrors
 from shared.gaitfile import GaitFile
 from shared.robot import RobotDescription
 from studio.errors import ConfigError, StudioError
+from studio.gaits.certify import bound_checks, steering_checks
 from studio.gaits.steering import add_steering
 from studio.sim.line import distance_at, run_on_line
 from studio.sim.physics import CapsuleKind, ModelVariant, drawn_variant
@@ -143,6 +145,10 @@ class BlockOptions:
     axis: Literal["y", "z"] | None = None
     u_max: float | None = None
     taper: tuple[float, ...] | None = None
+    # Also put each block's envelope through certification's analytic bounds and worst-pattern
+    # replays (u = ±u_max, reversing; 3 replays more a candidate), and score a candidate refused
+    # there NOT_STEERABLE: without it the search can prefer a formula `steer` then refuses.
+    certified: bool = False
 
     def __post_init__(self) -> None:
         if self.u_max is not None and not (math.isfinite(self.u_max) and self.u_max > 0):
@@ -176,6 +182,16 @@ def steered_score(
         )
     except StudioError as error:
         return SteeredScore(NOT_STEERABLE, 0, (), str(error))
+    if block.certified:
+        failed = [
+            check.name
+            for check in (*bound_checks(steered, robot), *steering_checks(steered, robot, duration))
+            if not check.passed
+        ]
+        if failed:
+            return SteeredScore(
+                NOT_STEERABLE, 0, (), "its steering envelope is refused: " + ", ".join(failed)
+            )
     terms, rows = [], []
     for world in worlds:
         held = run_on_line(

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +17,7 @@ from studio.cli import gait as cli_gait
 from studio.cli.app import main
 from studio.errors import ConfigError
 from studio.gaits import steered_score as module
+from studio.gaits.certify import steering_checks
 from studio.gaits.mirror import mirror_image
 from studio.gaits.search import SearchSettings, search
 from studio.gaits.steered_score import (
@@ -98,6 +100,22 @@ def test_block_options_steer_a_gait_that_steers_defaults_refuse(repo: Path) -> N
     assert held.rows[0][0] == run.lateral_max  # the run scored is that block's
     with pytest.raises(ConfigError):
         BlockOptions(u_max=0.0)
+
+
+def test_a_certified_block_scores_a_refused_envelope_as_not_steerable(repo: Path) -> None:
+    gait = load_gait(repo / SEARCHED)
+    worlds, reference = drawn_worlds(1, 0, (0.0, 0.0)), Reference(1.0, 1.0)
+    wide = BlockOptions(u_max=0.3)  # twice steer's default: u = -max loses tracking in 2 s
+    scored = steered_score(gait, True, EELS, worlds, reference, 2.0, wide)
+    assert scored.reason is None and len(scored.rows) == 1  # steered, envelope unchecked
+    steered, _, _ = add_steering(gait, EELS, u_max=0.3)
+    failing = [c.name for c in steering_checks(steered, EELS, 2.0) if not c.passed]
+    assert failing  # certification's own replays refuse it
+    refused = steered_score(gait, True, EELS, worlds, reference, 2.0, replace(wide, certified=True))
+    assert refused.score == NOT_STEERABLE and refused.rows == ()
+    assert all(name in (refused.reason or "") for name in failing)
+    default = steered_score(gait, True, EELS, worlds, reference, 2.0, BlockOptions(certified=True))
+    assert default.reason is None and len(default.rows) == 1  # steer's own block certifies
 
 
 def test_a_candidate_that_would_not_certify_is_not_steered(
@@ -194,9 +212,10 @@ def test_the_search_command_gives_candidates_the_block_it_is_told(
     out = tmp_path / "found.json"
     argv = ["search", str(repo / "studio/zoo/gaits/seels-straight-k2h-cma.json"), "--robot"]
     steer = ["--steer-axis", "z", "--steer-u-max", "0.13", "--steer-taper", "1,0.5,-1"]
+    steer += ["--steer-certified"]
     tail = ["--steered-worlds", "3", "--capsule-worlds", "2", "--reference-distance", "30"]
     assert main([*argv, "seels", *steer, *tail, "--out", str(out)]) == 2
-    assert seen[0].block == BlockOptions("z", 0.13, (1.0, 0.5, -1.0))
+    assert seen[0].block == BlockOptions("z", 0.13, (1.0, 0.5, -1.0), certified=True)
     assert seen[0].capsule_worlds == 2 and seen[0].steered_worlds == 3
     assert main([*argv, "seels", *tail, "--out", str(out)]) == 2
     assert seen[1].block == BlockOptions()  # steer's defaults
