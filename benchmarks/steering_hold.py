@@ -47,16 +47,16 @@ from firmware_sim.pose import PoseErrors
 from onboard.steering import choose_start
 from shared.gaitfile import GaitFile, Steering, load_gait
 from shared.robot import load_robot
-from studio.gaits.steered_score import policy_reference
+from studio.gaits.steered_score import BAR_DISTANCE, BAR_LATERAL, policy_reference
 from studio.sim.line import distance_at, run_on_line
 from studio.sim.physics import drawn_variant
 
 DEFAULT_GAIT = (
     Path(__file__).resolve().parent.parent / "studio/zoo/gaits/eels-smooth-k4h-cma-steer.json"
 )
-BAR = 0.5  # m of lateral divergence the issue asks for, heading hold
+BAR = BAR_LATERAL  # m of lateral divergence the issue asks for, heading hold (one definition)
 POSE_BAR = 0.25  # m, with a pose source
-DISTANCE_BAR = 0.9  # of the policy's distance over its span from rest
+DISTANCE_BAR = BAR_DISTANCE  # of the policy's distance over its span from rest
 
 
 def _parser() -> argparse.ArgumentParser:

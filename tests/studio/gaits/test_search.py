@@ -41,6 +41,13 @@ def _detuned(repo: Path):  # type: ignore[no-untyped-def]
     return gait_with(base, worse, ROBOT, "seels-detuned", "detuned for a test")
 
 
+def _detuned_file(repo: Path, directory: Path) -> Path:
+    """:func:`_detuned` written to ``directory``, for the command."""
+    start = directory / "start.json"
+    start.write_text(_detuned(repo).model_dump_json())
+    return start
+
+
 def test_search_improves_a_detuned_gait_on_a_small_budget(repo: Path) -> None:
     start = _detuned(repo)
     settings = SearchSettings(budget=36, duration=6.0, popsize=6, sigma=1.0, scale_step=0.25)
@@ -146,8 +153,7 @@ def test_lateral_divergence_beyond_the_limit_costs_distance(repo: Path) -> None:
 def test_search_command_writes_a_certified_gait(
     repo: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    start = tmp_path / "start.json"
-    start.write_text(_detuned(repo).model_dump_json())
+    start = _detuned_file(repo, tmp_path)
     out = tmp_path / "better.json"
     argv = ["search", str(start), "--robot", "seels", "--budget", "8", "--duration", "4"]
     assert main([*argv, "--out", str(out)]) == 0
@@ -160,8 +166,7 @@ def test_search_command_writes_a_certified_gait(
 def test_search_mirror_starts_from_the_gaits_mirror_image(
     repo: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    start = tmp_path / "start.json"
-    start.write_text(_detuned(repo).model_dump_json())
+    start = _detuned_file(repo, tmp_path)
     out = tmp_path / "second.json"
     argv = ["search", str(start), "--robot", "seels", "--budget", "2", "--duration", "4"]
     assert main([*argv, "--mirror", "--out", str(out)]) == 0
