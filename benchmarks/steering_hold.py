@@ -3,7 +3,7 @@
 
     .venv/bin/python benchmarks/steering_hold.py [GAIT] [--robot eels] [--draws 10] [--seed 0]
         [--duration 30] [--yaw 15] [--capsules] [--exact-imu] [--pose] [--dead-reckoning on|off]
-        [--lookahead M] [--start GAIT …]
+        [--lookahead M] [--fix-time-constant S] [--start GAIT …]
 
 GAIT is a gait with a steering block (``snakegait-studio steer``; default the committed
 ``studio/zoo/gaits/eels-smooth-k4h-cma-steer.json``).  Each draw: µ ∈ U(0.8, 1.2), every link's
@@ -24,7 +24,9 @@ travel angle learnt from the fixes).  ``--dead-reckoning on|off`` overrides the 
 ``dead_reckoning`` (without fixes, the line held on a dead-reckoned cross-track instead of on
 heading alone).  ``--lookahead M`` overrides the block's ``lookahead`` (m: the cross-track,
 fixed or reckoned, turns the reference by atan(cross-track / M), so M over the speed is the
-outer loop's time constant).  ``--start GAIT`` (repeatable) gives other starts of the same
+outer loop's time constant).  ``--fix-time-constant S`` overrides the block's
+``fix_time_constant`` (with ``--pose``: the fixes pull the dead-reckoned position toward them
+over S s instead of replacing it).  ``--start GAIT`` (repeatable) gives other starts of the same
 motion, as ``snakegait-onboard run --start`` does (``snakegait-studio steer --mirror``: the
 mirror image, whose ramp-in turns the body the other way): each draw runs the one
 ``onboard.steering.choose_start`` picks for its line, named in a last column.  Prints, per
@@ -90,6 +92,13 @@ def _parser() -> argparse.ArgumentParser:
         "atan(cross-track / M)); default: as the gait says",
     )
     parser.add_argument(
+        "--fix-time-constant",
+        type=float,
+        metavar="S",
+        help="override the block's fix_time_constant, s (with --pose: the fixes correct the "
+        "dead-reckoned position over S; 0: each fix as it is); default: as the gait says",
+    )
+    parser.add_argument(
         "--policy",
         type=Path,
         help="zoo run of the policy for the distance bar (default: the gait's own, by its hash)",
@@ -120,6 +129,12 @@ def _steered_gait(args: argparse.Namespace, path: Path | None = None) -> tuple[G
         block = block.model_copy(update={"dead_reckoning": args.dead_reckoning == "on"})
     if args.travel_from_fixes is not None:
         block = block.model_copy(update={"travel_from_fixes": args.travel_from_fixes == "on"})
+    if args.fix_time_constant is not None:
+        if not (math.isfinite(args.fix_time_constant) and args.fix_time_constant >= 0):
+            raise SystemExit(f"--fix-time-constant must be ≥ 0 s, got {args.fix_time_constant}")
+        if args.fix_time_constant > 0 and not (block.dead_reckoning and block.calibration):
+            raise SystemExit(f"{path}: --fix-time-constant needs dead reckoning and a calibration")
+        block = block.model_copy(update={"fix_time_constant": args.fix_time_constant})
     if args.lookahead is not None:
         if not (math.isfinite(args.lookahead) and args.lookahead > 0):
             raise SystemExit(f"--lookahead must be > 0 m, got {args.lookahead}")
@@ -141,6 +156,7 @@ def main() -> None:
         f"kp {block.kp:.3f}, ki {block.ki:.4f}; IMU {'exact' if args.exact_imu else 'defaults'}"
         f"; dead reckoning {'on' if block.dead_reckoning else 'off'}"
         f", lookahead {block.lookahead:g} m"
+        f", fixes {f'blended over {tau:g} s' if (tau := block.fix_time_constant) else 'as given'}"
         f"; travel angle {'learnt from fixes' if block.travel_from_fixes else 'calibrated'}"
         f"{'; one-link capsules' if args.capsules else ''}"
         f"{'; line following on position fixes' if args.pose else ''}"

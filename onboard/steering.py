@@ -17,7 +17,10 @@ newest sample (the heading is computed only then); no sample accepted for ``stal
 cycles in a row lets go (u held until then, then shaped to 0 within the certified rate and
 acceleration, the gait running open-loop on; it takes control again when samples come back);
 RAMP_OUT holds u.  With position fixes (a pose source), the heading it holds is the line's
-turned toward the line by atan(cross-track / lookahead): line following.  Without them, the
+turned toward the line by atan(cross-track / lookahead): line following; with the block's
+``fix_time_constant`` the cross-track is that of the dead-reckoned position pulled toward each
+fix with that time constant (the fixes' truth, slowly; the heading's promptness, at once: the
+path answers a heading change late, and a loop on the raw fixes swings).  Without them, the
 line's heading alone, or, when the block says ``dead_reckoning``, the same law on a dead-reckoned
 cross-track: from the newest fix (or from where RUNNING began) along the heading of travel at
 the calibration's speed for the present u.  That sees the offset the robot gathers while it
@@ -416,13 +419,20 @@ class Steerer:
     def _estimate(
         self, phase: str, fix: tuple[float, float] | None, heading: float
     ) -> tuple[float, float] | None:
-        """The position to steer on: the fix, or the last position dead-reckoned on, over the
-        cycles since, along ``heading`` + the travel angle (RUNNING only, when the block asks
-        for it and has a calibration); None: heading only."""
-        if fix is not None:
-            self.position, self.unreckoned = fix, 0
-            return fix
+        """The position to steer on: the fix (in RUNNING with the block's
+        ``fix_time_constant``, the reckoned position pulled toward it: :meth:`_blended`), or
+        the last position dead-reckoned on, over the cycles since, along ``heading`` + the
+        travel angle (RUNNING only, when the block asks for it and has a calibration); None:
+        heading only."""
         speed = _interpolated_speed(self._speeds, self.shaper.u)
+        if fix is not None:
+            tau = self.steering.fix_time_constant
+            if tau > 0 and phase == RUNNING and self.position is not None and speed is not None:
+                self.position = self._blended(fix, speed, heading, tau)
+            else:
+                self.position = fix
+            self.unreckoned = 0
+            return self.position
         if not self.steering.dead_reckoning or speed is None or phase != RUNNING:
             self.unreckoned = 0  # reckoning (re)starts from here
             return None
@@ -432,6 +442,21 @@ class Steerer:
         travel = heading + self.travel_angle
         self.position = (x + step * math.cos(travel), y + step * math.sin(travel))
         return self.position
+
+    def _blended(
+        self, fix: tuple[float, float], speed: float, heading: float, tau: float
+    ) -> tuple[float, float]:
+        """The position carried on from the last one over the cycles since (as
+        :meth:`_estimate` reckons), then pulled toward ``fix`` by 1 − exp(−elapsed / ``tau``):
+        a complementary filter whose correction has the time constant ``tau`` s whatever the
+        fixes' rate."""
+        assert self.position is not None
+        elapsed = self.unreckoned * self.dt
+        travel = heading + self.travel_angle
+        x = self.position[0] + speed * elapsed * math.cos(travel)
+        y = self.position[1] + speed * elapsed * math.sin(travel)
+        gain = 1.0 - math.exp(-elapsed / tau)
+        return x + gain * (fix[0] - x), y + gain * (fix[1] - y)
 
     def _reckoning_start(self) -> tuple[float, float]:
         """Where reckoning starts: the first time after arming, where the ramp-in left the
@@ -484,7 +509,11 @@ class Steerer:
 
     def _mode(self, following: bool, reckoning: bool) -> None:
         if following and not self.following:
-            self._tell("position fixes: steering follows the line by its cross-track error")
+            tau = self.steering.fix_time_constant
+            blended = f" (fixes blended into the reckoned position over {tau:g} s)" if tau else ""
+            self._tell(
+                f"position fixes: steering follows the line by its cross-track error{blended}"
+            )
         elif reckoning and not self.reckoning:
             self._tell("no position fix: steering holds the line on its dead-reckoned cross-track")
         elif not (following or reckoning) and (self.following or self.reckoning):

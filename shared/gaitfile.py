@@ -233,6 +233,12 @@ class Steering(BaseModel):
     # calibration's: a world the model does not know moves it (one-link capsules: 3°).  False
     # (and the default, as files written before it behave): the calibration's, always.
     travel_from_fixes: bool = False
+    # s: with position fixes (and dead reckoning), in RUNNING the position steered on is the
+    # dead-reckoned one pulled toward each fix with this time constant, a complementary filter:
+    # the fast motion from the heading (which the path answers late: its travel direction first
+    # moves against a turn), the slow truth from the fixes.  0 (and the default, as files
+    # written before it behave): each fix as it is.
+    fix_time_constant: NonNegative = 0.0
     # m: where the ramp-in leaves the robot (its chassis origin at RUNNING less that at arming)
     # in the frame of the chassis heading at arming (x along it, y to its left), calibrated at
     # u = 0.  Dead reckoning starts from there with the line through the start, so the offset
@@ -261,6 +267,11 @@ class Steering(BaseModel):
                     f"{name}: u_max·|taper| reaches {self.u_max * worst:.3f}; it must stay "
                     "below 1 (a joint's swing would vanish or flip)"
                 )
+        if self.fix_time_constant > 0 and not (self.dead_reckoning and self.calibration):
+            raise ValueError(
+                "fix_time_constant needs dead_reckoning and a calibration: the fixes correct "
+                "the position dead-reckoned at the calibration's speed"
+            )
         if not len(self.taper_positive) == len(self.taper_negative) == len(self.offset_taper):
             raise ValueError("offset_taper, taper_positive and taper_negative differ in length")
         return self

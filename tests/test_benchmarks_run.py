@@ -71,6 +71,7 @@ TINY: dict[str, tuple[list[str], str]] = {
             "studio/zoo/gaits/eels-smooth-k4h-cma-steer2.json",
             *("--start", "studio/zoo/gaits/eels-smooth-k4h-cma-mirror-steer.json"),
             *("--draws", "1", "--duration", "3", "--lookahead", "5.5"),
+            *("--pose", "--fix-time-constant", "2"),
         ],
         # draw 0's line is 13.8° to the right: the mirror start, named in the last column, runs
         "| eels-smooth-k4h-cma-mirror-steer.json |",

@@ -12,7 +12,7 @@ from studio.cli.args import add_robot, taper_values
 from studio.cli.gait import certify_or_raise
 from studio.errors import ConfigError
 from studio.gaits.mirror import mirror_image
-from studio.gaits.steering import SHAPE_LIMITS, Calibration, add_steering
+from studio.gaits.steering import FIX_TIME_CONSTANT, SHAPE_LIMITS, Calibration, add_steering
 
 
 def add_steer_command(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -88,6 +88,15 @@ def add_steer_command(commands: argparse._SubParsersAction[argparse.ArgumentPars
         "is then followed without a standing offset)",
     )
     steer.add_argument(
+        "--fix-time-constant",
+        type=float,
+        metavar="S",
+        help="with position fixes, s over which they correct the dead-reckoned position (a "
+        "complementary filter: a loop on the raw fixes swings, as the path answers a heading "
+        f"change late); 0: each fix as it is (default {FIX_TIME_CONSTANT:g}, 0 with "
+        "--heading-only)",
+    )
+    steer.add_argument(
         "--mirror",
         action="store_true",
         help="steer GAIT's time-reversed mirror image instead (studio.gaits.mirror): the same "
@@ -144,6 +153,7 @@ def main_steer(args: argparse.Namespace) -> int:
         dead_reckoning=not args.heading_only,
         travel_from_fixes=args.travel_from_fixes,
         taper=args.taper,
+        fix_time_constant=args.fix_time_constant,
     )
     print(calibration_table(calibration))
     if factor < 1.0:

@@ -70,6 +70,10 @@ SHAPE_LIMITS: dict[str, tuple[float, float, float]] = {
     "symmetric": (0.3, 0.05, 0.1),
 }
 HEADROOM = 0.995  # the steered rate bound is fitted to this share of the rate limit
+# s the fixes correct the dead-reckoned position with (``Steering.fix_time_constant``): on the
+# searched EELS pair, line following within 0.25 m in 39 of 50 unknown worlds at 2 s against
+# 32 of 50 on the raw fixes (1 s: 37, 4 s: 36; docs/results.md, twelfth session).
+FIX_TIME_CONSTANT = 2.0
 
 
 def _circular_mean(angles: FloatArray) -> float:
@@ -282,6 +286,7 @@ def add_steering(
     dead_reckoning: bool = True,
     travel_from_fixes: bool = False,
     taper: Sequence[float] | None = None,
+    fix_time_constant: float | None = None,
 ) -> tuple[GaitFile, Calibration, float]:
     """``gait`` with a calibrated steering block (module docstring), uncertified, as schema 2;
     returns it, its calibration and the time-scale factor applied for headroom.  The limits
@@ -289,10 +294,20 @@ def add_steering(
     axis of their link (SEELS: ``z``, its yaw joints; default every bend).  ``dead_reckoning``:
     without position fixes the executor holds the line on a dead-reckoned cross-track, not
     only its heading (``onboard.steering``); ``travel_from_fixes``: with fixes it learns the
-    travel angle from them; ``taper``: the shape's taper along the steered bends, head to tail
+    travel angle from them; ``fix_time_constant``: s the fixes correct the dead-reckoned
+    position with (default :data:`FIX_TIME_CONSTANT` with dead reckoning, else 0: each fix
+    as it is); ``taper``: the shape's taper along the steered bends, head to tail
     (:func:`tapers`; default linear).  A block whose turn falls with u is mirrored (u → −u:
     the offset taper negated, the amplitude tapers' signs swapped), so that u > 0 always turns
     counter-clockwise."""
+    if fix_time_constant is None:
+        fix_time_constant = FIX_TIME_CONSTANT if dead_reckoning else 0.0
+    if not (math.isfinite(fix_time_constant) and fix_time_constant >= 0):
+        raise StudioError(f"fix time constant must be ≥ 0 s, got {fix_time_constant}")
+    if fix_time_constant > 0 and not dead_reckoning:
+        raise StudioError(
+            "a fix time constant needs dead reckoning: the fixes correct the reckoned position"
+        )
     defaults = SHAPE_LIMITS[shape]
     u_max = defaults[0] if u_max is None else u_max
     u_rate_max = defaults[1] if u_rate_max is None else u_rate_max
@@ -374,6 +389,7 @@ def add_steering(
             "line_heading": calibration.line_heading,
             "ramp_in_displacement": calibration.ramp_in_displacement,
             "calibration": calibration.points,
+            "fix_time_constant": fix_time_constant,
         }
     )
     block = block.model_copy(update={"start_error": start_error(base, robot, block)})

@@ -6,6 +6,7 @@ from __future__ import annotations
 import itertools
 import math
 
+import numpy as np
 import pytest
 
 from onboard.steering import (
@@ -456,3 +457,96 @@ def test_choose_start_runs_the_start_nearest_its_line() -> None:
     assert choose_start([math.radians(20.0), math.radians(350.0)], 0.0) == 1
     with pytest.raises(ValueError, match="at least one start"):
         choose_start([], 0.0)
+
+
+_FLAT_CALIBRATION = (
+    {"u": -0.3, "turn_rate": -0.3, "speed": 1.0},
+    {"u": 0.0, "turn_rate": 0.0, "speed": 1.0},
+    {"u": 0.3, "turn_rate": 0.3, "speed": 1.0},
+)
+
+
+def test_fixes_pull_the_reckoned_position_with_the_time_constant() -> None:
+    """With ``fix_time_constant`` τ a fix in RUNNING moves the position steered on from where
+    it is reckoned to be by 1 − exp(−elapsed / τ) of the way to the fix; in the ramp-in (no
+    calibrated motion there) and with τ = 0, the fix is the position."""
+    tau = 2.0
+    block = _block(
+        calibration=_FLAT_CALIBRATION, dead_reckoning=True, fix_time_constant=tau, kp=0.0, ki=0.0
+    )
+    steerer = Steerer(block, dt=0.01, stale_cycles=50)
+    steerer.hold_line(heading_at_arming=0.0)
+    chassis = -block.travel_angle  # travelling along the positions' x axis
+    steerer.update("RAMP_IN", True, lambda: chassis, lambda: (0.3, 0.4))
+    assert steerer.position == (0.3, 0.4)  # the ramp-in takes its fixes as they are
+    for _ in range(block.update_every - 1):  # the cycles to the next update, fixes unasked
+        steerer.update("RUNNING", True, lambda: chassis, lambda: None)
+    elapsed = (block.update_every - 1) * 0.01  # the RUNNING cycles since the last position
+    steerer.update("RUNNING", True, lambda: chassis, lambda: (1.0, 1.0))
+    reckoned = (0.3 + 1.0 * elapsed, 0.4)  # 1 m/s along x since the last position
+    gain = 1.0 - math.exp(-elapsed / tau)
+    assert steerer.position == pytest.approx(
+        (reckoned[0] + gain * (1.0 - reckoned[0]), reckoned[1] + gain * (1.0 - reckoned[1])),
+        abs=1e-12,
+    )
+    raw = Steerer(block.model_copy(update={"fix_time_constant": 0.0}), dt=0.01, stale_cycles=50)
+    raw.hold_line(heading_at_arming=0.0)
+    raw.update("RUNNING", True, lambda: chassis, lambda: (1.0, 1.0))
+    assert raw.position == (1.0, 1.0)
+
+
+def test_a_fix_time_constant_without_a_reckoning_to_correct_is_refused() -> None:
+    with pytest.raises(ValueError, match="needs dead_reckoning and a calibration"):
+        _block(calibration=_FLAT_CALIBRATION, dead_reckoning=False, fix_time_constant=2.0)
+    with pytest.raises(ValueError, match="needs dead_reckoning and a calibration"):
+        _block(dead_reckoning=True, fix_time_constant=2.0)
+    with pytest.raises(ValueError, match="greater than or equal to 0"):
+        _block(calibration=_FLAT_CALIBRATION, dead_reckoning=True, fix_time_constant=-1.0)
+    assert _block(dead_reckoning=False).fix_time_constant == 0.0  # files written before it
+
+
+def _drive_lagging(steerer: Steerer, lag: float, noise: float) -> list[float]:
+    """60 s of a kinematic robot (1 m/s, turning u rad/s) that starts 0.3 rad off its line and
+    whose direction of travel follows its heading with a first-order lag of ``lag`` s (a real
+    path answers a heading change late), on fixes every cycle with ``noise`` m of Gaussian
+    error; its offset from the line per cycle."""
+    rng = np.random.default_rng(0)
+    alpha = steerer.steering.travel_angle
+    heading = (steerer.reference or 0.0) - alpha + 0.3
+    travel, x, y, dt, offsets = heading + alpha, 0.0, 0.0, steerer.dt, []
+    for _ in range(round(60.0 / dt)):
+        fix = (x + noise * rng.standard_normal(), y + noise * rng.standard_normal())
+        u, _ = steerer.update("RUNNING", True, lambda h=heading: h, lambda p=fix: p)
+        heading += u * dt
+        travel += (heading + alpha - travel) * dt / lag
+        x, y = x + dt * math.cos(travel), y + dt * math.sin(travel)
+        offsets.append(y)  # the line: the positions' x axis
+    return offsets
+
+
+def test_blended_fixes_damp_a_path_that_answers_late() -> None:
+    """The physics finding (docs/results.md, twelfth session) in a kinematic model: on a path
+    whose travel lags its heading by 1 s, line following on the raw fixes overshoots the line
+    after turning onto it; with the fixes blended into the reckoned position over 2 s it
+    overshoots less than half as far, and the fixes' noise moves it less once settled."""
+    results = {}
+    for tau in (0.0, 2.0):
+        block = _block(
+            kp=1.0,
+            ki=0.0,
+            u_max=0.3,
+            u_rate_max=1.0,
+            u_accel_max=5.0,
+            lookahead=2.0,
+            calibration=_FLAT_CALIBRATION,
+            dead_reckoning=True,
+            fix_time_constant=tau,
+        )
+        steerer = Steerer(block, dt=0.01, stale_cycles=50)
+        steerer.hold_line(heading_at_arming=1.0)
+        offsets = _drive_lagging(steerer, lag=1.0, noise=0.05)
+        results[tau] = (-min(offsets), max(abs(y) for y in offsets[-2000:]))
+    (raw_overshoot, raw_settled), (blended_overshoot, blended_settled) = results[0.0], results[2.0]
+    assert raw_overshoot > 0.1  # the swing the raw loop makes
+    assert blended_overshoot < 0.5 * raw_overshoot, results
+    assert blended_settled < raw_settled, results

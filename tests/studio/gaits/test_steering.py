@@ -17,7 +17,7 @@ from studio.cli.app import main as studio_main
 from studio.errors import StudioError
 from studio.gaits.certify import certify, worst_patterns
 from studio.gaits.mirror import mirror_image
-from studio.gaits.steering import add_steering, tapers, time_scaled
+from studio.gaits.steering import FIX_TIME_CONSTANT, add_steering, tapers, time_scaled
 from studio.sim.line import run_on_line
 from studio.sim.replay import SteeringRun, replay_gait
 
@@ -79,6 +79,7 @@ def test_calibration_measures_a_monotone_turn_and_gains_follow_it() -> None:
     assert math.degrees(block.travel_angle) == pytest.approx(-92, abs=3)
     # The ramp-in carries the sidewinder off broadside, to its right (travel ≈ −92°).
     assert block.ramp_in_displacement == calibration.ramp_in_displacement
+    assert block.dead_reckoning and block.fix_time_constant == FIX_TIME_CONSTANT  # > 0
     along, left = calibration.ramp_in_displacement
     assert left < -0.2 and abs(along) < abs(left)
     # start_error: what the controller sees when RUNNING begins, steered by this very block
@@ -192,6 +193,16 @@ def test_steer_refuses_a_taper_that_does_not_fit_before_writing(
     with pytest.raises(SystemExit):
         studio_main([*argv, "--taper", "1,up"])
     assert "comma-separated numbers" in capsys.readouterr().err
+
+
+def test_add_steering_refuses_a_fix_time_constant_it_cannot_use_before_calibrating() -> None:
+    """Refused before any replay: a negative time constant, or one without dead reckoning
+    (the fixes would have no reckoned position to correct)."""
+    gait, robot = load_gait(ROOT / "studio/zoo/gaits/eels-smooth-k4h-cma.json"), load_robot("eels")
+    with pytest.raises(StudioError, match="needs dead reckoning"):
+        add_steering(gait, robot, dead_reckoning=False, fix_time_constant=2.0)
+    with pytest.raises(StudioError, match="must be ≥ 0 s"):
+        add_steering(gait, robot, fix_time_constant=-1.0)
 
 
 def test_add_steering_calibrates_the_taper_it_is_given() -> None:
