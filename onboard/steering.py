@@ -20,7 +20,9 @@ RAMP_OUT holds u.  With position fixes (a pose source), the heading it holds is 
 turned toward the line by atan(cross-track / lookahead): line following; with the block's
 ``fix_time_constant`` the cross-track is that of the dead-reckoned position pulled toward each
 fix with that time constant (the fixes' truth, slowly; the heading's promptness, at once: the
-path answers a heading change late, and a loop on the raw fixes swings).  Without them, the
+path answers a heading change late, and a loop on the raw fixes swings); not while waypoints
+remain (a waypoint is reached, and planned to, on the fixes as they are: blended, the 5 m
+square's first corner was judged missed).  Without them, the
 line's heading alone, or, when the block says ``dead_reckoning``, the same law on a dead-reckoned
 cross-track: from the newest fix (or from where RUNNING began) along the heading of travel at
 the calibration's speed for the present u.  That sees the offset the robot gathers while it
@@ -420,14 +422,17 @@ class Steerer:
         self, phase: str, fix: tuple[float, float] | None, heading: float
     ) -> tuple[float, float] | None:
         """The position to steer on: the fix (in RUNNING with the block's
-        ``fix_time_constant``, the reckoned position pulled toward it: :meth:`_blended`), or
+        ``fix_time_constant``, the reckoned position pulled toward it: :meth:`_blended`; not
+        while waypoints remain, which are reached and planned on the fixes as they are), or
         the last position dead-reckoned on, over the cycles since, along ``heading`` + the
         travel angle (RUNNING only, when the block asks for it and has a calibration); None:
         heading only."""
         speed = _interpolated_speed(self._speeds, self.shaper.u)
         if fix is not None:
             tau = self.steering.fix_time_constant
-            if tau > 0 and phase == RUNNING and self.position is not None and speed is not None:
+            routing = self.leg < len(self.waypoints)  # waypoints judged and planned on the fixes
+            blend = tau > 0 and phase == RUNNING and not routing and self.position is not None
+            if blend and speed is not None:
                 self.position = self._blended(fix, speed, heading, tau)
             else:
                 self.position = fix

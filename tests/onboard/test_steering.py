@@ -493,6 +493,13 @@ def test_fixes_pull_the_reckoned_position_with_the_time_constant() -> None:
     raw.hold_line(heading_at_arming=0.0)
     raw.update("RUNNING", True, lambda: chassis, lambda: (1.0, 1.0))
     assert raw.position == (1.0, 1.0)
+    # While waypoints remain they are reached and planned on the fixes as they are.
+    routed = Steerer(block, dt=0.01, stale_cycles=50)
+    routed.hold_line(heading_at_arming=0.0)
+    routed.follow_waypoints(((5.0, 0.0),))
+    for k in range(2 * block.update_every + 1):
+        routed.update("RUNNING", True, lambda: chassis, lambda k=k: (0.01 * k, 0.3))
+    assert routed.position == (0.01 * 2 * block.update_every, 0.3)
 
 
 def test_a_fix_time_constant_without_a_reckoning_to_correct_is_refused() -> None:
