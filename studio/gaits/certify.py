@@ -27,6 +27,13 @@ Checks, each stored in the certificate with its value, limit and margin:
    bounded), the replay of 3 is steered closed-loop on the gait's line, and the replay checks
    run again under the worst patterns (:func:`worst_patterns`: full authority either way, and
    reversing as fast as the limits allow).
+5. **Stops** (:func:`stop_checks`): the executor ramps out from wherever a stop finds the run
+   (``snakegait-onboard`` on SIGTERM or a stop command: RAMP_OUT at the next cycle), not only at
+   the span's end, and how well a ramp-out tracks depends on the state the run has reached
+   (a SEELS formula at its rate limit, stopped at 20 random instants: sustained tracking
+   0.25–0.58 rad, past 0.40 in 7).  So the replay checks of 3 run again on runs stopped at
+   :data:`STOPS` instants spread over the span, and at the first cycle of RUNNING (a stop
+   during the ramp-in takes effect there), steered as 3 when the gait steers.
 """
 
 from __future__ import annotations
@@ -60,6 +67,7 @@ SAMPLE_RATE_HZ = 1000.0
 TRACKING_SHARE = 0.8  # of the executor's tracking-error fault limit a replay may use
 PERIODIC_SAMPLE_SPAN = 60.0  # s
 _SLACK = 1e-9
+STOPS = 6  # instants within the span at which certification also stops the run (check 5)
 
 
 class CertificationError(SnakegaitError, ValueError):
@@ -311,6 +319,25 @@ def steering_checks(gait: GaitFile, robot: RobotDescription, span: float) -> lis
     return checks
 
 
+def stop_instants(span: float, command_dt: float) -> list[float]:
+    """s of gait after which certification stops a run (:func:`stop_checks`): the first cycle
+    of RUNNING, then the middles of :data:`STOPS` equal parts of the span."""
+    return [command_dt, *(span * (k + 0.5) / STOPS for k in range(STOPS))]
+
+
+def stop_checks(gait: GaitFile, robot: RobotDescription, span: float) -> list[CheckResult]:
+    """The replay checks (clamps, tracking, twist, divergence) of runs stopped at each of
+    :func:`stop_instants`: a replay of that much gait ramps out where a stop would, from the
+    same state (steered closed-loop when the gait steers, as the certificate's replay)."""
+    checks: list[CheckResult] = []
+    for stop in stop_instants(span, 1.0 / robot.control.command_rate_hz):
+        steering = SteeringRun() if gait.steering is not None else None
+        replay = replay_gait(gait, robot, duration=stop, steering=steering)
+        for check in replay_checks(replay, robot):
+            checks.append(check.model_copy(update={"name": f"stop at {stop:.2f} s:{check.name}"}))
+    return checks
+
+
 def retarget(gait: GaitFile, robot: RobotDescription) -> GaitFile:
     """``gait`` re-addressed to ``robot``'s current description (its hash), uncertified: for a
     gait made for an earlier revision of the same robot (same name, same joints in the same
@@ -365,6 +392,7 @@ def certify(
     checks.extend(replay_checks(replay, robot))
     if gait.steering is not None:
         checks.extend(steering_checks(gait, robot, span))
+    checks.extend(stop_checks(gait, robot, span))
     metrics = replay.metrics() if replay.time.size > 1 else None
     if metrics is None or not all(c.passed for c in checks):
         return Certification(gait, tuple(checks), replay, metrics)

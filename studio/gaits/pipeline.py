@@ -10,6 +10,7 @@ the one-paragraph texts the commands print.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -28,7 +29,9 @@ from shared.gaitfile import (
     RobotRef,
     SerpentoidForm,
     SerpentoidJoint,
+    dump_gait,
     lowest_schema_version,
+    parse_gait,
 )
 from shared.robot import RobotDescription, description_hash
 from studio.gaits.certify import Certification, certify, now_utc
@@ -52,6 +55,12 @@ DEFAULT_HARMONIC = True  # harmonics of one fundamental (an exact period; see st
 BACKOFF_FLOOR = 0.5
 BACKOFF_STEPS = 4
 TRACKING_CHECK = "replay:tracking_error"
+# distil's answer when only stopped runs fail to track (``studio.gaits.certify.stop_checks``):
+# the ramp-out lengthened by these factors in turn, the first that certifies kept.  A SEELS
+# formula at its rate limit, stopped at 20 random instants: ramp-out 1.3 s past the tracking
+# share in 7, ×1.5 in 2, ×2 in none (its certificate's 7 stops alone could pass ×1.5).
+RAMP_OUT_FACTORS = (2.0, 3.0)
+STOP_PREFIX = "stop at "
 
 
 @dataclass(frozen=True)
@@ -160,7 +169,7 @@ def distil(
         span = replay_duration
         if span is None and not isinstance(gait.duration, float):
             span = rollout.episode_duration
-        result = certify(gait, robot, replay_duration=span)
+        result = lengthen_ramp_out(certify(gait, robot, replay_duration=span), robot, span)
         return Distilled(result.gait, result, summary)
 
     first = attempt(1.0)
@@ -180,10 +189,51 @@ def distil(
     return kept
 
 
+def _stop_tracking(name: str) -> bool:
+    return name.startswith(STOP_PREFIX) and name.endswith(":" + TRACKING_CHECK)
+
+
 def refused_on_tracking_only(result: Certification) -> bool:
-    """Whether ``result`` failed, and only on the replay's tracking-error check."""
+    """Whether ``result`` failed, and only on the replay's tracking-error check (the
+    certificate's replay's, or that of a stopped run)."""
     failed = [c.name for c in result.checks if not c.passed]
-    return bool(failed) and set(failed) == {TRACKING_CHECK}
+    return bool(failed) and all(n == TRACKING_CHECK or _stop_tracking(n) for n in failed)
+
+
+def refused_on_stops_only(result: Certification) -> bool:
+    """Whether ``result`` failed, and only on the tracking of runs stopped early."""
+    failed = [c.name for c in result.checks if not c.passed]
+    return bool(failed) and all(_stop_tracking(n) for n in failed)
+
+
+def lengthen_ramp_out(
+    result: Certification, robot: RobotDescription, span: float | None
+) -> Certification:
+    """``result`` if it certified or failed on anything but stopped runs' tracking; else its
+    gait certified again (replay span ``span``) with the ramp-out × each of
+    :data:`RAMP_OUT_FACTORS` in turn (rounded up to 0.1 s), the first that certifies (its note
+    says so), or ``result`` when none does.  A ramp-out that blends the gait to zero faster than
+    the joints can follow under their loads is what such a refusal measures."""
+    if not refused_on_stops_only(result):
+        return result
+    gait = result.gait
+    for factor in RAMP_OUT_FACTORS:
+        ramp_out = math.ceil(gait.ramp_out * factor * 10.0 - 1e-9) / 10.0
+        note = (
+            f"{gait.provenance.note}; ramp-out {gait.ramp_out:g} → {ramp_out:g} s, so that a "
+            "run stopped anywhere tracks"
+        )
+        longer = gait.model_copy(
+            update={
+                "ramp_out": ramp_out,
+                "certificate": None,
+                "provenance": gait.provenance.model_copy(update={"note": note}),
+            }
+        )
+        tried = certify(parse_gait(dump_gait(longer)), robot, replay_duration=span)
+        if tried.passed:
+            return tried
+    return result
 
 
 def fit_summary(gait: GaitFile, summary: FitSummary) -> str:

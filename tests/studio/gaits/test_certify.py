@@ -25,10 +25,17 @@ from studio.gaits.certify import (
     certify,
     replay_prefix_failure,
     retarget,
+    stop_instants,
     sustained_tracking_error,
 )
 from studio.gaits.limits import ramps
-from studio.gaits.pipeline import BACKOFF_FLOOR, distil, refused_on_tracking_only
+from studio.gaits.pipeline import (
+    BACKOFF_FLOOR,
+    distil,
+    lengthen_ramp_out,
+    refused_on_stops_only,
+    refused_on_tracking_only,
+)
 from studio.task.handmade import serpentoid_sidewinding_gait
 from studio.task.rollout import load_rollout
 
@@ -213,6 +220,33 @@ def test_retarget_readdresses_a_gait_of_an_earlier_description_and_drops_its_cer
     assert moved.form == gait.form and moved.gait_id == gait.gait_id
     with pytest.raises(GaitFileError, match=r"robot\.name"):
         retarget(older, load_robot("eels"))
+
+
+def test_a_run_stopped_anywhere_must_track_its_ramp_out() -> None:
+    """Certification stops the run at the first cycle of RUNNING and at the middles of six
+    parts of the span, and runs the replay checks on each.  The searched SEELS formula with the
+    1.3 s ramp-out it was made with tracks the certificate's own replay (its ramp-out at the
+    span's end) but not several stops, and is refused on them alone; with the 2.6 s it carries
+    since, every stop tracks; the pipeline's answer to such a refusal finds that."""
+    robot = load_robot("seels")
+    committed = load_gait(REPO / "studio/zoo/gaits/seels-straight-k2h-cma.json")
+    assert committed.ramp_out == pytest.approx(2.6)
+    span = committed.certified_span
+    assert span is not None
+    stops = stop_instants(span, 1.0 / robot.control.command_rate_hz)
+    assert stops[0] == pytest.approx(0.01) and len(stops) == 7 and max(stops) < span
+    short = committed.model_copy(update={"ramp_out": 1.3, "certificate": None})
+    refused = certify(short, robot, replay_duration=span)
+    failed = [c.name for c in refused.checks if not c.passed]
+    assert failed and all(n.startswith("stop at ") for n in failed), failed
+    assert all(n.endswith(":replay:tracking_error") for n in failed), failed
+    assert refused_on_stops_only(refused) and refused_on_tracking_only(refused)
+    names = {c.name for c in refused.checks}
+    assert {f"stop at {t:.2f} s:replay:tracking_error" for t in stops} <= names
+    longer = lengthen_ramp_out(refused, robot, span)
+    assert longer.passed and longer.gait.ramp_out == pytest.approx(2.6)
+    assert "ramp-out 1.3 → 2.6 s" in longer.gait.provenance.note
+    assert lengthen_ramp_out(longer, robot, span) is longer  # nothing to do
 
 
 def _weaker_seels(tmp_path: Path, kp: float) -> RobotDescription:
