@@ -31,9 +31,10 @@ Checks, each stored in the certificate with its value, limit and margin:
    (``snakegait-onboard`` on SIGTERM or a stop command: RAMP_OUT at the next cycle), not only at
    the span's end, and how well a ramp-out tracks depends on the state the run has reached
    (a SEELS formula at its rate limit, stopped at 20 random instants: sustained tracking
-   0.25–0.58 rad, past 0.40 in 7).  So the replay checks of 3 run again on runs stopped at
-   :data:`STOPS` instants spread over the span, and at the first cycle of RUNNING (a stop
-   during the ramp-in takes effect there), steered as 3 when the gait steers.
+   0.25–0.60 rad, past 0.40 in 5, past the 0.50 fault in 3; ``benchmarks/stop_anywhere.py``).
+   So the replay checks of 3 run again on runs stopped at :data:`STOPS` instants spread over
+   the span, and at the first cycle of RUNNING (a stop during the ramp-in takes effect there),
+   steered as 3 when the gait steers.
 """
 
 from __future__ import annotations

@@ -57,8 +57,8 @@ BACKOFF_STEPS = 4
 TRACKING_CHECK = "replay:tracking_error"
 # distil's answer when only stopped runs fail to track (``studio.gaits.certify.stop_checks``):
 # the ramp-out lengthened by these factors in turn, the first that certifies kept.  A SEELS
-# formula at its rate limit, stopped at 20 random instants: ramp-out 1.3 s past the tracking
-# share in 7, ×1.5 in 2, ×2 in none (its certificate's 7 stops alone could pass ×1.5).
+# formula at its rate limit, stopped at 20 random instants (benchmarks/stop_anywhere.py):
+# ramp-out 1.3 s past the tracking share in 5, ×2 in none; ×1.5 in 2 in a throw-away's draws.
 RAMP_OUT_FACTORS = (2.0, 3.0)
 STOP_PREFIX = "stop at "
 
