@@ -284,7 +284,7 @@ def add_steering(
     steer_in_ramp_in: bool = True,
     axis: Literal["y", "z"] | None = None,
     dead_reckoning: bool = True,
-    travel_from_fixes: bool = False,
+    travel_from_fixes: bool = True,
     taper: Sequence[float] | None = None,
     fix_time_constant: float | None = None,
 ) -> tuple[GaitFile, Calibration, float]:
@@ -294,12 +294,13 @@ def add_steering(
     axis of their link (SEELS: ``z``, its yaw joints; default every bend).  ``dead_reckoning``:
     without position fixes the executor holds the line on a dead-reckoned cross-track, not
     only its heading (``onboard.steering``); ``travel_from_fixes``: with fixes it learns the
-    travel angle from them; ``fix_time_constant``: s the fixes correct the dead-reckoned
-    position with (default :data:`FIX_TIME_CONSTANT` with dead reckoning, else 0: each fix
-    as it is); ``taper``: the shape's taper along the steered bends, head to tail
-    (:func:`tapers`; default linear).  A block whose turn falls with u is mirrored (u → −u:
-    the offset taper negated, the amplitude tapers' signs swapped), so that u > 0 always turns
-    counter-clockwise."""
+    travel angle from them (default on: with the blend below, the searched EELS pair keeps
+    0.25 m in 42 of 50 unknown worlds, 39 without); ``fix_time_constant``: s the fixes
+    correct the dead-reckoned position with (default :data:`FIX_TIME_CONSTANT` with dead
+    reckoning, else 0: each fix as it is); ``taper``: the shape's taper along the steered
+    bends, head to tail (:func:`tapers`; default linear).  A block whose turn falls with u is
+    mirrored (u → −u: the offset taper negated, the amplitude tapers' signs swapped), so that
+    u > 0 always turns counter-clockwise."""
     if fix_time_constant is None:
         fix_time_constant = FIX_TIME_CONSTANT if dead_reckoning else 0.0
     if not (math.isfinite(fix_time_constant) and fix_time_constant >= 0):
