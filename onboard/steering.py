@@ -30,15 +30,15 @@ turns onto its line (its heading cannot), though not a travel angle the world ha
 After a commanded turn the line starts afresh where the robot is once the heading has settled
 within 5° (heading only until then).  **Waypoints** (:meth:`Steerer.follow_waypoints`, in the
 line's frame at arming): with a calibration, each waypoint is planned on the gait's turning
-circles (:func:`plan_to_point`: arc then straight, or straight then round when the waypoint is
-inside the circle, the shorter way) and done when the robot comes within ``reach`` of it (given
-up after :meth:`Steerer._patience`); without one, the same law follows each leg, from the
-previous waypoint (the first: where the first position was) to the next, and a waypoint is done
-when the robot comes within ``reach`` of it, or when it has passed it along the leg (then it is
-missed, by its closest approach); after the last, the last leg's line is held.  Every u it
-returns comes through :class:`~shared.steering.InputShaper`, so it is admissible for the
-certificate.  :func:`choose_start` picks, of several starts of one motion (a gait and its mirror
-image), the one whose ramp-in leaves it nearest its line.  Units: rad, s.
+circles (:func:`onboard.turning.plan_to_point`: arc then straight, or straight then round when
+the waypoint is inside the circle, the shorter way) and done when the robot comes within
+``reach`` of it (given up after :meth:`Steerer._patience`); without one, the same law follows
+each leg, from the previous waypoint (the first: where the first position was) to the next, and
+a waypoint is done when the robot comes within ``reach`` of it, or when it has passed it along
+the leg (then it is missed, by its closest approach); after the last, the last leg's line is
+held.  Every u it returns comes through :class:`~shared.steering.InputShaper`, so it is
+admissible for the certificate.  :func:`choose_start` picks, of several starts of one motion (a
+gait and its mirror image), the one whose ramp-in leaves it nearest its line.  Units: rad, s.
 """
 
 from __future__ import annotations
@@ -49,21 +49,13 @@ from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
+from onboard.turning import MOST_TURN, TurnCircles, plan_to_point
 from shared.gaitfile import Steering, TurnPoint
 from shared.steering import InputShaper, wrap_angle
 
 RAMP_IN, RUNNING, RAMP_OUT = "RAMP_IN", "RUNNING", "RAMP_OUT"
 SETTLED = math.radians(5.0)  # rad of heading error at which a commanded turn has its new line
 REACH = 0.5  # m: a waypoint this close is reached
-# The turning circles a waypoint is planned on: the calibration's tightest constant-u turn,
-# widened by this much, as the loop reaches full authority only after its shaper's ramp and
-# the heading's averaging.
-TURN_MARGIN = 1.25
-# rad: the turn asked of the controller at most (an error below π, so its wrap cannot flip
-# the direction a plan turns in), and how far past the tangent a plan may turn back.
-MOST_TURN = 0.6 * math.pi
-TURN_BACK = math.radians(30.0)
-SWITCH_MARGIN = 1.0  # m a path the other way must save before a plan changes its direction
 # Learning the travel angle from fixes (a block's ``travel_from_fixes``): each sample is the
 # direction of the chord over this many gait periods of fixes less the chassis heading's mean
 # over them (whole periods: the gait's own wobble averages out), chords shorter than
@@ -114,79 +106,6 @@ def choose_start(start_errors: Sequence[float], heading_offset: float) -> int:
         raise ValueError("choose_start needs at least one start")
     predicted = [abs(e) for e in predicted_start_errors(start_errors, heading_offset)]
     return predicted.index(min(predicted))
-
-
-@dataclass(frozen=True)
-class TurnCircles:
-    """The turning radius a plan assumes each way, m (inf: the gait does not turn that way)."""
-
-    left: float  # counter-clockwise
-    right: float
-
-    @classmethod
-    def of(cls, steering: Steering) -> TurnCircles | None:
-        """From the calibration (speed / turn rate at its tightest point each way, widened by
-        ``TURN_MARGIN``); None without a calibration that turns at least one way."""
-        left = [p.speed / p.turn_rate for p in steering.calibration if p.turn_rate > 0]
-        right = [p.speed / -p.turn_rate for p in steering.calibration if p.turn_rate < 0]
-        if not (left or right):
-            return None
-        return cls(
-            TURN_MARGIN * min(left) if left else math.inf,
-            TURN_MARGIN * min(right) if right else math.inf,
-        )
-
-    def radius(self, side: int) -> float:
-        return self.left if side > 0 else self.right
-
-
-@dataclass(frozen=True)
-class PointPlan:
-    """How to reach a point on a turning circle: turn ``side`` (+1 left, −1 right) by ``turn``
-    rad now, then straight on; or, with ``straight_first``, straight on until the point leaves
-    the circle, then turn.  ``length``: m of path."""
-
-    side: int
-    turn: float
-    straight_first: bool
-    length: float
-
-
-def plan_to_point(
-    forward: float, left: float, circles: TurnCircles, keep: int | None = None
-) -> PointPlan:
-    """The shorter of the two ways (left, right) to pass through the point ``forward``,
-    ``left`` m in the frame of travel, turning on ``circles``, heading free at the point:
-    an arc then a straight (the point outside that circle), or a straight then an arc (the
-    point inside it: the robot must first leave it, as a car does a tight corner).  A plan
-    that turns ``keep``'s way stays unless the other saves ``SWITCH_MARGIN`` m (no dithering
-    between two near-equal loops)."""
-    plans = []
-    for side in (1, -1):
-        radius = circles.radius(side)
-        if not math.isfinite(radius):
-            continue
-        wx, wy = forward, left - side * radius  # the point from the circle's centre
-        distance = math.hypot(wx, wy)
-        if distance >= radius:  # arc onto the tangent through the point, then straight
-            heading = math.atan2(wy, wx) + side * math.asin(radius / distance)
-            turn = (side * heading) % (2.0 * math.pi)
-            if turn > 2.0 * math.pi - TURN_BACK:  # just past the tangent: turn back a little
-                turn -= 2.0 * math.pi
-            tangent = math.sqrt(distance * distance - radius * radius)
-            plans.append(PointPlan(side, turn, False, radius * abs(turn) + tangent))
-        else:  # straight until the point lies on the circle, then round it
-            ahead = forward + math.sqrt(radius * radius - wy * wy)
-            start = math.atan2(-side * radius, 0.0)  # the robot, seen from the centre then
-            arc = (side * (math.atan2(wy, forward - ahead) - start)) % (2.0 * math.pi)
-            plans.append(PointPlan(side, 0.0, True, ahead + radius * arc))
-    if not plans:
-        raise ValueError("no finite turning radius to plan on")
-    best = min(plans, key=lambda plan: plan.length)
-    kept = [plan for plan in plans if plan.side == keep]
-    if kept and kept[0].length <= best.length + SWITCH_MARGIN:
-        return kept[0]
-    return best
 
 
 @dataclass
@@ -431,9 +350,9 @@ class Steerer:
         if fix is not None:
             tau = self.steering.fix_time_constant
             routing = self.leg < len(self.waypoints)  # waypoints judged and planned on the fixes
-            blend = tau > 0 and phase == RUNNING and not routing and self.position is not None
-            if blend and speed is not None:
-                self.position = self._blended(fix, speed, heading, tau)
+            last, blend = self.position, tau > 0 and phase == RUNNING and not routing
+            if blend and last is not None and speed is not None:
+                self.position = self._blended(last, fix, speed, heading, tau)
             else:
                 self.position = fix
             self.unreckoned = 0
@@ -449,17 +368,20 @@ class Steerer:
         return self.position
 
     def _blended(
-        self, fix: tuple[float, float], speed: float, heading: float, tau: float
+        self,
+        last: tuple[float, float],
+        fix: tuple[float, float],
+        speed: float,
+        heading: float,
+        tau: float,
     ) -> tuple[float, float]:
-        """The position carried on from the last one over the cycles since (as
-        :meth:`_estimate` reckons), then pulled toward ``fix`` by 1 − exp(−elapsed / ``tau``):
-        a complementary filter whose correction has the time constant ``tau`` s whatever the
-        fixes' rate."""
-        assert self.position is not None
+        """The position carried on from ``last`` over the cycles since (as :meth:`_estimate`
+        reckons), then pulled toward ``fix`` by 1 − exp(−elapsed / ``tau``): a complementary
+        filter whose correction has the time constant ``tau`` s whatever the fixes' rate."""
         elapsed = self.unreckoned * self.dt
         travel = heading + self.travel_angle
-        x = self.position[0] + speed * elapsed * math.cos(travel)
-        y = self.position[1] + speed * elapsed * math.sin(travel)
+        x = last[0] + speed * elapsed * math.cos(travel)
+        y = last[1] + speed * elapsed * math.sin(travel)
         gain = 1.0 - math.exp(-elapsed / tau)
         return x + gain * (fix[0] - x), y + gain * (fix[1] - y)
 
@@ -592,6 +514,8 @@ class Steerer:
             self._track.clear()  # the fixes' chord spans the time without a heading
             if self.reckoning:  # where it went without a heading is unknown: a new line here
                 self.position, self.line_origin, self.unreckoned = None, None, 0
+            elif self.following:  # nothing was reckoned meanwhile: the next fix as it is
+                self.position = None
         every = self.steering.update_every
         if self.cycles % every == 0:
             self._clock += every * self.dt

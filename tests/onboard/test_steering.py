@@ -10,14 +10,12 @@ import numpy as np
 import pytest
 
 from onboard.steering import (
-    TURN_MARGIN,
     HeadingController,
     Steerer,
-    TurnCircles,
     calibrated_speed,
     choose_start,
-    plan_to_point,
 )
+from onboard.turning import TURN_MARGIN, TurnCircles, plan_to_point
 from shared.gaitfile import Steering
 
 
@@ -500,6 +498,23 @@ def test_fixes_pull_the_reckoned_position_with_the_time_constant() -> None:
     for k in range(2 * block.update_every + 1):
         routed.update("RUNNING", True, lambda: chassis, lambda k=k: (0.01 * k, 0.3))
     assert routed.position == (0.01 * 2 * block.update_every, 0.3)
+
+
+def test_after_a_lost_heading_the_first_fix_is_taken_as_it_is() -> None:
+    """Without a heading nothing is reckoned, so the blend has no position to carry on: the
+    first fix once steering takes over again is the position, not a pull toward it."""
+    block = _block(calibration=_FLAT_CALIBRATION, dead_reckoning=True, fix_time_constant=2.0)
+    steerer = Steerer(block, dt=0.01, stale_cycles=5)
+    steerer.hold_line(heading_at_arming=0.0)
+    chassis = -block.travel_angle
+    for k in range(3 * block.update_every):
+        steerer.update("RUNNING", True, lambda: chassis, lambda k=k: (0.01 * k, 0.0))
+    assert steerer.following
+    for _ in range(50):  # the IMU silent: steering lets go
+        steerer.update("RUNNING", False, lambda: chassis, lambda: (9.0, 9.0))
+    assert steerer.let_go
+    steerer.update("RUNNING", True, lambda: chassis, lambda: (5.0, 1.0))
+    assert not steerer.let_go and steerer.position == (5.0, 1.0)
 
 
 def test_a_fix_time_constant_without_a_reckoning_to_correct_is_refused() -> None:
