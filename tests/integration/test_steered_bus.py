@@ -223,3 +223,37 @@ def test_the_mirror_start_holds_its_line_on_the_bus_as_in_its_replay() -> None:
     )
     assert bus_along[-1] == pytest.approx(along[-1], rel=0.02)
     assert bus_lateral <= 0.5 and lateral <= 0.5
+
+
+def test_fixes_blended_into_the_reckoning_follow_the_line_on_the_bus_as_in_the_replay() -> None:
+    """The searched EELS pair blends its fixes into the dead-reckoned position
+    (``fix_time_constant`` 2 s).  Its mirror start, the one ``choose_start`` runs on the gait's
+    own line, over the bus with firmware_sim's position source: the executor says so, takes no
+    fault, and repeats its replay with the same fixes to the issue's lock-step bar (1 % of the
+    distance, 0.05 m of lateral), within the pose bar's 0.25 m."""
+    robot = load_robot("eels")
+    gaits = "studio/zoo/gaits/eels-smooth-k2h-ff-x1.3-s0.34-cma"
+    pair = [load_gait(REPO / f"{gaits}{tail}.json") for tail in ("-steer", "-mirror-cma-cma-steer")]
+    errors = [float(g.steering.start_error or 0.0) for g in pair if g.steering is not None]
+    gait = pair[choose_start(errors, 0.0)]
+    assert gait.gait_id.endswith("mirror-cma-cma-steer")
+    assert gait.steering is not None and gait.steering.fix_time_constant == 2.0
+    fixes = PoseErrors(noise=0.0, latency=0.0)
+    bus = lockstep_bus_run(
+        robot, gait, duration=SECONDS, imu_errors=EXACT, pose_errors=fixes, raise_fault=False
+    )
+    assert bus.fault is None
+    lines = _kinds(bus.events)
+    assert any("blended into the reckoned position over 2 s" in line for line in lines), lines
+    replay = replay_gait(gait, robot, duration=SECONDS, steering=SteeringRun(pose=fixes))
+    masses = SnakePhysics(robot).link_masses()
+    bus_along, bus_across = line_coordinates(link_centre(bus.links, masses), LINE_YAW_OFFSET)
+    along, across = line_coordinates(replay.chassis_origin, LINE_YAW_OFFSET)
+    bus_lateral, lateral = float(np.abs(bus_across).max()), float(np.abs(across).max())
+    print(
+        f"along the line bus {bus_along[-1]:.3f} m, replay {along[-1]:.3f} m; across it at "
+        f"most bus {bus_lateral:.3f} m, replay {lateral:.3f} m"
+    )
+    assert bus_along[-1] == pytest.approx(along[-1], rel=0.01)
+    assert abs(bus_lateral - lateral) <= 0.05
+    assert bus_lateral <= 0.25 and lateral <= 0.25
