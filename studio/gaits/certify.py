@@ -69,6 +69,7 @@ TRACKING_SHARE = 0.8  # of the executor's tracking-error fault limit a replay ma
 PERIODIC_SAMPLE_SPAN = 60.0  # s
 _SLACK = 1e-9
 STOPS = 6  # instants within the span at which certification also stops the run (check 5)
+STOP_PREFIX = "stop at "  # a stopped run's checks are named "stop at T s:<the replay check>"
 
 
 class CertificationError(SnakegaitError, ValueError):
@@ -335,7 +336,8 @@ def stop_checks(gait: GaitFile, robot: RobotDescription, span: float) -> list[Ch
         steering = SteeringRun() if gait.steering is not None else None
         replay = replay_gait(gait, robot, duration=stop, steering=steering)
         for check in replay_checks(replay, robot):
-            checks.append(check.model_copy(update={"name": f"stop at {stop:.2f} s:{check.name}"}))
+            name = f"{STOP_PREFIX}{stop:.2f} s:{check.name}"
+            checks.append(check.model_copy(update={"name": name}))
     return checks
 
 

@@ -34,7 +34,7 @@ from shared.gaitfile import (
     parse_gait,
 )
 from shared.robot import RobotDescription, description_hash
-from studio.gaits.certify import Certification, certify, now_utc
+from studio.gaits.certify import STOP_PREFIX, Certification, certify, now_utc
 from studio.gaits.fit import Fit, serpentoid_terms
 from studio.gaits.limits import Projection, ramps
 from studio.gaits.periodic import (
@@ -60,7 +60,6 @@ TRACKING_CHECK = "replay:tracking_error"
 # formula at its rate limit, stopped at 20 random instants (benchmarks/stop_anywhere.py):
 # ramp-out 1.3 s past the tracking share in 5, ×2 in none; ×1.5 in 2 in a throw-away's draws.
 RAMP_OUT_FACTORS = (2.0, 3.0)
-STOP_PREFIX = "stop at "
 
 
 @dataclass(frozen=True)
