@@ -2,7 +2,7 @@
 """Runs stopped anywhere: does each gait's ramp-out track from wherever a stop finds the run?
 
     .venv/bin/python benchmarks/stop_anywhere.py GAIT [GAIT …] [--stops 20] [--seed 0]
-        [--ramp-out S]
+        [--ramp-out S] [--drawn]
 
 The executor ramps out from wherever a stop (SIGTERM, a stop command) finds the run, at the next
 cycle; certification checks seven such stops besides its replay's end
@@ -13,7 +13,9 @@ certificate's replay); per gait the ramp-outs' sustained tracking error (the exe
 its cycle count in a row) against certification's share of the fault limit and the fault limit
 itself, and the worst sustained error outside the ramp-outs.  ``--ramp-out S`` replays every
 GAIT with that ramp-out instead of its own (its span then what the certificate's replay leaves
-besides the ramps).
+besides the ramps).  ``--drawn``: each stop in a world the model does not know instead of the
+nominal one (``studio.sim.physics.drawn_variant``: µ ∈ U(0.8, 1.2), link masses × U(0.9, 1.1),
+from the same seed).
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ import numpy as np
 from shared.gaitfile import load_gait
 from shared.robot import load_robot
 from studio.gaits.certify import TRACKING_SHARE, sustained_tracking_error
+from studio.sim.physics import drawn_variant
 from studio.sim.replay import SteeringRun, replay_gait
 
 
@@ -37,6 +40,9 @@ def main() -> None:
     parser.add_argument("--stops", type=int, default=20, help="random stops per gait (20)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--ramp-out", type=float, metavar="S", help="replace each ramp-out, s")
+    parser.add_argument(
+        "--drawn", action="store_true", help="each stop in a drawn world (µ, link masses)"
+    )
     args = parser.parse_args()
     if args.stops < 1:
         raise SystemExit(f"--stops must be ≥ 1, got {args.stops}")
@@ -44,7 +50,8 @@ def main() -> None:
         raise SystemExit(f"--ramp-out must be > 0 s, got {args.ramp_out}")
     print(
         f"# {args.stops} stops per gait drawn from its certified span (seed {args.seed}), "
-        "nominal model; sustained tracking error of each stop's ramp-out"
+        f"{'each in a drawn world' if args.drawn else 'nominal model'}; sustained tracking "
+        "error of each stop's ramp-out"
     )
     print(
         "| gait | ramp-out s | span s | ramp-outs' sustained tracking, rad | past the share "
@@ -65,9 +72,13 @@ def main() -> None:
         rng = np.random.default_rng(args.seed)
         started = time.perf_counter()
         outs, elsewhere = [], 0.0
-        for stop in rng.uniform(1.0 / robot.control.command_rate_hz, span, args.stops):
+        stops = rng.uniform(1.0 / robot.control.command_rate_hz, span, args.stops)
+        for k, stop in enumerate(stops):
             steering = SteeringRun() if gait.steering is not None else None
-            replay = replay_gait(gait, robot, duration=float(stop), steering=steering)
+            world = drawn_variant(rng, f"stop{k}") if args.drawn else None
+            replay = replay_gait(
+                gait, robot, duration=float(stop), variant=world, steering=steering
+            )
             error = np.abs(replay.setpoint - replay.position)
             out = replay.phase == "RAMP_OUT"
             first = int(np.flatnonzero(out)[0])

@@ -67,7 +67,10 @@ TINY: dict[str, tuple[list[str], str]] = {
     "physics_step.py": (["--steps", "20"], "steps/s"),
     "process_faults.py": (["--trials", "2"], " of 2 in "),
     "stop_anywhere.py": (
-        ["studio/zoo/gaits/seels-straight-k2h-cma.json", "--stops", "1", "--ramp-out", "1.3"],
+        [
+            *("studio/zoo/gaits/seels-straight-k2h-cma.json", "--stops", "1"),
+            *("--ramp-out", "1.3", "--drawn"),
+        ],
         "| seels-straight-k2h-cma.json | 1.3 |",
     ),
     "steering_hold.py": (
