@@ -43,10 +43,12 @@ import time
 from pathlib import Path
 
 import numpy as np
+from pydantic import ValidationError
 
 from firmware_sim.imu import ImuErrors
 from firmware_sim.pose import PoseErrors
 from onboard.steering import choose_start
+from shared.errors import one_line
 from shared.gaitfile import GaitFile, Steering, load_gait
 from shared.robot import load_robot
 from studio.gaits.steered_score import BAR_DISTANCE, BAR_LATERAL, policy_reference
@@ -139,6 +141,10 @@ def _steered_gait(args: argparse.Namespace, path: Path | None = None) -> tuple[G
         if not (math.isfinite(args.lookahead) and args.lookahead > 0):
             raise SystemExit(f"--lookahead must be > 0 m, got {args.lookahead}")
         block = block.model_copy(update={"lookahead": args.lookahead})
+    try:  # the overrides together must still make a block the schema accepts
+        block = Steering.model_validate(block.model_dump())
+    except ValidationError as exc:
+        raise SystemExit(one_line(f"{path}, with the overrides", exc)) from exc
     return gait.model_copy(update={"steering": block}), block
 
 
