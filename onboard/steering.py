@@ -341,48 +341,50 @@ class Steerer:
         self, phase: str, fix: tuple[float, float] | None, heading: float
     ) -> tuple[float, float] | None:
         """The position to steer on: the fix (in RUNNING with the block's
-        ``fix_time_constant``, the reckoned position pulled toward it: :meth:`_blended`; not
+        ``fix_time_constant``, the reckoned position pulled toward it: :meth:`_corrected`; not
         while waypoints remain, which are reached and planned on the fixes as they are), or
         the last position dead-reckoned on, over the cycles since, along ``heading`` + the
         travel angle (RUNNING only, when the block asks for it and has a calibration); None:
         heading only."""
-        speed = _interpolated_speed(self._speeds, self.shaper.u)
         if fix is not None:
-            tau = self.steering.fix_time_constant
-            routing = self.leg < len(self.waypoints)  # waypoints judged and planned on the fixes
-            last, blend = self.position, tau > 0 and phase == RUNNING and not routing
-            if blend and last is not None and speed is not None:
-                self.position = self._blended(last, fix, speed, heading, tau)
-            else:
-                self.position = fix
+            self.position = self._corrected(phase, fix, heading)
             self.unreckoned = 0
             return self.position
+        speed = _interpolated_speed(self._speeds, self.shaper.u)
         if not self.steering.dead_reckoning or speed is None or phase != RUNNING:
             self.unreckoned = 0  # reckoning (re)starts from here
             return None
-        x, y = self._reckoning_start() if self.position is None else self.position
-        step = speed * self.unreckoned * self.dt
+        start = self._reckoning_start() if self.position is None else self.position
+        self.position = self._carried(start, speed, heading)
         self.unreckoned = 0
-        travel = heading + self.travel_angle
-        self.position = (x + step * math.cos(travel), y + step * math.sin(travel))
         return self.position
 
-    def _blended(
-        self,
-        last: tuple[float, float],
-        fix: tuple[float, float],
-        speed: float,
-        heading: float,
-        tau: float,
+    def _carried(
+        self, start: tuple[float, float], speed: float, heading: float
     ) -> tuple[float, float]:
-        """The position carried on from ``last`` over the cycles since (as :meth:`_estimate`
-        reckons), then pulled toward ``fix`` by 1 − exp(−elapsed / ``tau``): a complementary
-        filter whose correction has the time constant ``tau`` s whatever the fixes' rate."""
-        elapsed = self.unreckoned * self.dt
+        """``start`` carried on over the cycles since the position was last carried on, at
+        ``speed`` m/s along ``heading`` + the travel angle: one step of dead reckoning."""
+        step = speed * self.unreckoned * self.dt
         travel = heading + self.travel_angle
-        x = last[0] + speed * elapsed * math.cos(travel)
-        y = last[1] + speed * elapsed * math.sin(travel)
-        gain = 1.0 - math.exp(-elapsed / tau)
+        return start[0] + step * math.cos(travel), start[1] + step * math.sin(travel)
+
+    def _corrected(
+        self, phase: str, fix: tuple[float, float], heading: float
+    ) -> tuple[float, float]:
+        """The position a fix gives: in RUNNING with the block's ``fix_time_constant`` τ (and
+        no waypoint left to reach, and a position to carry on), the last position carried on
+        (:meth:`_carried`) and pulled toward ``fix`` by 1 − exp(−elapsed / τ), a complementary
+        filter whose correction has the time constant τ s whatever the fixes' rate; otherwise
+        the fix as it is."""
+        tau, last = self.steering.fix_time_constant, self.position
+        routing = self.leg < len(self.waypoints)  # waypoints judged and planned on the fixes
+        if tau <= 0 or phase != RUNNING or routing or last is None:
+            return fix
+        speed = _interpolated_speed(self._speeds, self.shaper.u)
+        if speed is None:
+            return fix
+        x, y = self._carried(last, speed, heading)
+        gain = 1.0 - math.exp(-self.unreckoned * self.dt / tau)
         return x + gain * (fix[0] - x), y + gain * (fix[1] - y)
 
     def _reckoning_start(self) -> tuple[float, float]:

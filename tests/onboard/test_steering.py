@@ -37,6 +37,13 @@ def _block(**overrides: object) -> Steering:
     return Steering.model_validate(values)
 
 
+def _loop_block(**overrides: object) -> Steering:
+    """A block for the kinematic robots below: proportional only, |u| ≤ 0.3, a fast input."""
+    return _block(
+        **({"kp": 1.0, "ki": 0.0, "u_max": 0.3, "u_rate_max": 1.0, "u_accel_max": 5.0} | overrides)
+    )
+
+
 def test_controller_averages_over_one_period() -> None:
     controller = HeadingController(kp=1.0, ki=0.0, u_max=1.0, period=1.0)
     dt = 0.1
@@ -282,7 +289,7 @@ def _drive(steerer: Steerer, seconds: float, authority: float = 1.0) -> list[tup
 
 def test_waypoints_are_steered_through_leg_by_leg() -> None:
     events: list[str] = []
-    block = _block(kp=1.0, ki=0.0, u_max=0.3, u_rate_max=1.0, u_accel_max=5.0, lookahead=2.0)
+    block = _loop_block(lookahead=2.0)
     steerer = Steerer(block, dt=0.01, stale_cycles=50, on_event=events.append)
     with pytest.raises(RuntimeError):
         steerer.follow_waypoints(((1.0, 0.0),))
@@ -308,7 +315,7 @@ def test_waypoints_are_steered_through_leg_by_leg() -> None:
 
 def test_a_waypoint_the_robot_cannot_turn_into_is_passed_with_its_closest_approach() -> None:
     events: list[str] = []
-    block = _block(kp=1.0, ki=0.0, u_max=0.3, u_rate_max=1.0, u_accel_max=5.0, lookahead=2.0)
+    block = _loop_block(lookahead=2.0)
     steerer = Steerer(block, dt=0.01, stale_cycles=50, on_event=events.append)
     steerer.hold_line(heading_at_arming=1.0)  # the line along the positions' x axis
     steerer.follow_waypoints(((5.0, 0.0), (5.5, 3.0)))  # a sharp corner for 0.3 rad/s at 1 m/s
@@ -378,9 +385,7 @@ def test_with_a_calibration_corners_tighter_than_the_turn_are_looped_to() -> Non
         {"u": 0.0, "turn_rate": 0.0, "speed": 1.0},
         {"u": 0.3, "turn_rate": 0.3, "speed": 1.0},
     )
-    block = _block(
-        kp=1.0, ki=0.0, u_max=0.3, u_rate_max=1.0, u_accel_max=5.0, calibration=calibration
-    )
+    block = _loop_block(calibration=calibration)
     steerer = Steerer(block, dt=0.01, stale_cycles=50, on_event=events.append)
     steerer.hold_line(heading_at_arming=1.0)  # the line along the positions' x axis
     route = ((3.0, 0.0), (3.0, -3.0), (0.0, -3.0), (0.0, 0.0))  # 3 m sides, a 3.3 m turn
@@ -418,15 +423,7 @@ def test_a_travel_angle_the_world_moved_is_learnt_from_fixes(learn: bool) -> Non
     Held on the calibration's angle, line following settles 3 m · tan 3° off the line; learnt
     from the fixes, the estimate comes to the true angle and the robot onto the line."""
     events: list[str] = []
-    block = _block(
-        kp=1.0,
-        ki=0.0,
-        u_max=0.3,
-        u_rate_max=1.0,
-        u_accel_max=5.0,
-        period=1.1,
-        travel_from_fixes=learn,
-    )
+    block = _loop_block(period=1.1, travel_from_fixes=learn)
     steerer = Steerer(block, dt=0.01, stale_cycles=50, on_event=events.append)
     steerer.hold_line(heading_at_arming=1.0)  # the line along the positions' x axis
     true_angle = block.travel_angle + math.radians(3.0)
@@ -553,12 +550,7 @@ def test_blended_fixes_damp_a_path_that_answers_late() -> None:
     overshoots less than half as far, and the fixes' noise moves it less once settled."""
     results = {}
     for tau in (0.0, 2.0):
-        block = _block(
-            kp=1.0,
-            ki=0.0,
-            u_max=0.3,
-            u_rate_max=1.0,
-            u_accel_max=5.0,
+        block = _loop_block(
             lookahead=2.0,
             calibration=_FLAT_CALIBRATION,
             dead_reckoning=True,
